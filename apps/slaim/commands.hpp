@@ -1,0 +1,24 @@
+#pragma once
+#include <CLI/CLI.hpp>
+#include <string>
+
+#include "slaim/gpu/context.hpp"
+
+namespace slaim::app {
+
+// Options every subcommand shares.
+struct GlobalOptions {
+  std::string device;
+  bool validation = false;
+  gpu::ContextOptions context_options() const {
+    gpu::ContextOptions options;
+    options.device = device;
+    options.validation = validation;
+    return options;
+  }
+};
+
+// Each subcommand registers itself on the app; the callback runs when it is chosen.
+void add_devices_command(CLI::App& app, const GlobalOptions& global);
+
+}  // namespace slaim::app

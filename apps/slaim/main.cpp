@@ -1,0 +1,31 @@
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <exception>
+#include <iostream>
+
+#include "commands.hpp"
+#include "slaim/version.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"slaim: dense neural RGB-D SLAM (SLAIM) on Vulkan compute"};
+  app.require_subcommand(0, 1);
+  slaim::app::GlobalOptions global;
+  app.set_version_flag("--version", std::string("slaim ") + slaim::kVersion);
+  app.add_option("--device", global.device,
+                 "Vulkan device: index or name substring (default: $SLAIM_DEVICE, else the first GPU)");
+  app.add_flag("--validation", global.validation, "enable the Khronos validation layer");
+  slaim::app::add_devices_command(app, global);
+  try {
+    app.parse(argc, argv);
+    if (app.get_subcommands().empty()) {
+      std::cout << app.help();
+      return 0;
+    }
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "slaim: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

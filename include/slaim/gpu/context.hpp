@@ -1,0 +1,157 @@
+#pragma once
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "slaim/gpu/kernel.hpp"
+#include "slaim/gpu/vulkan_api.hpp"
+
+namespace slaim::gpu {
+
+// What later code must respect about the device it runs on. Every limit is queried.
+struct Capabilities {
+  std::string device_name;
+  std::string driver_name;
+  std::string driver_info;
+  uint32_t api_version = 0;
+  uint32_t vendor_id = 0;
+  uint32_t device_id = 0;
+  VkPhysicalDeviceType device_type = VK_PHYSICAL_DEVICE_TYPE_OTHER;
+  uint32_t subgroup_size = 1;
+  uint64_t max_storage_buffer_range = 0;
+  uint32_t max_uniform_buffer_range = 0;
+  uint32_t max_texel_buffer_elements = 0;
+  uint32_t max_shared_memory_bytes = 0;
+  uint32_t max_push_constant_bytes = 0;
+  std::array<uint32_t, 3> max_workgroup_count{};
+  uint32_t max_workgroup_invocations = 0;
+  uint64_t min_storage_buffer_offset_alignment = 1;
+  uint64_t min_uniform_buffer_offset_alignment = 1;
+  uint64_t min_texel_buffer_offset_alignment = 1;
+  bool float_atomic_add_buffer = false;
+  bool float_atomic_add_shared = false;
+  bool timestamps = false;
+  double timestamp_period_ns = 0.0;
+  uint64_t device_local_bytes = 0;
+
+  std::string device_type_name() const;
+  std::string api_version_string() const;
+};
+
+struct ValidationMessage {
+  VkDebugUtilsMessageSeverityFlagBitsEXT severity;
+  std::string text;
+};
+
+struct ContextOptions {
+  // Device index ("1") or case-insensitive name substring ("llvmpipe"). Empty: the
+  // SLAIM_DEVICE environment variable, else the first discrete, integrated, virtual, CPU device.
+  std::string device;
+  // Enables VK_LAYER_KHRONOS_validation and records every warning and error it prints.
+  bool validation = false;
+  // Use the compare-and-swap path for float scatter even where native float atomics exist.
+  bool force_cas_atomics = false;
+};
+
+// An application's Vulkan objects, used without taking ownership.
+struct AdoptedDevice {
+  PFN_vkGetInstanceProcAddr get_instance_proc_addr = nullptr;  // null: the system loader
+  VkInstance instance = VK_NULL_HANDLE;
+  VkPhysicalDevice physical_device = VK_NULL_HANDLE;
+  VkDevice device = VK_NULL_HANDLE;
+  VkQueue queue = VK_NULL_HANDLE;  // must support compute
+  uint32_t queue_family = 0;
+  // Whether the application enabled shaderBufferFloat32AtomicAdd on its device.
+  bool float_atomic_add_enabled = false;
+};
+
+struct PhysicalDeviceSummary {
+  uint32_t index = 0;
+  Capabilities caps;
+  bool has_compute_queue = false;
+};
+
+// The device and everything built on it. Not movable: buffers and kernels refer to it.
+class Context {
+ public:
+  explicit Context(const ContextOptions& options = {});
+  explicit Context(const AdoptedDevice& adopted, const ContextOptions& options = {});
+  ~Context();
+  Context(const Context&) = delete;
+  Context& operator=(const Context&) = delete;
+
+  const VulkanFunctions& vk() const { return vk_; }
+  VkInstance instance() const { return instance_; }
+  VkPhysicalDevice physical_device() const { return physical_device_; }
+  VkDevice device() const { return device_; }
+  VkQueue queue() const { return queue_; }
+  uint32_t queue_family() const { return queue_family_; }
+  const Capabilities& caps() const { return caps_; }
+  bool owns_device() const { return owns_device_; }
+
+  // Whether float scatter uses native atomics; kernels pick their variant by this.
+  bool native_float_atomics() const { return caps_.float_atomic_add_buffer && !force_cas_atomics_; }
+  // "name_native" or "name_cas", the two variants of a float-scatter shader.
+  std::string atomic_variant(const std::string& shader) const;
+
+  // The compute pipeline for a description, built on first use and cached.
+  const Kernel& kernel(const KernelDesc& desc);
+
+  // Every validation warning and error since the last call.
+  std::vector<ValidationMessage> take_validation_messages();
+  bool validation_enabled() const { return validation_enabled_; }
+
+  // Records into a one-time command buffer, submits and waits.
+  void run_now(const std::function<void(VkCommandBuffer)>& record);
+
+  uint32_t find_memory_type(uint32_t type_bits, VkMemoryPropertyFlags required,
+                            VkMemoryPropertyFlags preferred) const;
+  VkMemoryPropertyFlags memory_type_flags(uint32_t type) const;
+
+  // Device memory accounting, for metrics and out-of-memory messages.
+  void note_allocation(int64_t bytes);
+  uint64_t allocated_bytes() const { return allocated_bytes_; }
+  uint64_t peak_allocated_bytes() const { return peak_allocated_bytes_; }
+
+  void record_validation_message(VkDebugUtilsMessageSeverityFlagBitsEXT severity, const char* text);
+
+ private:
+  void create_instance(const ContextOptions& options);
+  void create_device(const ContextOptions& options);
+  void query_capabilities(bool float_atomics_enabled);
+
+  VulkanFunctions vk_;
+  bool owns_instance_ = false;
+  bool owns_device_ = false;
+  bool validation_enabled_ = false;
+  bool force_cas_atomics_ = false;
+  VkInstance instance_ = VK_NULL_HANDLE;
+  VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;
+  VkPhysicalDevice physical_device_ = VK_NULL_HANDLE;
+  VkDevice device_ = VK_NULL_HANDLE;
+  VkQueue queue_ = VK_NULL_HANDLE;
+  uint32_t queue_family_ = 0;
+  Capabilities caps_;
+  VkPhysicalDeviceMemoryProperties memory_properties_{};
+  VkCommandPool one_time_pool_ = VK_NULL_HANDLE;
+  VkFence one_time_fence_ = VK_NULL_HANDLE;
+  std::map<std::string, std::unique_ptr<Kernel>> kernels_;
+  std::mutex messages_mutex_;
+  std::vector<ValidationMessage> messages_;
+  uint64_t allocated_bytes_ = 0;
+  uint64_t peak_allocated_bytes_ = 0;
+};
+
+// Every device the loader reports, for `slaim devices` and selection errors.
+std::vector<PhysicalDeviceSummary> list_devices();
+
+// The index that ContextOptions::device (or SLAIM_DEVICE) selects among `devices`;
+// throws UnsupportedError listing the devices when none fits.
+uint32_t select_device(const std::vector<PhysicalDeviceSummary>& devices, const std::string& selector);
+
+}  // namespace slaim::gpu

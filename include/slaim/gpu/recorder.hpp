@@ -1,0 +1,92 @@
+#pragma once
+#include <cstdint>
+#include <initializer_list>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "slaim/gpu/buffer.hpp"
+#include "slaim/gpu/kernel.hpp"
+
+namespace slaim::gpu {
+
+class Context;
+
+// Records dispatches, copies and timestamps into one command buffer, submitted at once.
+// Every command is separated from the next by a memory barrier, so recorded work runs in
+// order; modules record into a caller's recorder and never submit on their own.
+class Recorder {
+ public:
+  explicit Recorder(Context& context, uint32_t max_timestamps = 64);
+  ~Recorder();
+  Recorder(const Recorder&) = delete;
+  Recorder& operator=(const Recorder&) = delete;
+
+  Context& context() const { return context_; }
+
+  // Starts a new recording; the previous one must have been submitted (or is discarded).
+  void begin();
+  bool recording() const { return recording_; }
+
+  void dispatch(const Kernel& kernel, std::initializer_list<BufferRange> bindings,
+                const void* push, uint32_t push_bytes, uint32_t groups_x, uint32_t groups_y = 1,
+                uint32_t groups_z = 1);
+  template <class Push>
+  void dispatch(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const Push& push,
+                uint32_t groups_x, uint32_t groups_y = 1, uint32_t groups_z = 1) {
+    dispatch(kernel, bindings, &push, sizeof(Push), groups_x, groups_y, groups_z);
+  }
+
+  // One invocation per item: ceil(items / local_size_x) groups, folded into a 2-D grid when
+  // they exceed maxComputeWorkGroupCount[0]. Shaders use slaim_global_index() and bound-check.
+  template <class Push>
+  void dispatch_items(const Kernel& kernel, std::initializer_list<BufferRange> bindings,
+                      const Push& push, uint64_t items) {
+    auto [x, y] = fold_groups(ceil_div(items, kernel.local_size_x()));
+    dispatch(kernel, bindings, &push, sizeof(Push), x, y, 1);
+  }
+
+  // Group counts read from `args` (three uint32: x, y, z) on the device.
+  void dispatch_indirect(const Kernel& kernel, std::initializer_list<BufferRange> bindings,
+                         const void* push, uint32_t push_bytes, BufferRange args);
+  template <class Push>
+  void dispatch_indirect(const Kernel& kernel, std::initializer_list<BufferRange> bindings,
+                         const Push& push, BufferRange args) {
+    dispatch_indirect(kernel, bindings, &push, sizeof(Push), args);
+  }
+
+  void copy(BufferRange source, BufferRange destination);
+  void fill(BufferRange destination, uint32_t value);
+  void update(BufferRange destination, const void* data, uint32_t bytes);
+  void timestamp(std::string label);
+
+  // Ends the recording, submits it, waits for the fence and reads the timestamps.
+  void submit_and_wait();
+
+  // (label, milliseconds since the first timestamp) from the last submission.
+  const std::vector<std::pair<std::string, double>>& timestamps_ms() const { return timings_; }
+
+  uint64_t ceil_div(uint64_t a, uint64_t b) const { return (a + b - 1) / b; }
+  std::pair<uint32_t, uint32_t> fold_groups(uint64_t groups) const;
+
+ private:
+  void barrier_before_command();
+  void bind(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
+            uint32_t push_bytes);
+  VkDescriptorSet allocate_set(VkDescriptorSetLayout layout);
+
+  Context& context_;
+  VkCommandPool pool_ = VK_NULL_HANDLE;
+  VkCommandBuffer commands_ = VK_NULL_HANDLE;
+  VkFence fence_ = VK_NULL_HANDLE;
+  VkQueryPool queries_ = VK_NULL_HANDLE;
+  uint32_t max_timestamps_ = 0;
+  std::vector<VkDescriptorPool> descriptor_pools_;
+  size_t current_pool_ = 0;
+  bool recording_ = false;
+  bool needs_barrier_ = false;
+  std::vector<std::string> timestamp_labels_;
+  std::vector<std::pair<std::string, double>> timings_;
+};
+
+}  // namespace slaim::gpu

@@ -1,0 +1,245 @@
+#include "slaim/gpu/recorder.hpp"
+
+#include <stdexcept>
+
+#include "slaim/gpu/context.hpp"
+#include "slaim/gpu/error.hpp"
+
+namespace slaim::gpu {
+namespace {
+constexpr uint32_t kSetsPerPool = 256;
+
+VkDescriptorPool create_descriptor_pool(Context& context) {
+  VkDescriptorPoolSize sizes[] = {
+      {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, kSetsPerPool * 8},
+      {VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, kSetsPerPool * 2},
+      {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, kSetsPerPool * 2},
+      {VK_DESCRIPTOR_TYPE_STORAGE_TEXEL_BUFFER, kSetsPerPool * 2},
+  };
+  VkDescriptorPoolCreateInfo info{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+  info.maxSets = kSetsPerPool;
+  info.poolSizeCount = 4;
+  info.pPoolSizes = sizes;
+  VkDescriptorPool pool = VK_NULL_HANDLE;
+  SLAIM_VK_CHECK(context.vk().vkCreateDescriptorPool(context.device(), &info, nullptr, &pool));
+  return pool;
+}
+}  // namespace
+
+Recorder::Recorder(Context& context, uint32_t max_timestamps) : context_(context), max_timestamps_(max_timestamps) {
+  const VulkanFunctions& vk = context.vk();
+  VkCommandPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+  pool_info.queueFamilyIndex = context.queue_family();
+  SLAIM_VK_CHECK(vk.vkCreateCommandPool(context.device(), &pool_info, nullptr, &pool_));
+  VkCommandBufferAllocateInfo alloc{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+  alloc.commandPool = pool_;
+  alloc.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+  alloc.commandBufferCount = 1;
+  SLAIM_VK_CHECK(vk.vkAllocateCommandBuffers(context.device(), &alloc, &commands_));
+  VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+  SLAIM_VK_CHECK(vk.vkCreateFence(context.device(), &fence_info, nullptr, &fence_));
+  if (context.caps().timestamps && max_timestamps > 0) {
+    VkQueryPoolCreateInfo query_info{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
+    query_info.queryType = VK_QUERY_TYPE_TIMESTAMP;
+    query_info.queryCount = max_timestamps;
+    SLAIM_VK_CHECK(vk.vkCreateQueryPool(context.device(), &query_info, nullptr, &queries_));
+  }
+  descriptor_pools_.push_back(create_descriptor_pool(context));
+}
+
+Recorder::~Recorder() {
+  const VulkanFunctions& vk = context_.vk();
+  // submit_and_wait() returns only after the fence signals, so nothing is in flight here.
+  if (recording_) vk.vkEndCommandBuffer(commands_);
+  for (VkDescriptorPool pool : descriptor_pools_) vk.vkDestroyDescriptorPool(context_.device(), pool, nullptr);
+  if (queries_) vk.vkDestroyQueryPool(context_.device(), queries_, nullptr);
+  vk.vkDestroyFence(context_.device(), fence_, nullptr);
+  vk.vkDestroyCommandPool(context_.device(), pool_, nullptr);
+}
+
+void Recorder::begin() {
+  const VulkanFunctions& vk = context_.vk();
+  if (recording_) SLAIM_VK_CHECK(vk.vkEndCommandBuffer(commands_));
+  SLAIM_VK_CHECK(vk.vkResetCommandPool(context_.device(), pool_, 0));
+  for (VkDescriptorPool pool : descriptor_pools_) SLAIM_VK_CHECK(vk.vkResetDescriptorPool(context_.device(), pool, 0));
+  current_pool_ = 0;
+  VkCommandBufferBeginInfo begin_info{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+  begin_info.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+  SLAIM_VK_CHECK(vk.vkBeginCommandBuffer(commands_, &begin_info));
+  if (queries_) vk.vkCmdResetQueryPool(commands_, queries_, 0, max_timestamps_);
+  timestamp_labels_.clear();
+  timings_.clear();
+  recording_ = true;
+  needs_barrier_ = false;
+}
+
+std::pair<uint32_t, uint32_t> Recorder::fold_groups(uint64_t groups) const {
+  const auto& limit = context_.caps().max_workgroup_count;
+  uint64_t max_x = std::min<uint64_t>(limit[0], 65535);
+  if (groups <= max_x) return {static_cast<uint32_t>(std::max<uint64_t>(groups, 1)), 1};
+  uint64_t y = ceil_div(groups, max_x);
+  if (y > limit[1]) throw std::length_error("dispatch of " + std::to_string(groups) + " workgroups exceeds the device's grid");
+  return {static_cast<uint32_t>(max_x), static_cast<uint32_t>(y)};
+}
+
+void Recorder::barrier_before_command() {
+  if (!recording_) throw std::logic_error("Recorder used before begin()");
+  if (!needs_barrier_) {
+    needs_barrier_ = true;
+    return;
+  }
+  VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+  barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+  barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_UNIFORM_READ_BIT |
+                          VK_ACCESS_INDIRECT_COMMAND_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT |
+                          VK_ACCESS_TRANSFER_WRITE_BIT;
+  context_.vk().vkCmdPipelineBarrier(
+      commands_, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+      VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_DRAW_INDIRECT_BIT, 0, 1,
+      &barrier, 0, nullptr, 0, nullptr);
+}
+
+VkDescriptorSet Recorder::allocate_set(VkDescriptorSetLayout layout) {
+  const VulkanFunctions& vk = context_.vk();
+  while (true) {
+    VkDescriptorSetAllocateInfo info{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+    info.descriptorPool = descriptor_pools_[current_pool_];
+    info.descriptorSetCount = 1;
+    info.pSetLayouts = &layout;
+    VkDescriptorSet set = VK_NULL_HANDLE;
+    VkResult result = vk.vkAllocateDescriptorSets(context_.device(), &info, &set);
+    if (result == VK_SUCCESS) return set;
+    if (result != VK_ERROR_OUT_OF_POOL_MEMORY && result != VK_ERROR_FRAGMENTED_POOL) SLAIM_VK_CHECK(result);
+    if (++current_pool_ == descriptor_pools_.size()) descriptor_pools_.push_back(create_descriptor_pool(context_));
+  }
+}
+
+void Recorder::bind(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
+                    uint32_t push_bytes) {
+  const KernelDesc& desc = kernel.desc();
+  if (bindings.size() != desc.bindings.size())
+    throw std::invalid_argument("kernel '" + desc.shader + "' takes " + std::to_string(desc.bindings.size()) +
+                                " buffers, got " + std::to_string(bindings.size()));
+  if (push_bytes != desc.push_constant_bytes)
+    throw std::invalid_argument("kernel '" + desc.shader + "' takes " + std::to_string(desc.push_constant_bytes) +
+                                " bytes of push constants, got " + std::to_string(push_bytes));
+  const Capabilities& caps = context_.caps();
+  VkDescriptorSet set = allocate_set(kernel.set_layout());
+  std::vector<VkDescriptorBufferInfo> buffer_infos(bindings.size());
+  std::vector<VkBufferView> views(bindings.size());
+  std::vector<VkWriteDescriptorSet> writes(bindings.size());
+  uint32_t i = 0;
+  for (const BufferRange& range : bindings) {
+    if (!range.buffer || !range.buffer->handle())
+      throw std::invalid_argument("kernel '" + desc.shader + "' binding " + std::to_string(i) + " has no buffer");
+    VkWriteDescriptorSet& write = writes[i];
+    write = {VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
+    write.dstSet = set;
+    write.dstBinding = i;
+    write.descriptorCount = 1;
+    BindingType type = desc.bindings[i];
+    auto too_large = [&](uint64_t limit, const char* what) {
+      throw UnsupportedError("buffer '" + range.buffer->name() + "' binds " + std::to_string(range.size) +
+                             " bytes as " + what + " in kernel '" + desc.shader + "'; the device allows " +
+                             std::to_string(limit));
+    };
+    if (type == BindingType::Storage || type == BindingType::Uniform) {
+      bool storage = type == BindingType::Storage;
+      uint64_t limit = storage ? caps.max_storage_buffer_range : caps.max_uniform_buffer_range;
+      if (range.size > limit) too_large(limit, storage ? "a storage buffer" : "a uniform buffer");
+      buffer_infos[i] = {range.buffer->handle(), range.offset, range.size};
+      write.descriptorType = storage ? VK_DESCRIPTOR_TYPE_STORAGE_BUFFER : VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER;
+      write.pBufferInfo = &buffer_infos[i];
+    } else {
+      if (range.texel_format == VK_FORMAT_UNDEFINED)
+        throw std::invalid_argument("kernel '" + desc.shader + "' binding " + std::to_string(i) +
+                                    " is a texel buffer; pass range.as_texels(format)");
+      views[i] = range.buffer->texel_view(range.texel_format, range.offset, range.size);
+      write.descriptorType = type == BindingType::UniformTexel ? VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER
+                                                               : VK_DESCRIPTOR_TYPE_STORAGE_TEXEL_BUFFER;
+      write.pTexelBufferView = &views[i];
+    }
+    ++i;
+  }
+  const VulkanFunctions& vk = context_.vk();
+  vk.vkUpdateDescriptorSets(context_.device(), static_cast<uint32_t>(writes.size()), writes.data(), 0, nullptr);
+  vk.vkCmdBindPipeline(commands_, VK_PIPELINE_BIND_POINT_COMPUTE, kernel.pipeline());
+  vk.vkCmdBindDescriptorSets(commands_, VK_PIPELINE_BIND_POINT_COMPUTE, kernel.layout(), 0, 1, &set, 0, nullptr);
+  if (push_bytes) vk.vkCmdPushConstants(commands_, kernel.layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0, push_bytes, push);
+}
+
+void Recorder::dispatch(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
+                        uint32_t push_bytes, uint32_t groups_x, uint32_t groups_y, uint32_t groups_z) {
+  barrier_before_command();
+  bind(kernel, bindings, push, push_bytes);
+  const auto& limit = context_.caps().max_workgroup_count;
+  if (groups_x > limit[0] || groups_y > limit[1] || groups_z > limit[2])
+    throw std::length_error("dispatch of kernel '" + kernel.desc().shader + "' exceeds the device's workgroup count");
+  context_.vk().vkCmdDispatch(commands_, groups_x, groups_y, groups_z);
+}
+
+void Recorder::dispatch_indirect(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
+                                 uint32_t push_bytes, BufferRange args) {
+  barrier_before_command();
+  bind(kernel, bindings, push, push_bytes);
+  if (args.size < 3 * sizeof(uint32_t)) throw std::invalid_argument("indirect dispatch arguments need 12 bytes");
+  context_.vk().vkCmdDispatchIndirect(commands_, args.buffer->handle(), args.offset);
+}
+
+void Recorder::copy(BufferRange source, BufferRange destination) {
+  barrier_before_command();
+  if (destination.size < source.size)
+    throw std::invalid_argument("copy from '" + source.buffer->name() + "' does not fit '" + destination.buffer->name() + "'");
+  VkBufferCopy region{source.offset, destination.offset, source.size};
+  context_.vk().vkCmdCopyBuffer(commands_, source.buffer->handle(), destination.buffer->handle(), 1, &region);
+}
+
+void Recorder::fill(BufferRange destination, uint32_t value) {
+  barrier_before_command();
+  context_.vk().vkCmdFillBuffer(commands_, destination.buffer->handle(), destination.offset, destination.size & ~VkDeviceSize(3),
+                                value);
+}
+
+void Recorder::update(BufferRange destination, const void* data, uint32_t bytes) {
+  barrier_before_command();
+  if (bytes > 65536 || bytes % 4 != 0) throw std::invalid_argument("update takes at most 65536 bytes, a multiple of 4");
+  context_.vk().vkCmdUpdateBuffer(commands_, destination.buffer->handle(), destination.offset, bytes, data);
+}
+
+void Recorder::timestamp(std::string label) {
+  if (!queries_) return;
+  if (timestamp_labels_.size() >= max_timestamps_) throw std::length_error("too many timestamps in one recording");
+  context_.vk().vkCmdWriteTimestamp(commands_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, queries_,
+                                    static_cast<uint32_t>(timestamp_labels_.size()));
+  timestamp_labels_.push_back(std::move(label));
+}
+
+void Recorder::submit_and_wait() {
+  if (!recording_) throw std::logic_error("submit_and_wait() without begin()");
+  const VulkanFunctions& vk = context_.vk();
+  VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+  barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
+  barrier.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
+  vk.vkCmdPipelineBarrier(commands_, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
+                          VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &barrier, 0, nullptr, 0, nullptr);
+  SLAIM_VK_CHECK(vk.vkEndCommandBuffer(commands_));
+  recording_ = false;
+  VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+  submit.commandBufferCount = 1;
+  submit.pCommandBuffers = &commands_;
+  SLAIM_VK_CHECK(vk.vkResetFences(context_.device(), 1, &fence_));
+  SLAIM_VK_CHECK(vk.vkQueueSubmit(context_.queue(), 1, &submit, fence_));
+  SLAIM_VK_CHECK(vk.vkWaitForFences(context_.device(), 1, &fence_, VK_TRUE, UINT64_MAX));
+  timings_.clear();
+  if (queries_ && !timestamp_labels_.empty()) {
+    std::vector<uint64_t> ticks(timestamp_labels_.size());
+    SLAIM_VK_CHECK(vk.vkGetQueryPoolResults(context_.device(), queries_, 0, static_cast<uint32_t>(ticks.size()),
+                                            ticks.size() * sizeof(uint64_t), ticks.data(), sizeof(uint64_t),
+                                            VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT));
+    double period_ms = context_.caps().timestamp_period_ns * 1e-6;
+    for (size_t i = 0; i < ticks.size(); ++i)
+      timings_.emplace_back(timestamp_labels_[i], static_cast<double>(ticks[i] - ticks[0]) * period_ms);
+  }
+}
+
+}  // namespace slaim::gpu

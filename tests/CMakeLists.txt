@@ -1,0 +1,47 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# lavapipe, the CPU Vulkan driver, is the device every test runs on unless
+# SLAIM_TEST_ICD names another driver manifest (an empty value keeps the system's choice).
+find_file(SLAIM_LAVAPIPE_ICD NAMES lvp_icd.x86_64.json lvp_icd.aarch64.json lvp_icd.json
+  PATHS /usr/share/vulkan/icd.d /usr/local/share/vulkan/icd.d /etc/vulkan/icd.d NO_DEFAULT_PATH)
+set(SLAIM_TEST_ICD "${SLAIM_LAVAPIPE_ICD}" CACHE STRING "Vulkan driver manifest the tests run on")
+set(SLAIM_TEST_ENVIRONMENT "SLAIM_SHARED_DATA=${CMAKE_SOURCE_DIR}/../shared/data")
+if(SLAIM_TEST_ICD)
+  list(APPEND SLAIM_TEST_ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD}" "VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
+endif()
+
+add_library(slaim_test_support STATIC support/gpu_test.cpp)
+target_link_libraries(slaim_test_support PUBLIC slaim_core GTest::gtest)
+target_include_directories(slaim_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
+# tests/<area>/test_<name>.cpp becomes one executable labelled <area>; a name ending in
+# _slow is labelled slow too, so CI can include or exclude it on purpose.
+file(GLOB SLAIM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/test_*.cpp)
+foreach(source IN LISTS SLAIM_TEST_SOURCES)
+  get_filename_component(name ${source} NAME_WE)
+  get_filename_component(dir ${source} DIRECTORY)
+  get_filename_component(area ${dir} NAME)
+  set(target ${area}_${name})
+  add_executable(${target} ${source})
+  target_link_libraries(${target} PRIVATE slaim_test_support GTest::gtest_main)
+  if(TARGET slaim_io)
+    target_link_libraries(${target} PRIVATE slaim_io)
+  endif()
+  set(labels ${area})
+  if(name MATCHES "_slow$")
+    list(APPEND labels slow)
+  endif()
+  gtest_discover_tests(${target}
+    TEST_PREFIX "${area}."
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS "${labels}" ENVIRONMENT "${SLAIM_TEST_ENVIRONMENT}" TIMEOUT 900)
+endforeach()
+
+# The installed tree must be usable from another CMake project.
+add_test(NAME install.find_package
+  COMMAND ${CMAKE_COMMAND}
+    -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DBUILD_DIR=${CMAKE_BINARY_DIR}
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.cmake)
+set_tests_properties(install.find_package PROPERTIES LABELS "install" ENVIRONMENT "${SLAIM_TEST_ENVIRONMENT}" TIMEOUT 600)

@@ -1,0 +1,36 @@
+#pragma once
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+#include "slaim/gpu/context.hpp"
+
+namespace slaim::test {
+
+// The context every GPU test shares: lavapipe (set by CTest), validation on. Creating a
+// device per test would cost more than most tests.
+gpu::Context& context();
+// A second context with the compare-and-swap float scatter forced.
+gpu::Context& cas_context();
+
+// Fails the current test for every validation message printed since the last check.
+void expect_no_validation_messages(gpu::Context& context);
+
+// Fixture for tests that touch the GPU: any validation warning or error fails the test.
+class GpuTest : public ::testing::Test {
+ protected:
+  gpu::Context& ctx() { return context(); }
+  void TearDown() override {
+    expect_no_validation_messages(context());
+    expect_no_validation_messages(cas_context_if_created());
+  }
+
+ private:
+  static gpu::Context& cas_context_if_created();
+};
+
+// ../shared/data as given to the tests by CTest (SLAIM_SHARED_DATA).
+std::filesystem::path shared_data();
+
+}  // namespace slaim::test
