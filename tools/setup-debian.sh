@@ -6,7 +6,7 @@ set -euo pipefail
 packages=(
   build-essential cmake ninja-build pkg-config
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers glslang-tools
-  libeigen3-dev libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev
+  libeigen3-dev libopencv-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libnanoflann-dev libstb-dev libgtest-dev
 )
 missing=()
