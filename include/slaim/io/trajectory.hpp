@@ -1,0 +1,22 @@
+#pragma once
+#include <Eigen/Geometry>
+#include <filesystem>
+#include <vector>
+
+namespace slaim::io {
+
+struct StampedPose {
+  double timestamp = 0.0;
+  Eigen::Isometry3d camera_to_world = Eigen::Isometry3d::Identity();
+};
+using Trajectory = std::vector<StampedPose>;
+
+// TUM RGB-D format: "timestamp tx ty tz qx qy qz qw" per line, '#' comments.
+Trajectory read_tum_trajectory(const std::filesystem::path& path);
+// Written to a temporary file beside `path`, then renamed, so a crash never leaves half a file.
+void write_tum_trajectory(const std::filesystem::path& path, const Trajectory& trajectory);
+
+// Writes `contents` to `path` atomically (temporary file in the same folder, then rename).
+void write_file_atomically(const std::filesystem::path& path, const std::string& contents);
+
+}  // namespace slaim::io
