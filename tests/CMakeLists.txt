@@ -11,8 +11,10 @@ if(SLAIM_TEST_ICD)
   list(APPEND SLAIM_TEST_ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD}" "VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
 endif()
 
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 add_library(slaim_test_support STATIC support/gpu_test.cpp)
-target_link_libraries(slaim_test_support PUBLIC slaim_core GTest::gtest)
+target_link_libraries(slaim_test_support PUBLIC slaim_core GTest::gtest ${OpenCV_LIBS})
+target_include_directories(slaim_test_support SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_include_directories(slaim_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 
 # tests/<area>/test_<name>.cpp becomes one executable labelled <area>; a name ending in

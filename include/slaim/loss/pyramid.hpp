@@ -1,0 +1,50 @@
+#pragma once
+// The Gaussian pyramid of SLAIM's coarse-to-fine loss (SPEC section 4): reduce = 5-tap
+// [1,4,6,4,1]/16 separable blur then every second pixel; depth by the median of the valid
+// values of each 5x5 window. A loss pixel at level l covers a (2^(l+2)-3)^2 patch at level 0.
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "slaim/slam/frame.hpp"
+
+namespace slaim::loss {
+
+uint32_t receptive_field_side(uint32_t level);
+// The level-0 weights that give a level-l pixel from its patch: the 1-D composition of the
+// 5-tap kernel through l reductions (length receptive_field_side(level)); the 2-D weights are
+// its outer product.
+std::vector<double> composed_kernel(uint32_t level);
+
+struct ImageLevel {
+  uint32_t width = 0, height = 0;
+  std::vector<float> rgb;    // 3 per pixel, 0..1
+  std::vector<float> depth;  // metres, 0 invalid
+};
+
+// Ground-truth pyramid of a frame, levels 0..max_level. Colour reduce uses reflect-101
+// borders like cv::pyrDown; depth windows are clipped to the image.
+std::vector<ImageLevel> build_pyramid(const Frame& frame, uint32_t max_level);
+ImageLevel reduce_level(const ImageLevel& level);
+// Lower median of the valid (> 0) values; 0 when none is valid. The same rule the GPU uses.
+float median_of_valid(std::vector<float> values, int* chosen_index = nullptr);
+
+// A batch of loss pixels at one pyramid level: each one's level-0 receptive field as rays.
+struct PatchBatch {
+  uint32_t level = 0;
+  uint32_t side = 1;
+  std::vector<float> requests;  // per ray: u, v (level-0 pixel, centres at integers as in OpenCV intrinsics), slot bits, depth
+  std::vector<float> targets;   // per patch: r, g, b, depth at level l
+  std::vector<std::array<uint32_t, 2>> slot_ranges;  // rays [begin, end) of each slot
+  uint32_t valid_depth_patches = 0;
+  uint32_t valid_depth_rays = 0;
+  uint32_t ray_count() const { return static_cast<uint32_t>(requests.size() / 4); }
+  uint32_t patch_count() const { return static_cast<uint32_t>(targets.size() / 4); }
+};
+
+// Draws `patches_per_slot[s]` loss pixels uniformly among the level-l pixels whose receptive
+// field lies inside the image, for each frame slot s, and appends their rays slot by slot.
+PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyramids, uint32_t level,
+                          const std::vector<uint32_t>& patches_per_slot, std::mt19937& rng);
+
+}  // namespace slaim::loss

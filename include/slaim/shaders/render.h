@@ -1,0 +1,107 @@
+#ifndef SLAIM_SHADERS_RENDER_H
+#define SLAIM_SHADERS_RENDER_H
+#include "interface.h"
+
+SLAIM_SHADER_NAMESPACE_BEGIN
+
+// Layouts in buffers (all std430, whole vec4s):
+//   RayRequest   vec4 (u, v, frame slot as float bits, measured depth or 0)
+//   PoseState    6 x vec4 per slot: rows of [R | t], then rows of the left Jacobian J_l(omega)
+//   RayState     2 x vec4 per ray: (origin_u.xyz, z_near), (direction_u.xyz, z_far), where the
+//                unit-cube point at depth z (metres along the camera axis) is origin_u + z*direction_u
+//   Sample       vec4 (unit-cube xyz, z)
+
+// pose_compose.comp: 0 base poses (3 vec4 rows [R0|t0]), 1 offsets (6 floats: omega, tau),
+// 2 pose states.
+struct PoseComposePush {
+  uint slot_count;
+};
+SLAIM_CHECK_PUSH(PoseComposePush)
+
+// render_rays.comp: 0 requests, 1 pose states, 2 ray states.
+struct RaysPush {
+  uint ray_count;
+  float fx, fy, cx, cy;
+  float box_min_x, box_min_y, box_min_z;
+  float inverse_side;  // unit-cube units per metre
+  float z_near, z_far;  // metres along the camera axis
+};
+SLAIM_CHECK_PUSH(RaysPush)
+
+// march.comp (variants march_count, march_write): 0 ray states, 1 occupancy bits,
+// 2 counts (count) or offsets (write), 3 samples (write only).
+struct MarchPush {
+  uint ray_count;
+  uint max_samples;
+  uint grid_resolution;
+  float step;  // unit-cube length between samples
+};
+SLAIM_CHECK_PUSH(MarchPush)
+
+// composite_forward.comp: 0 ray states, 1 offsets (ray_count + 1), 2 density, 3 rgb,
+// 4 samples, 5 per-sample weights, 6 per-ray colour (rgb, opacity), 7 requests,
+// 8 per-ray depth cells (depth, ray index as float bits, 1 if measured depth is valid, used samples).
+struct CompositePush {
+  uint ray_count;
+  float step;
+  float transmittance_floor;
+};
+SLAIM_CHECK_PUSH(CompositePush)
+
+// depth_reduce.comp: one Gaussian-pyramid level of rendered depth by the median rule over
+// the valid cells of each 5x5 window, stride 2. 0 input cells, 1 output cells (both depth cells,
+// patch-major, side_in^2 and side_out^2 per patch).
+struct DepthReducePush {
+  uint patch_count;
+  uint side_in;
+  uint side_out;
+};
+SLAIM_CHECK_PUSH(DepthReducePush)
+
+// patch_loss.comp: 0 patch targets (vec4 rgb, depth), 1 reduce weights (side^2, patch-local
+// row-major), 2 per-ray colour, 3 reduced depth cells (one per patch), 4 per-patch losses (rgb, depth,
+// reduced r, g) 5 per-patch reduced colour (vec4).
+// patch_backward.comp: 0 patch targets, 1 reduce weights, 2 reduced colour, 3 reduced depth cells,
+// 4 per-ray grad colour (vec4), 5 per-ray grad depth.
+struct PatchPush {
+  uint patch_count;
+  uint side;          // receptive field side at level 0
+  float rgb_scale;    // 1 / patches
+  float depth_scale;  // lambda_d / patches with valid depth
+};
+SLAIM_CHECK_PUSH(PatchPush)
+
+// composite_backward.comp: 0 offsets, 1 density, 2 rgb, 3 samples, 4 weights, 5 requests,
+// 6 grad colour, 7 grad depth, 8 grad density, 9 grad rgb (vec4), 10 per-ray KL loss.
+struct CompositeBackwardPush {
+  uint ray_count;
+  float step;
+  float kl_scale;   // lambda_KL / rays with valid depth
+  uint target;      // 0 none, 1 sech2, 2 gaussian
+  float sharpness;  // S
+  float sigma;      // sigma_d (metres)
+  float integral_a, integral_b;
+  float log_epsilon;
+  float support;    // target is zero beyond support * sigma from its centre
+  float transmittance_floor;
+};
+SLAIM_CHECK_PUSH(CompositeBackwardPush)
+
+// pose_ray_gradients.comp: 0 ray states, 1 offsets, 2 samples, 3 position gradients (vec4),
+// 4 per-ray pose gradients (2 vec4: left rotation, translation).
+struct PoseRayPush {
+  uint ray_count;
+  float inverse_side;
+};
+SLAIM_CHECK_PUSH(PoseRayPush)
+
+// pose_reduce.comp: 0 per-ray pose gradients, 1 slot ray ranges (uvec2), 2 pose states,
+// 3 offset gradients (6 floats per slot, accumulated).
+struct PoseReducePush {
+  uint slot_count;
+};
+SLAIM_CHECK_PUSH(PoseReducePush)
+
+SLAIM_SHADER_NAMESPACE_END
+
+#endif

@@ -1,0 +1,43 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Volume rendering of each ray's samples: alpha = 1 - exp(-sigma dt), w = alpha T; colour
+// and depth are the w-weighted sums; stops once T falls below the floor.
+#include "common.glsl"
+#include "render.h"
+
+layout(push_constant) uniform Push { CompositePush p; };
+layout(std430, binding = 0) readonly buffer Rays { vec4 rays[]; };
+layout(std430, binding = 1) readonly buffer Offsets { uint offsets[]; };
+layout(std430, binding = 2) readonly buffer Density { float density[]; };
+layout(std430, binding = 3) readonly buffer Colour { vec4 rgb[]; };
+layout(std430, binding = 4) readonly buffer Samples { vec4 samples[]; };
+layout(std430, binding = 5) writeonly buffer Weights { float weights[]; };
+layout(std430, binding = 6) writeonly buffer RayColour { vec4 ray_colour[]; };
+layout(std430, binding = 7) readonly buffer Requests { vec4 requests[]; };
+layout(std430, binding = 8) writeonly buffer DepthCells { vec4 depth_cells[]; };
+
+void main() {
+  uint ray = slaim_global_index();
+  if (ray >= p.ray_count) return;
+  uint begin = offsets[ray], end = offsets[ray + 1];
+  float transmittance = 1.0;
+  vec3 colour = vec3(0.0);
+  float depth = 0.0;
+  uint used = 0;
+  for (uint k = begin; k < end; ++k) {
+    if (transmittance < p.transmittance_floor) {
+      weights[k] = 0.0;
+      continue;
+    }
+    float keep = exp(-density[k] * p.step);
+    float w = (1.0 - keep) * transmittance;
+    weights[k] = w;
+    colour += w * rgb[k].rgb;
+    depth += w * samples[k].w;
+    transmittance *= keep;
+    ++used;
+  }
+  ray_colour[ray] = vec4(colour, 1.0 - transmittance);
+  float valid = requests[ray].w > 0.0 ? 1.0 : 0.0;
+  depth_cells[ray] = vec4(depth, uintBitsToFloat(ray), valid, float(used));
+}

@@ -1,0 +1,51 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+//! variant patch_loss
+//! variant patch_backward -DBACKWARD
+// The loss at pyramid level l: each patch's level-0 rays reduced to one pixel (colour by the
+// composed 5-tap kernel, depth by the median chain of depth_reduce), compared with the
+// frame's level-l ground truth. Backward sends the gradient through the same weights.
+#include "common.glsl"
+#include "render.h"
+
+layout(push_constant) uniform Push { PatchPush p; };
+layout(std430, binding = 0) readonly buffer Targets { vec4 targets[]; };
+layout(std430, binding = 1) readonly buffer ReduceWeights { float reduce_weights[]; };
+#ifndef BACKWARD
+layout(std430, binding = 2) readonly buffer RayColour { vec4 ray_colour[]; };
+layout(std430, binding = 3) readonly buffer Reduced { vec4 reduced_depth[]; };
+layout(std430, binding = 4) writeonly buffer Losses { vec4 losses[]; };
+layout(std430, binding = 5) writeonly buffer ReducedColour { vec4 reduced_colour[]; };
+#else
+layout(std430, binding = 2) readonly buffer ReducedColour { vec4 reduced_colour[]; };
+layout(std430, binding = 3) readonly buffer Reduced { vec4 reduced_depth[]; };
+layout(std430, binding = 4) writeonly buffer GradColour { vec4 grad_colour[]; };
+layout(std430, binding = 5) writeonly buffer GradDepth { float grad_depth[]; };
+#endif
+
+void main() {
+  uint per_patch = p.side * p.side;
+#ifndef BACKWARD
+  uint patch_index = slaim_global_index();
+  if (patch_index >= p.patch_count) return;
+  vec3 colour = vec3(0.0);
+  for (uint k = 0; k < per_patch; ++k) colour += reduce_weights[k] * ray_colour[patch_index * per_patch + k].rgb;
+  vec4 target = targets[patch_index];
+  vec3 diff = colour - target.rgb;
+  vec4 depth = reduced_depth[patch_index];
+  float depth_loss = (depth.z > 0.0 && target.w > 0.0) ? abs(depth.x - target.w) * p.depth_scale : 0.0;
+  losses[patch_index] = vec4(dot(diff, diff) * p.rgb_scale, depth_loss, 0.0, 0.0);
+  reduced_colour[patch_index] = vec4(colour, 0.0);
+#else
+  uint ray = slaim_global_index();
+  if (ray >= p.patch_count * per_patch) return;
+  uint patch_index = ray / per_patch;
+  vec4 target = targets[patch_index];
+  vec3 diff = reduced_colour[patch_index].rgb - target.rgb;
+  grad_colour[ray] = vec4(2.0 * p.rgb_scale * reduce_weights[ray % per_patch] * diff, 0.0);
+  vec4 depth = reduced_depth[patch_index];
+  bool chosen = depth.z > 0.0 && target.w > 0.0 && floatBitsToUint(depth.y) == ray;
+  float residual = depth.x - target.w;
+  grad_depth[ray] = chosen && residual != 0.0 ? sign(residual) * p.depth_scale : 0.0;
+#endif
+}

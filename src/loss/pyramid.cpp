@@ -1,0 +1,133 @@
+#include "slaim/loss/pyramid.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cstring>
+#include <stdexcept>
+
+namespace slaim::loss {
+namespace {
+constexpr double kTaps[5] = {1 / 16.0, 4 / 16.0, 6 / 16.0, 4 / 16.0, 1 / 16.0};
+
+int reflect101(int i, int n) {
+  if (n == 1) return 0;
+  while (i < 0 || i >= n) i = i < 0 ? -i : 2 * n - 2 - i;
+  return i;
+}
+}  // namespace
+
+uint32_t receptive_field_side(uint32_t level) { return (1u << (level + 2)) - 3; }
+
+std::vector<double> composed_kernel(uint32_t level) {
+  std::vector<double> weights{1.0};
+  for (uint32_t l = 0; l < level; ++l) {
+    // One more reduction below: each current tap at position i spreads over 2i-2..2i+2.
+    std::vector<double> finer(2 * weights.size() + 3, 0.0);
+    for (size_t i = 0; i < weights.size(); ++i)
+      for (int t = 0; t < 5; ++t) finer[2 * i + t] += weights[i] * kTaps[t];
+    weights = std::move(finer);
+  }
+  return weights;
+}
+
+float median_of_valid(std::vector<float> values, int* chosen_index) {
+  std::vector<std::pair<float, int>> valid;
+  for (size_t i = 0; i < values.size(); ++i)
+    if (values[i] > 0.0f) valid.emplace_back(values[i], static_cast<int>(i));
+  if (valid.empty()) {
+    if (chosen_index) *chosen_index = -1;
+    return 0.0f;
+  }
+  std::stable_sort(valid.begin(), valid.end(), [](auto& a, auto& b) { return a.first < b.first; });
+  const auto& m = valid[(valid.size() - 1) / 2];
+  if (chosen_index) *chosen_index = m.second;
+  return m.first;
+}
+
+ImageLevel reduce_level(const ImageLevel& in) {
+  ImageLevel out;
+  out.width = (in.width + 1) / 2;
+  out.height = (in.height + 1) / 2;
+  out.rgb.assign(size_t(out.width) * out.height * 3, 0.0f);
+  out.depth.assign(size_t(out.width) * out.height, 0.0f);
+  int w = static_cast<int>(in.width), h = static_cast<int>(in.height);
+  std::vector<float> window;
+  for (uint32_t y = 0; y < out.height; ++y) {
+    for (uint32_t x = 0; x < out.width; ++x) {
+      double c[3] = {0, 0, 0};
+      window.clear();
+      for (int i = 0; i < 5; ++i) {
+        for (int j = 0; j < 5; ++j) {
+          int sy = 2 * int(y) + i - 2, sx = 2 * int(x) + j - 2;
+          int ry = reflect101(sy, h), rx = reflect101(sx, w);
+          double k = kTaps[i] * kTaps[j];
+          for (int ch = 0; ch < 3; ++ch) c[ch] += k * in.rgb[(size_t(ry) * w + rx) * 3 + ch];
+          if (sy >= 0 && sy < h && sx >= 0 && sx < w) window.push_back(in.depth[size_t(sy) * w + sx]);
+        }
+      }
+      size_t o = size_t(y) * out.width + x;
+      for (int ch = 0; ch < 3; ++ch) out.rgb[o * 3 + ch] = static_cast<float>(c[ch]);
+      out.depth[o] = median_of_valid(window);
+    }
+  }
+  return out;
+}
+
+std::vector<ImageLevel> build_pyramid(const Frame& frame, uint32_t max_level) {
+  const Intrinsics& k = frame.intrinsics;
+  size_t pixels = size_t(k.width) * k.height;
+  if (frame.rgb.size() != pixels * 3 || frame.depth.size() != pixels)
+    throw std::invalid_argument("frame " + std::to_string(frame.index) + " has images of the wrong size");
+  std::vector<ImageLevel> levels(1);
+  levels[0].width = k.width;
+  levels[0].height = k.height;
+  levels[0].rgb.resize(pixels * 3);
+  for (size_t i = 0; i < pixels * 3; ++i) levels[0].rgb[i] = frame.rgb[i] / 255.0f;
+  levels[0].depth = frame.depth;
+  for (uint32_t l = 1; l <= max_level; ++l) levels.push_back(reduce_level(levels.back()));
+  return levels;
+}
+
+PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyramids, uint32_t level,
+                          const std::vector<uint32_t>& patches_per_slot, std::mt19937& rng) {
+  PatchBatch batch;
+  batch.level = level;
+  batch.side = receptive_field_side(level);
+  const int half = static_cast<int>(batch.side / 2), stride = 1 << level;
+  for (size_t slot = 0; slot < pyramids.size(); ++slot) {
+    const auto& pyramid = *pyramids[slot];
+    if (pyramid.size() <= level) throw std::invalid_argument("pyramid has too few levels");
+    const ImageLevel& base = pyramid[0];
+    const ImageLevel& target = pyramid[level];
+    // Level-l pixel x has its level-0 centre at stride * x; its field must fit the image.
+    int x_min = (half + stride - 1) / stride, y_min = x_min;
+    int x_max = (int(base.width) - 1 - half) / stride, y_max = (int(base.height) - 1 - half) / stride;
+    x_max = std::min(x_max, int(target.width) - 1);
+    y_max = std::min(y_max, int(target.height) - 1);
+    if (x_max < x_min || y_max < y_min) throw std::invalid_argument("image too small for pyramid level " + std::to_string(level));
+    std::uniform_int_distribution<int> px(x_min, x_max), py(y_min, y_max);
+    uint32_t begin = batch.ray_count();
+    uint32_t slot_bits = static_cast<uint32_t>(slot);
+    float slot_float;
+    std::memcpy(&slot_float, &slot_bits, 4);
+    for (uint32_t n = 0; n < patches_per_slot[slot]; ++n) {
+      int x = px(rng), y = py(rng);
+      size_t t = size_t(y) * target.width + x;
+      float depth = target.depth[t];
+      batch.targets.insert(batch.targets.end(), {target.rgb[3 * t], target.rgb[3 * t + 1], target.rgb[3 * t + 2], depth});
+      if (depth > 0) ++batch.valid_depth_patches;
+      for (int i = -half; i <= half; ++i) {
+        for (int j = -half; j <= half; ++j) {
+          int u = stride * x + j, v = stride * y + i;
+          float d = base.depth[size_t(v) * base.width + u];
+          if (d > 0) ++batch.valid_depth_rays;
+          batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});
+        }
+      }
+    }
+    batch.slot_ranges.push_back({begin, batch.ray_count()});
+  }
+  return batch;
+}
+
+}  // namespace slaim::loss
