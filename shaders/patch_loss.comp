@@ -14,8 +14,9 @@ layout(std430, binding = 1) readonly buffer ReduceWeights { float reduce_weights
 #ifndef BACKWARD
 layout(std430, binding = 2) readonly buffer RayColour { vec4 ray_colour[]; };
 layout(std430, binding = 3) readonly buffer Reduced { vec4 reduced_depth[]; };
-layout(std430, binding = 4) writeonly buffer Losses { vec4 losses[]; };
-layout(std430, binding = 5) writeonly buffer ReducedColour { vec4 reduced_colour[]; };
+layout(std430, binding = 4) writeonly buffer RgbLosses { float rgb_losses[]; };
+layout(std430, binding = 5) writeonly buffer DepthLosses { float depth_losses[]; };
+layout(std430, binding = 6) writeonly buffer ReducedColour { vec4 reduced_colour[]; };
 #else
 layout(std430, binding = 2) readonly buffer ReducedColour { vec4 reduced_colour[]; };
 layout(std430, binding = 3) readonly buffer Reduced { vec4 reduced_depth[]; };
@@ -34,7 +35,8 @@ void main() {
   vec3 diff = colour - target.rgb;
   vec4 depth = reduced_depth[patch_index];
   float depth_loss = (depth.z > 0.0 && target.w > 0.0) ? abs(depth.x - target.w) * p.depth_scale : 0.0;
-  losses[patch_index] = vec4(dot(diff, diff) * p.rgb_scale, depth_loss, 0.0, 0.0);
+  rgb_losses[patch_index] = dot(diff, diff) * p.rgb_scale;
+  depth_losses[patch_index] = depth_loss;
   reduced_colour[patch_index] = vec4(colour, 0.0);
 #else
   uint ray = slaim_global_index();

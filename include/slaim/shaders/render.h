@@ -59,8 +59,8 @@ struct DepthReducePush {
 SLAIM_CHECK_PUSH(DepthReducePush)
 
 // patch_loss.comp: 0 patch targets (vec4 rgb, depth), 1 reduce weights (side^2, patch-local
-// row-major), 2 per-ray colour, 3 reduced depth cells (one per patch), 4 per-patch losses (rgb, depth,
-// reduced r, g) 5 per-patch reduced colour (vec4).
+// row-major), 2 per-ray colour, 3 reduced depth cells (one per patch), 4 per-patch colour loss,
+// 5 per-patch depth loss, 6 per-patch reduced colour (vec4).
 // patch_backward.comp: 0 patch targets, 1 reduce weights, 2 reduced colour, 3 reduced depth cells,
 // 4 per-ray grad colour (vec4), 5 per-ray grad depth.
 struct PatchPush {

@@ -1,0 +1,145 @@
+#pragma once
+// Everything between a batch of pixels with their camera poses and a scalar loss, on the GPU
+// (SPEC sections 2-4). The field is evaluated by the caller between the phases, so the
+// renderer works with any field that reads sample positions and writes density and colour.
+#include <Eigen/Geometry>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "slaim/gpu/buffer.hpp"
+#include "slaim/gpu/primitives.hpp"
+#include "slaim/gpu/recorder.hpp"
+#include "slaim/loss/pyramid.hpp"
+#include "slaim/loss/termination_target.hpp"
+#include "slaim/slam/frame.hpp"
+
+namespace slaim::render {
+
+// Axis-aligned scene bounds in metres, mapped to the unit cube with one scale for all axes
+// (the longest side) so that densities stay isotropic.
+struct SceneBox {
+  Eigen::Vector3d minimum = Eigen::Vector3d::Constant(-1.0);
+  Eigen::Vector3d maximum = Eigen::Vector3d::Constant(1.0);
+  double side() const { return (maximum - minimum).maxCoeff(); }
+  Eigen::Vector3d to_unit(const Eigen::Vector3d& x) const { return (x - minimum) / side(); }
+};
+
+struct RenderOptions {
+  float step = std::sqrt(3.0f) / 1024.0f;  // unit-cube length between samples
+  uint32_t max_samples_per_ray = 128;
+  uint32_t grid_resolution = 128;
+  float transmittance_floor = 1e-4f;
+  float z_near = 0.05f, z_far = 12.0f;  // metres along the camera axis
+};
+
+struct LossOptions {
+  float lambda_depth = 1.0f;
+  float lambda_kl = 10.0f;
+  loss::TerminationTarget target = loss::TerminationTarget::Sech2;
+  double sharpness = 10000.0;  // S
+  double sigma = 0.02;         // sigma_d, metres
+  float log_epsilon = 1e-5f;
+};
+
+struct LossValues {
+  double rgb = 0, depth = 0, kl = 0;
+  double total() const { return rgb + depth + kl; }
+};
+
+// Occupancy over the unit cube as a bitfield. Cells hit by a keyframe's back-projected depth
+// are marked (dilated by a margin); everything else stays empty, so rays sample only near
+// observed surfaces and space no keyframe has seen is never sampled.
+class OccupancyGrid {
+ public:
+  OccupancyGrid(gpu::Context& context, uint32_t resolution);
+  uint32_t resolution() const { return resolution_; }
+  void clear();
+  void fill();
+  void mark_depth(const Frame& frame, const Eigen::Isometry3d& camera_to_world, const SceneBox& box,
+                  uint32_t dilation_cells, uint32_t pixel_stride = 2);
+  void mark_cell(uint32_t x, uint32_t y, uint32_t z);
+  bool occupied(uint32_t x, uint32_t y, uint32_t z) const;
+  size_t occupied_count() const;
+  void upload();
+  const gpu::Buffer& bits() const { return bits_buffer_; }
+  const std::vector<uint32_t>& host_bits() const { return bits_; }
+
+ private:
+  uint32_t resolution_;
+  std::vector<uint32_t> bits_;
+  gpu::Buffer bits_buffer_;
+};
+
+class Renderer {
+ public:
+  Renderer(gpu::Context& context, const RenderOptions& render, const LossOptions& loss, const SceneBox& box,
+           uint32_t max_rays, uint32_t max_slots);
+
+  const RenderOptions& render_options() const { return render_; }
+  const LossOptions& loss_options() const { return loss_; }
+  const SceneBox& box() const { return box_; }
+  uint32_t max_samples() const { return max_rays_ * render_.max_samples_per_ray; }
+
+  // Host side, before recording: the batch (level-0 rays of its patches) and the base poses.
+  void set_batch(const loss::PatchBatch& batch, const Intrinsics& intrinsics);
+  void set_base_pose(uint32_t slot, const Eigen::Isometry3d& camera_to_world);
+
+  // Phase 1: poses (base + offsets), rays, marching with compaction. Afterwards
+  // sample_positions() holds vec4(unit xyz, z) and sample_count() the device-side count.
+  void record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
+                               const OccupancyGrid& occupancy);
+  // Phase 2 (after the field wrote density() and rgb()): compositing, pyramid reduce, losses
+  // and their gradients; fills grad_density() and grad_rgb() for the field's backward pass.
+  void record_loss_and_backward(gpu::Recorder& recorder);
+  // Phase 3 (after the field wrote position_gradients()): adds dL/d(pose offset) of every slot
+  // of the batch into `pose_offset_gradients` (6 floats per slot).
+  void record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients);
+
+  // After submission.
+  LossValues read_losses() const;
+
+  gpu::BufferRange sample_positions() const { return samples_; }
+  gpu::BufferRange sample_count() const;  // one uint32 on the device
+  gpu::BufferRange density() const { return density_; }
+  gpu::BufferRange rgb() const { return rgb_; }
+  gpu::BufferRange grad_density() const { return grad_density_; }
+  gpu::BufferRange grad_rgb() const { return grad_rgb_; }
+  gpu::BufferRange position_gradients() const { return position_grad_; }
+
+  // Where a field (or a test) writes its outputs.
+  gpu::Buffer& density_buffer() { return density_; }
+  gpu::Buffer& rgb_buffer() { return rgb_; }
+  gpu::Buffer& position_gradient_buffer() { return position_grad_; }
+
+  // Device buffers of the last iteration, for tests and diagnostics.
+  const gpu::Buffer& ray_colour_buffer() const { return ray_colour_; }
+  const gpu::Buffer& depth_cell_buffer() const { return depth_cells_; }
+  const gpu::Buffer& offsets_buffer() const { return offsets_; }
+  const gpu::Buffer& rays_buffer() const { return rays_; }
+  const gpu::Buffer& pose_state_buffer() const { return pose_states_; }
+  const gpu::Buffer& weights_buffer() const { return weights_; }
+  uint32_t ray_count() const { return ray_count_; }
+
+ private:
+  gpu::Context& context_;
+  gpu::Primitives primitives_;
+  RenderOptions render_;
+  LossOptions loss_;
+  SceneBox box_;
+  loss::Sech2Target sech2_;
+  uint32_t max_rays_, max_slots_;
+  Intrinsics intrinsics_;
+  uint32_t ray_count_ = 0, patch_count_ = 0, side_ = 1, level_ = 0, slot_count_ = 0;
+  uint32_t valid_depth_patches_ = 0, valid_depth_rays_ = 0;
+
+  gpu::Buffer base_poses_, pose_states_, requests_, targets_, reduce_weights_, slot_ranges_;
+  gpu::Buffer rays_, counts_, offsets_, scan_scratch_, args_;
+  gpu::Buffer samples_, density_, rgb_, weights_, grad_density_, grad_rgb_, position_grad_;
+  gpu::Buffer ray_colour_, depth_cells_, reduce_a_, reduce_b_, patch_losses_, reduced_colour_;
+  gpu::Buffer grad_colour_, grad_depth_, kl_loss_, ray_pose_grad_, loss_sums_, reduce_scratch_;
+  gpu::BufferRange reduced_depth_final_;
+};
+
+}  // namespace slaim::render

@@ -1,0 +1,267 @@
+#include "slaim/render/renderer.hpp"
+
+#include <cstring>
+#include <stdexcept>
+
+#include "slaim/gpu/context.hpp"
+#include "slaim/shaders/render.h"
+
+namespace slaim::render {
+namespace {
+using B = gpu::BindingType;
+constexpr uint32_t kGroup = 64;
+}  // namespace
+
+OccupancyGrid::OccupancyGrid(gpu::Context& context, uint32_t resolution)
+    : resolution_(resolution),
+      bits_((size_t(resolution) * resolution * resolution + 31) / 32, 0u),
+      bits_buffer_(context, bits_.size() * sizeof(uint32_t), "occupancy bits") {
+  upload();
+}
+
+void OccupancyGrid::clear() { std::fill(bits_.begin(), bits_.end(), 0u); }
+void OccupancyGrid::fill() { std::fill(bits_.begin(), bits_.end(), ~0u); }
+
+void OccupancyGrid::mark_cell(uint32_t x, uint32_t y, uint32_t z) {
+  size_t cell = (size_t(z) * resolution_ + y) * resolution_ + x;
+  bits_[cell >> 5] |= 1u << (cell & 31);
+}
+
+bool OccupancyGrid::occupied(uint32_t x, uint32_t y, uint32_t z) const {
+  size_t cell = (size_t(z) * resolution_ + y) * resolution_ + x;
+  return (bits_[cell >> 5] >> (cell & 31)) & 1u;
+}
+
+size_t OccupancyGrid::occupied_count() const {
+  size_t n = 0;
+  for (uint32_t word : bits_) n += std::popcount(word);
+  return n;
+}
+
+void OccupancyGrid::mark_depth(const Frame& frame, const Eigen::Isometry3d& camera_to_world, const SceneBox& box,
+                               uint32_t dilation_cells, uint32_t pixel_stride) {
+  const Intrinsics& k = frame.intrinsics;
+  int r = static_cast<int>(resolution_), dilation = static_cast<int>(dilation_cells);
+  for (uint32_t v = 0; v < k.height; v += pixel_stride) {
+    for (uint32_t u = 0; u < k.width; u += pixel_stride) {
+      float z = frame.depth[size_t(v) * k.width + u];
+      if (!(z > 0)) continue;
+      Eigen::Vector3d camera((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
+      Eigen::Vector3d unit = box.to_unit(camera_to_world * camera) * r;
+      int cx = int(std::floor(unit.x())), cy = int(std::floor(unit.y())), cz = int(std::floor(unit.z()));
+      for (int dz = -dilation; dz <= dilation; ++dz)
+        for (int dy = -dilation; dy <= dilation; ++dy)
+          for (int dx = -dilation; dx <= dilation; ++dx) {
+            int x = cx + dx, y = cy + dy, w = cz + dz;
+            if (x >= 0 && y >= 0 && w >= 0 && x < r && y < r && w < r) mark_cell(x, y, w);
+          }
+    }
+  }
+}
+
+void OccupancyGrid::upload() { bits_buffer_.upload(bits_); }
+
+Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const LossOptions& loss, const SceneBox& box,
+                   uint32_t max_rays, uint32_t max_slots)
+    : context_(context),
+      primitives_(context),
+      render_(render),
+      loss_(loss),
+      box_(box),
+      sech2_(loss.sharpness, loss.sigma),
+      max_rays_(max_rays),
+      max_slots_(max_slots) {
+  if (max_rays == 0 || max_slots == 0) throw std::invalid_argument("renderer needs at least one ray and one slot");
+  uint64_t samples = uint64_t(max_rays) * render.max_samples_per_ray;
+  uint64_t largest = samples * 16;
+  if (largest > context.caps().max_storage_buffer_range)
+    throw std::invalid_argument("a batch of " + std::to_string(max_rays) + " rays x " +
+                                std::to_string(render.max_samples_per_ray) +
+                                " samples exceeds the device's storage-buffer range; lower max_samples_per_ray");
+  auto make = [&](uint64_t bytes, const char* name) { return gpu::Buffer(context, std::max<uint64_t>(bytes, 16), name); };
+  base_poses_ = make(max_slots * 48ull, "base poses");
+  pose_states_ = make(max_slots * 96ull, "pose states");
+  requests_ = make(max_rays * 16ull, "ray requests");
+  targets_ = make(max_rays * 16ull, "patch targets");
+  reduce_weights_ = make(max_rays * 4ull, "pyramid weights");
+  slot_ranges_ = make(max_slots * 8ull, "slot ray ranges");
+  rays_ = make(max_rays * 32ull, "rays");
+  counts_ = make((max_rays + 1) * 4ull, "sample counts");
+  offsets_ = make((max_rays + 1) * 4ull, "sample offsets");
+  scan_scratch_ = make(gpu::Primitives::scan_scratch_bytes(max_rays + 1), "scan scratch");
+  args_ = make(16, "march args");
+  samples_ = make(samples * 16, "samples");
+  density_ = make(samples * 4, "density");
+  rgb_ = make(samples * 16, "rgb");
+  weights_ = make(samples * 4, "weights");
+  grad_density_ = make(samples * 4, "grad density");
+  grad_rgb_ = make(samples * 16, "grad rgb");
+  position_grad_ = make(samples * 16, "position gradients");
+  ray_colour_ = make(max_rays * 16ull, "ray colour");
+  depth_cells_ = make(max_rays * 16ull, "depth cells");
+  reduce_a_ = make(max_rays * 16ull, "depth reduce a");
+  reduce_b_ = make(max_rays * 16ull, "depth reduce b");
+  patch_losses_ = make(max_rays * 8ull, "patch losses");
+  reduced_colour_ = make(max_rays * 16ull, "reduced colour");
+  grad_colour_ = make(max_rays * 16ull, "grad colour");
+  grad_depth_ = make(max_rays * 4ull, "grad depth");
+  kl_loss_ = make(max_rays * 4ull, "kl loss");
+  ray_pose_grad_ = make(max_rays * 32ull, "ray pose gradients");
+  loss_sums_ = make(3 * gpu::kBindingAlignment, "loss sums");
+  reduce_scratch_ = make(gpu::Primitives::reduce_scratch_bytes(max_rays), "loss reduce scratch");
+}
+
+gpu::BufferRange Renderer::sample_count() const { return offsets_.range(uint64_t(ray_count_) * 4, 4); }
+
+void Renderer::set_base_pose(uint32_t slot, const Eigen::Isometry3d& camera_to_world) {
+  if (slot >= max_slots_) throw std::out_of_range("pose slot " + std::to_string(slot) + " out of range");
+  float rows[12];
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) rows[4 * i + j] = static_cast<float>(camera_to_world.linear()(i, j));
+    rows[4 * i + 3] = static_cast<float>(camera_to_world.translation()(i));
+  }
+  base_poses_.upload(rows, sizeof(rows), slot * sizeof(rows));
+}
+
+void Renderer::set_batch(const loss::PatchBatch& batch, const Intrinsics& intrinsics) {
+  if (batch.ray_count() == 0) throw std::invalid_argument("empty ray batch");
+  if (batch.ray_count() > max_rays_)
+    throw std::invalid_argument("batch of " + std::to_string(batch.ray_count()) + " rays exceeds the renderer's " +
+                                std::to_string(max_rays_));
+  if (batch.slot_ranges.size() > max_slots_) throw std::invalid_argument("batch uses more frame slots than allocated");
+  intrinsics_ = intrinsics;
+  ray_count_ = batch.ray_count();
+  patch_count_ = batch.patch_count();
+  side_ = batch.side;
+  level_ = batch.level;
+  slot_count_ = static_cast<uint32_t>(batch.slot_ranges.size());
+  valid_depth_patches_ = batch.valid_depth_patches;
+  valid_depth_rays_ = batch.valid_depth_rays;
+  requests_.upload(batch.requests);
+  targets_.upload(batch.targets);
+  std::vector<double> kernel = loss::composed_kernel(level_);
+  // The composed kernel is separable; entry (i, j) multiplies row i, column j of the patch.
+  std::vector<float> ordered(side_ * side_);
+  for (uint32_t i = 0; i < side_; ++i)
+    for (uint32_t j = 0; j < side_; ++j) ordered[i * side_ + j] = static_cast<float>(kernel[i] * kernel[j]);
+  reduce_weights_.upload(ordered);
+  std::vector<uint32_t> ranges;
+  for (const auto& r : batch.slot_ranges) ranges.insert(ranges.end(), {r[0], r[1]});
+  slot_ranges_.upload(ranges);
+}
+
+void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
+                                       const OccupancyGrid& occupancy) {
+  if (occupancy.resolution() != render_.grid_resolution)
+    throw std::invalid_argument("occupancy grid resolution differs from the renderer's");
+  const auto& compose = context_.kernel({"pose_compose", {B::Storage, B::Storage, B::Storage},
+                                         sizeof(shaders::PoseComposePush), kGroup});
+  recorder.dispatch_items(compose, {base_poses_, pose_offsets, pose_states_}, shaders::PoseComposePush{max_slots_},
+                          max_slots_);
+  const auto& rays = context_.kernel({"render_rays", {B::Storage, B::Storage, B::Storage}, sizeof(shaders::RaysPush), kGroup});
+  double inverse_side = 1.0 / box_.side();
+  shaders::RaysPush ray_push{ray_count_,
+                             float(intrinsics_.fx), float(intrinsics_.fy), float(intrinsics_.cx), float(intrinsics_.cy),
+                             float(box_.minimum.x()), float(box_.minimum.y()), float(box_.minimum.z()),
+                             float(inverse_side), render_.z_near, render_.z_far};
+  recorder.dispatch_items(rays, {requests_, pose_states_, rays_}, ray_push, ray_count_);
+
+  shaders::MarchPush march{ray_count_, render_.max_samples_per_ray, render_.grid_resolution, render_.step};
+  const auto& count = context_.kernel({"march_count", {B::Storage, B::Storage, B::Storage}, sizeof(march), kGroup});
+  const auto& write =
+      context_.kernel({"march_write", {B::Storage, B::Storage, B::Storage, B::Storage}, sizeof(march), kGroup});
+  recorder.fill(counts_.range(0, (ray_count_ + 1) * 4ull), 0u);
+  recorder.dispatch_items(count, {rays_, occupancy.bits(), counts_}, march, ray_count_);
+  primitives_.exclusive_scan(recorder, counts_, offsets_, ray_count_ + 1, scan_scratch_);
+  recorder.dispatch_items(write, {rays_, occupancy.bits(), offsets_, samples_}, march, ray_count_);
+}
+
+void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
+  shaders::CompositePush composite{ray_count_, render_.step, render_.transmittance_floor};
+  const auto& forward = context_.kernel({"composite_forward",
+                                         {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
+                                          B::Storage, B::Storage, B::Storage},
+                                         sizeof(composite), kGroup});
+  recorder.dispatch_items(forward,
+                          {rays_, offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_},
+                          composite, ray_count_);
+
+  // Depth pyramid: level-0 cells -> ... -> one cell per patch.
+  const auto& depth_reduce = context_.kernel({"depth_reduce", {B::Storage, B::Storage}, sizeof(shaders::DepthReducePush), kGroup});
+  const gpu::Buffer* input = &depth_cells_;
+  const gpu::Buffer* outputs[2] = {&reduce_a_, &reduce_b_};
+  uint32_t side = side_;
+  for (uint32_t l = 0; l < level_; ++l) {
+    uint32_t side_out = (side - 5) / 2 + 1;
+    const gpu::Buffer* output = outputs[l % 2];
+    shaders::DepthReducePush push{patch_count_, side, side_out};
+    recorder.dispatch_items(depth_reduce, {*input, *output}, push, uint64_t(patch_count_) * side_out * side_out);
+    input = output;
+    side = side_out;
+  }
+  reduced_depth_final_ = input->range();
+
+  shaders::PatchPush patch{patch_count_, side_, 1.0f / patch_count_,
+                           valid_depth_patches_ ? loss_.lambda_depth / valid_depth_patches_ : 0.0f};
+  gpu::BufferRange rgb_losses = patch_losses_.range(0, patch_count_ * 4ull);
+  gpu::BufferRange depth_losses = patch_losses_.range(gpu::align_binding(max_rays_ * 4ull), patch_count_ * 4ull);
+  const auto& patch_loss = context_.kernel({"patch_loss",
+                                            {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+                                            sizeof(patch), kGroup});
+  recorder.dispatch_items(patch_loss,
+                          {targets_, reduce_weights_, ray_colour_, reduced_depth_final_, rgb_losses, depth_losses, reduced_colour_},
+                          patch, patch_count_);
+  const auto& patch_backward = context_.kernel({"patch_backward",
+                                                {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+                                                sizeof(patch), kGroup});
+  recorder.dispatch_items(patch_backward,
+                          {targets_, reduce_weights_, reduced_colour_, reduced_depth_final_, grad_colour_, grad_depth_},
+                          patch, ray_count_);
+
+  uint32_t target = loss_.target == loss::TerminationTarget::Sech2 ? 1u
+                    : loss_.target == loss::TerminationTarget::Gaussian ? 2u
+                                                                        : 0u;
+  shaders::CompositeBackwardPush backward{ray_count_,
+                                          render_.step,
+                                          valid_depth_rays_ ? loss_.lambda_kl / valid_depth_rays_ : 0.0f,
+                                          target,
+                                          float(loss_.sharpness),
+                                          float(loss_.sigma),
+                                          float(sech2_.integral_a()),
+                                          float(sech2_.integral_b()),
+                                          loss_.log_epsilon,
+                                          float(loss::Sech2Target::kSupport),
+                                          render_.transmittance_floor};
+  const auto& composite_backward = context_.kernel({"composite_backward",
+                                                    {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
+                                                     B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+                                                    sizeof(backward), kGroup});
+  recorder.dispatch_items(composite_backward,
+                          {offsets_, density_, rgb_, samples_, weights_, requests_, grad_colour_, grad_depth_,
+                           grad_density_, grad_rgb_, kl_loss_},
+                          backward, ray_count_);
+
+  const VkDeviceSize a = gpu::kBindingAlignment;
+  primitives_.reduce_sum(recorder, rgb_losses, patch_count_, loss_sums_.range(0, 4), reduce_scratch_);
+  primitives_.reduce_sum(recorder, depth_losses, patch_count_, loss_sums_.range(a, 4), reduce_scratch_);
+  primitives_.reduce_sum(recorder, kl_loss_, ray_count_, loss_sums_.range(2 * a, 4), reduce_scratch_);
+}
+
+void Renderer::record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients) {
+  const auto& per_ray = context_.kernel({"pose_ray_gradients", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+                                         sizeof(shaders::PoseRayPush), kGroup});
+  recorder.dispatch_items(per_ray, {rays_, offsets_, samples_, position_grad_, ray_pose_grad_},
+                          shaders::PoseRayPush{ray_count_, float(1.0 / box_.side())}, ray_count_);
+  const auto& reduce = context_.kernel({"pose_reduce", {B::Storage, B::Storage, B::Storage, B::Storage},
+                                        sizeof(shaders::PoseReducePush), kGroup});
+  recorder.dispatch(reduce, {ray_pose_grad_, slot_ranges_, pose_states_, pose_offset_gradients},
+                    shaders::PoseReducePush{slot_count_}, slot_count_);
+}
+
+LossValues Renderer::read_losses() const {
+  const VkDeviceSize a = gpu::kBindingAlignment / 4;
+  auto sums = loss_sums_.download<float>();
+  return {sums[0], sums[a], sums[2 * a]};
+}
+
+}  // namespace slaim::render

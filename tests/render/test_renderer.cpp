@@ -1,0 +1,328 @@
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <random>
+
+#include "slaim/render/reference.hpp"
+#include "slaim/render/renderer.hpp"
+#include "support/gpu_test.hpp"
+
+namespace slaim::render {
+namespace {
+
+using test::GpuTest;
+
+struct Scene {
+  Intrinsics intrinsics{48, 40, 40.0, 40.0, 23.5, 19.5};
+  SceneBox box;  // [-1, 1]^3
+  Frame frame;
+  std::vector<loss::ImageLevel> pyramid;
+  Scene(uint32_t seed) {
+    frame.intrinsics = intrinsics;
+    std::mt19937 rng(seed);
+    frame.rgb.resize(48 * 40 * 3);
+    for (auto& c : frame.rgb) c = rng() % 256;
+    frame.depth.resize(48 * 40);
+    for (auto& d : frame.depth) d = rng() % 9 == 0 ? 0.0f : 0.12f + (rng() % 1000) * 1e-4f;
+    pyramid = loss::build_pyramid(frame, 2);
+  }
+};
+
+RenderOptions small_render() {
+  RenderOptions o;
+  o.max_samples_per_ray = 48;
+  o.grid_resolution = 32;
+  return o;
+}
+
+Eigen::Matrix3d hat(const Eigen::Vector3d& w) {
+  Eigen::Matrix3d m;
+  m << 0, -w.z(), w.y(), w.z(), 0, -w.x(), -w.y(), w.x(), 0;
+  return m;
+}
+
+Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w) {
+  double t = w.norm();
+  return t < 1e-12 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(t, w / t).toRotationMatrix();
+}
+
+// Everything a test needs to run phase 1 with a known pose and a full occupancy grid.
+struct Harness {
+  Scene scene{1};
+  RenderOptions render = small_render();
+  LossOptions loss;
+  Renderer renderer;
+  OccupancyGrid occupancy;
+  gpu::Buffer offsets, offset_grads;
+  loss::PatchBatch batch;
+  Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
+  std::vector<float> pose_offsets{0.02f, -0.03f, 0.01f, 0.05f, -0.02f, 0.03f};
+
+  Harness(gpu::Context& ctx, uint32_t level, uint32_t patches, LossOptions loss_options = {})
+      : loss(loss_options),
+        renderer(ctx, render, loss, scene.box, 2048, 2),
+        occupancy(ctx, render.grid_resolution),
+        offsets(ctx, 12 * sizeof(float), "pose offsets"),
+        offset_grads(ctx, 12 * sizeof(float), "pose offset gradients") {
+    std::mt19937 rng(9);
+    batch = loss::sample_patches({&scene.pyramid}, level, {patches}, rng);
+    base.linear() = exp_so3({0.1, -0.2, 0.05});
+    base.translation() = Eigen::Vector3d(0.1, -0.05, -0.2);
+    renderer.set_batch(batch, scene.intrinsics);
+    renderer.set_base_pose(0, base);
+    std::vector<float> all(12, 0.0f);
+    std::copy(pose_offsets.begin(), pose_offsets.end(), all.begin());
+    offsets.upload(all);
+    occupancy.fill();
+    occupancy.upload();
+  }
+  Eigen::Isometry3d effective_pose() const {
+    Eigen::Vector3d omega(pose_offsets[0], pose_offsets[1], pose_offsets[2]);
+    Eigen::Isometry3d pose;
+    pose.linear() = exp_so3(omega) * base.linear();
+    pose.translation() = base.translation() + Eigen::Vector3d(pose_offsets[3], pose_offsets[4], pose_offsets[5]);
+    return pose;
+  }
+  void run_phase1(gpu::Context& ctx) {
+    gpu::Recorder recorder(ctx);
+    recorder.begin();
+    renderer.record_rays_and_samples(recorder, offsets, occupancy);
+    recorder.submit_and_wait();
+  }
+};
+
+TEST_F(GpuTest, PosesComposeAsExpOfOffsetTimesBase) {
+  Harness h(ctx(), 0, 16);
+  h.run_phase1(ctx());
+  auto states = h.renderer.pose_state_buffer().download<float>(0, 24);
+  Eigen::Isometry3d expected = h.effective_pose();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) EXPECT_NEAR(states[4 * i + j], expected.linear()(i, j), 1e-6);
+    EXPECT_NEAR(states[4 * i + 3], expected.translation()(i), 1e-6);
+  }
+  // Left Jacobian: Exp(w + e) ~ Exp(J_l e) Exp(w), checked by differences of Exp.
+  Eigen::Vector3d w(h.pose_offsets[0], h.pose_offsets[1], h.pose_offsets[2]);
+  for (int c = 0; c < 3; ++c) {
+    Eigen::Vector3d e = Eigen::Vector3d::Unit(c) * 1e-6;
+    Eigen::Matrix3d delta = (exp_so3(w + e) * exp_so3(w).transpose() - exp_so3(w - e) * exp_so3(w).transpose()) / 2e-6;
+    Eigen::Vector3d column(delta(2, 1), delta(0, 2), delta(1, 0));
+    for (int r = 0; r < 3; ++r) EXPECT_NEAR(states[12 + 4 * r + c], column(r), 1e-5);
+  }
+}
+
+TEST_F(GpuTest, MarchingMatchesAHostWalkAndCompacts) {
+  Harness h(ctx(), 0, 64);
+  // Carve half of the grid so occupancy matters.
+  h.occupancy.clear();
+  for (uint32_t z = 0; z < 32; ++z)
+    for (uint32_t y = 0; y < 32; ++y)
+      for (uint32_t x = 0; x < 32; ++x)
+        if ((x + y + z) % 3 != 0) h.occupancy.mark_cell(x, y, z);
+  h.occupancy.upload();
+  h.run_phase1(ctx());
+  uint32_t rays = h.batch.ray_count();
+  auto offsets = h.renderer.offsets_buffer().download<uint32_t>(0, rays + 1);
+  auto samples = h.renderer.sample_positions().buffer->download<float>(0, size_t(offsets[rays]) * 4);
+  Eigen::Isometry3d pose = h.effective_pose();
+  double side = h.scene.box.side();
+  size_t mismatches = 0;
+  for (uint32_t r = 0; r < rays; ++r) {
+    const Intrinsics& k = h.scene.intrinsics;
+    double u = h.batch.requests[4 * r], v = h.batch.requests[4 * r + 1];
+    Eigen::Vector3d d = pose.linear() * Eigen::Vector3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0) / side;
+    Eigen::Vector3d o = h.scene.box.to_unit(pose.translation());
+    double z0 = h.render.z_near, z1 = h.render.z_far;
+    for (int a = 0; a < 3; ++a) {
+      double t0 = -o[a] / d[a], t1 = (1 - o[a]) / d[a];
+      z0 = std::max(z0, std::min(t0, t1));
+      z1 = std::min(z1, std::max(t0, t1));
+    }
+    double dz = h.render.step / d.norm();
+    std::vector<Eigen::Vector4d> expected;
+    for (int s = 0; z0 + (s + 0.5) * dz < z1 && expected.size() < h.render.max_samples_per_ray; ++s) {
+      double z = z0 + (s + 0.5) * dz;
+      Eigen::Vector3d x = o + z * d;
+      Eigen::Vector3i c = (x * 32).array().floor().cast<int>().cwiseMax(0).cwiseMin(31);
+      if (h.occupancy.occupied(c.x(), c.y(), c.z())) expected.push_back({x.x(), x.y(), x.z(), z});
+    }
+    uint32_t count = offsets[r + 1] - offsets[r];
+    // Float and double walks may disagree where a sample sits on a cell face.
+    if (count != expected.size()) {
+      ++mismatches;
+      continue;
+    }
+    for (uint32_t s = 0; s < count; ++s)
+      for (int c = 0; c < 4; ++c) ASSERT_NEAR(samples[4 * (offsets[r] + s) + c], expected[s][c], 2e-5) << r << " " << s;
+  }
+  EXPECT_LE(mismatches, rays / 50);
+  EXPECT_GT(offsets[rays], rays * 10u);
+}
+
+std::vector<reference::Ray> random_field(Harness& h, std::mt19937& rng) {
+  uint32_t rays = h.batch.ray_count();
+  auto offsets = h.renderer.offsets_buffer().download<uint32_t>(0, rays + 1);
+  auto samples = h.renderer.sample_positions().buffer->download<float>(0, size_t(offsets[rays]) * 4);
+  std::vector<float> density(offsets[rays]), rgb(size_t(offsets[rays]) * 4);
+  std::uniform_real_distribution<float> sigma(0.0f, 150.0f), colour(0.0f, 1.0f);
+  std::vector<reference::Ray> out(rays);
+  for (uint32_t r = 0; r < rays; ++r) {
+    out[r].measured_depth = h.batch.requests[4 * r + 3];
+    for (uint32_t k = offsets[r]; k < offsets[r + 1]; ++k) {
+      density[k] = sigma(rng);
+      for (int c = 0; c < 3; ++c) rgb[4 * k + c] = colour(rng);
+      out[r].z.push_back(samples[4 * k + 3]);
+      out[r].density.push_back(density[k]);
+      out[r].rgb.emplace_back(rgb[4 * k], rgb[4 * k + 1], rgb[4 * k + 2]);
+    }
+  }
+  h.renderer.density_buffer().upload(density);
+  h.renderer.rgb_buffer().upload(rgb);
+  return out;
+}
+
+class LossChain : public GpuTest, public ::testing::WithParamInterface<std::tuple<uint32_t, loss::TerminationTarget>> {};
+
+TEST_P(LossChain, GpuMatchesTheDoubleReference) {
+  auto [level, target] = GetParam();
+  LossOptions options;
+  options.target = target;
+  Harness h(ctx(), level, level == 0 ? 200 : level == 1 ? 24 : 4, options);
+  h.run_phase1(ctx());
+  std::mt19937 rng(4);
+  auto rays = random_field(h, rng);
+  gpu::Recorder recorder(ctx());
+  recorder.begin();
+  h.renderer.record_loss_and_backward(recorder);
+  recorder.submit_and_wait();
+  reference::Result expected = reference::evaluate(rays, h.batch, h.render, h.loss);
+  LossValues got = h.renderer.read_losses();
+  EXPECT_NEAR(got.rgb, expected.loss.rgb, 1e-4 * std::max(1.0, expected.loss.rgb));
+  EXPECT_NEAR(got.depth, expected.loss.depth, 1e-4 * std::max(1.0, expected.loss.depth));
+  EXPECT_NEAR(got.kl, expected.loss.kl, 2e-4 * std::max(1.0, expected.loss.kl));
+  if (target != loss::TerminationTarget::None) EXPECT_GT(expected.loss.kl, 0.0);
+
+  uint32_t n = h.batch.ray_count();
+  auto offsets = h.renderer.offsets_buffer().download<uint32_t>(0, n + 1);
+  auto grad_density = h.renderer.grad_density().buffer->download<float>(0, offsets[n]);
+  auto grad_rgb = h.renderer.grad_rgb().buffer->download<float>(0, size_t(offsets[n]) * 4);
+  double scale = 0;
+  for (const auto& ray : expected.grad_density)
+    for (double g : ray) scale = std::max(scale, std::abs(g));
+  ASSERT_GT(scale, 0);
+  for (uint32_t r = 0; r < n; ++r)
+    for (uint32_t k = 0; k < offsets[r + 1] - offsets[r]; ++k) {
+      ASSERT_NEAR(grad_density[offsets[r] + k], expected.grad_density[r][k], 1e-3 * scale) << r << " " << k;
+      for (int c = 0; c < 3; ++c)
+        ASSERT_NEAR(grad_rgb[4 * (offsets[r] + k) + c], expected.grad_rgb[r][k][c], 1e-5) << r << " " << k;
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(LevelsAndTargets, LossChain,
+                         ::testing::Values(std::make_tuple(0u, loss::TerminationTarget::Sech2),
+                                           std::make_tuple(1u, loss::TerminationTarget::Sech2),
+                                           std::make_tuple(2u, loss::TerminationTarget::Gaussian),
+                                           std::make_tuple(1u, loss::TerminationTarget::None)));
+
+TEST(ReferenceLoss, GradientsMatchCentralDifferences) {
+  // A small batch at level 1 with hand-made rays: the double reference against its own
+  // central differences, for density and colour of every sample.
+  loss::PatchBatch batch;
+  batch.level = 1;
+  batch.side = 5;
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  std::vector<reference::Ray> rays(2 * 25);
+  for (uint32_t p = 0; p < 2; ++p) {
+    batch.targets.insert(batch.targets.end(), {0.3f, 0.6f, 0.2f, 1.02f});
+    ++batch.valid_depth_patches;
+  }
+  for (auto& ray : rays) {
+    ray.measured_depth = u01(rng) < 0.2 ? 0.0 : 0.98 + 0.06 * u01(rng);
+    batch.requests.insert(batch.requests.end(), {0, 0, 0, float(ray.measured_depth)});
+    if (ray.measured_depth > 0) ++batch.valid_depth_rays;
+    for (int k = 0; k < 30; ++k) {
+      ray.z.push_back(0.9 + 0.007 * k);
+      ray.density.push_back(40 * u01(rng) + (k > 12 ? 200.0 : 0.0));
+      ray.rgb.emplace_back(u01(rng), u01(rng), u01(rng));
+    }
+  }
+  RenderOptions render;
+  render.step = 0.01f;
+  for (auto target : {loss::TerminationTarget::Sech2, loss::TerminationTarget::Gaussian}) {
+    LossOptions options;
+    options.target = target;
+    options.sigma = 0.02;
+    options.sharpness = 2000;
+    auto base = reference::evaluate(rays, batch, render, options);
+    auto total = [&](const std::vector<reference::Ray>& r) { return reference::evaluate(r, batch, render, options).loss.total(); };
+    for (size_t r = 0; r < rays.size(); r += 7) {
+      for (size_t k = 0; k < rays[r].z.size(); k += 3) {
+        auto plus = rays, minus = rays;
+        double h = 1e-5 * std::max(1.0, rays[r].density[k]);
+        plus[r].density[k] += h;
+        minus[r].density[k] -= h;
+        double fd = (total(plus) - total(minus)) / (2 * h);
+        EXPECT_NEAR(base.grad_density[r][k], fd, 1e-5 + 1e-4 * std::abs(fd)) << r << " " << k;
+        plus = rays, minus = rays;
+        plus[r].rgb[k].x() += 1e-6;
+        minus[r].rgb[k].x() -= 1e-6;
+        fd = (total(plus) - total(minus)) / 2e-6;
+        EXPECT_NEAR(base.grad_rgb[r][k].x(), fd, 1e-7 + 1e-5 * std::abs(fd)) << r << " " << k;
+      }
+    }
+  }
+}
+
+TEST_F(GpuTest, PoseGradientsFollowTheChainRule) {
+  Harness h(ctx(), 0, 64);
+  h.run_phase1(ctx());
+  uint32_t rays = h.batch.ray_count();
+  auto offsets = h.renderer.offsets_buffer().download<uint32_t>(0, rays + 1);
+  auto samples = h.renderer.sample_positions().buffer->download<float>(0, size_t(offsets[rays]) * 4);
+  std::mt19937 rng(6);
+  std::uniform_real_distribution<float> g(-1.0f, 1.0f);
+  std::vector<float> position_grad(size_t(offsets[rays]) * 4);
+  for (auto& v : position_grad) v = g(rng);
+  h.renderer.position_gradient_buffer().upload(position_grad);
+  h.offset_grads.upload(std::vector<float>(12, 0.5f));  // accumulates on top
+  gpu::Recorder recorder(ctx());
+  recorder.begin();
+  h.renderer.record_pose_gradients(recorder, h.offset_grads);
+  recorder.submit_and_wait();
+  auto got = h.offset_grads.download<float>();
+
+  // Host: the loss is linear in sample positions with these gradients; differentiate it
+  // through x = o + z R d_c numerically in the six offsets.
+  const Intrinsics& k = h.scene.intrinsics;
+  double side = h.scene.box.side();
+  auto linear_loss = [&](const std::vector<float>& offset) {
+    Eigen::Vector3d omega(offset[0], offset[1], offset[2]), tau(offset[3], offset[4], offset[5]);
+    Eigen::Matrix3d rotation = exp_so3(omega) * h.base.linear();
+    Eigen::Vector3d origin = h.base.translation() + tau;
+    double sum = 0;
+    for (uint32_t r = 0; r < rays; ++r) {
+      Eigen::Vector3d d = rotation * Eigen::Vector3d((h.batch.requests[4 * r] - k.cx) / k.fx,
+                                                    (h.batch.requests[4 * r + 1] - k.cy) / k.fy, 1.0);
+      for (uint32_t s = offsets[r]; s < offsets[r + 1]; ++s) {
+        Eigen::Vector3d x = h.scene.box.to_unit(origin + samples[4 * s + 3] * d);
+        sum += x.dot(Eigen::Vector3d(position_grad[4 * s], position_grad[4 * s + 1], position_grad[4 * s + 2]));
+      }
+    }
+    return sum;
+  };
+  (void)side;
+  double magnitude = 0;
+  for (int c = 0; c < 6; ++c) {
+    auto plus = h.pose_offsets, minus = h.pose_offsets;
+    plus[c] += 1e-4f;
+    minus[c] -= 1e-4f;
+    double fd = (linear_loss(plus) - linear_loss(minus)) / (double(plus[c]) - double(minus[c]));
+    magnitude = std::max(magnitude, std::abs(fd));
+    EXPECT_NEAR(got[c] - 0.5, fd, 2e-3 * std::max(1.0, std::abs(fd))) << "component " << c;
+    EXPECT_FLOAT_EQ(got[6 + c], 0.5f) << "slot 1 has no rays";
+  }
+  EXPECT_GT(magnitude, 1.0);
+}
+
+}  // namespace
+}  // namespace slaim::render
