@@ -1,0 +1,131 @@
+#pragma once
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "slaim/field/parameter_store.hpp"
+#include "slaim/gpu/buffer.hpp"
+#include "slaim/gpu/primitives.hpp"
+#include "slaim/gpu/recorder.hpp"
+
+namespace slaim::field {
+
+struct HashGridConfig {
+  uint32_t levels = 16, features_per_level = 2, log2_table_size = 16, base_resolution = 16;
+  uint32_t finest_resolution = 512;  // per scene; b = exp(ln(Rmax/Rmin)/(L-1))
+  uint32_t max_active_level = 16;    // MG variant: levels >= this contribute zeros
+  uint32_t seed = 1;
+};
+
+struct FieldConfig {
+  HashGridConfig grid;
+  uint32_t geometry_hidden = 32, geometry_outputs = 16, color_hidden = 32;
+};
+
+// One level of the grid as both the device and the reference use it (instant-ngp layout:
+// a level holds min(res^3 rounded up to 8, 2^T) entries of F floats, levels back to back).
+struct GridLevel {
+  float scale = 0;          // s_l = R_min * b^l - 1, rounded to float once
+  uint32_t resolution = 0;  // ceil(s_l) + 1
+  uint32_t offset = 0;      // first entry
+  uint32_t size = 0;        // entries
+  bool hashed = false;      // res^3 > 2^T
+};
+std::vector<GridLevel> grid_levels(const HashGridConfig& config);
+// Throws std::invalid_argument naming the setting that is out of range.
+void validate(const HashGridConfig& config);
+void validate(const FieldConfig& config);
+
+// The three parameter groups of a field, with their sizes and seeded initial values.
+size_t hash_grid_parameter_count(const HashGridConfig& config);
+size_t geometry_parameter_count(const FieldConfig& config);
+size_t color_parameter_count(const FieldConfig& config);
+std::vector<float> initial_hash_grid(const HashGridConfig& config);  // uniform in [-1e-4, 1e-4]
+std::vector<float> initial_geometry_mlp(const FieldConfig& config);  // Xavier uniform
+std::vector<float> initial_color_mlp(const FieldConfig& config);
+
+// The multiresolution hash-grid encoding on the device.
+class HashGrid {
+ public:
+  HashGrid(gpu::Context& context, const HashGridConfig& config);
+
+  const HashGridConfig& config() const { return config_; }
+  uint32_t output_width() const { return config_.levels * config_.features_per_level; }
+  void set_max_active_level(uint32_t level) { config_.max_active_level = level; }
+  static constexpr uint32_t kGroupSize = 64;  // samples per workgroup (for the indirect args)
+
+  // features float[n][output_width()] from positions vec4[n]; `args` holds the indirect group
+  // counts for n / kGroupSize (gpu::Primitives::dispatch_args).
+  void record_forward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
+                      gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange features) const;
+  // From dL/d(features): adds dL/d(table) into table_gradients and/or writes dL/d(position)
+  // vec4[n]. At least one of the two must be given.
+  void record_backward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
+                       gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange feature_gradients,
+                       std::optional<gpu::BufferRange> table_gradients,
+                       std::optional<gpu::BufferRange> position_gradients) const;
+
+ private:
+  gpu::Context& context_;
+  HashGridConfig config_;
+  gpu::Buffer levels_;  // FieldLevel[SLAIM_FIELD_MAX_LEVELS], a uniform buffer
+};
+
+// Hash grid + geometry MLP + colour MLP; its parameters live in the store as groups
+// "hash_grid", "geometry_mlp", "color_mlp" (added by the constructor unless present).
+class NeuralField {
+ public:
+  NeuralField(gpu::Context& context, const FieldConfig& config, ParameterStore& store);
+
+  const FieldConfig& config() const { return config_; }
+  HashGrid& grid() { return grid_; }
+  ParameterStore& store() { return store_; }
+  // MG variant: levels >= level contribute zeros (and receive no gradient).
+  void set_max_active_level(uint32_t level);
+  // Separate kernels (encode, then both decoders) or one fused kernel per sample. Both are
+  // tested against the same reference.
+  void set_fused(bool fused) { fused_ = fused; }
+  bool fused() const { return fused_; }
+
+  // Activations saved for backward, for up to max_samples points.
+  class Workspace {
+   public:
+    uint32_t max_samples() const { return max_samples_; }
+
+   private:
+    friend class NeuralField;
+    uint32_t max_samples_ = 0;
+    gpu::Buffer features, hidden1, geometry_out, hidden2;
+    gpu::Buffer grad_hidden1, grad_geometry_out, grad_hidden2, grad_color, grad_features;
+    gpu::Buffer partials, args;
+  };
+  Workspace make_workspace(uint32_t max_samples) const;
+
+  // positions: vec4[n] (xyz in the unit cube, w ignored); n is read on the device from `count`.
+  // Outputs: density float[n] (sigma = exp(o0)), rgb vec4[n] (sigmoid rgb, w = 0).
+  void record_forward(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
+                      gpu::BufferRange count, gpu::BufferRange density, gpu::BufferRange rgb);
+  // Density only, no activations kept.
+  void record_density(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
+                      gpu::BufferRange count, gpu::BufferRange density);
+  // From dL/d(density) float[n] and dL/d(rgb) vec4[n], after record_forward on the same
+  // workspace and positions: adds parameter gradients of the unfrozen field groups and, when
+  // position_gradients is given, writes dL/d(position) vec4[n].
+  void record_backward(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
+                       gpu::BufferRange count, gpu::BufferRange grad_density, gpu::BufferRange grad_rgb,
+                       std::optional<gpu::BufferRange> position_gradients);
+
+ private:
+  void record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count) const;
+  gpu::BufferRange args_range(const Workspace& workspace, int which) const;
+  std::vector<uint32_t> mlp_specialization() const;
+
+  gpu::Context& context_;
+  FieldConfig config_;
+  ParameterStore& store_;
+  HashGrid grid_;
+  mutable gpu::Primitives primitives_;
+  bool fused_ = false;
+};
+
+}  // namespace slaim::field

@@ -1,0 +1,75 @@
+// Push constants and uniform layouts of the neural-field kernels (field_*.comp, adam.comp).
+#ifndef SLAIM_SHADERS_FIELD_H
+#define SLAIM_SHADERS_FIELD_H
+#include "interface.h"
+
+#define SLAIM_FIELD_MAX_LEVELS 32
+// Samples one weight-gradient workgroup reduces before writing its partial sums.
+#define SLAIM_FIELD_WEIGHT_GRAD_CHUNK 512
+
+SLAIM_SHADER_NAMESPACE_BEGIN
+
+// One hash-grid level, std140 (16 bytes): table entries [offset, offset + size).
+struct FieldLevel {
+  float scale;       // s_l = R_min * b^l - 1
+  uint resolution;   // ceil(s_l) + 1
+  uint offset;       // first entry of the level
+  uint size;         // entries of the level; index = (dense or hashed index) % size
+  uint hashed;       // 0: dense indexing, 1: spatial hash
+  uint pad0, pad1, pad2;
+};
+
+// field_encode*.comp: positions vec4[n] -> features float[n][levels * features].
+struct FieldEncodePush {
+  uint max_active_level;  // levels >= this write zeros and get no gradient
+  uint feature_stride;    // floats per sample in the feature buffer
+  uint max_samples;       // samples the feature buffer holds; the device count is clamped to it
+};
+SLAIM_CHECK_PUSH(FieldEncodePush)
+
+// field_mlp_*.comp: features -> activations, density, rgb (and back).
+struct FieldMlpPush {
+  uint max_samples;
+};
+SLAIM_CHECK_PUSH(FieldMlpPush)
+
+// field_weight_grad.comp: partial[group][r][c] = sum over the group's samples of
+// out_grad[s][r] * input[s][input_offset + c].
+struct FieldWeightGradPush {
+  uint rows;
+  uint cols;
+  uint out_stride;
+  uint input_stride;
+  uint input_offset;
+  uint partial_offset;  // where this matrix starts inside one group's partial sums
+  uint group_stride;    // floats between consecutive groups' partial sums
+  uint max_samples;
+};
+SLAIM_CHECK_PUSH(FieldWeightGradPush)
+
+// field_weight_grad_reduce.comp: gradient[i] += sum over groups of partial[group][i].
+struct FieldWeightReducePush {
+  uint weights;
+  uint group_stride;     // floats between consecutive groups' partial sums
+  uint partial_offset;   // first partial sum of this parameter group
+  uint max_samples;
+};
+SLAIM_CHECK_PUSH(FieldWeightReducePush)
+
+// adam.comp: one Adam step over `count` parameters.
+struct AdamPush {
+  uint count;
+  float learning_rate;
+  float beta1;
+  float beta2;
+  float epsilon;
+  float l2;
+  float bias_correction1;  // 1 - beta1^t
+  float bias_correction2;  // 1 - beta2^t
+  uint skip_zero_gradients;
+};
+SLAIM_CHECK_PUSH(AdamPush)
+
+SLAIM_SHADER_NAMESPACE_END
+
+#endif

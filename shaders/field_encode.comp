@@ -1,0 +1,39 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Multiresolution hash-grid encoding: positions vec4[n] -> features float[n][LEVELS*FEATURES].
+#include "common.glsl"
+#include "field.h"
+#include "field_grid.glsl"
+
+layout(constant_id = 1) const uint LEVELS = 16;
+layout(constant_id = 2) const uint FEATURES = 2;
+
+layout(push_constant) uniform Push { FieldEncodePush p; };
+layout(std140, binding = 0) uniform Levels { FieldLevel levels[SLAIM_FIELD_MAX_LEVELS]; };
+layout(binding = 1) uniform samplerBuffer table;  // one texel of FEATURES floats per entry
+layout(std430, binding = 2) readonly buffer Count { uint count; };
+layout(std430, binding = 3) readonly buffer Positions { vec4 positions[]; };
+layout(std430, binding = 4) writeonly buffer Features { float features[]; };
+
+void main() {
+  uint s = slaim_global_index();
+  if (s >= min(count, p.max_samples)) return;
+  vec3 x = positions[s].xyz;
+  uint out_base = s * p.feature_stride;
+  for (uint l = 0; l < LEVELS; ++l) {
+    vec4 value = vec4(0.0);
+    if (l < p.max_active_level) {
+      FieldLevel level = levels[l];
+      uvec3 base;
+      vec3 f;
+      field_cell(x, level.scale, base, f);
+      for (uint c = 0; c < 8; ++c) {
+        uvec3 corner_bits = uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u);
+        vec3 w3 = mix(vec3(1.0) - f, f, bvec3(corner_bits));
+        float w = w3.x * w3.y * w3.z;
+        value += w * texelFetch(table, int(field_entry(level, base + corner_bits)));
+      }
+    }
+    for (uint i = 0; i < FEATURES; ++i) features[out_base + l * FEATURES + i] = value[i];
+  }
+}

@@ -1,0 +1,81 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+//! variant field_mlp_forward
+//! variant field_mlp_density -DFIELD_DENSITY_ONLY
+// Both decoders per sample: features -> density (and rgb plus the activations backward needs).
+#include "common.glsl"
+#include "field.h"
+#include "field_mlp.glsl"
+
+layout(push_constant) uniform Push { FieldMlpPush p; };
+layout(std430, binding = 2) readonly buffer Count { uint count; };
+layout(std430, binding = 3) readonly buffer Features { float features[]; };
+layout(std430, binding = 4) writeonly buffer Density { float density[]; };
+#ifndef FIELD_DENSITY_ONLY
+layout(std430, binding = 5) writeonly buffer Rgb { vec4 rgb[]; };
+layout(std430, binding = 6) writeonly buffer Hidden1 { float hidden1[]; };
+layout(std430, binding = 7) writeonly buffer GeometryOut { float geometry_out[]; };
+layout(std430, binding = 8) writeonly buffer Hidden2 { float hidden2[]; };
+#endif
+
+void main() {
+  uint n = min(count, p.max_samples);
+  uint first = slaim_global_index() * SAMPLES;
+  if (first >= n) return;
+  uint last = n - 1;
+
+  float x[SAMPLES][INPUTS];
+  for (uint k = 0; k < SAMPLES; ++k) {
+    uint s = min(first + k, last);
+    for (uint i = 0; i < INPUTS; ++i) x[k][i] = features[s * INPUTS + i];
+  }
+  float h1[SAMPLES][GEOMETRY_HIDDEN];
+  for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) {
+    float acc[SAMPLES];
+    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
+    for (uint i = 0; i < INPUTS; ++i) {
+      float w = w1(j, i);
+      for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * x[k][i];
+    }
+    for (uint k = 0; k < SAMPLES; ++k) h1[k][j] = max(acc[k], 0.0);
+  }
+#ifdef FIELD_DENSITY_ONLY
+  for (uint k = 0; k < SAMPLES; ++k) {
+    float o0 = 0.0;
+    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) o0 += w2(0, j) * h1[k][j];
+    if (first + k < n) density[first + k] = exp(min(o0, FIELD_DENSITY_MAX_LOG));
+  }
+#else
+  float o[SAMPLES][GEOMETRY_OUTPUTS];
+  for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) {
+    float acc[SAMPLES];
+    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
+    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) {
+      float w = w2(m, j);
+      for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * h1[k][j];
+    }
+    for (uint k = 0; k < SAMPLES; ++k) o[k][m] = acc[k];
+  }
+  float h2[SAMPLES][COLOR_HIDDEN];
+  for (uint j = 0; j < COLOR_HIDDEN; ++j) {
+    float acc[SAMPLES];
+    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
+    for (uint i = 0; i < COLOR_INPUTS; ++i) {
+      float w = w3(j, i);
+      for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * o[k][i + 1];
+    }
+    for (uint k = 0; k < SAMPLES; ++k) h2[k][j] = max(acc[k], 0.0);
+  }
+  for (uint k = 0; k < SAMPLES; ++k) {
+    uint s = first + k;
+    if (s >= n) break;
+    vec3 z = vec3(0.0);
+    for (uint j = 0; j < COLOR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[k][j];
+    density[s] = exp(min(o[k][0], FIELD_DENSITY_MAX_LOG));
+    rgb[s] = vec4(1.0 / (1.0 + exp(-z)), 0.0);
+    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) hidden1[s * GEOMETRY_HIDDEN + j] = h1[k][j];
+    for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) geometry_out[s * GEOMETRY_OUTPUTS + m] = o[k][m];
+    for (uint j = 0; j < COLOR_HIDDEN; ++j) hidden2[s * COLOR_HIDDEN + j] = h2[k][j];
+  }
+#endif
+}

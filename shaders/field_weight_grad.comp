@@ -1,0 +1,68 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Weight gradient of one bias-free layer, dW[r][c] = sum_s out_grad[s][r] * input[s][c],
+// reduced over the SLAIM_FIELD_WEIGHT_GRAD_CHUNK samples of one workgroup: each invocation
+// accumulates a 4x4 tile in registers over a slice of the samples, the slices are summed in
+// shared memory in a fixed order, and the workgroup writes its partial sums once.
+#include "common.glsl"
+#include "field.h"
+
+layout(push_constant) uniform Push { FieldWeightGradPush p; };
+layout(std430, binding = 0) readonly buffer Count { uint count; };
+layout(binding = 1) uniform samplerBuffer out_grad;  // R32F
+layout(binding = 2) uniform samplerBuffer inputs;    // R32F
+layout(std430, binding = 3) writeonly buffer Partials { float partials[]; };
+
+const uint TILE = 4;
+shared float slice_sums[gl_WorkGroupSize.x * TILE * TILE];
+
+void main() {
+  uint local = gl_LocalInvocationID.x;
+  uint group = slaim_group_index();
+  uint n = min(count, p.max_samples);
+  uint chunk_begin = group * SLAIM_FIELD_WEIGHT_GRAD_CHUNK;
+  if (chunk_begin >= n) return;  // uniform across the workgroup
+  uint chunk_end = min(chunk_begin + SLAIM_FIELD_WEIGHT_GRAD_CHUNK, n);
+  uint tile_rows = (p.rows + TILE - 1) / TILE, tile_cols = (p.cols + TILE - 1) / TILE;
+  uint tiles = tile_rows * tile_cols;
+  uint slices = max(1u, gl_WorkGroupSize.x / tiles);
+  for (uint tile_block = 0; tile_block < tiles; tile_block += gl_WorkGroupSize.x) {
+    uint tile = tile_block + local % min(tiles, gl_WorkGroupSize.x);
+    uint slice = local / min(tiles, gl_WorkGroupSize.x);
+    bool working = tile < tiles && slice < slices;
+    uint r0 = (tile / tile_cols) * TILE, c0 = (tile % tile_cols) * TILE;
+    float acc[TILE][TILE];
+    for (uint a = 0; a < TILE; ++a)
+      for (uint b = 0; b < TILE; ++b) acc[a][b] = 0.0;
+    if (working) {
+      int r_index[TILE], c_index[TILE];
+      for (uint a = 0; a < TILE; ++a) {
+        r_index[a] = int(min(r0 + a, p.rows - 1));
+        c_index[a] = int(p.input_offset + min(c0 + a, p.cols - 1));
+      }
+      for (uint s = chunk_begin + slice; s < chunk_end; s += slices) {
+        int out_base = int(s * p.out_stride), in_base = int(s * p.input_stride);
+        float g[TILE], v[TILE];
+        for (uint a = 0; a < TILE; ++a) {
+          g[a] = texelFetch(out_grad, out_base + r_index[a]).x;
+          v[a] = texelFetch(inputs, in_base + c_index[a]).x;
+        }
+        for (uint a = 0; a < TILE; ++a)
+          for (uint b = 0; b < TILE; ++b) acc[a][b] += g[a] * v[b];
+      }
+    }
+    for (uint a = 0; a < TILE; ++a)
+      for (uint b = 0; b < TILE; ++b) slice_sums[(local * TILE + a) * TILE + b] = acc[a][b];
+    barrier();
+    uint tiles_here = min(tiles - tile_block, gl_WorkGroupSize.x);
+    for (uint e = local; e < tiles_here * TILE * TILE; e += gl_WorkGroupSize.x) {
+      uint t = e / (TILE * TILE), a = (e / TILE) % TILE, b = e % TILE;
+      float sum = 0.0;
+      for (uint sl = 0; sl < slices; ++sl) sum += slice_sums[((sl * min(tiles, gl_WorkGroupSize.x) + t) * TILE + a) * TILE + b];
+      uint tt = tile_block + t;
+      uint r = (tt / tile_cols) * TILE + a, c = (tt % tile_cols) * TILE + b;
+      if (r < p.rows && c < p.cols) partials[group * p.group_stride + p.partial_offset + r * p.cols + c] = sum;
+    }
+    barrier();
+  }
+}

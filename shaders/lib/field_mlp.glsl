@@ -1,0 +1,46 @@
+#ifndef SLAIM_FIELD_MLP_GLSL
+#define SLAIM_FIELD_MLP_GLSL
+// Shapes of the two decoders (no biases), weights row-major [out][in]:
+//   geometry: W1 [GEOMETRY_HIDDEN][INPUTS], W2 [GEOMETRY_OUTPUTS][GEOMETRY_HIDDEN]
+//   colour:   W3 [COLOR_HIDDEN][GEOMETRY_OUTPUTS - 1], W4 [3][COLOR_HIDDEN]
+// Each invocation handles SAMPLES consecutive samples so that every weight read from the
+// uniform buffer feeds SAMPLES multiply-adds.
+layout(constant_id = 1) const uint INPUTS = 32;
+layout(constant_id = 2) const uint GEOMETRY_HIDDEN = 32;
+layout(constant_id = 3) const uint GEOMETRY_OUTPUTS = 16;
+layout(constant_id = 4) const uint COLOR_HIDDEN = 32;
+layout(constant_id = 5) const uint SAMPLES = 1;
+layout(constant_id = 6) const uint GEOMETRY_VEC4 = 384;
+layout(constant_id = 7) const uint COLOR_VEC4 = 144;
+
+const uint COLOR_INPUTS = GEOMETRY_OUTPUTS - 1;
+const uint W2_OFFSET = GEOMETRY_HIDDEN * INPUTS;
+const uint W4_OFFSET = COLOR_HIDDEN * COLOR_INPUTS;
+
+layout(std140, binding = 0) uniform GeometryWeights { vec4 geometry_weights[GEOMETRY_VEC4]; };
+layout(std140, binding = 1) uniform ColorWeights { vec4 color_weights[COLOR_VEC4]; };
+
+float w1(uint out_index, uint in_index) {
+  uint i = out_index * INPUTS + in_index;
+  return geometry_weights[i >> 2][i & 3u];
+}
+float w2(uint out_index, uint in_index) {
+  uint i = W2_OFFSET + out_index * GEOMETRY_HIDDEN + in_index;
+  return geometry_weights[i >> 2][i & 3u];
+}
+float w3(uint out_index, uint in_index) {
+  uint i = out_index * COLOR_INPUTS + in_index;
+  return color_weights[i >> 2][i & 3u];
+}
+float w4(uint out_index, uint in_index) {
+  uint i = W4_OFFSET + out_index * COLOR_HIDDEN + in_index;
+  return color_weights[i >> 2][i & 3u];
+}
+
+// sigma = exp(o0); the argument is capped where float exp would overflow so that sigma*dt
+// stays finite.
+const float FIELD_DENSITY_MAX_LOG = 88.0;
+// Backward uses d sigma / d o0 = exp(min(o0, 15)), instant-ngp's truncated exponential.
+const float FIELD_DENSITY_GRAD_MAX_LOG = 15.0;
+
+#endif

@@ -1,0 +1,340 @@
+#include "slaim/field/neural_field.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+#include "slaim/gpu/context.hpp"
+#include "slaim/gpu/error.hpp"
+#include "slaim/shaders/field.h"
+
+namespace slaim::field {
+namespace {
+
+using B = gpu::BindingType;
+
+constexpr uint32_t kMlpGroupSize = 64;
+constexpr uint32_t kMlpForwardSamples = 1;  // samples per invocation of the forward MLP
+constexpr uint32_t kReduceGroupSize = 64;
+constexpr uint32_t kWeightGradGroupSize = 64;
+// Indirect-argument slots of a workspace, one per items-per-workgroup in use.
+enum ArgsSlot { kArgsPerSample = 0, kArgsMlpForward = 1, kArgsWeightGrad = 2, kArgsSlots = 3 };
+
+void require(bool ok, const std::string& message) {
+  if (!ok) throw std::invalid_argument(message);
+}
+
+VkFormat table_format(uint32_t features) {
+  switch (features) {
+    case 1: return VK_FORMAT_R32_SFLOAT;
+    case 2: return VK_FORMAT_R32G32_SFLOAT;
+    case 4: return VK_FORMAT_R32G32B32A32_SFLOAT;
+  }
+  throw std::invalid_argument("hash grid features_per_level must be 1, 2 or 4, got " + std::to_string(features));
+}
+
+std::vector<float> uniform_values(size_t count, float limit, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> uniform(-limit, limit);
+  std::vector<float> values(count);
+  for (float& v : values) v = uniform(rng);
+  return values;
+}
+
+std::vector<float> xavier_layers(const std::vector<std::pair<uint32_t, uint32_t>>& layers, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::vector<float> values;
+  for (auto [outputs, inputs] : layers) {
+    std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
+    float limit = std::sqrt(6.0f / float(inputs + outputs));
+    for (uint32_t i = 0; i < outputs * inputs; ++i) values.push_back(limit * uniform(rng));
+  }
+  return values;
+}
+
+gpu::BufferRange uniform_range(gpu::BufferRange range) {
+  // The store's sections are 256-aligned, so rounding up to whole vec4s stays inside it.
+  range.size = (range.size + 15) / 16 * 16;
+  return range;
+}
+
+uint32_t vec4_count(size_t floats) { return static_cast<uint32_t>((floats + 3) / 4); }
+
+}  // namespace
+
+void validate(const HashGridConfig& c) {
+  require(c.levels >= 1 && c.levels <= SLAIM_FIELD_MAX_LEVELS,
+          "hash grid levels must be 1.." + std::to_string(SLAIM_FIELD_MAX_LEVELS) + ", got " + std::to_string(c.levels));
+  table_format(c.features_per_level);
+  require(c.log2_table_size >= 3 && c.log2_table_size <= 24,
+          "hash grid log2_table_size must be 3..24, got " + std::to_string(c.log2_table_size));
+  require(c.base_resolution >= 2, "hash grid base_resolution must be at least 2, got " + std::to_string(c.base_resolution));
+  require(c.finest_resolution >= c.base_resolution,
+          "hash grid finest_resolution (" + std::to_string(c.finest_resolution) + ") must be at least base_resolution (" +
+              std::to_string(c.base_resolution) + ")");
+}
+
+void validate(const FieldConfig& c) {
+  validate(c.grid);
+  require(c.geometry_hidden >= 1 && c.geometry_hidden <= 128, "field geometry_hidden must be 1..128");
+  require(c.geometry_outputs >= 2 && c.geometry_outputs <= 64, "field geometry_outputs must be 2..64");
+  require(c.color_hidden >= 1 && c.color_hidden <= 128, "field color_hidden must be 1..128");
+}
+
+std::vector<GridLevel> grid_levels(const HashGridConfig& config) {
+  validate(config);
+  std::vector<GridLevel> levels(config.levels);
+  double growth = config.levels > 1 ? std::exp(std::log(double(config.finest_resolution) / config.base_resolution) /
+                                               double(config.levels - 1))
+                                    : 1.0;
+  uint64_t table = uint64_t(1) << config.log2_table_size;
+  uint32_t offset = 0;
+  for (uint32_t l = 0; l < config.levels; ++l) {
+    GridLevel& level = levels[l];
+    level.scale = static_cast<float>(config.base_resolution * std::pow(growth, double(l)) - 1.0);
+    level.resolution = static_cast<uint32_t>(std::ceil(double(level.scale))) + 1;
+    uint64_t dense = uint64_t(level.resolution) * level.resolution * level.resolution;
+    uint64_t size = std::min<uint64_t>((dense + 7) / 8 * 8, table);
+    level.size = static_cast<uint32_t>(size);
+    level.hashed = dense > size;
+    level.offset = offset;
+    offset += level.size;
+  }
+  return levels;
+}
+
+size_t hash_grid_parameter_count(const HashGridConfig& config) {
+  auto levels = grid_levels(config);
+  return size_t(levels.back().offset + levels.back().size) * config.features_per_level;
+}
+size_t geometry_parameter_count(const FieldConfig& c) {
+  return size_t(c.geometry_hidden) * c.grid.levels * c.grid.features_per_level + size_t(c.geometry_outputs) * c.geometry_hidden;
+}
+size_t color_parameter_count(const FieldConfig& c) {
+  return size_t(c.color_hidden) * (c.geometry_outputs - 1) + 3 * size_t(c.color_hidden);
+}
+std::vector<float> initial_hash_grid(const HashGridConfig& config) {
+  return uniform_values(hash_grid_parameter_count(config), 1e-4f, config.seed);
+}
+std::vector<float> initial_geometry_mlp(const FieldConfig& c) {
+  return xavier_layers({{c.geometry_hidden, c.grid.levels * c.grid.features_per_level}, {c.geometry_outputs, c.geometry_hidden}},
+                       c.grid.seed + 1);
+}
+std::vector<float> initial_color_mlp(const FieldConfig& c) {
+  return xavier_layers({{c.color_hidden, c.geometry_outputs - 1}, {3, c.color_hidden}}, c.grid.seed + 2);
+}
+
+// ---------------------------------------------------------------------------------------------
+HashGrid::HashGrid(gpu::Context& context, const HashGridConfig& config)
+    : context_(context), config_(config), levels_(context, sizeof(shaders::FieldLevel) * SLAIM_FIELD_MAX_LEVELS, "hash grid levels") {
+  std::vector<shaders::FieldLevel> uniform(SLAIM_FIELD_MAX_LEVELS);
+  auto levels = grid_levels(config);
+  uint64_t entries = uint64_t(levels.back().offset) + levels.back().size;
+  if (entries > context.caps().max_texel_buffer_elements)
+    throw gpu::UnsupportedError("hash grid of " + std::to_string(entries) + " entries exceeds the device's " +
+                                std::to_string(context.caps().max_texel_buffer_elements) + " texel-buffer elements");
+  for (size_t l = 0; l < levels.size(); ++l)
+    uniform[l] = {levels[l].scale, levels[l].resolution, levels[l].offset, levels[l].size, levels[l].hashed ? 1u : 0u, 0, 0, 0};
+  levels_.upload(uniform);
+}
+
+void HashGrid::record_forward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
+                              gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange features) const {
+  const gpu::Kernel& kernel =
+      context_.kernel({"field_encode", {B::Uniform, B::UniformTexel, B::Storage, B::Storage, B::Storage},
+                       sizeof(shaders::FieldEncodePush), kGroupSize, {config_.levels, config_.features_per_level}});
+  shaders::FieldEncodePush push{config_.max_active_level, output_width(),
+                                static_cast<uint32_t>(features.size / (sizeof(float) * output_width()))};
+  recorder.dispatch_indirect(kernel, {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
+                                      positions, features},
+                             push, args);
+}
+
+void HashGrid::record_backward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
+                               gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange feature_gradients,
+                               std::optional<gpu::BufferRange> table_gradients,
+                               std::optional<gpu::BufferRange> position_gradients) const {
+  if (!table_gradients && !position_gradients)
+    throw std::invalid_argument("hash grid backward needs table gradients, position gradients or both");
+  const gpu::Kernel& kernel = context_.kernel(
+      {context_.atomic_variant("field_encode_backward"),
+       {B::Uniform, B::UniformTexel, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+       sizeof(shaders::FieldEncodePush),
+       kGroupSize,
+       {config_.levels, config_.features_per_level, table_gradients ? 1u : 0u, position_gradients ? 1u : 0u}});
+  shaders::FieldEncodePush push{config_.max_active_level, output_width(),
+                                static_cast<uint32_t>(feature_gradients.size / (sizeof(float) * output_width()))};
+  // The unused output binds a harmless stand-in: the kernel never touches it.
+  gpu::BufferRange stand_in = levels_.range();
+  recorder.dispatch_indirect(kernel,
+                             {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count, positions,
+                              feature_gradients, table_gradients.value_or(stand_in), position_gradients.value_or(stand_in)},
+                             push, args);
+}
+
+// ---------------------------------------------------------------------------------------------
+NeuralField::NeuralField(gpu::Context& context, const FieldConfig& config, ParameterStore& store)
+    : context_(context), config_(config), store_(store), grid_(context, config.grid), primitives_(context) {
+  validate(config);
+  const std::pair<const char*, size_t> groups[] = {{"hash_grid", hash_grid_parameter_count(config.grid)},
+                                                   {"geometry_mlp", geometry_parameter_count(config)},
+                                                   {"color_mlp", color_parameter_count(config)}};
+  for (auto [name, size] : groups) {
+    if (store.has_group(name)) {
+      if (store.count(name) != size)
+        throw std::invalid_argument(std::string("parameter group '") + name + "' holds " + std::to_string(store.count(name)) +
+                                    " floats; this field needs " + std::to_string(size));
+      continue;
+    }
+    ParameterStore::AdamSettings adam;
+    adam.skip_zero_gradients = std::string(name) == "hash_grid";
+    std::vector<float> initial = std::string(name) == "hash_grid"      ? initial_hash_grid(config.grid)
+                                 : std::string(name) == "geometry_mlp" ? initial_geometry_mlp(config)
+                                                                       : initial_color_mlp(config);
+    store.add_group(name, initial, adam);
+  }
+  for (size_t bytes : {geometry_parameter_count(config) * 4, color_parameter_count(config) * 4})
+    if (vec4_count(bytes / 4) * 16 > context.caps().max_uniform_buffer_range)
+      throw gpu::UnsupportedError("decoder weights of " + std::to_string(bytes) + " bytes exceed the device's uniform buffer range");
+}
+
+void NeuralField::set_max_active_level(uint32_t level) {
+  config_.grid.max_active_level = level;
+  grid_.set_max_active_level(level);
+}
+
+std::vector<uint32_t> NeuralField::mlp_specialization() const {
+  return {grid_.output_width(), config_.geometry_hidden, config_.geometry_outputs, config_.color_hidden,
+          kMlpForwardSamples,   vec4_count(geometry_parameter_count(config_)), vec4_count(color_parameter_count(config_))};
+}
+
+NeuralField::Workspace NeuralField::make_workspace(uint32_t max_samples) const {
+  if (max_samples == 0) throw std::invalid_argument("field workspace needs room for at least one sample");
+  Workspace w;
+  w.max_samples_ = max_samples;
+  const VkDeviceSize n = max_samples;
+  const uint32_t widest = std::max({grid_.output_width(), config_.geometry_hidden, config_.color_hidden});
+  if (uint64_t(n) * widest > context_.caps().max_texel_buffer_elements)
+    throw gpu::UnsupportedError("field workspace of " + std::to_string(n) + " samples exceeds the device's texel-buffer elements");
+  auto make = [&](VkDeviceSize floats, const char* name) { return gpu::Buffer(context_, floats * 4, name); };
+  w.features = make(n * grid_.output_width(), "field features");
+  w.hidden1 = make(n * config_.geometry_hidden, "field hidden1");
+  w.geometry_out = make(n * config_.geometry_outputs, "field geometry out");
+  w.hidden2 = make(n * config_.color_hidden, "field hidden2");
+  w.grad_hidden1 = make(n * config_.geometry_hidden, "field grad hidden1");
+  w.grad_geometry_out = make(n * config_.geometry_outputs, "field grad geometry out");
+  w.grad_hidden2 = make(n * config_.color_hidden, "field grad hidden2");
+  w.grad_color = make(n * 4, "field grad color");
+  w.grad_features = make(n * grid_.output_width(), "field grad features");
+  VkDeviceSize chunks = (n + SLAIM_FIELD_WEIGHT_GRAD_CHUNK - 1) / SLAIM_FIELD_WEIGHT_GRAD_CHUNK;
+  w.partials = make(chunks * (geometry_parameter_count(config_) + color_parameter_count(config_)), "field weight partials");
+  w.args = gpu::Buffer(context_, kArgsSlots * gpu::kBindingAlignment, "field indirect args");
+  return w;
+}
+
+gpu::BufferRange NeuralField::args_range(const Workspace& workspace, int which) const {
+  return workspace.args.range(which * gpu::kBindingAlignment, 3 * sizeof(uint32_t));
+}
+
+void NeuralField::record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count) const {
+  primitives_.dispatch_args(recorder, count, 0, HashGrid::kGroupSize, args_range(workspace, kArgsPerSample));
+  primitives_.dispatch_args(recorder, count, 0, kMlpGroupSize * kMlpForwardSamples, args_range(workspace, kArgsMlpForward));
+  primitives_.dispatch_args(recorder, count, 0, SLAIM_FIELD_WEIGHT_GRAD_CHUNK, args_range(workspace, kArgsWeightGrad));
+}
+
+void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
+                                 gpu::BufferRange density, gpu::BufferRange rgb) {
+  record_args(recorder, w, count);
+  grid_.record_forward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample), w.features);
+  const gpu::Kernel& kernel = context_.kernel(
+      {"field_mlp_forward",
+       {B::Uniform, B::Uniform, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+       sizeof(shaders::FieldMlpPush),
+       kMlpGroupSize,
+       mlp_specialization()});
+  recorder.dispatch_indirect(kernel,
+                             {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
+                              count, w.features, density, rgb, w.hidden1, w.geometry_out, w.hidden2},
+                             shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+}
+
+void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
+                                 gpu::BufferRange density) {
+  record_args(recorder, w, count);
+  grid_.record_forward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample), w.features);
+  const gpu::Kernel& kernel =
+      context_.kernel({"field_mlp_density", {B::Uniform, B::Uniform, B::Storage, B::Storage, B::Storage},
+                       sizeof(shaders::FieldMlpPush), kMlpGroupSize, mlp_specialization()});
+  recorder.dispatch_indirect(kernel,
+                             {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
+                              count, w.features, density},
+                             shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+}
+
+void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
+                                  gpu::BufferRange grad_density, gpu::BufferRange grad_rgb,
+                                  std::optional<gpu::BufferRange> position_gradients) {
+  const bool train_grid = !store_.frozen("hash_grid");
+  const bool train_geometry = !store_.frozen("geometry_mlp");
+  const bool train_color = !store_.frozen("color_mlp");
+  if (!train_grid && !train_geometry && !train_color && !position_gradients) return;
+  record_args(recorder, w, count);
+
+  const gpu::Kernel& backward = context_.kernel(
+      {"field_mlp_backward",
+       {B::Uniform, B::Uniform, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
+        B::Storage, B::Storage, B::Storage, B::Storage},
+       sizeof(shaders::FieldMlpPush),
+       kMlpGroupSize,
+       mlp_specialization()});
+  recorder.dispatch_indirect(backward,
+                             {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
+                              count, grad_density, grad_rgb, w.hidden1, w.geometry_out, w.hidden2, w.grad_hidden1,
+                              w.grad_geometry_out, w.grad_hidden2, w.grad_color, w.grad_features},
+                             shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsPerSample));
+
+  if (train_geometry || train_color) {
+    const uint32_t in = grid_.output_width(), gh = config_.geometry_hidden, go = config_.geometry_outputs,
+                   ch = config_.color_hidden;
+    const uint32_t geometry_count = static_cast<uint32_t>(geometry_parameter_count(config_));
+    const uint32_t stride = geometry_count + static_cast<uint32_t>(color_parameter_count(config_));
+    const gpu::Kernel& weight_grad =
+        context_.kernel({"field_weight_grad", {B::Storage, B::UniformTexel, B::UniformTexel, B::Storage},
+                         sizeof(shaders::FieldWeightGradPush), kWeightGradGroupSize});
+    auto layer = [&](const gpu::Buffer& out_grad, const gpu::Buffer& input, shaders::FieldWeightGradPush push) {
+      push.group_stride = stride;
+      push.max_samples = w.max_samples();
+      recorder.dispatch_indirect(weight_grad,
+                                 {count, out_grad.range().as_texels(VK_FORMAT_R32_SFLOAT),
+                                  input.range().as_texels(VK_FORMAT_R32_SFLOAT), w.partials},
+                                 push, args_range(w, kArgsWeightGrad));
+    };
+    const gpu::Kernel& reduce = context_.kernel({"field_weight_grad_reduce", {B::Storage, B::Storage, B::Storage},
+                                                 sizeof(shaders::FieldWeightReducePush), kReduceGroupSize});
+    if (train_geometry) {
+      layer(w.grad_hidden1, w.features, {gh, in, gh, in, 0, 0});
+      layer(w.grad_geometry_out, w.hidden1, {go, gh, go, gh, 0, gh * in});
+      recorder.dispatch_items(reduce, {count, w.partials, store_.gradients("geometry_mlp")},
+                              shaders::FieldWeightReducePush{geometry_count, stride, 0, w.max_samples()}, geometry_count);
+    }
+    if (train_color) {
+      layer(w.grad_hidden2, w.geometry_out, {ch, go - 1, ch, go, 1, geometry_count});
+      layer(w.grad_color, w.hidden2, {3, ch, 4, ch, 0, geometry_count + ch * (go - 1)});
+      const uint32_t color_count = stride - geometry_count;
+      recorder.dispatch_items(reduce, {count, w.partials, store_.gradients("color_mlp")},
+                              shaders::FieldWeightReducePush{color_count, stride, geometry_count, w.max_samples()},
+                              color_count);
+    }
+  }
+
+  if (train_grid || position_gradients) {
+    std::optional<gpu::BufferRange> table_gradients;
+    if (train_grid) table_gradients = store_.gradients("hash_grid");
+    grid_.record_backward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample),
+                          w.grad_features, table_gradients, position_gradients);
+  }
+}
+
+}  // namespace slaim::field
