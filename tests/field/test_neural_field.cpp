@@ -1,0 +1,203 @@
+#include <gtest/gtest.h>
+
+#include "field_test_support.hpp"
+#include "support/gpu_test.hpp"
+
+namespace slaim::field {
+namespace {
+
+using namespace field::test;
+using slaim::test::GpuTest;
+
+// A field whose table is far from its tiny initial values, so every layer carries signal.
+struct TestField {
+  FieldConfig config = small_config();
+  ParameterStore store;
+  NeuralField field;
+  explicit TestField(gpu::Context& context, bool fused = false) : store(context), field(context, config, store) {
+    std::mt19937 rng(21);
+    std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
+    auto table = store.download("hash_grid");
+    for (float& v : table) v = uniform(rng);
+    store.upload("hash_grid", table);
+    field.set_fused(fused);
+  }
+  FieldReference reference() const {
+    return FieldReference(config, store.download("hash_grid"), store.download("geometry_mlp"), store.download("color_mlp"));
+  }
+};
+
+struct Upstream {
+  std::vector<float> grad_density, grad_rgb;
+};
+Upstream random_upstream(size_t n, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> normal;
+  Upstream u;
+  for (size_t i = 0; i < n; ++i) {
+    u.grad_density.push_back(0.1f * normal(rng));
+    u.grad_rgb.insert(u.grad_rgb.end(), {normal(rng), normal(rng), normal(rng), 0.0f});
+  }
+  return u;
+}
+
+struct Outputs {
+  std::vector<float> density, rgb, position_gradients;
+};
+
+Outputs run_field(gpu::Context& context, TestField& t, const std::vector<Point>& points, const Upstream* upstream,
+                  bool position_gradients) {
+  const uint32_t n = static_cast<uint32_t>(points.size());
+  auto workspace = t.field.make_workspace(n + 5);
+  gpu::Buffer positions = upload_floats(context, as_vec4(points), "positions");
+  gpu::Buffer count = count_buffer(context, n);
+  gpu::Buffer density(context, n * 4, "density"), rgb(context, n * 16, "rgb"), dx(context, n * 16, "dx");
+  gpu::Buffer gd = upload_floats(context, upstream ? upstream->grad_density : std::vector<float>(n), "grad density");
+  gpu::Buffer gc = upload_floats(context, upstream ? upstream->grad_rgb : std::vector<float>(n * 4), "grad rgb");
+  gpu::Recorder recorder(context);
+  recorder.begin();
+  t.store.record_zero_gradients(recorder);
+  t.field.record_forward(recorder, workspace, positions, count, density, rgb);
+  if (upstream)
+    t.field.record_backward(recorder, workspace, positions, count, gd, gc,
+                            position_gradients ? std::optional<gpu::BufferRange>(dx) : std::nullopt);
+  recorder.submit_and_wait();
+  return {density.download<float>(), rgb.download<float>(), dx.download<float>()};
+}
+
+double objective(const FieldReference& ref, const std::vector<Point>& points, const Upstream& u) {
+  double total = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    auto s = ref.forward(points[i]);
+    total += u.grad_density[i] * s.density;
+    for (int c = 0; c < 3; ++c) total += u.grad_rgb[i * 4 + c] * s.rgb[c];
+  }
+  return total;
+}
+
+void check_forward(gpu::Context& context, bool fused) {
+  TestField t(context, fused);
+  auto points = test_points(t.config.grid, 400, 31);
+  Outputs out = run_field(context, t, points, nullptr, false);
+  FieldReference ref = t.reference();
+  std::vector<double> density, rgb;
+  std::vector<float> device_rgb;
+  for (size_t i = 0; i < points.size(); ++i) {
+    auto s = ref.forward(points[i]);
+    density.push_back(s.density);
+    for (int c = 0; c < 3; ++c) rgb.push_back(s.rgb[c]), device_rgb.push_back(out.rgb[i * 4 + c]);
+  }
+  expect_close(out.density, density, 1e-5, "density");
+  expect_close(device_rgb, rgb, 1e-5, "rgb");
+}
+
+TEST_F(GpuTest, FieldForwardMatchesReference) { check_forward(ctx(), false); }
+
+TEST_F(GpuTest, DensityOnlyMatchesFullForward) {
+  TestField t(ctx());
+  auto points = test_points(t.config.grid, 300, 32);
+  Outputs full = run_field(ctx(), t, points, nullptr, false);
+  const uint32_t n = static_cast<uint32_t>(points.size());
+  auto workspace = t.field.make_workspace(n);
+  gpu::Buffer positions = upload_floats(ctx(), as_vec4(points), "positions");
+  gpu::Buffer count = count_buffer(ctx(), n);
+  gpu::Buffer density(ctx(), n * 4, "density");
+  gpu::Recorder recorder(ctx());
+  recorder.begin();
+  t.field.record_density(recorder, workspace, positions, count, density);
+  recorder.submit_and_wait();
+  auto d = density.download<float>();
+  expect_close(d, std::vector<double>(full.density.begin(), full.density.end()), 1e-6, "density only");
+}
+
+void check_backward(gpu::Context& context, bool fused) {
+  TestField t(context, fused);
+  auto points = test_points(t.config.grid, 120, 33);
+  Upstream u = random_upstream(points.size(), 34);
+  Outputs out = run_field(context, t, points, &u, true);
+  FieldReference ref = t.reference();
+  auto grads = ref.zero_gradients();
+  std::vector<float> device_dx;
+  std::vector<double> reference_dx;
+  std::vector<size_t> smooth;  // points away from ReLU kinks and cell faces
+  for (size_t i = 0; i < points.size(); ++i) {
+    ref.backward(points[i], u.grad_density[i], {u.grad_rgb[i * 4], u.grad_rgb[i * 4 + 1], u.grad_rgb[i * 4 + 2]}, grads);
+    for (int d = 0; d < 3; ++d) device_dx.push_back(out.position_gradients[i * 4 + d]), reference_dx.push_back(grads.position[d]);
+    if (ref.forward(points[i]).min_preactivation > 1e-4 && ref.min_face_distance(points[i]) > 1e-4) smooth.push_back(i);
+  }
+  expect_close(t.store.download_gradients("hash_grid"), grads.hash_grid, 1e-5, "hash grid gradients");
+  expect_close(t.store.download_gradients("geometry_mlp"), grads.geometry_mlp, 1e-5, "geometry gradients");
+  expect_close(t.store.download_gradients("color_mlp"), grads.color_mlp, 1e-5, "color gradients");
+  expect_close(device_dx, reference_dx, 1e-5, "position gradients");
+
+  // The reference backward against central differences of the reference forward, restricted
+  // to points where the field is smooth.
+  ASSERT_GT(smooth.size(), 60u);
+  std::vector<Point> sp;
+  Upstream su;
+  for (size_t i : smooth) {
+    sp.push_back(points[i]);
+    su.grad_density.push_back(u.grad_density[i]);
+    su.grad_rgb.insert(su.grad_rgb.end(), u.grad_rgb.begin() + i * 4, u.grad_rgb.begin() + i * 4 + 4);
+  }
+  auto sg = ref.zero_gradients();
+  for (size_t k = 0; k < sp.size(); ++k)
+    ref.backward(sp[k], su.grad_density[k], {su.grad_rgb[k * 4], su.grad_rgb[k * 4 + 1], su.grad_rgb[k * 4 + 2]}, sg);
+  std::mt19937 rng(35);
+  auto check_group = [&](std::vector<double> FieldReference::*member, const std::vector<double>& analytic, const char* what) {
+    std::uniform_int_distribution<size_t> pick(0, analytic.size() - 1);
+    for (int trial = 0; trial < 25; ++trial) {
+      size_t e = pick(rng);
+      const double h = 1e-6;
+      FieldReference up = ref, down = ref;
+      (up.*member)[e] += h;
+      (down.*member)[e] -= h;
+      double fd = (objective(up, sp, su) - objective(down, sp, su)) / (2 * h);
+      EXPECT_NEAR(analytic[e], fd, 1e-6 * std::max(1.0, std::abs(fd))) << what << " entry " << e;
+    }
+  };
+  check_group(&FieldReference::hash_grid, sg.hash_grid, "hash grid");
+  check_group(&FieldReference::geometry_mlp, sg.geometry_mlp, "geometry mlp");
+  check_group(&FieldReference::color_mlp, sg.color_mlp, "color mlp");
+  for (size_t k = 0; k < sp.size(); ++k) {
+    auto one = ref.zero_gradients();
+    ref.backward(sp[k], su.grad_density[k], {su.grad_rgb[k * 4], su.grad_rgb[k * 4 + 1], su.grad_rgb[k * 4 + 2]}, one);
+    for (int d = 0; d < 3; ++d) {
+      const double h = 1e-7;
+      std::vector<Point> a{sp[k]}, b{sp[k]};
+      a[0][d] += h;
+      b[0][d] -= h;
+      Upstream single{{su.grad_density[k]}, {su.grad_rgb.begin() + k * 4, su.grad_rgb.begin() + k * 4 + 4}};
+      double fd = (objective(ref, a, single) - objective(ref, b, single)) / (2 * h);
+      EXPECT_NEAR(one.position[d], fd, 1e-5 * std::max(1.0, std::abs(fd))) << "point " << k << " dim " << d;
+    }
+  }
+}
+
+TEST_F(GpuTest, FieldBackwardMatchesReferenceAndFiniteDifferences) { check_backward(ctx(), false); }
+
+TEST_F(GpuTest, FrozenFieldLeavesGradientsAndStillGivesPositionGradients) {
+  TestField t(ctx());
+  auto points = test_points(t.config.grid, 100, 36);
+  Upstream u = random_upstream(points.size(), 37);
+  Outputs trained = run_field(ctx(), t, points, &u, true);
+  for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"}) t.store.set_frozen(g, true);
+  Outputs frozen = run_field(ctx(), t, points, &u, true);
+  for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"})
+    for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g;
+  EXPECT_EQ(trained.position_gradients, frozen.position_gradients);
+}
+
+TEST(FieldConfigTest, BadSettingsNameTheKey) {
+  FieldConfig c;
+  c.grid.finest_resolution = 4;
+  try {
+    validate(c);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("finest_resolution"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace slaim::field
