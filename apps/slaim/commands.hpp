@@ -20,5 +20,6 @@ struct GlobalOptions {
 
 // Each subcommand registers itself on the app; the callback runs when it is chosen.
 void add_devices_command(CLI::App& app, const GlobalOptions& global);
+void add_bench_command(CLI::App& app, const GlobalOptions& global);
 
 }  // namespace slaim::app
