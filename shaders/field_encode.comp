@@ -26,7 +26,7 @@ void main() {
       FieldLevel level = levels[l];
       uvec3 base;
       vec3 f;
-      field_cell(x, level.scale, base, f);
+      field_cell(x, level, base, f);
       for (uint c = 0; c < 8; ++c) {
         uvec3 corner_bits = uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u);
         vec3 w3 = mix(vec3(1.0) - f, f, bvec3(corner_bits));

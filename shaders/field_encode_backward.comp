@@ -40,7 +40,7 @@ void main() {
     if (grad == vec4(0.0)) continue;
     uvec3 base;
     vec3 f;
-    field_cell(x, level.scale, base, f);
+    field_cell(x, level, base, f);
     vec3 g = vec3(1.0) - f;
     for (uint c = 0; c < 8; ++c) {
       uvec3 corner_bits = uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u);

@@ -12,12 +12,11 @@ struct Cell {
   double frac[3];
 };
 
-// The device rounds x*s + 0.5 to float once to pick the cell; the fraction is exact here.
 Cell find_cell(const std::array<double, 3>& x, double scale) {
   Cell cell;
   for (int d = 0; d < 3; ++d) {
     double p = x[d] * scale + 0.5;
-    double g = std::floor(double(static_cast<float>(p)));
+    double g = std::floor(p);
     cell.base[d] = static_cast<uint32_t>(static_cast<int32_t>(g));
     cell.frac[d] = p - g;
   }

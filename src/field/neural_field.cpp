@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -58,6 +59,17 @@ gpu::BufferRange uniform_range(gpu::BufferRange range) {
   // The store's sections are 256-aligned, so rounding up to whole vec4s stays inside it.
   range.size = (range.size + 15) / 16 * 16;
   return range;
+}
+
+// The float with the upper 12 of value's 24 significant bits, so that value - result is exact
+// and both halves multiply a 12-bit number without rounding.
+float split_high_bits(float value) {
+  uint32_t bits;
+  std::memcpy(&bits, &value, 4);
+  bits &= ~uint32_t(0xFFF);
+  float high;
+  std::memcpy(&high, &bits, 4);
+  return high;
 }
 
 uint32_t vec4_count(size_t floats) { return static_cast<uint32_t>((floats + 3) / 4); }
@@ -135,8 +147,11 @@ HashGrid::HashGrid(gpu::Context& context, const HashGridConfig& config)
   if (entries > context.caps().max_texel_buffer_elements)
     throw gpu::UnsupportedError("hash grid of " + std::to_string(entries) + " entries exceeds the device's " +
                                 std::to_string(context.caps().max_texel_buffer_elements) + " texel-buffer elements");
-  for (size_t l = 0; l < levels.size(); ++l)
-    uniform[l] = {levels[l].scale, levels[l].resolution, levels[l].offset, levels[l].size, levels[l].hashed ? 1u : 0u, 0, 0, 0};
+  for (size_t l = 0; l < levels.size(); ++l) {
+    float scale_hi = split_high_bits(levels[l].scale);
+    uniform[l] = {levels[l].scale, levels[l].resolution, levels[l].offset,  levels[l].size,
+                  levels[l].hashed ? 1u : 0u, scale_hi, levels[l].scale - scale_hi, 0};
+  }
   levels_.upload(uniform);
 }
 

@@ -7,8 +7,7 @@
 namespace slaim::field {
 
 // The field in plain C++ and double precision: the same math and parameter layout as the
-// device kernels, for tests (this module's and others'). The grid cell of a point is chosen
-// as the device chooses it (x*s + 0.5 rounded to float once); everything else is double.
+// device kernels, for tests (this module's and others'). Level scales are the device's floats.
 struct FieldReference {
   FieldConfig config;
   std::vector<double> hash_grid, geometry_mlp, color_mlp;

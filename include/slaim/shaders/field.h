@@ -16,7 +16,9 @@ struct FieldLevel {
   uint offset;       // first entry of the level
   uint size;         // entries of the level; index = (dense or hashed index) % size
   uint hashed;       // 0: dense indexing, 1: spatial hash
-  uint pad0, pad1, pad2;
+  float scale_hi;    // scale = scale_hi + scale_lo exactly, 12 significant bits each
+  float scale_lo;
+  uint pad0;
 };
 
 // field_encode*.comp: positions vec4[n] -> features float[n][levels * features].
