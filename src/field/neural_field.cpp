@@ -17,7 +17,7 @@ namespace {
 using B = gpu::BindingType;
 
 constexpr uint32_t kMlpGroupSize = 64;
-constexpr uint32_t kMlpForwardSamples = 1;  // samples per invocation of the forward MLP
+constexpr uint32_t kMlpForwardSamples = 4;  // samples per invocation of the forward MLP
 constexpr uint32_t kReduceGroupSize = 64;
 constexpr uint32_t kWeightGradGroupSize = 64;
 // Indirect-argument slots of a workspace, one per items-per-workgroup in use.
