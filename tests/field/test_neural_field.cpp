@@ -14,13 +14,12 @@ struct TestField {
   FieldConfig config = small_config();
   ParameterStore store;
   NeuralField field;
-  explicit TestField(gpu::Context& context, bool fused = false) : store(context), field(context, config, store) {
+  explicit TestField(gpu::Context& context) : store(context), field(context, config, store) {
     std::mt19937 rng(21);
     std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
     auto table = store.download("hash_grid");
     for (float& v : table) v = uniform(rng);
     store.upload("hash_grid", table);
-    field.set_fused(fused);
   }
   FieldReference reference() const {
     return FieldReference(config, store.download("hash_grid"), store.download("geometry_mlp"), store.download("color_mlp"));
@@ -75,8 +74,8 @@ double objective(const FieldReference& ref, const std::vector<Point>& points, co
   return total;
 }
 
-void check_forward(gpu::Context& context, bool fused) {
-  TestField t(context, fused);
+void check_forward(gpu::Context& context) {
+  TestField t(context);
   auto points = test_points(t.config.grid, 400, 31);
   Outputs out = run_field(context, t, points, nullptr, false);
   FieldReference ref = t.reference();
@@ -91,7 +90,7 @@ void check_forward(gpu::Context& context, bool fused) {
   expect_close(device_rgb, rgb, 1e-5, "rgb");
 }
 
-TEST_F(GpuTest, FieldForwardMatchesReference) { check_forward(ctx(), false); }
+TEST_F(GpuTest, FieldForwardMatchesReference) { check_forward(ctx()); }
 
 TEST_F(GpuTest, DensityOnlyMatchesFullForward) {
   TestField t(ctx());
@@ -110,8 +109,8 @@ TEST_F(GpuTest, DensityOnlyMatchesFullForward) {
   expect_close(d, std::vector<double>(full.density.begin(), full.density.end()), 1e-6, "density only");
 }
 
-void check_backward(gpu::Context& context, bool fused) {
-  TestField t(context, fused);
+void check_backward(gpu::Context& context) {
+  TestField t(context);
   auto points = test_points(t.config.grid, 120, 33);
   Upstream u = random_upstream(points.size(), 34);
   Outputs out = run_field(context, t, points, &u, true);
@@ -174,7 +173,7 @@ void check_backward(gpu::Context& context, bool fused) {
   }
 }
 
-TEST_F(GpuTest, FieldBackwardMatchesReferenceAndFiniteDifferences) { check_backward(ctx(), false); }
+TEST_F(GpuTest, FieldBackwardMatchesReferenceAndFiniteDifferences) { check_backward(ctx()); }
 
 TEST_F(GpuTest, FrozenFieldLeavesGradientsAndStillGivesPositionGradients) {
   TestField t(ctx());

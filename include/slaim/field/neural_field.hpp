@@ -82,10 +82,6 @@ class NeuralField {
   ParameterStore& store() { return store_; }
   // MG variant: levels >= level contribute zeros (and receive no gradient).
   void set_max_active_level(uint32_t level);
-  // Separate kernels (encode, then both decoders) or one fused kernel per sample. Both are
-  // tested against the same reference.
-  void set_fused(bool fused) { fused_ = fused; }
-  bool fused() const { return fused_; }
 
   // Activations saved for backward, for up to max_samples points.
   class Workspace {
@@ -125,7 +121,6 @@ class NeuralField {
   ParameterStore& store_;
   HashGrid grid_;
   mutable gpu::Primitives primitives_;
-  bool fused_ = false;
 };
 
 }  // namespace slaim::field
