@@ -345,15 +345,17 @@ double scalar_number(const Lookup& found, const YAML::Node& node, std::string_vi
 }
 
 template <typename Int>
-Int scalar_integer(const Lookup& found, const YAML::Node& node, std::string_view key, Range range) {
-  range.min = std::max(range.min, static_cast<double>(std::numeric_limits<Int>::min()));
-  range.max = std::min(range.max, static_cast<double>(std::numeric_limits<Int>::max()));
+Int scalar_integer(const Lookup& found, const YAML::Node& node, std::string_view key, const Range& range) {
   long long value = 0;
   bool ok = node.IsScalar() && parse_integer(node.Scalar(), value) && range.contains(static_cast<double>(value));
-  if constexpr (std::is_unsigned_v<Int>) ok = ok && value >= 0;
+  if constexpr (std::is_unsigned_v<Int>) {
+    ok = ok && value >= 0 && static_cast<unsigned long long>(value) <= std::numeric_limits<Int>::max();
+  } else {
+    ok = ok && value >= std::numeric_limits<Int>::min() && value <= std::numeric_limits<Int>::max();
+  }
   if (!ok) {
-    Lookup element{node, found.source};
-    fail(element, key, "an integer" + range_suffix(range));
+    const std::string kind = std::is_unsigned_v<Int> ? "a non-negative integer" : "an integer";
+    fail(Lookup{node, found.source}, key, kind + range_suffix(range));
   }
   return static_cast<Int>(value);
 }

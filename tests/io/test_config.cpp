@@ -128,7 +128,7 @@ TEST_F(ConfigFiles, BadValuesNameFileKeyAndExpectation) {
   expect_error([&] { reader.read("tracking.big", i32, Range{1, 1000}); },
                {"key 'tracking.big'", "[1, 1000]", "got '5000'"});
   expect_error([&] { reader.read("tracking.frac", i32); }, {"key 'tracking.frac'", "an integer", "'2.5'"});
-  expect_error([&] { reader.read("tracking.neg", u32); }, {"key 'tracking.neg'", "an integer", "'-1'"});
+  expect_error([&] { reader.read("tracking.neg", u32); }, {"key 'tracking.neg'", "a non-negative integer", "'-1'"});
   expect_error([&] { reader.read("tracking.flag", flag); }, {"key 'tracking.flag'", "true or false", "'maybe'"});
   expect_error([&] { reader.read("tracking.list", list); }, {"key 'tracking.list[1]'", "a number", "'x'"});
   expect_error([&] { reader.read("tracking.pair", list, Range{}, 2); },

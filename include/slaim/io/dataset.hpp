@@ -1,0 +1,90 @@
+#pragma once
+// RGB-D sequences behind one interface: TUM RGB-D, Replica (as NICE-SLAM ships it), ScanNet,
+// and a plain folder for a user's own camera. Every loader checks its files when it opens, so
+// a missing or truncated image stops the run before it starts; frames decode on demand.
+//
+// Conventions shared by every loader: colour is 8-bit RGB, depth is in metres (0 = invalid),
+// images are undistorted once (Frame::intrinsics is a pinhole camera), poses are
+// camera-to-world with the OpenCV camera axes (x right, y down, z forward).
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "slaim/io/trajectory.hpp"
+#include "slaim/slam/frame.hpp"
+
+namespace slaim::io {
+
+class ConfigReader;
+
+enum class DatasetType { tum, replica, scannet, folder, synthetic };
+std::string_view dataset_type_name(DatasetType type);
+
+struct DatasetOptions {
+  DatasetType type = DatasetType::tum;
+  std::filesystem::path path;
+  // The sequence is frames first_frame, first_frame + stride, ... of the dataset, at most
+  // max_frames of them (0: all).
+  uint32_t first_frame = 0;
+  uint32_t stride = 1;
+  uint32_t max_frames = 0;
+  // Pixels removed from every side after undistortion (dark or invalid borders).
+  uint32_t crop = 0;
+  // Raw depth units per metre, replacing the dataset's own (TUM 5000, Replica 6553.5,
+  // ScanNet 1000, folder: its intrinsics file).
+  std::optional<double> depth_scale;
+  // Seconds: the largest gap between a colour frame and the depth map or ground-truth pose
+  // paired with it.
+  double association_tolerance = 0.02;
+  // TUM camera ("fr1", "fr2", "fr3"); empty: taken from the folder name (...freiburg1...).
+  std::string camera;
+
+  // Reads the keys under `prefix` ("dataset.type", "dataset.path", ...).
+  void read(ConfigReader& reader, const std::string& prefix = "dataset");
+};
+
+class Dataset {
+ public:
+  virtual ~Dataset() = default;
+  // Frames of the selected (strided, limited) sequence.
+  virtual size_t size() const = 0;
+  // Decodes frame i; throws naming the file when an image cannot be read.
+  virtual Frame frame(size_t i) const = 0;
+  // The camera of the frames the dataset returns: after undistortion and cropping.
+  virtual Intrinsics intrinsics() const = 0;
+  // The distortion of the raw images, which the loader removes.
+  virtual Distortion distortion() const = 0;
+  // Ground-truth camera-to-world poses of the selected frames, stamped with their
+  // timestamps; nullopt when the dataset has none.
+  virtual std::optional<Trajectory> ground_truth() const = 0;
+  virtual std::string name() const = 0;
+  // Problems the loader worked around (skipped frames, say), already printed to stderr.
+  virtual std::vector<std::string> warnings() const { return {}; }
+};
+
+// Opens the dataset the options describe; throws naming the first missing or corrupt file.
+std::unique_ptr<Dataset> open_dataset(const DatasetOptions& options);
+
+// Lets a dataset type that lives outside this module (the synthetic scene) plug into
+// open_dataset; a later registration for the same type replaces the earlier one.
+using DatasetFactory = std::function<std::unique_ptr<Dataset>(const DatasetOptions&)>;
+void register_dataset_factory(DatasetType type, DatasetFactory factory);
+
+// Pose at `timestamp`, interpolated (linear translation, slerp rotation) between the two
+// samples of a time-sorted trajectory around it; nullopt outside the trajectory or when those
+// samples are more than `max_gap` seconds apart.
+std::optional<Eigen::Isometry3d> interpolate_pose(const Trajectory& sorted, double timestamp, double max_gap);
+
+// TUM camera parameters of the freiburg1/2/3 sensors (from the benchmark's page), for
+// 640x480 images; `camera` is "fr1", "fr2" or "fr3".
+struct TumCamera {
+  Intrinsics intrinsics;
+  Distortion distortion;
+};
+TumCamera tum_camera(std::string_view camera);
+
+}  // namespace slaim::io

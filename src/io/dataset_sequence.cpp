@@ -1,0 +1,260 @@
+#include "dataset_sequence.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+#include <stdexcept>
+
+namespace slaim::io::detail {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string size_text(int width, int height) { return std::to_string(width) + "x" + std::to_string(height); }
+
+std::string describe_mat(const cv::Mat& image) {
+  const char* depth = image.depth() == CV_8U ? "8-bit" : image.depth() == CV_16U ? "16-bit" : "non-integer";
+  return std::string(depth) + " " + std::to_string(image.channels()) + "-channel";
+}
+
+cv::Mat read_image(const fs::path& path, int flags) {
+  cv::Mat image = cv::imread(path.string(), flags);
+  if (image.empty()) {
+    check_image_file(path);  // names a missing or truncated file precisely
+    throw std::runtime_error(path.string() + ": cannot decode image (corrupt file?)");
+  }
+  return image;
+}
+
+class SequenceDataset final : public Dataset {
+ public:
+  SequenceDataset(SequenceDescription description, const DatasetOptions& options)
+      : description_(std::move(description)), crop_(options.crop) {
+    if (options.depth_scale) description_.depth_scale = *options.depth_scale;
+    if (!(description_.depth_scale > 0))
+      throw std::runtime_error(description_.root.string() + ": depth scale must be positive");
+    const size_t total = description_.frames.size();
+    if (options.stride == 0) throw std::runtime_error("dataset.stride must be at least 1");
+    for (size_t i = options.first_frame; i < total; i += options.stride) {
+      if (options.max_frames && selected_.size() == options.max_frames) break;
+      selected_.push_back(i);
+    }
+    if (selected_.empty())
+      throw std::runtime_error(description_.root.string() + ": no frames selected (first_frame " +
+                               std::to_string(options.first_frame) + " of " + std::to_string(total) + " frames)");
+    for (size_t i : selected_) {
+      check_image_file(description_.frames[i].rgb);
+      check_image_file(description_.frames[i].depth);
+    }
+    Intrinsics& raw = description_.intrinsics;
+    if (raw.width == 0 || raw.height == 0) {
+      cv::Mat first_depth = read_image(description_.frames[selected_[0]].depth, cv::IMREAD_UNCHANGED);
+      raw.width = static_cast<uint32_t>(first_depth.cols);
+      raw.height = static_cast<uint32_t>(first_depth.rows);
+    }
+    if (2 * crop_ >= raw.width || 2 * crop_ >= raw.height)
+      throw std::runtime_error("dataset.crop " + std::to_string(crop_) + " leaves nothing of " +
+                               size_text(static_cast<int>(raw.width), static_cast<int>(raw.height)) + " images");
+    if (description_.distortion.any()) {
+      const Distortion& d = description_.distortion;
+      cv::Matx33d camera(raw.fx, 0, raw.cx, 0, raw.fy, raw.cy, 0, 0, 1);
+      cv::Vec<double, 5> coefficients(d.k1, d.k2, d.p1, d.p2, d.k3);
+      // The undistorted images keep the raw camera matrix, so the intrinsics stay as listed.
+      cv::initUndistortRectifyMap(camera, coefficients, cv::noArray(), camera,
+                                  cv::Size(static_cast<int>(raw.width), static_cast<int>(raw.height)), CV_32FC1,
+                                  undistort_x_, undistort_y_);
+    }
+    intrinsics_ = raw;
+    intrinsics_.width -= 2 * crop_;
+    intrinsics_.height -= 2 * crop_;
+    intrinsics_.cx -= crop_;
+    intrinsics_.cy -= crop_;
+    frame(0);  // decodes, so a wrong size or format is reported before the run starts
+    for (const std::string& warning : description_.warnings) std::fprintf(stderr, "slaim: warning: %s\n", warning.c_str());
+  }
+
+  size_t size() const override { return selected_.size(); }
+  Intrinsics intrinsics() const override { return intrinsics_; }
+  Distortion distortion() const override { return description_.distortion; }
+  std::string name() const override { return description_.name; }
+  std::vector<std::string> warnings() const override { return description_.warnings; }
+
+  std::optional<Trajectory> ground_truth() const override {
+    Trajectory trajectory;
+    for (size_t i : selected_) {
+      const FrameRecord& record = description_.frames[i];
+      if (record.pose) trajectory.push_back(StampedPose{record.timestamp, *record.pose});
+    }
+    if (trajectory.empty()) return std::nullopt;
+    return trajectory;
+  }
+
+  Frame frame(size_t i) const override {
+    if (i >= selected_.size())
+      throw std::out_of_range(description_.name + ": frame " + std::to_string(i) + " of " +
+                              std::to_string(selected_.size()));
+    const FrameRecord& record = description_.frames[selected_[i]];
+    const Intrinsics& raw = description_.intrinsics;
+    const cv::Size raw_size(static_cast<int>(raw.width), static_cast<int>(raw.height));
+
+    cv::Mat depth_raw = read_image(record.depth, cv::IMREAD_UNCHANGED);
+    if (depth_raw.depth() != CV_16U || depth_raw.channels() != 1)
+      throw std::runtime_error(record.depth.string() + ": expected a 16-bit single-channel depth image, got " +
+                               describe_mat(depth_raw));
+    if (depth_raw.size() != raw_size)
+      throw std::runtime_error(record.depth.string() + ": expected " + size_text(raw_size.width, raw_size.height) +
+                               ", got " + size_text(depth_raw.cols, depth_raw.rows));
+    cv::Mat colour = read_image(record.rgb, cv::IMREAD_COLOR);
+    if (description_.resize_colour_to_depth && colour.size() != raw_size)
+      cv::resize(colour, colour, raw_size, 0, 0, cv::INTER_AREA);
+    if (colour.size() != raw_size)
+      throw std::runtime_error(record.rgb.string() + ": expected " + size_text(raw_size.width, raw_size.height) +
+                               ", got " + size_text(colour.cols, colour.rows));
+
+    // Divided in double, so that a raw value a metre-multiple of the scale gives exact metres.
+    cv::Mat depth(depth_raw.size(), CV_32F);
+    const double scale = description_.depth_scale;
+    for (int y = 0; y < depth_raw.rows; ++y) {
+      const uint16_t* raw_row = depth_raw.ptr<uint16_t>(y);
+      float* row = depth.ptr<float>(y);
+      for (int x = 0; x < depth_raw.cols; ++x) row[x] = static_cast<float>(raw_row[x] / scale);
+    }
+    if (!undistort_x_.empty()) {
+      cv::Mat undistorted_colour, undistorted_depth;
+      cv::remap(colour, undistorted_colour, undistort_x_, undistort_y_, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+      // Nearest neighbour: blending depth across an object's edge would invent surfaces.
+      cv::remap(depth, undistorted_depth, undistort_x_, undistort_y_, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+      colour = undistorted_colour;
+      depth = undistorted_depth;
+    }
+    const cv::Rect keep(static_cast<int>(crop_), static_cast<int>(crop_), static_cast<int>(intrinsics_.width),
+                        static_cast<int>(intrinsics_.height));
+    cv::Mat rgb;
+    cv::cvtColor(colour(keep), rgb, cv::COLOR_BGR2RGB);
+    cv::Mat depth_kept = depth(keep).clone();
+
+    Frame frame;
+    frame.index = static_cast<uint32_t>(i);
+    frame.timestamp = record.timestamp;
+    frame.intrinsics = intrinsics_;
+    frame.rgb.assign(rgb.data, rgb.data + rgb.total() * 3);
+    frame.depth.assign(depth_kept.ptr<float>(), depth_kept.ptr<float>() + depth_kept.total());
+    frame.ground_truth = record.pose;
+    frame.rgb_path = record.rgb.string();
+    frame.depth_path = record.depth.string();
+    return frame;
+  }
+
+ private:
+  SequenceDescription description_;
+  uint32_t crop_;
+  std::vector<size_t> selected_;
+  Intrinsics intrinsics_;
+  cv::Mat undistort_x_, undistort_y_;
+};
+
+bool ends_with_marker(const std::string& tail, const std::string& marker) {
+  return tail.find(marker) != std::string::npos;
+}
+
+}  // namespace
+
+std::unique_ptr<Dataset> make_sequence_dataset(SequenceDescription description, const DatasetOptions& options) {
+  return std::make_unique<SequenceDataset>(std::move(description), options);
+}
+
+void check_image_file(const fs::path& path) {
+  std::error_code error;
+  auto status = fs::status(path, error);
+  if (error || !fs::exists(status)) throw std::runtime_error(path.string() + ": image file does not exist");
+  if (!fs::is_regular_file(status)) throw std::runtime_error(path.string() + ": not a regular file");
+  const uintmax_t bytes = fs::file_size(path);
+  if (bytes == 0) throw std::runtime_error(path.string() + ": image file is empty");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open image file");
+  std::string head(8, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(std::min<uintmax_t>(8, bytes)));
+  // Encoders may pad after the end marker, so look for it near the end rather than at it.
+  const uintmax_t tail_bytes = std::min<uintmax_t>(64, bytes);
+  std::string tail(tail_bytes, '\0');
+  in.seekg(static_cast<std::streamoff>(bytes - tail_bytes));
+  in.read(tail.data(), static_cast<std::streamsize>(tail_bytes));
+  if (!in) throw std::runtime_error(path.string() + ": cannot read image file");
+  static const std::string png_signature("\x89PNG\r\n\x1a\n", 8);
+  static const std::string png_end("IEND\xae\x42\x60\x82", 8);
+  static const std::string jpeg_start("\xff\xd8\xff", 3);
+  static const std::string jpeg_end("\xff\xd9", 2);
+  if (head.compare(0, 8, png_signature) == 0) {
+    if (!ends_with_marker(tail, png_end)) throw std::runtime_error(path.string() + ": truncated PNG (no IEND chunk)");
+  } else if (head.compare(0, 3, jpeg_start) == 0) {
+    if (!ends_with_marker(tail, jpeg_end))
+      throw std::runtime_error(path.string() + ": truncated JPEG (no end-of-image marker)");
+  } else {
+    throw std::runtime_error(path.string() + ": not a PNG or JPEG image");
+  }
+}
+
+Eigen::MatrixXd read_matrix_file(const fs::path& path, int rows, int cols) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open");
+  Eigen::MatrixXd matrix(rows, cols);
+  std::string token;
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      if (!(in >> token))
+        throw std::runtime_error(path.string() + ": expected " + std::to_string(rows * cols) + " numbers, got " +
+                                 std::to_string(r * cols + c));
+      // strtod, unlike operator>>, reads the "-inf" ScanNet writes for lost tracking.
+      char* end = nullptr;
+      matrix(r, c) = std::strtod(token.c_str(), &end);
+      if (end == token.c_str() || *end != '\0')
+        throw std::runtime_error(path.string() + ": expected a number, got '" + token + "'");
+    }
+  if (in >> token) throw std::runtime_error(path.string() + ": more than " + std::to_string(rows * cols) + " numbers");
+  return matrix;
+}
+
+bool is_finite(const Eigen::Matrix4d& matrix) { return matrix.allFinite(); }
+
+Eigen::Isometry3d to_isometry(const Eigen::Matrix4d& matrix, const std::string& where) {
+  if (!matrix.allFinite()) throw std::runtime_error(where + ": pose has non-finite entries");
+  const Eigen::Matrix3d rotation = matrix.topLeftCorner<3, 3>();
+  const double orthonormality = (rotation.transpose() * rotation - Eigen::Matrix3d::Identity()).norm();
+  if (orthonormality > 1e-3 || rotation.determinant() < 0 ||
+      !matrix.row(3).isApprox(Eigen::RowVector4d(0, 0, 0, 1), 1e-6))
+    throw std::runtime_error(where + ": pose is not a rigid transform");
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  // Re-orthonormalise: files store 6-8 digits, and later products should not drift.
+  pose.linear() = Eigen::Quaterniond(rotation).normalized().toRotationMatrix();
+  pose.translation() = matrix.topRightCorner<3, 1>();
+  return pose;
+}
+
+std::vector<std::pair<long long, fs::path>> numbered_files(const fs::path& folder, const std::string& prefix,
+                                                         const std::string& suffix) {
+  std::vector<std::pair<long long, fs::path>> files;
+  if (!fs::is_directory(folder)) return files;
+  for (const auto& entry : fs::directory_iterator(folder)) {
+    if (!entry.is_regular_file()) continue;
+    const std::string name = entry.path().filename().string();
+    if (name.size() <= prefix.size() + suffix.size() || name.compare(0, prefix.size(), prefix) != 0 ||
+        name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0)
+      continue;
+    const std::string middle = name.substr(prefix.size(), name.size() - prefix.size() - suffix.size());
+    if (middle.find_first_not_of("0123456789") != std::string::npos) continue;
+    files.emplace_back(std::stoll(middle), entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+}  // namespace slaim::io::detail

@@ -1,0 +1,58 @@
+#pragma once
+// What the dataset loaders share: each format lists its frames as file pairs with timestamps
+// and poses, and one sequence class decodes, undistorts and crops them.
+#include <Eigen/Core>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "slaim/io/dataset.hpp"
+
+namespace slaim::io::detail {
+
+struct FrameRecord {
+  std::filesystem::path rgb, depth;
+  double timestamp = 0.0;
+  std::optional<Eigen::Isometry3d> pose;
+};
+
+struct SequenceDescription {
+  std::string name;
+  std::filesystem::path root;
+  // Camera of the raw depth images; colour is resized to it when resize_colour_to_depth.
+  // A width and height of 0 are taken from the first depth image.
+  Intrinsics intrinsics;
+  Distortion distortion;
+  double depth_scale = 1.0;  // raw units per metre
+  bool resize_colour_to_depth = false;
+  std::vector<FrameRecord> frames;  // every frame of the dataset, in order
+  std::vector<std::string> warnings;
+};
+
+// Selects, checks and wraps the frames; throws naming the first missing or corrupt file.
+std::unique_ptr<Dataset> make_sequence_dataset(SequenceDescription description, const DatasetOptions& options);
+
+SequenceDescription describe_tum(const DatasetOptions& options);
+SequenceDescription describe_replica(const DatasetOptions& options);
+SequenceDescription describe_scannet(const DatasetOptions& options);
+SequenceDescription describe_folder(const DatasetOptions& options);
+
+// Throws unless `path` is a non-empty PNG or JPEG file whose end marker is present, which
+// catches missing and truncated images without decoding them.
+void check_image_file(const std::filesystem::path& path);
+
+// Reads `rows` x `cols` whitespace-separated numbers from a text file.
+Eigen::MatrixXd read_matrix_file(const std::filesystem::path& path, int rows, int cols);
+// Throws unless `matrix` is a finite rigid transform (orthonormal rotation, last row 0 0 0 1).
+Eigen::Isometry3d to_isometry(const Eigen::Matrix4d& matrix, const std::string& where);
+bool is_finite(const Eigen::Matrix4d& matrix);
+
+// Regular files in `folder` whose names start with `prefix` and end with `suffix`, ordered by
+// the number between them; files whose middle is not a number are ignored.
+std::vector<std::pair<long long, std::filesystem::path>> numbered_files(const std::filesystem::path& folder,
+                                                                      const std::string& prefix,
+                                                                      const std::string& suffix);
+
+}  // namespace slaim::io::detail
