@@ -20,5 +20,6 @@ struct GlobalOptions {
 
 // Each subcommand registers itself on the app; the callback runs when it is chosen.
 void add_devices_command(CLI::App& app, const GlobalOptions& global);
+void add_eval_ate_command(CLI::App& app);
 
 }  // namespace slaim::app
