@@ -35,6 +35,9 @@ cv::Mat read_image(const fs::path& path, int flags) {
   return image;
 }
 
+// Median depth of a first frame that any indoor RGB-D sequence falls inside.
+constexpr double kMedianDepthRange[2] = {0.05, 100.0};
+
 class SequenceDataset final : public Dataset {
  public:
   SequenceDataset(SequenceDescription description, const DatasetOptions& options)
@@ -78,11 +81,30 @@ class SequenceDataset final : public Dataset {
     intrinsics_.height -= 2 * crop_;
     intrinsics_.cx -= crop_;
     intrinsics_.cy -= crop_;
-    frame(0);  // decodes, so a wrong size or format is reported before the run starts
+    // Decodes, so a wrong size or format is reported before the run starts.
+    check_depth_scale(frame(0));
     for (const std::string& warning : description_.warnings) std::fprintf(stderr, "slaim: warning: %s\n", warning.c_str());
   }
 
   size_t size() const override { return selected_.size(); }
+
+  // A depth scale off by a power of ten (millimetres read as TUM's fifths of a millimetre,
+  // say) puts the scene kilometres or millimetres away; the median depth shows it.
+  void check_depth_scale(const Frame& first) const {
+    std::vector<float> valid;
+    for (float d : first.depth)
+      if (d > 0) valid.push_back(d);
+    if (valid.empty()) return;
+    std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
+    const double median = valid[valid.size() / 2];
+    if (median < kMedianDepthRange[0] || median > kMedianDepthRange[1]) {
+      std::ostringstream message;
+      message << first.depth_path << ": depth scale " << description_.depth_scale << " (raw units per metre) gives a "
+              << "median depth of " << median << " m, expected " << kMedianDepthRange[0] << " to "
+              << kMedianDepthRange[1] << " m: check dataset.depth_scale";
+      throw std::runtime_error(message.str());
+    }
+  }
   Intrinsics intrinsics() const override { return intrinsics_; }
   Distortion distortion() const override { return description_.distortion; }
   std::string name() const override { return description_.name; }

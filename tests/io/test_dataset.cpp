@@ -190,6 +190,10 @@ TEST_F(TumFixture, DepthScaleOverrideAndCameraChoice) {
   o.depth_scale = 2500.0;
   auto dataset = open_dataset(o);
   EXPECT_FLOAT_EQ(dataset->frame(0).depth[1], 2.0f);
+  o.depth_scale = 5.0;  // raw fifths of a millimetre read as millimetres: 1 km away
+  expect_error([&] { open_dataset(o); }, {"depth scale 5", "median depth of 1000 m", "dataset.depth_scale"});
+  o.depth_scale = 5e6;
+  expect_error([&] { open_dataset(o); }, {"median depth of 0.001 m"});
 }
 
 TEST_F(TumFixture, RejectsCorruptCopies) {
