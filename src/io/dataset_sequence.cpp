@@ -2,7 +2,6 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -184,7 +183,7 @@ class SequenceDataset final : public Dataset {
   cv::Mat undistort_x_, undistort_y_;
 };
 
-bool ends_with_marker(const std::string& tail, const std::string& marker) {
+bool tail_contains(const std::string& tail, const std::string& marker) {
   return tail.find(marker) != std::string::npos;
 }
 
@@ -216,9 +215,9 @@ void check_image_file(const fs::path& path) {
   static const std::string jpeg_start("\xff\xd8\xff", 3);
   static const std::string jpeg_end("\xff\xd9", 2);
   if (head.compare(0, 8, png_signature) == 0) {
-    if (!ends_with_marker(tail, png_end)) throw std::runtime_error(path.string() + ": truncated PNG (no IEND chunk)");
+    if (!tail_contains(tail, png_end)) throw std::runtime_error(path.string() + ": truncated PNG (no IEND chunk)");
   } else if (head.compare(0, 3, jpeg_start) == 0) {
-    if (!ends_with_marker(tail, jpeg_end))
+    if (!tail_contains(tail, jpeg_end))
       throw std::runtime_error(path.string() + ": truncated JPEG (no end-of-image marker)");
   } else {
     throw std::runtime_error(path.string() + ": not a PNG or JPEG image");
