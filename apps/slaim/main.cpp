@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   app.add_flag("--validation", global.validation, "enable the Khronos validation layer");
   slaim::app::add_devices_command(app, global);
   slaim::app::add_bench_command(app, global);
+  slaim::app::add_eval_ate_command(app);
   try {
     app.parse(argc, argv);
     if (app.get_subcommands().empty()) {
