@@ -20,5 +20,7 @@ struct GlobalOptions {
 
 // Each subcommand registers itself on the app; the callback runs when it is chosen.
 void add_devices_command(CLI::App& app, const GlobalOptions& global);
+void add_synth_command(CLI::App& app);
+void add_eval_mesh_command(CLI::App& app);
 
 }  // namespace slaim::app

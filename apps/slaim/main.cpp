@@ -15,6 +15,8 @@ int main(int argc, char** argv) {
                  "Vulkan device: index or name substring (default: $SLAIM_DEVICE, else the first GPU)");
   app.add_flag("--validation", global.validation, "enable the Khronos validation layer");
   slaim::app::add_devices_command(app, global);
+  slaim::app::add_synth_command(app);
+  slaim::app::add_eval_mesh_command(app);
   try {
     app.parse(argc, argv);
     if (app.get_subcommands().empty()) {
