@@ -1,5 +1,6 @@
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -76,6 +77,10 @@ void run_eval_mesh(const EvalMeshArguments& args) {
     throw std::runtime_error("--cull needs --poses and the camera");
   }
   const size_t rec_faces_before = reconstruction.faces.size(), gt_faces_before = ground_truth.faces.size();
+  // Depth L1 renders the meshes at the views, which already hides what they did not see;
+  // culling would only add holes where faces straddle a frustum's edge.
+  std::optional<double> depth_l1;
+  if (!views.empty()) depth_l1 = eval::depth_l1(reconstruction, ground_truth, views, intrinsics);
   if (args.cull || args.cull_ground_truth) {
     eval::CullOptions cull_options;
     cull_options.occlusion = !args.no_occlusion;
@@ -85,10 +90,8 @@ void run_eval_mesh(const EvalMeshArguments& args) {
     if (reconstruction.empty()) throw std::runtime_error(args.reconstruction + ": no face survives culling to the camera views");
   }
   eval::MeshMetrics metrics = eval::reconstruction_metrics(reconstruction, ground_truth, args.metrics);
-  if (!views.empty()) {
-    metrics.depth_l1 = eval::depth_l1(reconstruction, ground_truth, views, intrinsics);
-    metrics.depth_views = views.size();
-  }
+  metrics.depth_l1 = depth_l1;
+  metrics.depth_views = depth_l1 ? views.size() : 0;
   if (args.json) {
     std::printf("{\"accuracy_m\": %.6f, \"completion_m\": %.6f, \"completion_ratio\": %.6f, \"completion_threshold_m\": %.4f, "
                 "\"samples\": %zu, \"depth_l1_m\": %s, \"depth_views\": %zu, \"reconstruction_faces\": %zu, "

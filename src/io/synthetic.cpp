@@ -562,7 +562,7 @@ struct SyntheticScene::Impl {
       Mesh part;
       std::vector<int> face_of_vertex;
       switch (p.shape) {
-        case Shape::RoomInterior: add_box_faces(part, p.half, true, 0.1, face_of_vertex); break;
+        case Shape::RoomInterior: add_box_faces(part, p.half, true, 0.05, face_of_vertex); break;
         case Shape::Box: add_box_faces(part, p.half, false, 0.05, face_of_vertex); break;
         case Shape::Sphere:
           add_sphere(part, p.half.x(), 32, 64);

@@ -155,3 +155,33 @@ TEST(MarchingCubes, RejectsBadGrids) {
 
 }  // namespace
 }  // namespace slaim::eval
+
+#include "mesh_shapes.hpp"
+#include "slaim/eval/mesh_metrics.hpp"
+#include "slaim/io/ply.hpp"
+
+namespace slaim::eval {
+namespace {
+
+TEST(MarchingCubes, ExtractedSphereScoresLikeTheTrueOneThroughPly) {
+  Eigen::AlignedBox3f box(Eigen::Vector3f::Constant(-0.6f), Eigen::Vector3f::Constant(0.6f));
+  Mesh extracted = marching_cubes(sample_density_grid(box, 0.02f, sphere_density(Eigen::Vector3f::Zero(), 0.5f)), 0.0f);
+  const auto path = std::filesystem::temp_directory_path() / "slaim_test_marching_sphere.ply";
+  io::write_ply(path, extracted);
+  const Mesh loaded = io::read_ply(path);
+  ASSERT_EQ(loaded.faces.size(), extracted.faces.size());
+  MeshMetricsOptions options;
+  options.samples = 50000;
+  const Mesh truth = test::uv_sphere(0.5f, 96, 192);
+  const MeshMetrics m = reconstruction_metrics(loaded, truth, options);
+  // Point-to-sample distances have a floor set by the sample spacing (about 4 mm here): the
+  // same sphere tessellated differently shows it. The extracted surface must add little to it.
+  const MeshMetrics floor = reconstruction_metrics(test::uv_sphere(0.5f, 64, 128), truth, options);
+  EXPECT_GT(floor.accuracy, 0.003);
+  EXPECT_LT(m.accuracy, floor.accuracy + 0.0003);
+  EXPECT_LT(m.completion, floor.completion + 0.0003);
+  EXPECT_EQ(m.completion_ratio, 1.0);
+}
+
+}  // namespace
+}  // namespace slaim::eval
