@@ -22,5 +22,10 @@ struct GlobalOptions {
 void add_devices_command(CLI::App& app, const GlobalOptions& global);
 void add_bench_command(CLI::App& app, const GlobalOptions& global);
 void add_eval_ate_command(CLI::App& app);
+void add_synth_command(CLI::App& app);
+void add_eval_mesh_command(CLI::App& app);
+
+// The `eval` group that several evaluations join; created by whichever registers first.
+CLI::App* eval_command(CLI::App& app);
 
 }  // namespace slaim::app

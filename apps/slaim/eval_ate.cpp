@@ -9,8 +9,6 @@
 
 namespace slaim::app {
 
-namespace {
-
 // `eval` groups several metrics (trajectory, mesh); whichever registers first creates it.
 CLI::App* eval_command(CLI::App& app) {
   auto existing = app.get_subcommands([](CLI::App* command) { return command->get_name() == "eval"; });
@@ -19,6 +17,9 @@ CLI::App* eval_command(CLI::App& app) {
   eval->require_subcommand(1);
   return eval;
 }
+
+namespace {
+
 
 struct AteArguments {
   std::string estimate, ground_truth;

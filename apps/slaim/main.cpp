@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
   slaim::app::add_devices_command(app, global);
   slaim::app::add_bench_command(app, global);
   slaim::app::add_eval_ate_command(app);
+  slaim::app::add_synth_command(app);
+  slaim::app::add_eval_mesh_command(app);
   try {
     app.parse(argc, argv);
     if (app.get_subcommands().empty()) {
