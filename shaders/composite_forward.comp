@@ -6,15 +6,14 @@
 #include "render.h"
 
 layout(push_constant) uniform Push { CompositePush p; };
-layout(std430, binding = 0) readonly buffer Rays { vec4 rays[]; };
-layout(std430, binding = 1) readonly buffer Offsets { uint offsets[]; };
-layout(std430, binding = 2) readonly buffer Density { float density[]; };
-layout(std430, binding = 3) readonly buffer Colour { vec4 rgb[]; };
-layout(std430, binding = 4) readonly buffer Samples { vec4 samples[]; };
-layout(std430, binding = 5) writeonly buffer Weights { float weights[]; };
-layout(std430, binding = 6) writeonly buffer RayColour { vec4 ray_colour[]; };
-layout(std430, binding = 7) readonly buffer Requests { vec4 requests[]; };
-layout(std430, binding = 8) writeonly buffer DepthCells { vec4 depth_cells[]; };
+layout(std430, binding = 0) readonly buffer Offsets { uint offsets[]; };
+layout(std430, binding = 1) readonly buffer Density { float density[]; };
+layout(std430, binding = 2) readonly buffer Colour { vec4 rgb[]; };
+layout(std430, binding = 3) readonly buffer Samples { vec4 samples[]; };
+layout(std430, binding = 4) writeonly buffer Weights { float weights[]; };
+layout(std430, binding = 5) writeonly buffer RayColour { vec4 ray_colour[]; };
+layout(std430, binding = 6) readonly buffer Requests { vec4 requests[]; };
+layout(std430, binding = 7) writeonly buffer DepthCells { vec4 depth_cells[]; };
 
 void main() {
   uint ray = slaim_global_index();

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "dataset_sequence.hpp"
+#include "slaim/io/trajectory.hpp"
 
 namespace slaim::io::detail {
 
@@ -24,22 +25,14 @@ struct ListedFile {
 };
 
 std::vector<ListedFile> read_file_list(const fs::path& list) {
-  std::ifstream in(list);
-  if (!in) throw std::runtime_error(list.string() + ": file does not exist or cannot be opened");
   std::vector<ListedFile> files;
-  std::string line;
-  size_t line_number = 0;
-  while (std::getline(in, line)) {
-    ++line_number;
-    size_t first = line.find_first_not_of(" \t\r");
-    if (first == std::string::npos || line[first] == '#') continue;
-    std::istringstream fields(line);
+  for_each_data_line(list, [&](std::istringstream& fields, size_t line_number) {
     double timestamp = 0;
     std::string name;
     if (!(fields >> timestamp >> name) || !std::isfinite(timestamp))
       throw std::runtime_error(list.string() + ":" + std::to_string(line_number) + ": expected 'timestamp filename'");
     files.push_back({timestamp, list.parent_path() / name});
-  }
+  });
   if (files.empty()) throw std::runtime_error(list.string() + ": lists no images");
   std::stable_sort(files.begin(), files.end(),
                    [](const ListedFile& a, const ListedFile& b) { return a.timestamp < b.timestamp; });

@@ -8,10 +8,10 @@
 
 namespace slaim::io {
 
-Trajectory read_tum_trajectory(const std::filesystem::path& path) {
+void for_each_data_line(const std::filesystem::path& path,
+                        const std::function<void(std::istringstream& fields, size_t line_number)>& parse) {
   std::ifstream in(path);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open trajectory file");
-  Trajectory trajectory;
+  if (!in) throw std::runtime_error(path.string() + ": file does not exist or cannot be opened");
   std::string line;
   size_t line_number = 0;
   while (std::getline(in, line)) {
@@ -19,6 +19,13 @@ Trajectory read_tum_trajectory(const std::filesystem::path& path) {
     size_t first = line.find_first_not_of(" \t\r");
     if (first == std::string::npos || line[first] == '#') continue;
     std::istringstream fields(line);
+    parse(fields, line_number);
+  }
+}
+
+Trajectory read_tum_trajectory(const std::filesystem::path& path) {
+  Trajectory trajectory;
+  for_each_data_line(path, [&](std::istringstream& fields, size_t line_number) {
     double t, tx, ty, tz, qx, qy, qz, qw;
     if (!(fields >> t >> tx >> ty >> tz >> qx >> qy >> qz >> qw))
       throw std::runtime_error(path.string() + ":" + std::to_string(line_number) +
@@ -31,7 +38,7 @@ Trajectory read_tum_trajectory(const std::filesystem::path& path) {
     pose.camera_to_world.linear() = q.normalized().toRotationMatrix();
     pose.camera_to_world.translation() = Eigen::Vector3d(tx, ty, tz);
     trajectory.push_back(pose);
-  }
+  });
   return trajectory;
 }
 

@@ -89,7 +89,7 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const Los
   counts_ = make((max_rays + 1) * 4ull, "sample counts");
   offsets_ = make((max_rays + 1) * 4ull, "sample offsets");
   scan_scratch_ = make(gpu::Primitives::scan_scratch_bytes(max_rays + 1), "scan scratch");
-  args_ = make(16, "march args");
+  sample_count_ = make(4, "sample count");
   samples_ = make(samples * 16, "samples");
   density_ = make(samples * 4, "density");
   rgb_ = make(samples * 16, "rgb");
@@ -101,7 +101,7 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const Los
   depth_cells_ = make(max_rays * 16ull, "depth cells");
   reduce_a_ = make(max_rays * 16ull, "depth reduce a");
   reduce_b_ = make(max_rays * 16ull, "depth reduce b");
-  patch_losses_ = make(max_rays * 8ull, "patch losses");
+  patch_losses_ = make(2 * gpu::align_binding(max_rays * 4ull), "patch losses");
   reduced_colour_ = make(max_rays * 16ull, "reduced colour");
   grad_colour_ = make(max_rays * 16ull, "grad colour");
   grad_depth_ = make(max_rays * 4ull, "grad depth");
@@ -111,7 +111,6 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const Los
   reduce_scratch_ = make(gpu::Primitives::reduce_scratch_bytes(max_rays), "loss reduce scratch");
 }
 
-gpu::BufferRange Renderer::sample_count() const { return offsets_.range(uint64_t(ray_count_) * 4, 4); }
 
 void Renderer::set_base_pose(uint32_t slot, const Eigen::Isometry3d& camera_to_world) {
   if (slot >= max_slots_) throw std::out_of_range("pose slot " + std::to_string(slot) + " out of range");
@@ -174,16 +173,18 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
   recorder.dispatch_items(count, {rays_, occupancy.bits(), counts_}, march, ray_count_);
   primitives_.exclusive_scan(recorder, counts_, offsets_, ray_count_ + 1, scan_scratch_);
   recorder.dispatch_items(write, {rays_, occupancy.bits(), offsets_, samples_}, march, ray_count_);
+  // The total sits at offsets[ray_count], an offset no kernel may bind; its own buffer can be.
+  recorder.copy(offsets_.range(uint64_t(ray_count_) * 4, 4), sample_count_.range());
 }
 
 void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
   shaders::CompositePush composite{ray_count_, render_.step, render_.transmittance_floor};
   const auto& forward = context_.kernel({"composite_forward",
                                          {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-                                          B::Storage, B::Storage, B::Storage},
+                                          B::Storage, B::Storage},
                                          sizeof(composite), kGroup});
   recorder.dispatch_items(forward,
-                          {rays_, offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_},
+                          {offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_},
                           composite, ray_count_);
 
   // Depth pyramid: level-0 cells -> ... -> one cell per patch.

@@ -106,6 +106,18 @@ TEST(HashGridInit, SeededUniformInTheBound) {
   EXPECT_GT(hi, 0.9e-4f);
 }
 
+void expect_encoding_matches_reference(gpu::Context& context, const FieldConfig& config,
+                                       const std::vector<float>& table, const std::vector<Point>& points) {
+  FieldReference ref = reference_for(config, table);
+  GridRun run = run_grid(context, config.grid, table, points, {}, false, false);
+  std::vector<double> expected;
+  for (const Point& p : points) {
+    auto f = ref.encode(p);
+    expected.insert(expected.end(), f.begin(), f.end());
+  }
+  expect_close(run.features, expected, 1e-5, "features");
+}
+
 TEST_F(GpuTest, EncodeMatchesReferenceOnRandomBoundaryFaceAndCornerPoints) {
   for (uint32_t features : {2u, 1u, 4u}) {
     FieldConfig config = small_config();
@@ -113,14 +125,7 @@ TEST_F(GpuTest, EncodeMatchesReferenceOnRandomBoundaryFaceAndCornerPoints) {
     config.grid.levels = features == 4 ? 8 : 16;
     auto table = random_table(config.grid, 11);
     auto points = test_points(config.grid, 500, 5);
-    FieldReference ref = reference_for(config, table);
-    GridRun run = run_grid(ctx(), config.grid, table, points, {}, false, false);
-    std::vector<double> expected;
-    for (const Point& p : points) {
-      auto f = ref.encode(p);
-      expected.insert(expected.end(), f.begin(), f.end());
-    }
-    expect_close(run.features, expected, 1e-5, "features");
+    expect_encoding_matches_reference(ctx(), config, table, points);
   }
 }
 
@@ -128,14 +133,7 @@ TEST_F(GpuTest, EncodeAtDefaultResolutionMatchesReference) {
   FieldConfig config;  // 16 levels, 2^16 entries, resolution 16 .. 512
   auto table = random_table(config.grid, 12);
   auto points = test_points(config.grid, 300, 6);
-  FieldReference ref = reference_for(config, table);
-  GridRun run = run_grid(ctx(), config.grid, table, points, {}, false, false);
-  std::vector<double> expected;
-  for (const Point& p : points) {
-    auto f = ref.encode(p);
-    expected.insert(expected.end(), f.begin(), f.end());
-  }
-  expect_close(run.features, expected, 1e-5, "features");
+  expect_encoding_matches_reference(ctx(), config, table, points);
 }
 
 TEST_F(GpuTest, MaxActiveLevelZeroesTheFinerLevels) {

@@ -156,6 +156,22 @@ TEST_F(GpuTest, MarchingMatchesAHostWalkAndCompacts) {
   }
   EXPECT_LE(mismatches, rays / 50);
   EXPECT_GT(offsets[rays], rays * 10u);
+  EXPECT_EQ(h.renderer.sample_count().buffer->download<uint32_t>(0, 1)[0], offsets[rays]);
+}
+
+TEST_F(GpuTest, SampleCountBindsAsAKernelInput) {
+  // Fields size their dispatches from sample_count(); binding it must be valid usage
+  // (the fixture fails on any validation message).
+  Harness h(ctx(), 1, 7);  // 175 rays: the total would sit at an unaligned offset of the offsets
+  h.run_phase1(ctx());
+  gpu::Buffer args(ctx(), 16, "args");
+  gpu::Primitives primitives(ctx());
+  gpu::Recorder recorder(ctx());
+  recorder.begin();
+  primitives.dispatch_args(recorder, h.renderer.sample_count(), 0, 64, args);
+  recorder.submit_and_wait();
+  uint32_t total = h.renderer.offsets_buffer().download<uint32_t>(h.batch.ray_count(), 1)[0];
+  EXPECT_EQ(args.download<uint32_t>(0, 1)[0], (total + 63) / 64);
 }
 
 std::vector<reference::Ray> random_field(Harness& h, std::mt19937& rng) {
@@ -294,7 +310,6 @@ TEST_F(GpuTest, PoseGradientsFollowTheChainRule) {
   // Host: the loss is linear in sample positions with these gradients; differentiate it
   // through x = o + z R d_c numerically in the six offsets.
   const Intrinsics& k = h.scene.intrinsics;
-  double side = h.scene.box.side();
   auto linear_loss = [&](const std::vector<float>& offset) {
     Eigen::Vector3d omega(offset[0], offset[1], offset[2]), tau(offset[3], offset[4], offset[5]);
     Eigen::Matrix3d rotation = exp_so3(omega) * h.base.linear();
@@ -310,7 +325,6 @@ TEST_F(GpuTest, PoseGradientsFollowTheChainRule) {
     }
     return sum;
   };
-  (void)side;
   double magnitude = 0;
   for (int c = 0; c < 6; ++c) {
     auto plus = h.pose_offsets, minus = h.pose_offsets;

@@ -1,6 +1,8 @@
 #pragma once
 #include <Eigen/Geometry>
 #include <filesystem>
+#include <functional>
+#include <sstream>
 #include <vector>
 
 namespace slaim::io {
@@ -10,6 +12,11 @@ struct StampedPose {
   Eigen::Isometry3d camera_to_world = Eigen::Isometry3d::Identity();
 };
 using Trajectory = std::vector<StampedPose>;
+
+// Calls `parse` for each data line of a TUM-style text file (blank lines and '#' comments
+// skipped) with its fields and 1-based line number; throws naming the file if it cannot open.
+void for_each_data_line(const std::filesystem::path& path,
+                        const std::function<void(std::istringstream& fields, size_t line_number)>& parse);
 
 // TUM RGB-D format: "timestamp tx ty tz qx qy qz qw" per line, '#' comments.
 Trajectory read_tum_trajectory(const std::filesystem::path& path);

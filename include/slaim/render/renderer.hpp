@@ -101,7 +101,7 @@ class Renderer {
   LossValues read_losses() const;
 
   gpu::BufferRange sample_positions() const { return samples_; }
-  gpu::BufferRange sample_count() const;  // one uint32 on the device
+  gpu::BufferRange sample_count() const { return sample_count_; }  // one uint32 on the device
   gpu::BufferRange density() const { return density_; }
   gpu::BufferRange rgb() const { return rgb_; }
   gpu::BufferRange grad_density() const { return grad_density_; }
@@ -135,7 +135,7 @@ class Renderer {
   uint32_t valid_depth_patches_ = 0, valid_depth_rays_ = 0;
 
   gpu::Buffer base_poses_, pose_states_, requests_, targets_, reduce_weights_, slot_ranges_;
-  gpu::Buffer rays_, counts_, offsets_, scan_scratch_, args_;
+  gpu::Buffer rays_, counts_, offsets_, scan_scratch_, sample_count_;
   gpu::Buffer samples_, density_, rgb_, weights_, grad_density_, grad_rgb_, position_grad_;
   gpu::Buffer ray_colour_, depth_cells_, reduce_a_, reduce_b_, patch_losses_, reduced_colour_;
   gpu::Buffer grad_colour_, grad_depth_, kl_loss_, ray_pose_grad_, loss_sums_, reduce_scratch_;

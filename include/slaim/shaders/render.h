@@ -38,9 +38,9 @@ struct MarchPush {
 };
 SLAIM_CHECK_PUSH(MarchPush)
 
-// composite_forward.comp: 0 ray states, 1 offsets (ray_count + 1), 2 density, 3 rgb,
-// 4 samples, 5 per-sample weights, 6 per-ray colour (rgb, opacity), 7 requests,
-// 8 per-ray depth cells (depth, ray index as float bits, 1 if measured depth is valid, used samples).
+// composite_forward.comp: 0 offsets (ray_count + 1), 1 density, 2 rgb, 3 samples,
+// 4 per-sample weights, 5 per-ray colour (rgb, opacity), 6 requests,
+// 7 per-ray depth cells (depth, ray index as float bits, 1 if measured depth is valid, used samples).
 struct CompositePush {
   uint ray_count;
   float step;
