@@ -1,0 +1,34 @@
+#pragma once
+// One gradient iteration through the neural field, recorded into a caller's recorder: rays and
+// marching, field forward, losses and their backward, field backward, pose gradients.
+#include <optional>
+
+#include "slaim/field/neural_field.hpp"
+#include "slaim/render/renderer.hpp"
+
+namespace slaim::render {
+
+class FieldIteration {
+ public:
+  FieldIteration(Renderer& renderer, field::NeuralField& field);
+
+  Renderer& renderer() { return renderer_; }
+  field::NeuralField& field() { return field_; }
+
+  // Parameter gradients are added for the field groups that are not frozen in the store;
+  // with pose_offset_gradients the field also yields position gradients and dL/d(pose offset)
+  // of every slot of the batch is added there (6 floats per slot).
+  void record(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,
+              std::optional<gpu::BufferRange> pose_offset_gradients);
+
+  // Rendering without gradients (views, diagnostics): rays, marching, field forward,
+  // compositing and the loss values.
+  void record_forward(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy);
+
+ private:
+  Renderer& renderer_;
+  field::NeuralField& field_;
+  field::NeuralField::Workspace workspace_;
+};
+
+}  // namespace slaim::render
