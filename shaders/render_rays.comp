@@ -1,7 +1,7 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Pixel + pose + intrinsics -> a unit-cube ray parametrised by depth z along the camera
-// axis, clipped to the cube and to [z_near, z_far].
+// axis, clipped to the cube, to [z_near, z_far] and to the band around a measured depth.
 #include "common.glsl"
 #include "render.h"
 
@@ -23,6 +23,12 @@ void main() {
   vec3 o = (origin - box_min) * p.inverse_side;
   vec3 d = direction * p.inverse_side;
   float z0 = p.z_near, z1 = p.z_far;
+  // Near a measured surface is where the losses act; a fixed sample budget spent on grazing
+  // rays through dilated occupancy in front of it would never reach the surface.
+  if (p.depth_band > 0.0 && request.w > 0.0) {
+    z0 = max(z0, request.w - p.depth_band);
+    z1 = min(z1, request.w + p.depth_band);
+  }
   for (int axis = 0; axis < 3; ++axis) {
     if (abs(d[axis]) < 1e-12) {
       if (o[axis] < 0.0 || o[axis] > 1.0) z1 = -1.0;

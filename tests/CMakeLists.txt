@@ -3,22 +3,24 @@ include(GoogleTest)
 
 # lavapipe, the CPU Vulkan driver, is the device every test runs on unless
 # SLAIM_TEST_ICD names another driver manifest (an empty value keeps the system's choice).
+# The test executables set VK_DRIVER_FILES / VK_ICD_FILENAMES themselves when the environment
+# does not, so a run of a test binary by hand uses the same device as CTest.
 find_file(SLAIM_LAVAPIPE_ICD NAMES lvp_icd.x86_64.json lvp_icd.aarch64.json lvp_icd.json
   PATHS /usr/share/vulkan/icd.d /usr/local/share/vulkan/icd.d /etc/vulkan/icd.d NO_DEFAULT_PATH)
 set(SLAIM_TEST_ICD "${SLAIM_LAVAPIPE_ICD}" CACHE STRING "Vulkan driver manifest the tests run on")
-set(SLAIM_TEST_ENVIRONMENT "SLAIM_SHARED_DATA=${CMAKE_SOURCE_DIR}/../shared/data")
-if(SLAIM_TEST_ICD)
-  list(APPEND SLAIM_TEST_ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD}" "VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
-endif()
+set(SLAIM_TEST_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data")
 
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 add_library(slaim_test_support STATIC support/gpu_test.cpp)
 target_link_libraries(slaim_test_support PUBLIC slaim_core GTest::gtest ${OpenCV_LIBS})
 target_include_directories(slaim_test_support SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_include_directories(slaim_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(slaim_test_support PRIVATE SLAIM_TEST_ICD="${SLAIM_TEST_ICD}"
+  SLAIM_TEST_SHARED_DATA="${SLAIM_TEST_SHARED_DATA}")
 
-# tests/<area>/test_<name>.cpp becomes one executable labelled <area>; a name ending in
-# _slow is labelled slow too, so CI can include or exclude it on purpose.
+# tests/<area>/test_<name>.cpp becomes one executable labelled <area>; one whose name ends in
+# _slow is labelled slow instead, so CI can include or exclude it on purpose. (One label each:
+# gtest_discover_tests passes its properties on a command line that splits lists.)
 file(GLOB SLAIM_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/test_*.cpp)
 foreach(source IN LISTS SLAIM_TEST_SOURCES)
   get_filename_component(name ${source} NAME_WE)
@@ -30,14 +32,14 @@ foreach(source IN LISTS SLAIM_TEST_SOURCES)
   if(TARGET slaim_io)
     target_link_libraries(${target} PRIVATE slaim_io)
   endif()
-  set(labels ${area})
+  set(label ${area})
   if(name MATCHES "_slow$")
-    list(APPEND labels slow)
+    set(label slow)
   endif()
   gtest_discover_tests(${target}
     TEST_PREFIX "${area}."
     DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS "${labels}" ENVIRONMENT "${SLAIM_TEST_ENVIRONMENT}" TIMEOUT 900)
+    PROPERTIES LABELS ${label} TIMEOUT 900)
 endforeach()
 
 # The installed tree must be usable from another CMake project.
@@ -46,4 +48,8 @@ add_test(NAME install.find_package
     -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DBUILD_DIR=${CMAKE_BINARY_DIR}
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
     -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.cmake)
-set_tests_properties(install.find_package PROPERTIES LABELS "install" ENVIRONMENT "${SLAIM_TEST_ENVIRONMENT}" TIMEOUT 600)
+set_tests_properties(install.find_package PROPERTIES LABELS "install" TIMEOUT 600)
+if(SLAIM_TEST_ICD)
+  set_tests_properties(install.find_package PROPERTIES
+    ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
+endif()

@@ -162,7 +162,7 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
   shaders::RaysPush ray_push{ray_count_,
                              float(intrinsics_.fx), float(intrinsics_.fy), float(intrinsics_.cx), float(intrinsics_.cy),
                              float(box_.minimum.x()), float(box_.minimum.y()), float(box_.minimum.z()),
-                             float(inverse_side), render_.z_near, render_.z_far};
+                             float(inverse_side), render_.z_near, render_.z_far, render_.depth_band};
   recorder.dispatch_items(rays, {requests_, pose_states_, rays_}, ray_push, ray_count_);
 
   shaders::MarchPush march{ray_count_, render_.max_samples_per_ray, render_.grid_resolution, render_.step};

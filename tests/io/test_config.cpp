@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include "support/gpu_test.hpp"
+
 #include <cmath>
 #include <fstream>
 
@@ -14,10 +16,7 @@ namespace fs = std::filesystem;
 class ConfigFiles : public ::testing::Test {
  protected:
   void SetUp() override {
-    folder_ = fs::temp_directory_path() /
-              ("slaim_config_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(folder_);
-    fs::create_directories(folder_);
+    folder_ = slaim::test::scratch_directory("slaim_config");
   }
   void TearDown() override { fs::remove_all(folder_); }
   fs::path write(const std::string& name, const std::string& text) {

@@ -18,10 +18,7 @@ namespace fs = std::filesystem;
 class DatasetFiles : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = fs::temp_directory_path() /
-            ("slaim_dataset_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    fs::remove_all(root_);
-    fs::create_directories(root_);
+    root_ = slaim::test::scratch_directory("slaim_dataset");
   }
   void TearDown() override { fs::remove_all(root_); }
 

@@ -132,6 +132,11 @@ TEST_F(GpuTest, MarchingMatchesAHostWalkAndCompacts) {
     Eigen::Vector3d d = pose.linear() * Eigen::Vector3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0) / side;
     Eigen::Vector3d o = h.scene.box.to_unit(pose.translation());
     double z0 = h.render.z_near, z1 = h.render.z_far;
+    double measured = h.batch.requests[4 * r + 3];
+    if (measured > 0) {
+      z0 = std::max(z0, measured - double(h.render.depth_band));
+      z1 = std::min(z1, measured + double(h.render.depth_band));
+    }
     for (int a = 0; a < 3; ++a) {
       double t0 = -o[a] / d[a], t1 = (1 - o[a]) / d[a];
       z0 = std::max(z0, std::min(t0, t1));

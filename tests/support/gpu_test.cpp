@@ -1,6 +1,7 @@
 #include "support/gpu_test.hpp"
 
 #include <cstdlib>
+#include <unistd.h>
 #include <memory>
 
 namespace slaim::test {
@@ -12,6 +13,16 @@ bool validation_wanted() {
   const char* off = std::getenv("SLAIM_TEST_NO_VALIDATION");
   return !(off && std::string(off) == "1");
 }
+
+// Before any Vulkan call: the driver the build chose for tests, unless the caller chose one.
+const bool kDriverSelected = [] {
+  const std::string icd = SLAIM_TEST_ICD;
+  if (!icd.empty() && !std::getenv("VK_DRIVER_FILES") && !std::getenv("VK_ICD_FILENAMES")) {
+    setenv("VK_DRIVER_FILES", icd.c_str(), 0);
+    setenv("VK_ICD_FILENAMES", icd.c_str(), 0);
+  }
+  return true;
+}();
 
 std::unique_ptr<gpu::Context>& cas_slot() {
   static std::unique_ptr<gpu::Context> slot;
@@ -46,9 +57,21 @@ void expect_no_validation_messages(gpu::Context& context) {
   for (const auto& message : context.take_validation_messages()) ADD_FAILURE() << "Vulkan validation: " << message.text;
 }
 
+std::filesystem::path scratch_directory(const std::string& prefix) {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  std::string name = prefix + "_" + (info ? std::string(info->test_suite_name()) + "_" + info->name() : "global") +
+                     "_" + std::to_string(getpid());
+  for (char& c : name)
+    if (c == '/') c = '_';
+  auto path = std::filesystem::temp_directory_path() / name;
+  std::filesystem::remove_all(path);
+  std::filesystem::create_directories(path);
+  return path;
+}
+
 std::filesystem::path shared_data() {
   const char* dir = std::getenv("SLAIM_SHARED_DATA");
-  return dir ? std::filesystem::path(dir) : std::filesystem::path("../shared/data");
+  return dir ? std::filesystem::path(dir) : std::filesystem::path(SLAIM_TEST_SHARED_DATA);
 }
 
 }  // namespace slaim::test

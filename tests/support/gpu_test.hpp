@@ -30,7 +30,11 @@ class GpuTest : public ::testing::Test {
   static gpu::Context& cas_context_if_created();
 };
 
-// ../shared/data as given to the tests by CTest (SLAIM_SHARED_DATA).
+// A fresh, empty folder for the running test, unique per suite, test and process, since
+// CTest runs tests of one executable side by side.
+std::filesystem::path scratch_directory(const std::string& prefix);
+
+// ../shared/data beside the source tree, or $SLAIM_SHARED_DATA.
 std::filesystem::path shared_data();
 
 }  // namespace slaim::test

@@ -32,6 +32,9 @@ struct RenderOptions {
   uint32_t grid_resolution = 128;
   float transmittance_floor = 1e-4f;
   float z_near = 0.05f, z_far = 12.0f;  // metres along the camera axis
+  // Rays with a measured depth d sample only within d +- depth_band (metres); 0 disables.
+  // It must cover the KL target's support (about 10 sigma_d in front of the depth).
+  float depth_band = 0.25f;
 };
 
 struct LossOptions {

@@ -25,6 +25,7 @@ struct RaysPush {
   float box_min_x, box_min_y, box_min_z;
   float inverse_side;  // unit-cube units per metre
   float z_near, z_far;  // metres along the camera axis
+  float depth_band;     // rays with a measured depth d march only [d - band, d + band]; 0 = off
 };
 SLAIM_CHECK_PUSH(RaysPush)
 
