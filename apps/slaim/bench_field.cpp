@@ -32,11 +32,6 @@ std::vector<float> ray_samples(uint32_t n, uint32_t samples_per_ray) {
   return out;
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
-
 std::string bench_field_json(gpu::Context& context, uint32_t repetitions) {
   field::FieldConfig config;
   std::string rows;
@@ -104,11 +99,16 @@ std::string bench_field_json(gpu::Context& context, uint32_t repetitions) {
 
 }  // namespace
 
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
 void add_bench_command(CLI::App& app, const GlobalOptions& global) {
   CLI::App* command = app.add_subcommand("bench", "measure a module's throughput and print JSON");
   static std::string target;
   static uint32_t repetitions = 5;
-  command->add_option("target", target, "what to measure: field")->required();
+  command->add_option("target", target, "what to measure: field, render")->required();
   command->add_option("--repetitions", repetitions, "timed runs after one warm-up")->check(CLI::PositiveNumber);
   command->callback([&global] {
     gpu::Context context(global.context_options());
@@ -116,7 +116,11 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
       std::fputs(bench_field_json(context, repetitions).c_str(), stdout);
       return;
     }
-    throw std::invalid_argument("unknown bench target '" + target + "'; expected: field");
+    if (target == "render") {
+      std::fputs(bench_render_json(context, repetitions).c_str(), stdout);
+      return;
+    }
+    throw std::invalid_argument("unknown bench target '" + target + "'; expected: field or render");
   });
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 #include <CLI/CLI.hpp>
 #include <string>
+#include <vector>
 
 #include "slaim/gpu/context.hpp"
 
@@ -24,6 +25,11 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global);
 void add_eval_ate_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_eval_mesh_command(CLI::App& app);
+
+// Median of timings; the benchmarks' statistic.
+double median(std::vector<double> values);
+// `slaim bench render`: JSON of tracking and mapping iterations on the synthetic room.
+std::string bench_render_json(gpu::Context& context, uint32_t repetitions);
 
 // The `eval` group that several evaluations join; created by whichever registers first.
 CLI::App* eval_command(CLI::App& app);

@@ -38,7 +38,6 @@ struct FittedScene {
   std::unique_ptr<Renderer> renderer;
   std::unique_ptr<FieldIteration> iteration;
   static constexpr uint32_t kRays = 1024;
-  static constexpr uint32_t kTrackingRays = 512;
   static constexpr uint32_t kFrames[3] = {0, 10, 20};
 
   static io::SyntheticSceneOptions scene_options() {
@@ -97,7 +96,7 @@ struct FittedScene {
   // Gradient descent on slot 0's pose offset from `start`, network frozen; iterations split
   // evenly over pyramid levels `levels`..0. Returns the recovered camera-to-world pose.
   Eigen::Isometry3d track(gpu::Context& ctx, uint32_t frame_slot, const Eigen::Isometry3d& start, uint32_t levels,
-                          uint32_t iterations) {
+                          uint32_t iterations, uint32_t rays) {
     for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"}) store.set_frozen(g, true);
     store.set_frozen("pose_offsets", false);
     store.upload("pose_offsets", std::vector<float>(18, 0.0f));
@@ -111,7 +110,7 @@ struct FittedScene {
       // Learning rate falls from 1e-2 to 1e-4 so the last steps can settle to millimetres.
       float fraction = float(it) / float(iterations - 1);
       store.set_learning_rate("pose_offsets", 1e-2f * std::pow(1e-2f, fraction));
-      renderer->set_batch(loss::sample_patches({&pyramids[frame_slot]}, level, {kTrackingRays / (side * side)}, rng),
+      renderer->set_batch(loss::sample_patches({&pyramids[frame_slot]}, level, {rays / (side * side)}, rng),
                           scene.intrinsics());
       recorder.begin();
       store.record_zero_gradients(recorder, "pose_offsets");
@@ -146,7 +145,7 @@ TEST_F(GpuTest, PoseRecoveryFromFiveCentimetresAndThreeDegrees) {
   Eigen::Isometry3d truth = s.scene.pose(FittedScene::kFrames[1]);
   Eigen::Isometry3d start =
       FittedScene::perturbed(truth, {0.3, -1.0, 0.5}, 3.0, Eigen::Vector3d(0.03, -0.03, 0.026).normalized() * 0.05);
-  Eigen::Isometry3d pose = s.track(ctx(), 1, start, 2, 150);
+  Eigen::Isometry3d pose = s.track(ctx(), 1, start, 2, 150, 512);
   double error_mm = (pose.translation() - truth.translation()).norm() * 1000;
   double error_deg = rotation_degrees(pose.linear(), truth.linear());
   std::printf("recovered: %.2f mm, %.3f deg (from 50 mm, 3 deg)\n", error_mm, error_deg);
@@ -167,7 +166,8 @@ TEST_F(GpuTest, CoarseToFineConvergesFromMoreLargePerturbationsThanLevelZero) {
   int converged[3] = {0, 0, 0};
   for (uint32_t levels : {0u, 2u}) {
     for (const auto& start : starts) {
-      Eigen::Isometry3d pose = s.track(ctx(), 1, start, levels, 80);
+      // The whole budget: at level 2 a patch costs 169 rays, so 1024 rays give 6 loss pixels.
+      Eigen::Isometry3d pose = s.track(ctx(), 1, start, levels, 80, FittedScene::kRays);
       double error_cm = (pose.translation() - truth.translation()).norm() * 100;
       double error_deg = rotation_degrees(pose.linear(), truth.linear());
       if (error_cm < 1.0 && error_deg < 0.5) ++converged[levels];
