@@ -24,6 +24,7 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global);
 void add_eval_ate_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_eval_mesh_command(CLI::App& app);
+void add_run_command(CLI::App& app, const GlobalOptions& global);
 
 // The `eval` group that several evaluations join; created by whichever registers first.
 CLI::App* eval_command(CLI::App& app);

@@ -1,0 +1,279 @@
+// `slaim run [CONFIG] [--data PATH] [--out DIR]`: the SLAM system over a dataset, with its
+// outputs written into DIR as the run goes (trajectory after every keyframe, so an interrupted
+// run keeps what it computed).
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "commands.hpp"
+#include "slaim/eval/ate.hpp"
+#include "slaim/eval/cull.hpp"
+#include "slaim/eval/marching_cubes.hpp"
+#include "slaim/io/config.hpp"
+#include "slaim/io/dataset.hpp"
+#include "slaim/io/ply.hpp"
+#include "slaim/io/slam_options.hpp"
+#include "slaim/io/synthetic.hpp"
+#include "slaim/io/trajectory.hpp"
+#include "slaim/slam/field_query.hpp"
+#include "slaim/slam/system.hpp"
+
+namespace slaim::app {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_interrupt(int) { g_interrupted = true; }
+
+// The built-in demo: the synthetic room at 160x120 (configs/synthetic.yaml holds the same).
+constexpr const char* kDemoConfig = R"(
+dataset: {type: synthetic, path: .}
+synthetic: {width: 160, height: 120, frames: 40}
+scene: {box_min: [-2.1, -1.6, -0.1], box_max: [2.1, 1.6, 2.7], cell_size: 0.02}
+loss: {sigma: 0.02, lambda_kl: 1.0}
+render: {grid_resolution: 64}
+tracking: {iterations: 12, rays: 512, pyramid_level: 1}
+mapping: {interval: 5, rays: 1024, first_frame_iterations: 100, local_iterations: 10, global_iterations: 10, pyramid_level: 1}
+output: {mesh_voxel_size: 0.04}
+)";
+
+struct OutputOptions {
+  double mesh_voxel_size = 0.02;
+  uint32_t views = 4;
+  bool checkpoint = true;
+};
+
+struct RunArguments {
+  std::string config, data, out = "slaim_out";
+  std::vector<std::string> settings;
+  uint32_t max_frames = 0;
+};
+
+// The synthetic room as a dataset whose frames are ray traced on demand.
+class SyntheticDataset : public io::Dataset {
+ public:
+  explicit SyntheticDataset(const io::SyntheticSceneOptions& options) : scene_(options) {}
+  size_t size() const override { return scene_.options().frames; }
+  Frame frame(size_t i) const override { return scene_.render(static_cast<uint32_t>(i)); }
+  Intrinsics intrinsics() const override { return scene_.intrinsics(); }
+  Distortion distortion() const override { return {}; }
+  std::optional<io::Trajectory> ground_truth() const override { return scene_.trajectory(); }
+  std::string name() const override { return "synthetic"; }
+  const io::SyntheticScene& scene() const { return scene_; }
+
+ private:
+  io::SyntheticScene scene_;
+};
+
+io::Trajectory to_trajectory(const std::vector<slam::TrajectoryPose>& poses) {
+  io::Trajectory trajectory;
+  for (const auto& p : poses) trajectory.push_back({p.timestamp, p.pose});
+  return trajectory;
+}
+
+std::optional<eval::AteResult> running_ate(const io::Trajectory& estimate, const std::optional<io::Trajectory>& truth) {
+  if (!truth || estimate.size() < 3) return std::nullopt;
+  try {
+    return eval::absolute_trajectory_error(estimate, *truth);
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
+void write_keyframes(const fs::path& path, const std::vector<slam::TrajectoryPose>& poses) {
+  std::ostringstream text;
+  text << "# keyframes: stream index, timestamp\n";
+  for (const auto& p : poses)
+    if (p.keyframe) text << p.index << ' ' << std::fixed << p.timestamp << '\n';
+  io::write_file_atomically(path, text.str());
+}
+
+std::string format_duration(double seconds) {
+  char text[32];
+  const int s = static_cast<int>(std::lround(seconds));
+  std::snprintf(text, sizeof(text), "%d:%02d", s / 60, s % 60);
+  return text;
+}
+
+Mesh extract_mesh(slam::System& system, double voxel_size) {
+  slam::Map& map = *system.map();
+  slam::FieldQuery query(map);
+  const auto& box = map.box();
+  const Eigen::AlignedBox3f bounds(box.minimum.cast<float>(), box.maximum.cast<float>());
+  eval::DensityGrid grid = eval::sample_density_grid(
+      bounds, static_cast<float>(voxel_size),
+      [&](const std::vector<Eigen::Vector3f>& points, std::vector<float>& values) { query.density(points, values); });
+  Mesh mesh = eval::marching_cubes(grid, query.surface_density());
+  if (mesh.empty()) return mesh;
+  std::vector<eval::CullView> views;
+  for (const auto& k : map.keyframes())
+    views.push_back({k.pose, k.optimised() ? k.pyramid[0].depth : std::vector<float>{}});
+  eval::CullOptions cull;
+  cull.occlusion_tolerance = 0.05;
+  mesh = eval::cull_mesh(mesh, views, map.keyframes().empty() ? Intrinsics{} : system.intrinsics(), cull);
+  if (!mesh.empty())
+    eval::color_vertices(mesh, [&](const std::vector<Eigen::Vector3f>& points, std::vector<Eigen::Vector3f>& colors) {
+      query.color(points, colors);
+    });
+  return mesh;
+}
+
+struct Totals {
+  double tracking = 0, mapping = 0, wall = 0;
+  size_t frames = 0, keyframes = 0;
+};
+
+std::string metrics_json(const Totals& totals, const std::optional<eval::AteResult>& ate, const slam::System& system,
+                         const gpu::Context& context, bool interrupted, size_t mesh_faces) {
+  std::ostringstream j;
+  j.precision(9);
+  j << "{\n";
+  if (ate) {
+    const auto& t = ate->translation;
+    j << "  \"ate\": {\"rmse_m\": " << t.rmse << ", \"mean_m\": " << t.mean << ", \"median_m\": " << t.median
+      << ", \"max_m\": " << t.max << ", \"poses\": " << t.count << "},\n";
+  } else {
+    j << "  \"ate\": null,\n";
+  }
+  const double frames = std::max<double>(1.0, double(totals.frames));
+  j << "  \"frames\": " << totals.frames << ",\n  \"keyframes\": " << totals.keyframes << ",\n";
+  j << "  \"interrupted\": " << (interrupted ? "true" : "false") << ",\n";
+  j << "  \"timings\": {\"wall_s\": " << totals.wall << ", \"tracking_s\": " << totals.tracking
+    << ", \"mapping_s\": " << totals.mapping << ", \"tracking_per_frame_s\": " << totals.tracking / frames
+    << ", \"mapping_per_frame_s\": " << totals.mapping / frames << ", \"fps\": " << totals.frames / std::max(1e-9, totals.wall)
+    << "},\n";
+  j << "  \"peak_device_memory_bytes\": " << context.peak_allocated_bytes() << ",\n";
+  size_t parameters = 0;
+  if (system.map())
+    for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"}) parameters += system.map()->store().count(g);
+  j << "  \"parameter_count\": " << parameters << ",\n";
+  j << "  \"keyframe_host_bytes\": " << (system.map() ? system.map()->keyframe_bytes() : 0) << ",\n";
+  j << "  \"mesh_faces\": " << mesh_faces << "\n}\n";
+  return j.str();
+}
+
+void run(const GlobalOptions& global, const RunArguments& args) {
+  io::Config config = args.config.empty() ? io::Config::parse(kDemoConfig, "built-in demo") : io::Config::load(args.config);
+  for (const std::string& setting : args.settings) {
+    const size_t eq = setting.find('=');
+    if (eq == std::string::npos) throw std::invalid_argument("--set expects KEY=VALUE, got '" + setting + "'");
+    config.set(setting.substr(0, eq), setting.substr(eq + 1), "--set");
+  }
+  if (!args.data.empty()) config.set("dataset.path", "\"" + args.data + "\"", "--data");
+  if (args.max_frames > 0) config.set("dataset.max_frames", std::to_string(args.max_frames), "--max-frames");
+
+  io::ConfigReader reader(config);
+  io::DatasetOptions dataset_options;
+  dataset_options.read(reader);
+  slam::SlamOptions options;
+  io::read_slam_options(reader, options);
+  io::SyntheticSceneOptions synthetic;
+  reader.read("synthetic.width", synthetic.width, io::Range{16, 4096});
+  reader.read("synthetic.height", synthetic.height, io::Range{16, 4096});
+  reader.read("synthetic.frames", synthetic.frames, io::Range{1, 100000});
+  reader.read("synthetic.depth_noise", synthetic.depth_noise, io::Range::non_negative());
+  reader.read("synthetic.hole_fraction", synthetic.hole_fraction, io::Range::unit_interval());
+  reader.read("synthetic.seed", synthetic.seed);
+  OutputOptions output;
+  reader.read("output.mesh_voxel_size", output.mesh_voxel_size, io::Range::positive());
+  reader.read("output.views", output.views, io::Range{0, 1000});
+  reader.read("output.checkpoint", output.checkpoint);
+  reader.reject_unknown_keys();
+
+  const fs::path out = args.out;
+  fs::create_directories(out);
+  config.write_resolved(out / "config.yaml");
+
+  std::unique_ptr<io::Dataset> dataset;
+  const SyntheticDataset* synthetic_dataset = nullptr;
+  if (dataset_options.type == io::DatasetType::synthetic) {
+    if (dataset_options.max_frames > 0) synthetic.frames = std::min(synthetic.frames, dataset_options.max_frames);
+    auto owned = std::make_unique<SyntheticDataset>(synthetic);
+    synthetic_dataset = owned.get();
+    dataset = std::move(owned);
+    io::write_ply(out / "ground_truth_mesh.ply", synthetic_dataset->scene().mesh());
+  } else {
+    dataset = io::open_dataset(dataset_options);
+  }
+  const std::optional<io::Trajectory> truth = dataset->ground_truth();
+  if (truth) io::write_tum_trajectory(out / "groundtruth.txt", *truth);
+
+  gpu::Context context(global.context_options());
+  slam::System system(context, options);
+  g_interrupted = false;
+  auto previous_handler = std::signal(SIGINT, on_interrupt);
+  Totals totals;
+  const auto start = std::chrono::steady_clock::now();
+  const size_t n = dataset->size();
+  std::optional<eval::AteResult> ate;
+  for (size_t i = 0; i < n && !g_interrupted; ++i) {
+    Frame frame = dataset->frame(i);
+    const slam::FrameResult result = system.process(frame);
+    totals.tracking += result.tracking_seconds;
+    totals.mapping += result.mapping_seconds;
+    ++totals.frames;
+    totals.keyframes += result.keyframe ? 1 : 0;
+    totals.wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (result.keyframe || i + 1 == n) {
+      const auto poses = system.trajectory();
+      io::write_tum_trajectory(out / "trajectory.txt", to_trajectory(poses));
+      write_keyframes(out / "keyframes.txt", poses);
+      ate = running_ate(to_trajectory(poses), truth);
+    }
+    const double fps = totals.frames / std::max(1e-9, totals.wall);
+    std::fprintf(stderr, "\rframe %zu/%zu  %.2f fps  ETA %s", i + 1, n, fps, format_duration((n - i - 1) / fps).c_str());
+    if (ate) std::fprintf(stderr, "  ATE %.2f cm", ate->translation.rmse * 100);
+    std::fprintf(stderr, "   ");
+    std::fflush(stderr);
+  }
+  std::fprintf(stderr, "\n");
+  std::signal(SIGINT, previous_handler);
+  const bool interrupted = g_interrupted;
+  if (interrupted) std::fprintf(stderr, "interrupted: writing what was computed for %zu frames\n", totals.frames);
+
+  const auto poses = system.trajectory();
+  io::write_tum_trajectory(out / "trajectory.txt", to_trajectory(poses));
+  write_keyframes(out / "keyframes.txt", poses);
+  ate = running_ate(to_trajectory(poses), truth);
+  size_t faces = 0;
+  if (system.map()) {
+    if (output.checkpoint) {
+      fs::create_directories(out / "checkpoint");
+      system.map()->store().save(out / "checkpoint" / "parameters.bin");
+      config.write_resolved(out / "checkpoint" / "config.yaml");
+      io::write_tum_trajectory(out / "checkpoint" / "trajectory.txt", to_trajectory(poses));
+      write_keyframes(out / "checkpoint" / "keyframes.txt", poses);
+    }
+    const Mesh mesh = extract_mesh(system, output.mesh_voxel_size);
+    faces = mesh.faces.size();
+    if (!mesh.empty()) io::write_ply(out / "mesh.ply", mesh);
+  }
+  io::write_file_atomically(out / "metrics.json", metrics_json(totals, ate, system, context, interrupted, faces));
+  std::printf("%zu frames (%zu keyframes) in %.1f s (%.2f fps; tracking %.3f s, mapping %.3f s per frame)", totals.frames,
+              totals.keyframes, totals.wall, totals.frames / std::max(1e-9, totals.wall),
+              totals.tracking / std::max<size_t>(1, totals.frames), totals.mapping / std::max<size_t>(1, totals.frames));
+  if (ate) std::printf("; ATE RMSE %.2f cm", ate->translation.rmse * 100);
+  std::printf("; outputs in %s\n", out.string().c_str());
+}
+
+}  // namespace
+
+void add_run_command(CLI::App& app, const GlobalOptions& global) {
+  CLI::App* command = app.add_subcommand("run", "run SLAM over a dataset (no arguments: the built-in synthetic room)");
+  auto args = std::make_shared<RunArguments>();
+  command->add_option("config", args->config, "YAML config (configs/...); none: the built-in synthetic demo");
+  command->add_option("--data", args->data, "dataset folder, replacing dataset.path");
+  command->add_option("--out", args->out, "output folder")->capture_default_str();
+  command->add_option("--set", args->settings, "override a config key, KEY=VALUE (repeatable)");
+  command->add_option("--max-frames", args->max_frames, "process at most this many frames");
+  command->callback([&global, args] { run(global, *args); });
+}
+
+}  // namespace slaim::app

@@ -1,0 +1,4 @@
+# Ablation on the synthetic scene; the same key works on any config (slaim run CONFIG --set ...).
+inherit_from: ../synthetic.yaml
+loss:
+  target: gaussian

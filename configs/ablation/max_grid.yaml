@@ -1,0 +1,3 @@
+# Ablation on the synthetic scene; the same key works on any config (slaim run CONFIG --set ...).
+inherit_from: ../synthetic.yaml
+coarse_to_fine: max_grid

@@ -1,0 +1,21 @@
+# A tiny synthetic run for CI: 80x60 frames, 12 of them, few rays and iterations.
+inherit_from: synthetic.yaml
+synthetic:
+  width: 80
+  height: 60
+  frames: 12
+field:
+  log2_table_size: 14
+tracking:
+  iterations: 8
+  rays: 256
+mapping:
+  keyframe_interval: 4
+  interval: 4
+  rays: 512
+  first_frame_iterations: 60
+  local_iterations: 6
+  global_iterations: 6
+output:
+  mesh_voxel_size: 0.08
+  views: 1

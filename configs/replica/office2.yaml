@@ -1,0 +1,3 @@
+inherit_from: replica.yaml
+dataset:
+  path: ../../data/Replica/office2

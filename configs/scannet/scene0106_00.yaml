@@ -1,0 +1,3 @@
+inherit_from: scannet.yaml
+dataset:
+  path: ../../data/ScanNet/scans/scene0106_00

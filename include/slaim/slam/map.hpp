@@ -1,0 +1,109 @@
+#pragma once
+// The state tracking and mapping share: the neural field and its parameter store, the
+// renderer, the occupancy grid and the keyframes with their ground-truth pyramids.
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "slaim/field/neural_field.hpp"
+#include "slaim/field/parameter_store.hpp"
+#include "slaim/gpu/context.hpp"
+#include "slaim/gpu/recorder.hpp"
+#include "slaim/loss/pyramid.hpp"
+#include "slaim/render/field_iteration.hpp"
+#include "slaim/render/renderer.hpp"
+#include "slaim/slam/options.hpp"
+#include "slaim/slam/se3.hpp"
+
+namespace slaim::slam {
+
+struct Keyframe {
+  uint32_t frame_index = 0;
+  double timestamp = 0;
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  // camera-to-world, refined by BA
+  std::vector<loss::ImageLevel> pyramid;                   // empty once released to stay within the budget
+  bool optimised() const { return !pyramid.empty(); }
+};
+
+// Bytes a pyramid holds on the host.
+size_t pyramid_bytes(const std::vector<loss::ImageLevel>& pyramid);
+
+// The box of a frame's back-projected depth seen from `pose`, grown by `margin` metres.
+render::SceneBox scene_box_from_depth(const Frame& frame, const Eigen::Isometry3d& pose, double margin);
+// The field's settings for a box: finest_resolution = box side / cell size (at least the base).
+field::FieldConfig field_config_for_box(field::FieldConfig config, const render::SceneBox& box, double cell_size);
+
+// Adam on the host for 6-vector pose offsets, with one learning rate for the rotation and one
+// for the translation (the parameter store has one learning rate per group).
+class PoseAdam {
+ public:
+  PoseAdam(double rotation_learning_rate, double translation_learning_rate);
+  void reset(size_t slots);
+  // Steps offsets[s] from gradients[6 s ..] for every slot s with `active[s]`.
+  void step(std::vector<float>& offsets, const std::vector<float>& gradients, const std::vector<bool>& active);
+
+ private:
+  double rotation_lr_, translation_lr_;
+  std::vector<double> m_, v_;
+  uint64_t steps_ = 0;
+};
+
+// Losses of one phase: the first and last iteration's.
+struct PhaseLosses {
+  render::LossValues first, last;
+  uint32_t iterations = 0;
+};
+
+class Map {
+ public:
+  // Pose groups in the store: "pose_offsets" (6 per keyframe slot, the current frame in the
+  // slot after the last keyframe) and "tracking_pose" (6); both are stepped on the host.
+  Map(gpu::Context& context, const SlamOptions& options, const render::SceneBox& box);
+
+  const SlamOptions& options() const { return options_; }
+  const render::SceneBox& box() const { return box_; }
+  gpu::Context& context() { return context_; }
+  field::ParameterStore& store() { return store_; }
+  const field::ParameterStore& store() const { return store_; }
+  field::NeuralField& field() { return field_; }
+  render::Renderer& renderer() { return renderer_; }
+  render::FieldIteration& iteration() { return iteration_; }
+  render::OccupancyGrid& occupancy() { return occupancy_; }
+  gpu::Recorder& recorder() { return recorder_; }
+  std::mt19937& rng() { return rng_; }
+
+  std::vector<Keyframe>& keyframes() { return keyframes_; }
+  const std::vector<Keyframe>& keyframes() const { return keyframes_; }
+  uint32_t max_slots() const { return max_slots_; }
+  // Adds a keyframe (marking the occupancy grid); releases older pyramids beyond the budget.
+  void add_keyframe(const Frame& frame, const Eigen::Isometry3d& pose, std::vector<loss::ImageLevel> pyramid);
+  // Marks the cells around a frame's depth as occupied and uploads the grid.
+  void mark_observed(const Frame& frame, const Eigen::Isometry3d& pose);
+  size_t keyframe_bytes() const;
+  uint32_t occupancy_dilation() const;
+
+  void set_field_frozen(bool frozen);
+  // The iteration's schedule level (pyramid level of the loss, or hash-grid cap for MG).
+  uint32_t loss_level(uint32_t schedule_level) const;
+  void apply_schedule_level(uint32_t schedule_level);
+  // The schedule level of iteration i of n over levels top..0.
+  static uint32_t schedule_level(uint32_t i, uint32_t n, uint32_t top);
+
+ private:
+  gpu::Context& context_;
+  SlamOptions options_;
+  render::SceneBox box_;
+  uint32_t max_slots_;
+  field::ParameterStore store_;
+  field::NeuralField field_;
+  render::Renderer renderer_;
+  render::FieldIteration iteration_;
+  render::OccupancyGrid occupancy_;
+  gpu::Recorder recorder_;
+  std::mt19937 rng_;
+  std::vector<Keyframe> keyframes_;
+};
+
+}  // namespace slaim::slam

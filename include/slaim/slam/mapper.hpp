@@ -1,0 +1,39 @@
+#pragma once
+// Mapping (SPEC section 6): the first frame's long initialisation, then per mapping step a local
+// BA over the M-1 newest keyframes plus the current frame and a global BA over all keyframes.
+// The network steps every iteration; poses step every k_p iterations from accumulated
+// gradients; keyframe 0 stays fixed.
+#include <optional>
+
+#include "slaim/slam/map.hpp"
+
+namespace slaim::slam {
+
+class Mapper {
+ public:
+  Mapper(Map& map, const MappingOptions& options);
+
+  // Fits the field to keyframe 0 alone (its pose fixed).
+  PhaseLosses initialise(const Intrinsics& intrinsics);
+
+  struct StepResult {
+    PhaseLosses local, global;
+  };
+  // One mapping step. `current` is the current frame's pyramid and pose when the frame is not
+  // the newest keyframe (its pose is refined by the local BA); keyframe poses are refined in place.
+  StepResult step(const Intrinsics& intrinsics, const std::vector<loss::ImageLevel>* current,
+                  Eigen::Isometry3d* current_pose);
+
+ private:
+  // Slots: keyframe i in slot i, the current frame in slot keyframes().size().
+  PhaseLosses run_phase(const Intrinsics& intrinsics, const std::vector<uint32_t>& window, uint32_t iterations,
+                        bool optimise_poses, const std::vector<loss::ImageLevel>* current,
+                        Eigen::Isometry3d* current_pose);
+
+  Map& map_;
+  MappingOptions options_;
+  PoseAdam adam_;
+  std::vector<float> offsets_;
+};
+
+}  // namespace slaim::slam

@@ -1,0 +1,70 @@
+#pragma once
+// Settings of the SLAM system (SPEC sections 5-7) as plain structs; slaim::io reads them from
+// a configuration (io/slam_options.hpp), so the core needs no YAML.
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <optional>
+
+#include "slaim/field/neural_field.hpp"
+#include "slaim/render/renderer.hpp"
+
+namespace slaim::slam {
+
+// How the coarse-to-fine schedule is realised: the Gaussian pyramid of the loss (SLAIM), the
+// maximum hash-grid level (the paper's MG ablation), or not at all.
+enum class CoarseToFine { pyramid, max_grid, none };
+const char* to_string(CoarseToFine mode);
+
+struct TrackingOptions {
+  uint32_t iterations = 12;     // per frame, split evenly over pyramid levels pyramid_level..0
+  uint32_t rays = 1024;         // N_t, rays per iteration
+  uint32_t pyramid_level = 2;   // GPL: the coarsest level of the schedule
+  double rotation_learning_rate = 1e-3;     // radians per Adam step (about)
+  double translation_learning_rate = 1e-3;  // metres per Adam step (about)
+  bool constant_velocity = true;  // P_t = P_{t-1} P_{t-2}^-1 P_{t-1}; otherwise P_t = P_{t-1}
+};
+
+struct MappingOptions {
+  uint32_t keyframe_interval = 5;         // a keyframe every K frames (frame 0 is one)
+  uint32_t interval = 1;                  // a mapping step every this many frames
+  uint32_t first_frame_iterations = 200;  // the initial mapping on frame 0 alone
+  uint32_t local_iterations = 15;         // local BA per mapping step (0: global BA only)
+  uint32_t global_iterations = 15;        // global BA per mapping step (0: local BA only)
+  uint32_t local_window = 5;              // M: the M-1 newest keyframes plus the current frame
+  uint32_t rays = 2048;                   // N_m, rays per iteration
+  uint32_t pyramid_level = 2;             // GPL of each BA phase
+  uint32_t pose_update_interval = 5;      // k_p: iterations of accumulated pose gradients per pose step
+  double rotation_learning_rate = 5e-4;
+  double translation_learning_rate = 5e-4;
+  float network_learning_rate = 1e-2f;
+  uint32_t max_keyframes = 256;            // pose slots allocated on the device
+  double keyframe_memory_mb = 2048;        // host memory for keyframe pyramids; beyond it older keyframes are thinned
+  uint32_t occupancy_dilation = 2;         // cells around every back-projected depth sample
+};
+
+struct SceneOptions {
+  // Box in metres; absent: from the first frame's back-projected depth plus `margin`.
+  std::optional<Eigen::Vector3d> box_min, box_max;
+  double margin = 1.0;       // metres on every side of the first frame's points
+  double cell_size = 0.02;   // metres per finest hash-grid cell (2 cm TUM, 1 cm Replica, 4 cm ScanNet)
+};
+
+struct SlamOptions {
+  uint64_t seed = 1;
+  CoarseToFine coarse_to_fine = CoarseToFine::pyramid;
+  uint32_t max_grid_level_step = 4;  // MG: levels dropped per schedule level
+  SceneOptions scene;
+  field::FieldConfig field;          // finest_resolution is set from the box and scene.cell_size
+  render::RenderOptions render;
+  render::LossOptions loss;
+  TrackingOptions tracking;
+  MappingOptions mapping;
+
+  // Throws std::invalid_argument naming the setting that is inconsistent.
+  void validate() const;
+};
+
+// The paper's default settings (Sec. 3.5): 1024 / 2048 rays, 12 tracking and 30 mapping iterations.
+SlamOptions paper_default_options();
+
+}  // namespace slaim::slam

@@ -1,0 +1,93 @@
+#include "slaim/io/slam_options.hpp"
+
+#include <stdexcept>
+
+namespace slaim::io {
+
+namespace {
+
+void read_vector3(ConfigReader& reader, const std::string& key, std::optional<Eigen::Vector3d>& value) {
+  std::vector<double> numbers;
+  if (!reader.read(key, numbers, Range::any(), 3)) return;
+  value = Eigen::Vector3d(numbers[0], numbers[1], numbers[2]);
+}
+
+void read_tracking(ConfigReader& reader, slam::TrackingOptions& t) {
+  reader.read("tracking.iterations", t.iterations, Range{0, 10000});
+  reader.read("tracking.rays", t.rays, Range{1, 1 << 20});
+  reader.read("tracking.pyramid_level", t.pyramid_level, Range{0, 3});
+  reader.read("tracking.rotation_learning_rate", t.rotation_learning_rate, Range::non_negative());
+  reader.read("tracking.translation_learning_rate", t.translation_learning_rate, Range::non_negative());
+  reader.read("tracking.constant_velocity", t.constant_velocity);
+}
+
+void read_mapping(ConfigReader& reader, slam::MappingOptions& m) {
+  reader.read("mapping.keyframe_interval", m.keyframe_interval, Range{1, 100000});
+  reader.read("mapping.interval", m.interval, Range{1, 100000});
+  reader.read("mapping.first_frame_iterations", m.first_frame_iterations, Range{0, 100000});
+  reader.read("mapping.local_iterations", m.local_iterations, Range{0, 10000});
+  reader.read("mapping.global_iterations", m.global_iterations, Range{0, 10000});
+  reader.read("mapping.local_window", m.local_window, Range{1, 1000});
+  reader.read("mapping.rays", m.rays, Range{1, 1 << 20});
+  reader.read("mapping.pyramid_level", m.pyramid_level, Range{0, 3});
+  reader.read("mapping.pose_update_interval", m.pose_update_interval, Range{1, 10000});
+  reader.read("mapping.rotation_learning_rate", m.rotation_learning_rate, Range::non_negative());
+  reader.read("mapping.translation_learning_rate", m.translation_learning_rate, Range::non_negative());
+  reader.read("mapping.network_learning_rate", m.network_learning_rate, Range::positive());
+  reader.read("mapping.max_keyframes", m.max_keyframes, Range{1, 100000});
+  reader.read("mapping.keyframe_memory_mb", m.keyframe_memory_mb, Range::positive());
+  reader.read("mapping.occupancy_dilation", m.occupancy_dilation, Range{0, 64});
+}
+
+}  // namespace
+
+void read_slam_options(ConfigReader& reader, slam::SlamOptions& o) {
+  reader.read("seed", o.seed);
+  reader.read_enum("coarse_to_fine", o.coarse_to_fine,
+                   std::vector<std::pair<std::string, slam::CoarseToFine>>{{"pyramid", slam::CoarseToFine::pyramid},
+                                                                           {"max_grid", slam::CoarseToFine::max_grid},
+                                                                           {"none", slam::CoarseToFine::none}});
+  reader.read("max_grid_level_step", o.max_grid_level_step, Range{1, 16});
+
+  read_vector3(reader, "scene.box_min", o.scene.box_min);
+  read_vector3(reader, "scene.box_max", o.scene.box_max);
+  reader.read("scene.margin", o.scene.margin, Range::non_negative());
+  reader.read("scene.cell_size", o.scene.cell_size, Range::positive());
+
+  auto& grid = o.field.grid;
+  reader.read("field.levels", grid.levels, Range{1, 16});
+  reader.read("field.features_per_level", grid.features_per_level, Range{2, 2});
+  reader.read("field.log2_table_size", grid.log2_table_size, Range{8, 24});
+  reader.read("field.base_resolution", grid.base_resolution, Range{2, 4096});
+  reader.read("field.seed", grid.seed);
+  reader.read("field.geometry_hidden", o.field.geometry_hidden, Range{1, 256});
+  reader.read("field.color_hidden", o.field.color_hidden, Range{1, 256});
+
+  reader.read("render.step", o.render.step, Range::positive());
+  reader.read("render.max_samples_per_ray", o.render.max_samples_per_ray, Range{1, 4096});
+  reader.read("render.grid_resolution", o.render.grid_resolution, Range{8, 512});
+  reader.read("render.transmittance_floor", o.render.transmittance_floor, Range{0.0, 1.0, false, true});
+  reader.read("render.z_near", o.render.z_near, Range::non_negative());
+  reader.read("render.z_far", o.render.z_far, Range::positive());
+
+  reader.read("loss.lambda_depth", o.loss.lambda_depth, Range::non_negative());
+  reader.read("loss.lambda_kl", o.loss.lambda_kl, Range::non_negative());
+  reader.read_enum("loss.target", o.loss.target,
+                   std::vector<std::pair<std::string, loss::TerminationTarget>>{
+                       {"sech2", loss::TerminationTarget::Sech2},
+                       {"gaussian", loss::TerminationTarget::Gaussian},
+                       {"none", loss::TerminationTarget::None}});
+  reader.read("loss.sharpness", o.loss.sharpness, Range::positive());
+  reader.read("loss.sigma", o.loss.sigma, Range::positive());
+  reader.read("loss.log_epsilon", o.loss.log_epsilon, Range::positive());
+
+  read_tracking(reader, o.tracking);
+  read_mapping(reader, o.mapping);
+  try {
+    o.validate();
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(reader.config().name() + ": " + e.what());
+  }
+}
+
+}  // namespace slaim::io

@@ -1,0 +1,163 @@
+#include "slaim/slam/map.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace slaim::slam {
+
+size_t pyramid_bytes(const std::vector<loss::ImageLevel>& pyramid) {
+  size_t bytes = 0;
+  for (const auto& level : pyramid) bytes += (level.rgb.size() + level.depth.size()) * sizeof(float);
+  return bytes;
+}
+
+render::SceneBox scene_box_from_depth(const Frame& frame, const Eigen::Isometry3d& pose, double margin) {
+  const Intrinsics& k = frame.intrinsics;
+  Eigen::AlignedBox3d box(pose.translation());
+  for (uint32_t v = 0; v < k.height; v += 2)
+    for (uint32_t u = 0; u < k.width; u += 2) {
+      const float d = frame.depth[size_t(v) * k.width + u];
+      if (!(d > 0)) continue;
+      box.extend(pose * Eigen::Vector3d((u - k.cx) / k.fx * d, (v - k.cy) / k.fy * d, d));
+    }
+  render::SceneBox scene;
+  scene.minimum = box.min() - Eigen::Vector3d::Constant(margin);
+  scene.maximum = box.max() + Eigen::Vector3d::Constant(margin);
+  return scene;
+}
+
+field::FieldConfig field_config_for_box(field::FieldConfig config, const render::SceneBox& box, double cell_size) {
+  const double cells = std::ceil(box.side() / cell_size);
+  config.grid.finest_resolution = std::max<uint32_t>(config.grid.base_resolution, static_cast<uint32_t>(cells));
+  return config;
+}
+
+PoseAdam::PoseAdam(double rotation_learning_rate, double translation_learning_rate)
+    : rotation_lr_(rotation_learning_rate), translation_lr_(translation_learning_rate) {}
+
+void PoseAdam::reset(size_t slots) {
+  m_.assign(slots * 6, 0.0);
+  v_.assign(slots * 6, 0.0);
+  steps_ = 0;
+}
+
+void PoseAdam::step(std::vector<float>& offsets, const std::vector<float>& gradients, const std::vector<bool>& active) {
+  constexpr double beta1 = 0.9, beta2 = 0.999, epsilon = 1e-12;
+  if (m_.size() < active.size() * 6) throw std::logic_error("pose Adam has fewer slots than the step asks for");
+  ++steps_;
+  const double c1 = 1.0 - std::pow(beta1, double(steps_)), c2 = 1.0 - std::pow(beta2, double(steps_));
+  for (size_t s = 0; s < active.size(); ++s) {
+    if (!active[s]) continue;
+    for (size_t k = 0; k < 6; ++k) {
+      const size_t i = s * 6 + k;
+      const double g = gradients[i];
+      m_[i] = beta1 * m_[i] + (1 - beta1) * g;
+      v_[i] = beta2 * v_[i] + (1 - beta2) * g * g;
+      const double lr = k < 3 ? rotation_lr_ : translation_lr_;
+      offsets[i] -= static_cast<float>(lr * (m_[i] / c1) / (std::sqrt(v_[i] / c2) + epsilon));
+    }
+  }
+}
+
+namespace {
+
+field::ParameterStore::AdamSettings network_adam(float learning_rate, bool hash_table) {
+  field::ParameterStore::AdamSettings adam;
+  adam.learning_rate = learning_rate;
+  adam.skip_zero_gradients = hash_table;
+  return adam;
+}
+
+}  // namespace
+
+Map::Map(gpu::Context& context, const SlamOptions& options, const render::SceneBox& box)
+    : context_(context),
+      options_(options),
+      box_(box),
+      max_slots_(options.mapping.max_keyframes + 1),
+      store_(context),
+      field_(context,
+             [&] {
+               const field::FieldConfig config = field_config_for_box(options.field, box, options.scene.cell_size);
+               const float lr = options.mapping.network_learning_rate;
+               store_.add_group("hash_grid", field::initial_hash_grid(config.grid), network_adam(lr, true));
+               store_.add_group("geometry_mlp", field::initial_geometry_mlp(config), network_adam(lr, false));
+               store_.add_group("color_mlp", field::initial_color_mlp(config), network_adam(lr, false));
+               return config;
+             }(),
+             store_),
+      renderer_(context, options.render, options.loss, box, std::max(options.tracking.rays, options.mapping.rays),
+                max_slots_),
+      iteration_(renderer_, field_),
+      occupancy_(context, options.render.grid_resolution),
+      recorder_(context),
+      rng_(static_cast<uint32_t>(options.seed)) {
+  store_.add_group("pose_offsets", std::vector<float>(6 * max_slots_, 0.0f), {});
+  store_.add_group("tracking_pose", std::vector<float>(6, 0.0f), {});
+  store_.set_frozen("pose_offsets", true);
+  store_.set_frozen("tracking_pose", true);
+  occupancy_.clear();
+}
+
+uint32_t Map::occupancy_dilation() const {
+  const double cell = box_.side() / options_.render.grid_resolution;
+  const double support = options_.loss.target == loss::TerminationTarget::None
+                             ? 0.0
+                             : loss::Sech2Target::kSupport * options_.loss.sigma;
+  return static_cast<uint32_t>(std::ceil(support / cell)) + options_.mapping.occupancy_dilation;
+}
+
+void Map::mark_observed(const Frame& frame, const Eigen::Isometry3d& pose) {
+  occupancy_.mark_depth(frame, pose, box_, occupancy_dilation());
+  occupancy_.upload();
+}
+
+void Map::add_keyframe(const Frame& frame, const Eigen::Isometry3d& pose, std::vector<loss::ImageLevel> pyramid) {
+  if (keyframes_.size() + 1 >= max_slots_)
+    throw std::runtime_error("more keyframes than mapping.max_keyframes (" + std::to_string(options_.mapping.max_keyframes) +
+                             ") allows");
+  keyframes_.push_back({frame.index, frame.timestamp, pose, std::move(pyramid)});
+  mark_observed(frame, pose);
+  const double budget = options_.mapping.keyframe_memory_mb * 1024.0 * 1024.0;
+  // Beyond the budget the oldest keyframes (except the first, which anchors the map) leave the
+  // optimisation; their poses stay as BA left them.
+  const size_t window = options_.mapping.local_window;
+  for (size_t i = 1; double(keyframe_bytes()) > budget && i + window < keyframes_.size(); ++i)
+    if (keyframes_[i].optimised()) {
+      keyframes_[i].pyramid.clear();
+      keyframes_[i].pyramid.shrink_to_fit();
+    }
+}
+
+size_t Map::keyframe_bytes() const {
+  size_t bytes = 0;
+  for (const auto& k : keyframes_) bytes += pyramid_bytes(k.pyramid);
+  return bytes;
+}
+
+void Map::set_field_frozen(bool frozen) {
+  for (const char* group : {"hash_grid", "geometry_mlp", "color_mlp"}) store_.set_frozen(group, frozen);
+}
+
+uint32_t Map::schedule_level(uint32_t i, uint32_t n, uint32_t top) {
+  if (n == 0) return 0;
+  const uint32_t done = static_cast<uint32_t>((uint64_t(i) * (top + 1)) / n);
+  return top - std::min(done, top);
+}
+
+uint32_t Map::loss_level(uint32_t schedule_level) const {
+  return options_.coarse_to_fine == CoarseToFine::pyramid ? schedule_level : 0;
+}
+
+void Map::apply_schedule_level(uint32_t schedule_level) {
+  const uint32_t levels = field_.config().grid.levels;
+  uint32_t active = levels;
+  if (options_.coarse_to_fine == CoarseToFine::max_grid) {
+    const uint32_t drop = schedule_level * options_.max_grid_level_step;
+    active = drop >= levels ? 1 : levels - drop;
+  }
+  field_.set_max_active_level(active);
+}
+
+}  // namespace slaim::slam

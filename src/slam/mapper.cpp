@@ -1,0 +1,114 @@
+#include "slaim/slam/mapper.hpp"
+
+#include <algorithm>
+
+namespace slaim::slam {
+
+Mapper::Mapper(Map& map, const MappingOptions& options)
+    : map_(map),
+      options_(options),
+      adam_(options.rotation_learning_rate, options.translation_learning_rate),
+      offsets_(6 * map.max_slots(), 0.0f) {}
+
+PhaseLosses Mapper::initialise(const Intrinsics& intrinsics) {
+  return run_phase(intrinsics, {0}, options_.first_frame_iterations, false, nullptr, nullptr);
+}
+
+Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const std::vector<loss::ImageLevel>* current,
+                                Eigen::Isometry3d* current_pose) {
+  const auto& keyframes = map_.keyframes();
+  const uint32_t count = static_cast<uint32_t>(keyframes.size());
+  StepResult result;
+  if (options_.local_iterations > 0) {
+    // The M-1 newest keyframes plus the current frame (which may be the newest keyframe).
+    std::vector<uint32_t> window;
+    const uint32_t from_keyframes = current ? options_.local_window - 1 : options_.local_window;
+    for (uint32_t k = count > from_keyframes ? count - from_keyframes : 0; k < count; ++k)
+      if (keyframes[k].optimised()) window.push_back(k);
+    if (current) window.push_back(count);
+    result.local = run_phase(intrinsics, window, options_.local_iterations, true, current, current_pose);
+  }
+  if (options_.global_iterations > 0) {
+    std::vector<uint32_t> window;
+    for (uint32_t k = 0; k < count; ++k)
+      if (keyframes[k].optimised()) window.push_back(k);
+    result.global = run_phase(intrinsics, window, options_.global_iterations, true, nullptr, nullptr);
+  }
+  return result;
+}
+
+PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<uint32_t>& window, uint32_t iterations,
+                              bool optimise_poses, const std::vector<loss::ImageLevel>* current,
+                              Eigen::Isometry3d* current_pose) {
+  PhaseLosses result;
+  if (window.empty() || iterations == 0) return result;
+  auto& keyframes = map_.keyframes();
+  auto& store = map_.store();
+  auto& renderer = map_.renderer();
+  auto& recorder = map_.recorder();
+  const uint32_t current_slot = static_cast<uint32_t>(keyframes.size());
+  const uint32_t slots = *std::max_element(window.begin(), window.end()) + 1;
+  auto pyramid_of = [&](uint32_t slot) { return slot == current_slot ? current : &keyframes[slot].pyramid; };
+  auto pose_of = [&](uint32_t slot) -> Eigen::Isometry3d& {
+    return slot == current_slot ? *current_pose : keyframes[slot].pose;
+  };
+  // Slots outside the window get no patches; they still need a pyramid with enough levels.
+  const std::vector<loss::ImageLevel>* filler = pyramid_of(window.front());
+  std::vector<const std::vector<loss::ImageLevel>*> pyramids(slots, filler);
+  std::vector<bool> active(slots, false);
+  for (uint32_t slot : window) {
+    pyramids[slot] = pyramid_of(slot);
+    renderer.set_base_pose(slot, pose_of(slot));
+    active[slot] = optimise_poses && slot != 0;  // keyframe 0 anchors the world
+  }
+  std::fill(offsets_.begin(), offsets_.end(), 0.0f);
+  store.upload("pose_offsets", offsets_);
+  adam_.reset(slots);
+  map_.set_field_frozen(false);
+  const uint32_t top = map_.options().coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level;
+  std::uniform_int_distribution<size_t> pick(0, window.size() - 1);
+  bool zero_pose_gradients = true;
+  for (uint32_t i = 0; i < iterations; ++i) {
+    const uint32_t schedule = Map::schedule_level(i, iterations, top);
+    map_.apply_schedule_level(schedule);
+    const uint32_t level = map_.loss_level(schedule);
+    const uint32_t side = loss::receptive_field_side(level);
+    const uint32_t patches = std::max(1u, options_.rays / (side * side));
+    std::vector<uint32_t> per_slot(slots, 0);
+    for (uint32_t p = 0; p < patches; ++p) ++per_slot[window[pick(map_.rng())]];
+    renderer.set_batch(loss::sample_patches(pyramids, level, per_slot, map_.rng()), intrinsics);
+    recorder.begin();
+    for (const char* group : {"hash_grid", "geometry_mlp", "color_mlp"}) store.record_zero_gradients(recorder, group);
+    if (optimise_poses && zero_pose_gradients) store.record_zero_gradients(recorder, "pose_offsets");
+    zero_pose_gradients = false;
+    std::optional<gpu::BufferRange> pose_gradients;
+    if (optimise_poses) pose_gradients = store.gradients("pose_offsets");
+    map_.iteration().record(recorder, store.parameters("pose_offsets"), map_.occupancy(), pose_gradients);
+    store.record_adam_step(recorder);
+    recorder.submit_and_wait();
+    const render::LossValues losses = renderer.read_losses();
+    if (i == 0) result.first = losses;
+    result.last = losses;
+    ++result.iterations;
+    if (optimise_poses && ((i + 1) % options_.pose_update_interval == 0 || i + 1 == iterations)) {
+      std::vector<float> gradients = store.download_gradients("pose_offsets");
+      adam_.step(offsets_, gradients, active);
+      store.upload("pose_offsets", offsets_);
+      zero_pose_gradients = true;
+    }
+  }
+  map_.apply_schedule_level(0);
+  if (optimise_poses) {
+    // Fold the offsets into the poses so that the next phase starts from zero offsets.
+    for (uint32_t slot : window) {
+      const float* o = &offsets_[6 * slot];
+      pose_of(slot) = apply_offset(pose_of(slot), {o[0], o[1], o[2], o[3], o[4], o[5]});
+      renderer.set_base_pose(slot, pose_of(slot));
+    }
+    std::fill(offsets_.begin(), offsets_.end(), 0.0f);
+    store.upload("pose_offsets", offsets_);
+  }
+  return result;
+}
+
+}  // namespace slaim::slam
