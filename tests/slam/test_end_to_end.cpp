@@ -1,0 +1,75 @@
+// The whole system on small sequences: the synthetic room and the first frames of the shared
+// TUM fr1/xyz subset, with bounds on the trajectory error (sized for lavapipe on two cores).
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "slam_test_support.hpp"
+#include "slaim/eval/ate.hpp"
+#include "slaim/eval/marching_cubes.hpp"
+#include "slaim/io/synthetic.hpp"
+#include "slaim/slam/field_query.hpp"
+#include "slaim/slam/system.hpp"
+#include "support/gpu_test.hpp"
+
+namespace slaim::slam {
+namespace {
+
+using slaim::test::GpuTest;
+
+io::Trajectory estimate_of(const System& system) {
+  io::Trajectory trajectory;
+  for (const auto& p : system.trajectory()) trajectory.push_back({p.timestamp, p.pose});
+  return trajectory;
+}
+
+TEST_F(GpuTest, TinySyntheticSequenceTracksWithinACentimetre) {
+  io::Config config = io::Config::load(test::configs_folder() / "ci.yaml");
+  const SlamOptions options = test::read_options(config);
+  io::SyntheticSceneOptions scene_options;
+  scene_options.width = 80;
+  scene_options.height = 60;
+  scene_options.frames = 12;
+  const io::SyntheticScene scene(scene_options);
+  System system(ctx(), options);
+  double tracking = 0, mapping = 0;
+  for (uint32_t i = 0; i < scene_options.frames; ++i) {
+    const FrameResult result = system.process(scene.render(i));
+    EXPECT_EQ(result.keyframe, i % options.mapping.keyframe_interval == 0);
+    tracking += result.tracking_seconds;
+    mapping += result.mapping_seconds;
+    if (i == 0) EXPECT_LT(result.global_ba.last.total(), result.global_ba.first.total());
+  }
+  const auto poses = system.trajectory();
+  ASSERT_EQ(poses.size(), scene_options.frames);
+  EXPECT_TRUE(poses[0].pose.isApprox(scene.pose(0), 1e-9));  // frame 0 stays where it started
+  const eval::AteResult ate = eval::absolute_trajectory_error(estimate_of(system), scene.trajectory());
+  std::printf("synthetic tiny: ATE RMSE %.3f cm, tracking %.2f s, mapping %.2f s\n", ate.translation.rmse * 100,
+              tracking, mapping);
+  EXPECT_LT(ate.translation.rmse, 0.01);
+
+  // The field holds a surface: marching cubes of its density gives a non-empty mesh near the walls.
+  FieldQuery query(*system.map(), 1 << 14);
+  const auto& box = system.map()->box();
+  const eval::DensityGrid grid = eval::sample_density_grid(
+      Eigen::AlignedBox3f(box.minimum.cast<float>(), box.maximum.cast<float>()), 0.1f,
+      [&](const std::vector<Eigen::Vector3f>& points, std::vector<float>& values) { query.density(points, values); });
+  EXPECT_FALSE(eval::marching_cubes(grid, query.surface_density()).empty());
+}
+
+TEST_F(GpuTest, FirstThirtyTumFramesTrackWithinTheBound) {
+  io::Config config = io::Config::load(test::configs_folder() / "ci_tum.yaml");
+  config.set("dataset.path", "\"" + (slaim::test::shared_data() / "tum_fr1_xyz_150").string() + "\"", "test");
+  io::DatasetOptions dataset_options;
+  const SlamOptions options = test::read_options(config, &dataset_options);
+  const auto dataset = io::open_dataset(dataset_options);
+  ASSERT_EQ(dataset->size(), 30u);
+  System system(ctx(), options);
+  for (size_t i = 0; i < dataset->size(); ++i) system.process(dataset->frame(i));
+  const eval::AteResult ate = eval::absolute_trajectory_error(estimate_of(system), *dataset->ground_truth());
+  std::printf("TUM fr1/xyz, 30 frames: ATE RMSE %.3f cm\n", ate.translation.rmse * 100);
+  EXPECT_LT(ate.translation.rmse, 0.02);
+}
+
+}  // namespace
+}  // namespace slaim::slam

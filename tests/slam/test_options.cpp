@@ -1,0 +1,132 @@
+#include <gtest/gtest.h>
+
+#include "slam_test_support.hpp"
+#include "slaim/slam/map.hpp"
+#include "slaim/slam/se3.hpp"
+
+namespace slaim::slam {
+namespace {
+
+using test::configs_folder;
+using test::read_options;
+
+template <class F>
+std::string error_of(F f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SlamOptions, EveryShippedConfigReadsWithoutUnknownKeys) {
+  size_t count = 0;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(configs_folder())) {
+    if (entry.path().extension() != ".yaml") continue;
+    SCOPED_TRACE(entry.path().string());
+    EXPECT_NO_THROW(read_options(io::Config::load(entry.path())));
+    ++count;
+  }
+  EXPECT_GE(count, 30u);
+}
+
+TEST(SlamOptions, DatasetConfigsCarryThePapersSettings) {
+  const SlamOptions tum = read_options(io::Config::load(configs_folder() / "tum" / "fr1_desk.yaml"));
+  EXPECT_EQ(tum.tracking.iterations, 15u);
+  EXPECT_EQ(tum.tracking.pyramid_level, 2u);
+  EXPECT_EQ(tum.mapping.local_iterations, 15u);
+  EXPECT_EQ(tum.mapping.global_iterations, 15u);
+  EXPECT_EQ(tum.tracking.rays, 2048u);
+  EXPECT_DOUBLE_EQ(tum.loss.sigma, 0.02);
+  EXPECT_FLOAT_EQ(tum.loss.lambda_kl, 10.0f);
+  const SlamOptions replica = read_options(io::Config::load(configs_folder() / "replica" / "office3.yaml"));
+  EXPECT_EQ(replica.mapping.local_iterations, 0u);
+  EXPECT_EQ(replica.mapping.global_iterations, 20u);
+  EXPECT_EQ(replica.tracking.rays, 4096u);
+  EXPECT_DOUBLE_EQ(replica.scene.cell_size, 0.01);
+  const SlamOptions scannet = read_options(io::Config::load(configs_folder() / "scannet" / "scene0000_00.yaml"));
+  EXPECT_DOUBLE_EQ(scannet.loss.sharpness, 5000.0);
+  EXPECT_EQ(scannet.mapping.rays, 4096u);
+  const SlamOptions paper = read_options(io::Config::load(configs_folder() / "paper_default.yaml"));
+  EXPECT_EQ(paper.tracking.rays, paper_default_options().tracking.rays);
+  EXPECT_EQ(paper.tracking.iterations, 12u);
+  EXPECT_EQ(paper.mapping.local_iterations + paper.mapping.global_iterations, 30u);
+}
+
+TEST(SlamOptions, AblationsAreSelectedByKeys) {
+  const auto ablation = [](const char* name) {
+    return read_options(io::Config::load(configs_folder() / "ablation" / (std::string(name) + ".yaml")));
+  };
+  EXPECT_EQ(ablation("no_kl").loss.target, loss::TerminationTarget::None);
+  EXPECT_EQ(ablation("gaussian_kl").loss.target, loss::TerminationTarget::Gaussian);
+  EXPECT_EQ(ablation("max_grid").coarse_to_fine, CoarseToFine::max_grid);
+  EXPECT_EQ(ablation("no_coarse_to_fine").coarse_to_fine, CoarseToFine::none);
+  EXPECT_EQ(ablation("c2f_tracking_only").mapping.pyramid_level, 0u);
+  EXPECT_GT(ablation("c2f_tracking_only").tracking.pyramid_level, 0u);
+  EXPECT_EQ(ablation("c2f_mapping_only").tracking.pyramid_level, 0u);
+  EXPECT_EQ(ablation("local_ba_only").mapping.global_iterations, 0u);
+  EXPECT_EQ(ablation("global_ba_only").mapping.local_iterations, 0u);
+}
+
+TEST(SlamOptions, BadValuesNameTheKey) {
+  const auto parse = [](const char* yaml) {
+    return read_options(io::Config::parse(std::string("dataset: {type: tum, path: .}\n") + yaml, "test.yaml"));
+  };
+  EXPECT_NE(error_of([&] { parse("tracking: {iters: 3}"); }).find("tracking.iters"), std::string::npos);
+  EXPECT_NE(error_of([&] { parse("loss: {target: laplace}"); }).find("loss.target"), std::string::npos);
+  EXPECT_NE(error_of([&] { parse("mapping: {rays: 0}"); }).find("mapping.rays"), std::string::npos);
+  EXPECT_NE(error_of([&] { parse("scene: {box_min: [0, 0, 0]}"); }).find("box_max"), std::string::npos);
+  EXPECT_NE(error_of([&] { parse("tracking: {rays: 100, pyramid_level: 2}"); }).find("tracking.rays"),
+            std::string::npos);
+}
+
+TEST(Se3, ConstantVelocityRepeatsTheLastMotion) {
+  Eigen::Isometry3d a = Eigen::Isometry3d::Identity(), b = Eigen::Isometry3d::Identity();
+  b.linear() = exp_so3({0.0, 0.1, 0.0});
+  b.translation() = Eigen::Vector3d(0.1, 0.0, 0.0);
+  const Eigen::Isometry3d c = constant_velocity(b, a);
+  EXPECT_TRUE((c.matrix() - (b * b).matrix()).norm() < 1e-12);
+  const Eigen::Isometry3d moved = apply_offset(b, {0.0, 0.0, 0.2, 0.0, 0.5, 0.0});
+  EXPECT_TRUE((moved.linear() - exp_so3({0, 0, 0.2}) * b.linear()).norm() < 1e-12);
+  EXPECT_TRUE((moved.translation() - Eigen::Vector3d(0.1, 0.5, 0.0)).norm() < 1e-12);
+}
+
+TEST(PoseAdam, StepsRotationAndTranslationAtTheirOwnRatesAndSkipsInactiveSlots) {
+  PoseAdam adam(1e-3, 1e-2);
+  adam.reset(2);
+  std::vector<float> offsets(12, 0.0f), gradients(12, 0.0f);
+  for (int k = 0; k < 6; ++k) gradients[k] = gradients[6 + k] = (k % 2 ? -1.0f : 1.0f) * (k + 1);
+  adam.step(offsets, gradients, {false, true});
+  for (int k = 0; k < 6; ++k) {
+    EXPECT_EQ(offsets[k], 0.0f);
+    const double rate = k < 3 ? 1e-3 : 1e-2;
+    EXPECT_NEAR(offsets[6 + k], -(k % 2 ? -1.0 : 1.0) * rate, rate * 1e-4);  // first Adam step: lr * sign
+  }
+}
+
+TEST(Schedule, IterationsSplitEvenlyFromTheTopLevelDown) {
+  std::vector<uint32_t> levels;
+  for (uint32_t i = 0; i < 15; ++i) levels.push_back(Map::schedule_level(i, 15, 2));
+  EXPECT_EQ(std::count(levels.begin(), levels.end(), 2u), 5);
+  EXPECT_EQ(std::count(levels.begin(), levels.end(), 1u), 5);
+  EXPECT_EQ(std::count(levels.begin(), levels.end(), 0u), 5);
+  EXPECT_TRUE(std::is_sorted(levels.rbegin(), levels.rend()));
+  EXPECT_EQ(Map::schedule_level(3, 4, 0), 0u);
+}
+
+TEST(SceneBox, FirstFrameDepthPlusMargin) {
+  Frame frame;
+  frame.intrinsics = {4, 2, 2.0, 2.0, 1.5, 0.5};
+  frame.depth = {1, 1, 1, 1, 2, 2, 2, 2};
+  frame.rgb.assign(24, 0);
+  const render::SceneBox box = scene_box_from_depth(frame, Eigen::Isometry3d::Identity(), 0.5);
+  EXPECT_NEAR(box.minimum.z(), -0.5, 1e-12);  // the camera centre is inside
+  EXPECT_NEAR(box.maximum.z(), 1.5, 1e-12);   // rows 0 only (every second pixel): depth 1
+  EXPECT_NEAR(box.minimum.x(), (0 - 1.5) / 2.0 - 0.5, 1e-12);
+  const field::FieldConfig config = field_config_for_box({}, box, 0.02);
+  EXPECT_EQ(config.grid.finest_resolution, static_cast<uint32_t>(std::ceil(box.side() / 0.02)));
+}
+
+}  // namespace
+}  // namespace slaim::slam
