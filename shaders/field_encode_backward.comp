@@ -7,6 +7,9 @@
 #endif
 // Hash-grid backward: from dL/d(features) float[n][LEVELS*FEATURES], scatter-adds
 // dL/d(table) (TABLE_GRADIENTS) and writes dL/d(position) vec4[n] (POSITION_GRADIENTS).
+// Each invocation walks SAMPLES consecutive samples. Samples along a ray often fall into the
+// same cell of a level, so their table contributions are summed in registers while the cell
+// stays the same and scattered once when it changes: the atomics dominate this kernel.
 #include "common.glsl"
 #include "atomic_float.glsl"
 #include "field.h"
@@ -16,52 +19,76 @@ layout(constant_id = 1) const uint LEVELS = 16;
 layout(constant_id = 2) const uint FEATURES = 2;
 layout(constant_id = 3) const bool TABLE_GRADIENTS = true;
 layout(constant_id = 4) const bool POSITION_GRADIENTS = false;
+layout(constant_id = 5) const uint SAMPLES = 4;
 
 layout(push_constant) uniform Push { FieldEncodePush p; };
 layout(std140, binding = 0) uniform Levels { FieldLevel levels[SLAIM_FIELD_MAX_LEVELS]; };
 layout(binding = 1) uniform samplerBuffer table;
 layout(std430, binding = 2) readonly buffer Count { uint count; };
-layout(std430, binding = 3) readonly buffer Positions { vec4 positions[]; };
-layout(std430, binding = 4) readonly buffer FeatureGradients { float feature_gradients[]; };
+layout(binding = 3) uniform samplerBuffer positions;          // one vec4 texel per sample
+layout(binding = 4) uniform samplerBuffer feature_gradients;  // one texel of FEATURES floats per level
 layout(std430, binding = 5) buffer TableGradients { SLAIM_ATOMIC_FLOAT table_gradients[]; };
 layout(std430, binding = 6) writeonly buffer PositionGradients { vec4 position_gradients[]; };
 
+vec3 corner_weights(vec3 f, uint c) { return mix(vec3(1.0) - f, f, bvec3(uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u))); }
+
+void scatter(FieldLevel level, uvec3 base, vec4 sums[8]) {
+  for (uint c = 0; c < 8; ++c) {
+    uint entry = field_entry(level, base + uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u));
+    for (uint i = 0; i < FEATURES; ++i)
+      if (sums[c][i] != 0.0) slaim_atomic_add(table_gradients[entry * FEATURES + i], sums[c][i]);
+  }
+}
+
 void main() {
-  uint s = slaim_global_index();
-  if (s >= min(count, p.max_samples)) return;
-  vec3 x = positions[s].xyz;
-  uint in_base = s * p.feature_stride;
-  vec3 dx = vec3(0.0);
+  uint n = min(count, p.max_samples);
+  uint first = slaim_global_index() * SAMPLES;
+  if (first >= n) return;
+  uint samples = min(SAMPLES, n - first);
+  uint texels_per_sample = p.feature_stride / FEATURES;
+  vec3 x[SAMPLES], dx[SAMPLES];
+  for (uint k = 0; k < SAMPLES; ++k) {
+    x[k] = texelFetch(positions, int(min(first + k, n - 1))).xyz;
+    dx[k] = vec3(0.0);
+  }
   uint active_levels = min(LEVELS, p.max_active_level);
   for (uint l = 0; l < active_levels; ++l) {
     FieldLevel level = levels[l];
-    vec4 grad = vec4(0.0);
-    for (uint i = 0; i < FEATURES; ++i) grad[i] = feature_gradients[in_base + l * FEATURES + i];
-    if (grad == vec4(0.0)) continue;
-    uvec3 base;
-    vec3 f;
-    field_cell(x, level, base, f);
-    vec3 g = vec3(1.0) - f;
-    for (uint c = 0; c < 8; ++c) {
-      uvec3 corner_bits = uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u);
-      bvec3 upper = bvec3(corner_bits);
-      vec3 w3 = mix(g, f, upper);
-      uint entry = field_entry(level, base + corner_bits);
+    vec4 sums[8];
+    for (uint c = 0; c < 8; ++c) sums[c] = vec4(0.0);
+    uvec3 cell = uvec3(0);
+    bool pending = false;
+    for (uint k = 0; k < samples; ++k) {
+      vec4 grad = texelFetch(feature_gradients, int((first + k) * texels_per_sample + l));
+      if (grad == vec4(0.0)) continue;
+      uvec3 base;
+      vec3 f;
+      field_cell(x[k], level, base, f);
       if (TABLE_GRADIENTS) {
-        float w = w3.x * w3.y * w3.z;
-        for (uint i = 0; i < FEATURES; ++i) {
-          float v = w * grad[i];
-          if (v != 0.0) slaim_atomic_add(table_gradients[entry * FEATURES + i], v);
+        if (pending && base != cell) {
+          scatter(level, cell, sums);
+          for (uint c = 0; c < 8; ++c) sums[c] = vec4(0.0);
+        }
+        cell = base;
+        pending = true;
+        for (uint c = 0; c < 8; ++c) {
+          vec3 w3 = corner_weights(f, c);
+          sums[c] += (w3.x * w3.y * w3.z) * grad;
         }
       }
       if (POSITION_GRADIENTS) {
-        float dot_grad = dot(texelFetch(table, int(entry)), grad);
-        // d w / d f_d: the other two weights, signed by which side of the cell the corner is on.
-        vec3 sign_d = mix(vec3(-1.0), vec3(1.0), upper);
-        vec3 dw = sign_d * vec3(w3.y * w3.z, w3.x * w3.z, w3.x * w3.y);
-        dx += dot_grad * level.scale * dw;
+        for (uint c = 0; c < 8; ++c) {
+          uvec3 corner_bits = uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u);
+          vec3 w3 = corner_weights(f, c);
+          float dot_grad = dot(texelFetch(table, int(field_entry(level, base + corner_bits))), grad);
+          // d w / d f_d: the other two weights, signed by which side of the cell the corner is on.
+          vec3 sign_d = mix(vec3(-1.0), vec3(1.0), bvec3(corner_bits));
+          dx[k] += dot_grad * level.scale * sign_d * vec3(w3.y * w3.z, w3.x * w3.z, w3.x * w3.y);
+        }
       }
     }
+    if (TABLE_GRADIENTS && pending) scatter(level, cell, sums);
   }
-  if (POSITION_GRADIENTS) position_gradients[s] = vec4(dx, 0.0);
+  if (POSITION_GRADIENTS)
+    for (uint k = 0; k < samples; ++k) position_gradients[first + k] = vec4(dx[k], 0.0);
 }

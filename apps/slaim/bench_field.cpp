@@ -57,12 +57,18 @@ std::string bench_field_json(gpu::Context& context, uint32_t repetitions) {
       std::vector<double> ms;
       for (uint32_t r = 0; r < repetitions + 1; ++r) {  // the first run warms up (pipeline compile)
         recorder.begin();
+        recorder.timestamp("begin");
         record();
         auto start = std::chrono::steady_clock::now();
         recorder.submit_and_wait();
         double elapsed = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
         if (r > 0) ms.push_back(elapsed);
       }
+      // Kernels that label themselves with timestamps: the last run's breakdown, on stderr.
+      const auto& marks = recorder.timestamps_ms();
+      for (size_t i = 1; i < marks.size(); ++i)
+        std::fprintf(stderr, "  %u samples: %-20s %8.2f ms\n", n, marks[i].first.c_str(), marks[i].second - marks[i - 1].second);
+      if (marks.size() > 1) std::fprintf(stderr, "\n");
       return median(ms);
     };
     double forward = time([&] { nf.record_forward(recorder, workspace, positions, count, density, rgb); });
@@ -76,9 +82,12 @@ std::string bench_field_json(gpu::Context& context, uint32_t repetitions) {
     });
     double step = time([&] {
       store.record_zero_gradients(recorder);
+      recorder.timestamp("zero gradients");
       nf.record_forward(recorder, workspace, positions, count, density, rgb);
       nf.record_backward(recorder, workspace, positions, count, grad_density, grad_rgb, std::nullopt);
+      recorder.timestamp("backward end");
       store.record_adam_step(recorder);
+      recorder.timestamp("adam");
     });
     char row[512];
     std::snprintf(row, sizeof(row),

@@ -20,6 +20,9 @@ constexpr uint32_t kMlpGroupSize = 64;
 constexpr uint32_t kMlpForwardSamples = 4;  // samples per invocation of the forward MLP
 constexpr uint32_t kReduceGroupSize = 64;
 constexpr uint32_t kWeightGradGroupSize = 64;
+// Consecutive samples one invocation of the hash-grid backward walks (a divisor of
+// HashGrid::kGroupSize): their table contributions merge while they share a cell.
+constexpr uint32_t kEncodeBackwardSamples = 8;
 // Indirect-argument slots of a workspace, one per items-per-workgroup in use.
 enum ArgsSlot { kArgsPerSample = 0, kArgsMlpForward = 1, kArgsWeightGrad = 2, kArgsSlots = 3 };
 
@@ -73,6 +76,13 @@ float split_high_bits(float value) {
 }
 
 uint32_t vec4_count(size_t floats) { return static_cast<uint32_t>((floats + 3) / 4); }
+
+// Set to true to end every field kernel with a labelled recorder timestamp (the per-kernel
+// breakdown `slaim bench field` prints); off, recordings carry no extra commands.
+constexpr bool kKernelTimestamps = false;
+void mark(gpu::Recorder& recorder, const char* label) {
+  if constexpr (kKernelTimestamps) recorder.timestamp(label);
+}
 
 }  // namespace
 
@@ -175,17 +185,20 @@ void HashGrid::record_backward(gpu::Recorder& recorder, gpu::BufferRange table, 
     throw std::invalid_argument("hash grid backward needs table gradients, position gradients or both");
   const gpu::Kernel& kernel = context_.kernel(
       {context_.atomic_variant("field_encode_backward"),
-       {B::Uniform, B::UniformTexel, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+       {B::Uniform, B::UniformTexel, B::Storage, B::UniformTexel, B::UniformTexel, B::Storage, B::Storage},
        sizeof(shaders::FieldEncodePush),
-       kGroupSize,
-       {config_.levels, config_.features_per_level, table_gradients ? 1u : 0u, position_gradients ? 1u : 0u}});
+       kGroupSize / kEncodeBackwardSamples,
+       {config_.levels, config_.features_per_level, table_gradients ? 1u : 0u, position_gradients ? 1u : 0u,
+        kEncodeBackwardSamples}});
   shaders::FieldEncodePush push{config_.max_active_level, output_width(),
                                 static_cast<uint32_t>(feature_gradients.size / (sizeof(float) * output_width()))};
   // The unused output binds a harmless stand-in: the kernel never touches it.
   gpu::BufferRange stand_in = levels_.range();
   recorder.dispatch_indirect(kernel,
-                             {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count, positions,
-                              feature_gradients, table_gradients.value_or(stand_in), position_gradients.value_or(stand_in)},
+                             {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
+                              positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
+                              feature_gradients.as_texels(table_format(config_.features_per_level)),
+                              table_gradients.value_or(stand_in), position_gradients.value_or(stand_in)},
                              push, args);
 }
 
@@ -262,7 +275,9 @@ void NeuralField::record_args(gpu::Recorder& recorder, Workspace& workspace, gpu
 void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
                                  gpu::BufferRange density, gpu::BufferRange rgb) {
   record_args(recorder, w, count);
+  mark(recorder, "args");
   grid_.record_forward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample), w.features);
+  mark(recorder, "encode");
   const gpu::Kernel& kernel = context_.kernel(
       {"field_mlp_forward",
        {B::Uniform, B::Uniform, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
@@ -273,6 +288,7 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
                              {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
                               count, w.features, density, rgb, w.hidden1, w.geometry_out, w.hidden2},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+  mark(recorder, "mlp forward");
 }
 
 void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
@@ -296,6 +312,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   const bool train_color = !store_.frozen("color_mlp");
   if (!train_grid && !train_geometry && !train_color && !position_gradients) return;
   record_args(recorder, w, count);
+  mark(recorder, "args");
 
   const gpu::Kernel& backward = context_.kernel(
       {"field_mlp_backward",
@@ -309,6 +326,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
                               count, grad_density, grad_rgb, w.hidden1, w.geometry_out, w.hidden2, w.grad_hidden1,
                               w.grad_geometry_out, w.grad_hidden2, w.grad_color, w.grad_features},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsPerSample));
+  mark(recorder, "mlp backward");
 
   if (train_geometry || train_color) {
     const uint32_t in = grid_.output_width(), gh = config_.geometry_hidden, go = config_.geometry_outputs,
@@ -325,6 +343,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
                                  {count, out_grad.range().as_texels(VK_FORMAT_R32_SFLOAT),
                                   input.range().as_texels(VK_FORMAT_R32_SFLOAT), w.partials},
                                  push, args_range(w, kArgsWeightGrad));
+      mark(recorder, "weight grad layer");
     };
     const gpu::Kernel& reduce = context_.kernel({"field_weight_grad_reduce", {B::Storage, B::Storage, B::Storage},
                                                  sizeof(shaders::FieldWeightReducePush), kReduceGroupSize});
@@ -333,6 +352,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
       layer(w.grad_geometry_out, w.hidden1, {go, gh, go, gh, 0, gh * in});
       recorder.dispatch_items(reduce, {count, w.partials, store_.gradients("geometry_mlp")},
                               shaders::FieldWeightReducePush{geometry_count, stride, 0, w.max_samples()}, geometry_count);
+      mark(recorder, "weight grad reduce");
     }
     if (train_color) {
       layer(w.grad_hidden2, w.geometry_out, {ch, go - 1, ch, go, 1, geometry_count});
@@ -341,6 +361,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
       recorder.dispatch_items(reduce, {count, w.partials, store_.gradients("color_mlp")},
                               shaders::FieldWeightReducePush{color_count, stride, geometry_count, w.max_samples()},
                               color_count);
+      mark(recorder, "weight grad reduce");
     }
   }
 
@@ -349,6 +370,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     if (train_grid) table_gradients = store_.gradients("hash_grid");
     grid_.record_backward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample),
                           w.grad_features, table_gradients, position_gradients);
+    mark(recorder, "encode backward");
   }
 }
 

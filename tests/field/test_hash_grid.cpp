@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "field_test_support.hpp"
 #include "slaim/gpu/primitives.hpp"
 #include "support/gpu_test.hpp"
@@ -213,6 +215,51 @@ TEST_F(GpuTest, TableAndPositionGradientsMatchReferenceAndFiniteDifferences) {
     }
     EXPECT_NEAR(table_grad[e], fd, 1e-8 * std::max(1.0, std::abs(fd))) << "entry " << e;
   }
+}
+
+// Samples along rays share cells with their neighbours at most levels (the backward merges
+// their table contributions before scattering): short and long steps, repeated points, rows of
+// zero gradient and a count that is no multiple of the samples one invocation walks.
+TEST_F(GpuTest, GradientsOfSamplesAlongRaysMatchReference) {
+  FieldConfig config = small_config();
+  auto table = random_table(config.grid, 17);
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> uniform(0.1, 0.9);
+  std::normal_distribution<double> normal;
+  std::vector<Point> points;
+  const double steps[] = {0.0, 1e-3, 4e-3, 2e-2};
+  for (int ray = 0; points.size() < 203; ++ray) {
+    Point o{uniform(rng), uniform(rng), uniform(rng)}, d{normal(rng), normal(rng), normal(rng)};
+    double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    for (int k = 0; k < 13 && points.size() < 203; ++k) {
+      Point p;
+      for (int c = 0; c < 3; ++c) p[c] = to_float(std::clamp(o[c] + d[c] / len * steps[ray % 4] * k, 0.0, 1.0));  // the device's value
+      points.push_back(p);
+    }
+  }
+  auto dfeat = random_feature_grads(points.size() * 32, 4);
+  for (size_t i = 0; i < points.size(); i += 5)
+    for (int k = 0; k < 32; ++k) dfeat[i * 32 + k] = (k / 2) % 3 == 0 ? 0.0f : dfeat[i * 32 + k];
+  FieldReference ref = reference_for(config, table);
+  GridRun run = run_grid(ctx(), config.grid, table, points, dfeat, true, true);
+  std::vector<double> table_grad(table.size(), 0.0), position_grad;
+  for (size_t i = 0; i < points.size(); ++i) {
+    std::vector<double> g(dfeat.begin() + i * 32, dfeat.begin() + (i + 1) * 32);
+    auto dx = ref.encode_position_gradient(points[i], g, &table_grad);
+    position_grad.insert(position_grad.end(), {dx[0], dx[1], dx[2], 0.0});
+  }
+  expect_close(run.table_gradients, table_grad, 1e-5, "table gradients");
+  std::vector<float> device_dx;
+  std::vector<double> reference_dx;
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (ref.min_face_distance(points[i]) < 1e-4) continue;
+    for (int d = 0; d < 3; ++d) {
+      device_dx.push_back(run.position_gradients[i * 4 + d]);
+      reference_dx.push_back(position_grad[i * 4 + d]);
+    }
+  }
+  EXPECT_GT(device_dx.size(), 3u * 150u);
+  expect_close(device_dx, reference_dx, 1e-5, "position gradients");
 }
 
 TEST_F(GpuTest, CompareAndSwapGivesTheSameTableGradientsAsNativeAtomics) {
