@@ -1,63 +1,91 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Both decoders backward per sample, from the stored activations: writes the gradients at
-// every layer's output (for the weight-gradient reduction) and dL/d(features).
+// Both decoders backward from the stored activations, SAMPLES consecutive samples per
+// invocation so that every weight read feeds SAMPLES multiply-adds. Writes dL/d(features) and,
+// with LAYER_GRADIENTS, the gradients at every layer's output for the weight-gradient
+// reduction (a frozen decoder pair needs none of them). Activations are read and results
+// written through texel buffers, which llvmpipe vectorises; storage buffers it does not.
 #include "common.glsl"
 #include "field.h"
 #include "field_mlp.glsl"
 
+layout(constant_id = 8) const bool LAYER_GRADIENTS = true;
+
 layout(push_constant) uniform Push { FieldMlpPush p; };
 layout(std430, binding = 2) readonly buffer Count { uint count; };
-layout(std430, binding = 3) readonly buffer GradDensity { float grad_density[]; };
-layout(std430, binding = 4) readonly buffer GradRgb { vec4 grad_rgb[]; };
-layout(std430, binding = 5) readonly buffer Hidden1 { float hidden1[]; };
-layout(std430, binding = 6) readonly buffer GeometryOut { float geometry_out[]; };
-layout(std430, binding = 7) readonly buffer Hidden2 { float hidden2[]; };
-layout(std430, binding = 8) writeonly buffer GradHidden1 { float grad_hidden1[]; };
-layout(std430, binding = 9) writeonly buffer GradGeometryOut { float grad_geometry_out[]; };
-layout(std430, binding = 10) writeonly buffer GradHidden2 { float grad_hidden2[]; };
-layout(std430, binding = 11) writeonly buffer GradColor { vec4 grad_color[]; };
-layout(std430, binding = 12) writeonly buffer GradFeatures { float grad_features[]; };
+layout(binding = 3) uniform samplerBuffer grad_density;  // R32F
+layout(binding = 4) uniform samplerBuffer grad_rgb;      // RGBA32F
+layout(binding = 5) uniform samplerBuffer hidden1;       // R32F
+layout(binding = 6) uniform samplerBuffer geometry_out;  // R32F
+layout(binding = 7) uniform samplerBuffer hidden2;       // R32F
+layout(r32f, binding = 8) uniform writeonly imageBuffer grad_hidden1;
+layout(r32f, binding = 9) uniform writeonly imageBuffer grad_geometry_out;
+layout(r32f, binding = 10) uniform writeonly imageBuffer grad_hidden2;
+layout(rgba32f, binding = 11) uniform writeonly imageBuffer grad_color;
+layout(r32f, binding = 12) uniform writeonly imageBuffer grad_features;
 
 void main() {
   uint n = min(count, p.max_samples);
-  uint s = slaim_global_index();
-  if (s >= n) return;
+  uint first = slaim_global_index() * SAMPLES;
+  if (first >= n) return;
+  uint samples = min(SAMPLES, n - first);
 
-  float h2[COLOR_HIDDEN];
-  for (uint j = 0; j < COLOR_HIDDEN; ++j) h2[j] = hidden2[s * COLOR_HIDDEN + j];
-  vec3 z = vec3(0.0);
-  for (uint j = 0; j < COLOR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[j];
-  vec3 c = 1.0 / (1.0 + exp(-z));
-  vec3 dz = grad_rgb[s].xyz * c * (vec3(1.0) - c);
-  grad_color[s] = vec4(dz, 0.0);
-
-  float dh2[COLOR_HIDDEN];
-  for (uint j = 0; j < COLOR_HIDDEN; ++j) {
-    float d = dot(vec3(w4(0, j), w4(1, j), w4(2, j)), dz);
-    dh2[j] = h2[j] > 0.0 ? d : 0.0;
-    grad_hidden2[s * COLOR_HIDDEN + j] = dh2[j];
+  float dh2[SAMPLES][COLOR_HIDDEN];
+  float dout[SAMPLES][GEOMETRY_OUTPUTS];
+  for (uint k = 0; k < SAMPLES; ++k) {
+    int s = int(min(first + k, n - 1));
+    float h2[COLOR_HIDDEN];
+    for (uint j = 0; j < COLOR_HIDDEN; ++j) h2[j] = texelFetch(hidden2, s * int(COLOR_HIDDEN) + int(j)).x;
+    vec3 z = vec3(0.0);
+    for (uint j = 0; j < COLOR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[j];
+    vec3 c = 1.0 / (1.0 + exp(-z));
+    vec3 dz = texelFetch(grad_rgb, s).xyz * c * (vec3(1.0) - c);
+    if (LAYER_GRADIENTS && k < samples) imageStore(grad_color, s, vec4(dz, 0.0));
+    for (uint j = 0; j < COLOR_HIDDEN; ++j) {
+      float d = dot(vec3(w4(0, j), w4(1, j), w4(2, j)), dz);
+      dh2[k][j] = h2[j] > 0.0 ? d : 0.0;
+    }
+    float o0 = texelFetch(geometry_out, s * int(GEOMETRY_OUTPUTS)).x;
+    dout[k][0] = texelFetch(grad_density, s).x * exp(min(o0, FIELD_DENSITY_GRAD_MAX_LOG));
   }
-  float o0 = geometry_out[s * GEOMETRY_OUTPUTS];
-  float dout[GEOMETRY_OUTPUTS];
-  dout[0] = grad_density[s] * exp(min(o0, FIELD_DENSITY_GRAD_MAX_LOG));
   for (uint i = 0; i < COLOR_INPUTS; ++i) {
-    float d = 0.0;
-    for (uint j = 0; j < COLOR_HIDDEN; ++j) d += w3(j, i) * dh2[j];
-    dout[i + 1] = d;
+    float acc[SAMPLES];
+    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
+    for (uint j = 0; j < COLOR_HIDDEN; ++j) {
+      float w = w3(j, i);
+      for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dh2[k][j];
+    }
+    for (uint k = 0; k < SAMPLES; ++k) dout[k][i + 1] = acc[k];
   }
-  for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) grad_geometry_out[s * GEOMETRY_OUTPUTS + m] = dout[m];
-
-  float dh1[GEOMETRY_HIDDEN];
+  float dh1[SAMPLES][GEOMETRY_HIDDEN];
   for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) {
-    float d = 0.0;
-    for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) d += w2(m, j) * dout[m];
-    dh1[j] = hidden1[s * GEOMETRY_HIDDEN + j] > 0.0 ? d : 0.0;
-    grad_hidden1[s * GEOMETRY_HIDDEN + j] = dh1[j];
+    float acc[SAMPLES];
+    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
+    for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) {
+      float w = w2(m, j);
+      for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dout[k][m];
+    }
+    for (uint k = 0; k < SAMPLES; ++k) {
+      int s = int(min(first + k, n - 1));
+      dh1[k][j] = texelFetch(hidden1, s * int(GEOMETRY_HIDDEN) + int(j)).x > 0.0 ? acc[k] : 0.0;
+    }
   }
   for (uint i = 0; i < INPUTS; ++i) {
-    float d = 0.0;
-    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) d += w1(j, i) * dh1[j];
-    grad_features[s * INPUTS + i] = d;
+    float acc[SAMPLES];
+    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
+    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) {
+      float w = w1(j, i);
+      for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dh1[k][j];
+    }
+    for (uint k = 0; k < samples; ++k) imageStore(grad_features, int((first + k) * INPUTS + i), vec4(acc[k]));
+  }
+  if (LAYER_GRADIENTS) {
+    for (uint k = 0; k < samples; ++k) {
+      int s = int(first + k);
+      for (uint j = 0; j < COLOR_HIDDEN; ++j) imageStore(grad_hidden2, s * int(COLOR_HIDDEN) + int(j), vec4(dh2[k][j]));
+      for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m)
+        imageStore(grad_geometry_out, s * int(GEOMETRY_OUTPUTS) + int(m), vec4(dout[k][m]));
+      for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) imageStore(grad_hidden1, s * int(GEOMETRY_HIDDEN) + int(j), vec4(dh1[k][j]));
+    }
   }
 }

@@ -314,18 +314,30 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   record_args(recorder, w, count);
   mark(recorder, "args");
 
+  // A frozen decoder pair needs no layer gradients (tracking): the kernel then writes only
+  // dL/d(features), and the unused outputs bind stand-ins it never touches.
+  const bool layer_gradients = train_geometry || train_color;
+  std::vector<uint32_t> specialization = mlp_specialization();
+  specialization.push_back(layer_gradients ? 1u : 0u);
   const gpu::Kernel& backward = context_.kernel(
       {"field_mlp_backward",
-       {B::Uniform, B::Uniform, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-        B::Storage, B::Storage, B::Storage, B::Storage},
+       {B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::UniformTexel, B::UniformTexel, B::UniformTexel,
+        B::UniformTexel, B::StorageTexel, B::StorageTexel, B::StorageTexel, B::StorageTexel, B::StorageTexel},
        sizeof(shaders::FieldMlpPush),
        kMlpGroupSize,
-       mlp_specialization()});
+       specialization});
+  auto scalars = [](gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32_SFLOAT); };
+  auto vectors = [](gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT); };
+  auto layer_output = [&](const gpu::Buffer& buffer, bool vec4s) {
+    gpu::BufferRange range = layer_gradients ? buffer.range() : w.grad_color.range(0, 16);
+    return vec4s ? vectors(range) : scalars(range);
+  };
   recorder.dispatch_indirect(backward,
                              {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
-                              count, grad_density, grad_rgb, w.hidden1, w.geometry_out, w.hidden2, w.grad_hidden1,
-                              w.grad_geometry_out, w.grad_hidden2, w.grad_color, w.grad_features},
-                             shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsPerSample));
+                              count, scalars(grad_density), vectors(grad_rgb), scalars(w.hidden1), scalars(w.geometry_out),
+                              scalars(w.hidden2), layer_output(w.grad_hidden1, false), layer_output(w.grad_geometry_out, false),
+                              layer_output(w.grad_hidden2, false), layer_output(w.grad_color, true), scalars(w.grad_features)},
+                             shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   mark(recorder, "mlp backward");
 
   if (train_geometry || train_color) {
