@@ -12,13 +12,14 @@ layout(push_constant) uniform Push { FieldEncodePush p; };
 layout(std140, binding = 0) uniform Levels { FieldLevel levels[SLAIM_FIELD_MAX_LEVELS]; };
 layout(binding = 1) uniform samplerBuffer table;  // one texel of FEATURES floats per entry
 layout(std430, binding = 2) readonly buffer Count { uint count; };
-layout(std430, binding = 3) readonly buffer Positions { vec4 positions[]; };
-layout(std430, binding = 4) writeonly buffer Features { float features[]; };
+// Texel buffers rather than storage buffers: llvmpipe vectorises their accesses.
+layout(binding = 3) uniform samplerBuffer positions;                // one vec4 texel per sample
+layout(r32f, binding = 4) uniform writeonly imageBuffer features;  // R32F
 
 void main() {
   uint s = slaim_global_index();
   if (s >= min(count, p.max_samples)) return;
-  vec3 x = positions[s].xyz;
+  vec3 x = texelFetch(positions, int(s)).xyz;
   uint out_base = s * p.feature_stride;
   for (uint l = 0; l < LEVELS; ++l) {
     vec4 value = vec4(0.0);
@@ -34,6 +35,6 @@ void main() {
         value += w * texelFetch(table, int(field_entry(level, base + corner_bits)));
       }
     }
-    for (uint i = 0; i < FEATURES; ++i) features[out_base + l * FEATURES + i] = value[i];
+    for (uint i = 0; i < FEATURES; ++i) imageStore(features, int(out_base + l * FEATURES + i), vec4(value[i]));
   }
 }

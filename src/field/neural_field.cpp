@@ -168,12 +168,13 @@ HashGrid::HashGrid(gpu::Context& context, const HashGridConfig& config)
 void HashGrid::record_forward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
                               gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange features) const {
   const gpu::Kernel& kernel =
-      context_.kernel({"field_encode", {B::Uniform, B::UniformTexel, B::Storage, B::Storage, B::Storage},
+      context_.kernel({"field_encode", {B::Uniform, B::UniformTexel, B::Storage, B::UniformTexel, B::StorageTexel},
                        sizeof(shaders::FieldEncodePush), kGroupSize, {config_.levels, config_.features_per_level}});
   shaders::FieldEncodePush push{config_.max_active_level, output_width(),
                                 static_cast<uint32_t>(features.size / (sizeof(float) * output_width()))};
   recorder.dispatch_indirect(kernel, {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
-                                      positions, features},
+                                      positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
+                                      features.as_texels(VK_FORMAT_R32_SFLOAT)},
                              push, args);
 }
 
