@@ -9,13 +9,15 @@
 
 layout(push_constant) uniform Push { FieldMlpPush p; };
 layout(std430, binding = 2) readonly buffer Count { uint count; };
-layout(std430, binding = 3) readonly buffer Features { float features[]; };
+// Features are read and activations written through texel buffers, which llvmpipe
+// vectorises; storage buffers it accesses lane by lane.
+layout(binding = 3) uniform samplerBuffer features;  // R32F
 layout(std430, binding = 4) writeonly buffer Density { float density[]; };
 #ifndef FIELD_DENSITY_ONLY
 layout(std430, binding = 5) writeonly buffer Rgb { vec4 rgb[]; };
-layout(std430, binding = 6) writeonly buffer Hidden1 { float hidden1[]; };
-layout(std430, binding = 7) writeonly buffer GeometryOut { float geometry_out[]; };
-layout(std430, binding = 8) writeonly buffer Hidden2 { float hidden2[]; };
+layout(r32f, binding = 6) uniform writeonly imageBuffer hidden1;
+layout(r32f, binding = 7) uniform writeonly imageBuffer geometry_out;
+layout(r32f, binding = 8) uniform writeonly imageBuffer hidden2;
 #endif
 
 void main() {
@@ -27,7 +29,7 @@ void main() {
   float x[SAMPLES][INPUTS];
   for (uint k = 0; k < SAMPLES; ++k) {
     uint s = min(first + k, last);
-    for (uint i = 0; i < INPUTS; ++i) x[k][i] = features[s * INPUTS + i];
+    for (uint i = 0; i < INPUTS; ++i) x[k][i] = texelFetch(features, int(s * INPUTS + i)).x;
   }
   float h1[SAMPLES][GEOMETRY_HIDDEN];
   for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) {
@@ -73,9 +75,9 @@ void main() {
     for (uint j = 0; j < COLOR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[k][j];
     density[s] = exp(min(o[k][0], FIELD_DENSITY_MAX_LOG));
     rgb[s] = vec4(1.0 / (1.0 + exp(-z)), 0.0);
-    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) hidden1[s * GEOMETRY_HIDDEN + j] = h1[k][j];
-    for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) geometry_out[s * GEOMETRY_OUTPUTS + m] = o[k][m];
-    for (uint j = 0; j < COLOR_HIDDEN; ++j) hidden2[s * COLOR_HIDDEN + j] = h2[k][j];
+    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) imageStore(hidden1, int(s * GEOMETRY_HIDDEN + j), vec4(h1[k][j]));
+    for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) imageStore(geometry_out, int(s * GEOMETRY_OUTPUTS + m), vec4(o[k][m]));
+    for (uint j = 0; j < COLOR_HIDDEN; ++j) imageStore(hidden2, int(s * COLOR_HIDDEN + j), vec4(h2[k][j]));
   }
 #endif
 }

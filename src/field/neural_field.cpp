@@ -75,6 +75,8 @@ float split_high_bits(float value) {
   return high;
 }
 
+gpu::BufferRange scalar_texels(const gpu::Buffer& buffer) { return buffer.range().as_texels(VK_FORMAT_R32_SFLOAT); }
+
 uint32_t vec4_count(size_t floats) { return static_cast<uint32_t>((floats + 3) / 4); }
 
 // Set to true to end every field kernel with a labelled recorder timestamp (the per-kernel
@@ -281,13 +283,15 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
   mark(recorder, "encode");
   const gpu::Kernel& kernel = context_.kernel(
       {"field_mlp_forward",
-       {B::Uniform, B::Uniform, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+       {B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::Storage, B::Storage, B::StorageTexel, B::StorageTexel,
+        B::StorageTexel},
        sizeof(shaders::FieldMlpPush),
        kMlpGroupSize,
        mlp_specialization()});
   recorder.dispatch_indirect(kernel,
                              {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
-                              count, w.features, density, rgb, w.hidden1, w.geometry_out, w.hidden2},
+                              count, scalar_texels(w.features), density, rgb, scalar_texels(w.hidden1),
+                              scalar_texels(w.geometry_out), scalar_texels(w.hidden2)},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   mark(recorder, "mlp forward");
 }
@@ -297,11 +301,11 @@ void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::Buf
   record_args(recorder, w, count);
   grid_.record_forward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample), w.features);
   const gpu::Kernel& kernel =
-      context_.kernel({"field_mlp_density", {B::Uniform, B::Uniform, B::Storage, B::Storage, B::Storage},
+      context_.kernel({"field_mlp_density", {B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::Storage},
                        sizeof(shaders::FieldMlpPush), kMlpGroupSize, mlp_specialization()});
   recorder.dispatch_indirect(kernel,
                              {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
-                              count, w.features, density},
+                              count, scalar_texels(w.features), density},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
 }
 
