@@ -20,6 +20,9 @@ constexpr uint32_t kMlpGroupSize = 64;
 constexpr uint32_t kMlpForwardSamples = 4;  // samples per invocation of the forward MLP
 constexpr uint32_t kReduceGroupSize = 64;
 constexpr uint32_t kWeightGradGroupSize = 64;
+// Consecutive samples one invocation of the hash-grid backward walks (a divisor of
+// HashGrid::kGroupSize): their table contributions merge while they share a cell.
+constexpr uint32_t kEncodeBackwardSamples = 8;
 // Indirect-argument slots of a workspace, one per items-per-workgroup in use.
 enum ArgsSlot { kArgsPerSample = 0, kArgsMlpForward = 1, kArgsWeightGrad = 2, kArgsSlots = 3 };
 
@@ -72,7 +75,16 @@ float split_high_bits(float value) {
   return high;
 }
 
+gpu::BufferRange scalar_texels(const gpu::Buffer& buffer) { return buffer.range().as_texels(VK_FORMAT_R32_SFLOAT); }
+
 uint32_t vec4_count(size_t floats) { return static_cast<uint32_t>((floats + 3) / 4); }
+
+// Set to true to end every field kernel with a labelled recorder timestamp (the per-kernel
+// breakdown `slaim bench field` prints); off, recordings carry no extra commands.
+constexpr bool kKernelTimestamps = false;
+void mark(gpu::Recorder& recorder, const char* label) {
+  if constexpr (kKernelTimestamps) recorder.timestamp(label);
+}
 
 }  // namespace
 
@@ -158,12 +170,13 @@ HashGrid::HashGrid(gpu::Context& context, const HashGridConfig& config)
 void HashGrid::record_forward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
                               gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange features) const {
   const gpu::Kernel& kernel =
-      context_.kernel({"field_encode", {B::Uniform, B::UniformTexel, B::Storage, B::Storage, B::Storage},
+      context_.kernel({"field_encode", {B::Uniform, B::UniformTexel, B::Storage, B::UniformTexel, B::StorageTexel},
                        sizeof(shaders::FieldEncodePush), kGroupSize, {config_.levels, config_.features_per_level}});
   shaders::FieldEncodePush push{config_.max_active_level, output_width(),
                                 static_cast<uint32_t>(features.size / (sizeof(float) * output_width()))};
   recorder.dispatch_indirect(kernel, {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
-                                      positions, features},
+                                      positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
+                                      features.as_texels(VK_FORMAT_R32_SFLOAT)},
                              push, args);
 }
 
@@ -175,17 +188,20 @@ void HashGrid::record_backward(gpu::Recorder& recorder, gpu::BufferRange table, 
     throw std::invalid_argument("hash grid backward needs table gradients, position gradients or both");
   const gpu::Kernel& kernel = context_.kernel(
       {context_.atomic_variant("field_encode_backward"),
-       {B::Uniform, B::UniformTexel, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+       {B::Uniform, B::UniformTexel, B::Storage, B::UniformTexel, B::UniformTexel, B::Storage, B::Storage},
        sizeof(shaders::FieldEncodePush),
-       kGroupSize,
-       {config_.levels, config_.features_per_level, table_gradients ? 1u : 0u, position_gradients ? 1u : 0u}});
+       kGroupSize / kEncodeBackwardSamples,
+       {config_.levels, config_.features_per_level, table_gradients ? 1u : 0u, position_gradients ? 1u : 0u,
+        kEncodeBackwardSamples}});
   shaders::FieldEncodePush push{config_.max_active_level, output_width(),
                                 static_cast<uint32_t>(feature_gradients.size / (sizeof(float) * output_width()))};
   // The unused output binds a harmless stand-in: the kernel never touches it.
   gpu::BufferRange stand_in = levels_.range();
   recorder.dispatch_indirect(kernel,
-                             {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count, positions,
-                              feature_gradients, table_gradients.value_or(stand_in), position_gradients.value_or(stand_in)},
+                             {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
+                              positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
+                              feature_gradients.as_texels(table_format(config_.features_per_level)),
+                              table_gradients.value_or(stand_in), position_gradients.value_or(stand_in)},
                              push, args);
 }
 
@@ -262,17 +278,22 @@ void NeuralField::record_args(gpu::Recorder& recorder, Workspace& workspace, gpu
 void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
                                  gpu::BufferRange density, gpu::BufferRange rgb) {
   record_args(recorder, w, count);
+  mark(recorder, "args");
   grid_.record_forward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample), w.features);
+  mark(recorder, "encode");
   const gpu::Kernel& kernel = context_.kernel(
       {"field_mlp_forward",
-       {B::Uniform, B::Uniform, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+       {B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::Storage, B::Storage, B::StorageTexel, B::StorageTexel,
+        B::StorageTexel},
        sizeof(shaders::FieldMlpPush),
        kMlpGroupSize,
        mlp_specialization()});
   recorder.dispatch_indirect(kernel,
                              {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
-                              count, w.features, density, rgb, w.hidden1, w.geometry_out, w.hidden2},
+                              count, scalar_texels(w.features), density, rgb, scalar_texels(w.hidden1),
+                              scalar_texels(w.geometry_out), scalar_texels(w.hidden2)},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+  mark(recorder, "mlp forward");
 }
 
 void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
@@ -280,11 +301,11 @@ void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::Buf
   record_args(recorder, w, count);
   grid_.record_forward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample), w.features);
   const gpu::Kernel& kernel =
-      context_.kernel({"field_mlp_density", {B::Uniform, B::Uniform, B::Storage, B::Storage, B::Storage},
+      context_.kernel({"field_mlp_density", {B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::Storage},
                        sizeof(shaders::FieldMlpPush), kMlpGroupSize, mlp_specialization()});
   recorder.dispatch_indirect(kernel,
                              {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
-                              count, w.features, density},
+                              count, scalar_texels(w.features), density},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
 }
 
@@ -296,19 +317,33 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   const bool train_color = !store_.frozen("color_mlp");
   if (!train_grid && !train_geometry && !train_color && !position_gradients) return;
   record_args(recorder, w, count);
+  mark(recorder, "args");
 
+  // A frozen decoder pair needs no layer gradients (tracking): the kernel then writes only
+  // dL/d(features), and the unused outputs bind stand-ins it never touches.
+  const bool layer_gradients = train_geometry || train_color;
+  std::vector<uint32_t> specialization = mlp_specialization();
+  specialization.push_back(layer_gradients ? 1u : 0u);
   const gpu::Kernel& backward = context_.kernel(
       {"field_mlp_backward",
-       {B::Uniform, B::Uniform, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-        B::Storage, B::Storage, B::Storage, B::Storage},
+       {B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::UniformTexel, B::UniformTexel, B::UniformTexel,
+        B::UniformTexel, B::StorageTexel, B::StorageTexel, B::StorageTexel, B::StorageTexel, B::StorageTexel},
        sizeof(shaders::FieldMlpPush),
        kMlpGroupSize,
-       mlp_specialization()});
+       specialization});
+  auto scalars = [](gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32_SFLOAT); };
+  auto vectors = [](gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT); };
+  auto layer_output = [&](const gpu::Buffer& buffer, bool vec4s) {
+    gpu::BufferRange range = layer_gradients ? buffer.range() : w.grad_color.range(0, 16);
+    return vec4s ? vectors(range) : scalars(range);
+  };
   recorder.dispatch_indirect(backward,
                              {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
-                              count, grad_density, grad_rgb, w.hidden1, w.geometry_out, w.hidden2, w.grad_hidden1,
-                              w.grad_geometry_out, w.grad_hidden2, w.grad_color, w.grad_features},
-                             shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsPerSample));
+                              count, scalars(grad_density), vectors(grad_rgb), scalars(w.hidden1), scalars(w.geometry_out),
+                              scalars(w.hidden2), layer_output(w.grad_hidden1, false), layer_output(w.grad_geometry_out, false),
+                              layer_output(w.grad_hidden2, false), layer_output(w.grad_color, true), scalars(w.grad_features)},
+                             shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+  mark(recorder, "mlp backward");
 
   if (train_geometry || train_color) {
     const uint32_t in = grid_.output_width(), gh = config_.geometry_hidden, go = config_.geometry_outputs,
@@ -325,6 +360,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
                                  {count, out_grad.range().as_texels(VK_FORMAT_R32_SFLOAT),
                                   input.range().as_texels(VK_FORMAT_R32_SFLOAT), w.partials},
                                  push, args_range(w, kArgsWeightGrad));
+      mark(recorder, "weight grad layer");
     };
     const gpu::Kernel& reduce = context_.kernel({"field_weight_grad_reduce", {B::Storage, B::Storage, B::Storage},
                                                  sizeof(shaders::FieldWeightReducePush), kReduceGroupSize});
@@ -333,6 +369,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
       layer(w.grad_geometry_out, w.hidden1, {go, gh, go, gh, 0, gh * in});
       recorder.dispatch_items(reduce, {count, w.partials, store_.gradients("geometry_mlp")},
                               shaders::FieldWeightReducePush{geometry_count, stride, 0, w.max_samples()}, geometry_count);
+      mark(recorder, "weight grad reduce");
     }
     if (train_color) {
       layer(w.grad_hidden2, w.geometry_out, {ch, go - 1, ch, go, 1, geometry_count});
@@ -341,6 +378,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
       recorder.dispatch_items(reduce, {count, w.partials, store_.gradients("color_mlp")},
                               shaders::FieldWeightReducePush{color_count, stride, geometry_count, w.max_samples()},
                               color_count);
+      mark(recorder, "weight grad reduce");
     }
   }
 
@@ -349,6 +387,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     if (train_grid) table_gradients = store_.gradients("hash_grid");
     grid_.record_backward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample),
                           w.grad_features, table_gradients, position_gradients);
+    mark(recorder, "encode backward");
   }
 }
 
