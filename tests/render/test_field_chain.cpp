@@ -7,17 +7,15 @@
 #include "slaim/field/parameter_store.hpp"
 #include "slaim/render/field_iteration.hpp"
 #include "slaim/render/reference.hpp"
+#include "slaim/slam/se3.hpp"
 #include "support/gpu_test.hpp"
 
 namespace slaim::render {
 namespace {
 
-using test::GpuTest;
+using slam::exp_so3;
 
-Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w) {
-  double t = w.norm();
-  return t < 1e-12 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(t, w / t).toRotationMatrix();
-}
+using test::GpuTest;
 
 // The whole chain on the host in double: pose offsets -> sample positions (the device's
 // marching depths held fixed) -> FieldReference -> compositing, pyramid reduce and losses.

@@ -7,17 +7,15 @@
 #include "slaim/field/parameter_store.hpp"
 #include "slaim/io/synthetic.hpp"
 #include "slaim/render/field_iteration.hpp"
+#include "slaim/slam/se3.hpp"
 #include "support/gpu_test.hpp"
 
 namespace slaim::render {
 namespace {
 
-using test::GpuTest;
+using slam::exp_so3;
 
-Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w) {
-  double t = w.norm();
-  return t < 1e-12 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(t, w / t).toRotationMatrix();
-}
+using test::GpuTest;
 
 double rotation_degrees(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   return Eigen::AngleAxisd(a.transpose() * b).angle() * 180.0 / M_PI;

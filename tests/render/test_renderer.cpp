@@ -5,10 +5,13 @@
 
 #include "slaim/render/reference.hpp"
 #include "slaim/render/renderer.hpp"
+#include "slaim/slam/se3.hpp"
 #include "support/gpu_test.hpp"
 
 namespace slaim::render {
 namespace {
+
+using slam::exp_so3;
 
 using test::GpuTest;
 
@@ -33,17 +36,6 @@ RenderOptions small_render() {
   o.max_samples_per_ray = 48;
   o.grid_resolution = 32;
   return o;
-}
-
-Eigen::Matrix3d hat(const Eigen::Vector3d& w) {
-  Eigen::Matrix3d m;
-  m << 0, -w.z(), w.y(), w.z(), 0, -w.x(), -w.y(), w.x(), 0;
-  return m;
-}
-
-Eigen::Matrix3d exp_so3(const Eigen::Vector3d& w) {
-  double t = w.norm();
-  return t < 1e-12 ? Eigen::Matrix3d::Identity() : Eigen::AngleAxisd(t, w / t).toRotationMatrix();
 }
 
 // Everything a test needs to run phase 1 with a known pose and a full occupancy grid.
