@@ -53,5 +53,4 @@ mapping:
   occupancy_dilation: 2
 output:
   mesh_voxel_size: 0.02      # metres between marching-cubes samples
-  views: 4                   # rendered views beside input frames
   checkpoint: true

@@ -18,4 +18,3 @@ mapping:
   global_iterations: 6
 output:
   mesh_voxel_size: 0.08
-  views: 1

@@ -21,4 +21,3 @@ mapping:
   pyramid_level: 1
 output:
   mesh_voxel_size: 0.05
-  views: 1

@@ -46,7 +46,6 @@ output: {mesh_voxel_size: 0.04}
 
 struct OutputOptions {
   double mesh_voxel_size = 0.02;
-  uint32_t views = 4;
   bool checkpoint = true;
 };
 
@@ -183,7 +182,6 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   reader.read("synthetic.seed", synthetic.seed);
   OutputOptions output;
   reader.read("output.mesh_voxel_size", output.mesh_voxel_size, io::Range::positive());
-  reader.read("output.views", output.views, io::Range{0, 1000});
   reader.read("output.checkpoint", output.checkpoint);
   reader.reject_unknown_keys();
 
