@@ -68,7 +68,7 @@ void run_eval_mesh(const EvalMeshArguments& args) {
   const size_t rec_faces_before = reconstruction.faces.size(), gt_faces_before = ground_truth.faces.size();
   // Depth L1 renders the meshes at the views, which already hides what they did not see;
   // culling would only add holes where faces straddle a frustum's edge.
-  std::optional<double> depth_l1;
+  std::optional<eval::DepthL1> depth_l1;
   if (!views.empty()) depth_l1 = eval::depth_l1(reconstruction, ground_truth, views, intrinsics);
   if (args.cull || args.cull_ground_truth) {
     eval::CullOptions cull_options;
@@ -79,14 +79,15 @@ void run_eval_mesh(const EvalMeshArguments& args) {
     if (reconstruction.empty()) throw std::runtime_error(args.reconstruction + ": no face survives culling to the camera views");
   }
   eval::MeshMetrics metrics = eval::reconstruction_metrics(reconstruction, ground_truth, args.metrics);
-  metrics.depth_l1 = depth_l1;
   metrics.depth_views = depth_l1 ? views.size() : 0;
   if (args.json) {
     std::printf("{\"accuracy_m\": %.6f, \"completion_m\": %.6f, \"completion_ratio\": %.6f, \"completion_threshold_m\": %.4f, "
-                "\"samples\": %zu, \"depth_l1_m\": %s, \"depth_views\": %zu, \"reconstruction_faces\": %zu, "
+                "\"samples\": %zu, \"depth_l1_m\": %s, \"depth_l1_covered_m\": %s, \"depth_missing_fraction\": %s, \"depth_views\": %zu, \"reconstruction_faces\": %zu, "
                 "\"reconstruction_faces_evaluated\": %zu, \"ground_truth_faces\": %zu, \"ground_truth_faces_evaluated\": %zu}\n",
                 metrics.accuracy, metrics.completion, metrics.completion_ratio, args.metrics.completion_threshold,
-                metrics.samples, metrics.depth_l1 ? std::to_string(*metrics.depth_l1).c_str() : "null",
+                metrics.samples, depth_l1 ? std::to_string(depth_l1->all).c_str() : "null",
+                depth_l1 ? std::to_string(depth_l1->covered).c_str() : "null",
+                depth_l1 ? std::to_string(depth_l1->missing_fraction).c_str() : "null",
                 metrics.depth_views, rec_faces_before, reconstruction.faces.size(), gt_faces_before,
                 ground_truth.faces.size());
     return;
@@ -95,7 +96,9 @@ void run_eval_mesh(const EvalMeshArguments& args) {
   std::printf("completion:       %.3f cm\n", 100 * metrics.completion);
   std::printf("completion ratio: %.2f %% (within %.1f cm)\n", 100 * metrics.completion_ratio,
               100 * args.metrics.completion_threshold);
-  if (metrics.depth_l1) std::printf("depth L1:         %.3f cm over %zu views\n", 100 * *metrics.depth_l1, metrics.depth_views);
+  if (depth_l1)
+    std::printf("depth L1:         %.3f cm over %zu views (%.3f cm where both meshes render; %.2f %% of pixels missing)\n",
+                100 * depth_l1->all, metrics.depth_views, 100 * depth_l1->covered, 100 * depth_l1->missing_fraction);
   std::printf("faces:            reconstruction %zu of %zu, ground truth %zu of %zu; %zu samples each\n",
               reconstruction.faces.size(), rec_faces_before, ground_truth.faces.size(), gt_faces_before, metrics.samples);
 }

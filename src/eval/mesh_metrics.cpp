@@ -73,23 +73,32 @@ MeshMetrics reconstruction_metrics(const Mesh& reconstruction, const Mesh& groun
   return metrics;
 }
 
-double depth_l1(const Mesh& reconstruction, const Mesh& ground_truth, const std::vector<Eigen::Isometry3d>& views,
+DepthL1 depth_l1(const Mesh& reconstruction, const Mesh& ground_truth, const std::vector<Eigen::Isometry3d>& views,
                 const Intrinsics& intrinsics) {
   validate_mesh(reconstruction);
   validate_mesh(ground_truth);
-  double sum = 0;
-  size_t count = 0;
+  double sum = 0, covered_sum = 0;
+  size_t count = 0, covered = 0;
   for (const Eigen::Isometry3d& view : views) {
     const std::vector<float> gt = render_depth(ground_truth, intrinsics, view);
     const std::vector<float> rec = render_depth(reconstruction, intrinsics, view);
-    for (size_t i = 0; i < gt.size(); ++i)
-      if (gt[i] > 0) {
-        sum += std::abs(static_cast<double>(rec[i]) - gt[i]);
-        ++count;
+    for (size_t i = 0; i < gt.size(); ++i) {
+      if (!(gt[i] > 0)) continue;
+      const double error = std::abs(static_cast<double>(rec[i]) - gt[i]);
+      sum += error;
+      ++count;
+      if (rec[i] > 0) {
+        covered_sum += error;
+        ++covered;
       }
+    }
   }
   if (count == 0) throw std::invalid_argument("depth L1: the ground-truth mesh is not seen from any of the views");
-  return sum / static_cast<double>(count);
+  DepthL1 result;
+  result.all = sum / static_cast<double>(count);
+  result.covered = covered ? covered_sum / static_cast<double>(covered) : 0.0;
+  result.missing_fraction = static_cast<double>(count - covered) / static_cast<double>(count);
+  return result;
 }
 
 }  // namespace slaim::eval

@@ -104,11 +104,27 @@ TEST(MeshMetrics, DepthL1OfOffsetAndMissingSurfaces) {
   const Mesh offset = transformed(plane, Eigen::Isometry3f(Eigen::Translation3f(0, 0, 0.01f)));
   std::vector<Eigen::Isometry3d> views = {Eigen::Isometry3d::Identity(),
                                           Eigen::Isometry3d(Eigen::Translation3d(0.1, -0.05, 0.2))};
-  EXPECT_NEAR(depth_l1(offset, plane, views, k), 0.01, 1e-5);
-  EXPECT_EQ(depth_l1(plane, plane, views, k), 0.0);
+  const DepthL1 shifted = depth_l1(offset, plane, views, k);
+  EXPECT_NEAR(shifted.all, 0.01, 1e-5);
+  EXPECT_NEAR(shifted.covered, 0.01, 1e-5);
+  EXPECT_EQ(shifted.missing_fraction, 0.0);
+  EXPECT_EQ(depth_l1(plane, plane, views, k).all, 0.0);
   // An empty reconstruction misses every pixel: the error is the mean GT depth.
   Mesh nothing;
-  EXPECT_NEAR(depth_l1(nothing, plane, {Eigen::Isometry3d::Identity()}, k), 2.0, 1e-5);
+  const DepthL1 empty = depth_l1(nothing, plane, {Eigen::Isometry3d::Identity()}, k);
+  EXPECT_NEAR(empty.all, 2.0, 1e-5);
+  EXPECT_EQ(empty.covered, 0.0);
+  EXPECT_EQ(empty.missing_fraction, 1.0);
+  // The shifted plane without its faces left of the optical axis: holes and surface error apart.
+  Mesh right_half = offset;
+  right_half.faces.clear();
+  for (const Eigen::Vector3i& f : offset.faces)
+    if (offset.vertices[f[0]].x() >= 0 && offset.vertices[f[1]].x() >= 0 && offset.vertices[f[2]].x() >= 0)
+      right_half.faces.push_back(f);
+  const DepthL1 half = depth_l1(right_half, plane, {Eigen::Isometry3d::Identity()}, k);
+  EXPECT_NEAR(half.covered, 0.01, 1e-5);
+  EXPECT_NEAR(half.missing_fraction, 0.5, 0.03);
+  EXPECT_NEAR(half.all, half.missing_fraction * 2.0 + (1 - half.missing_fraction) * 0.01, 1e-4);
   Eigen::Isometry3d away = Eigen::Isometry3d::Identity();
   away.linear() = Eigen::AngleAxisd(std::numbers::pi, Eigen::Vector3d::UnitX()).toRotationMatrix();
   EXPECT_THROW(depth_l1(plane, plane, {away}, k), std::invalid_argument);

@@ -20,8 +20,13 @@ struct MeshMetrics {
   double completion = 0;        // mean distance from GT samples to the nearest reconstruction sample
   double completion_ratio = 0;  // share of GT samples within completion_threshold of the reconstruction
   size_t samples = 0;
-  std::optional<double> depth_l1;  // see depth_l1()
   size_t depth_views = 0;
+};
+
+struct DepthL1 {
+  double all = 0;               // mean over the pixels the ground truth covers; holes count with depth 0
+  double covered = 0;           // mean over the pixels both meshes cover (0 when none)
+  double missing_fraction = 0;  // share of ground-truth pixels the reconstruction leaves empty
 };
 
 // For every query, the distance to the nearest of `points` (k-d tree).
@@ -33,9 +38,11 @@ MeshMetrics reconstruction_metrics(const Mesh& reconstruction, const Mesh& groun
                                    const MeshMetricsOptions& options = {});
 
 // Mean |depth_rec - depth_gt| over the pixels where the ground truth rendered depth, both meshes
-// rendered at every view; a pixel the reconstruction leaves empty counts with depth 0.
-// Throws std::invalid_argument when the ground truth covers no pixel in any view.
-double depth_l1(const Mesh& reconstruction, const Mesh& ground_truth, const std::vector<Eigen::Isometry3d>& views,
+// rendered at every view. `all` counts a pixel the reconstruction leaves empty with depth 0, as
+// the NICE-SLAM protocol does, so holes dominate it; `covered` and `missing_fraction` separate
+// the surface error from the holes. Throws std::invalid_argument when the ground truth covers no
+// pixel in any view.
+DepthL1 depth_l1(const Mesh& reconstruction, const Mesh& ground_truth, const std::vector<Eigen::Isometry3d>& views,
                 const Intrinsics& intrinsics);
 
 }  // namespace slaim::eval
