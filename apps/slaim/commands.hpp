@@ -26,6 +26,7 @@ void add_eval_ate_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_eval_mesh_command(CLI::App& app);
 void add_run_command(CLI::App& app, const GlobalOptions& global);
+void add_mesh_command(CLI::App& app, const GlobalOptions& global);
 
 // Median of timings; the benchmarks' statistic.
 double median(std::vector<double> values);

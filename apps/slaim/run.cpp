@@ -11,16 +11,16 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "map_outputs.hpp"
 #include "slaim/eval/ate.hpp"
-#include "slaim/eval/cull.hpp"
-#include "slaim/eval/marching_cubes.hpp"
+#include "slaim/eval/trajectory_plot.hpp"
+#include "slaim/io/checkpoint.hpp"
 #include "slaim/io/config.hpp"
 #include "slaim/io/dataset.hpp"
 #include "slaim/io/ply.hpp"
 #include "slaim/io/slam_options.hpp"
 #include "slaim/io/synthetic.hpp"
 #include "slaim/io/trajectory.hpp"
-#include "slaim/slam/field_query.hpp"
 #include "slaim/slam/system.hpp"
 
 namespace slaim::app {
@@ -71,12 +71,6 @@ class SyntheticDataset : public io::Dataset {
   io::SyntheticScene scene_;
 };
 
-io::Trajectory to_trajectory(const std::vector<slam::TrajectoryPose>& poses) {
-  io::Trajectory trajectory;
-  for (const auto& p : poses) trajectory.push_back({p.timestamp, p.pose});
-  return trajectory;
-}
-
 std::optional<eval::AteResult> running_ate(const io::Trajectory& estimate, const std::optional<io::Trajectory>& truth) {
   if (!truth || estimate.size() < 3) return std::nullopt;
   try {
@@ -99,29 +93,6 @@ std::string format_duration(double seconds) {
   const int s = static_cast<int>(std::lround(seconds));
   std::snprintf(text, sizeof(text), "%d:%02d", s / 60, s % 60);
   return text;
-}
-
-Mesh extract_mesh(slam::System& system, double voxel_size) {
-  slam::Map& map = *system.map();
-  slam::FieldQuery query(map);
-  const auto& box = map.box();
-  const Eigen::AlignedBox3f bounds(box.minimum.cast<float>(), box.maximum.cast<float>());
-  eval::DensityGrid grid = eval::sample_density_grid(
-      bounds, static_cast<float>(voxel_size),
-      [&](const std::vector<Eigen::Vector3f>& points, std::vector<float>& values) { query.density(points, values); });
-  Mesh mesh = eval::marching_cubes(grid, query.surface_density());
-  if (mesh.empty()) return mesh;
-  std::vector<eval::CullView> views;
-  for (const auto& k : map.keyframes())
-    views.push_back({k.pose, k.optimised() ? k.pyramid[0].depth : std::vector<float>{}});
-  eval::CullOptions cull;
-  cull.occlusion_tolerance = 0.05;
-  mesh = eval::cull_mesh(mesh, views, map.keyframes().empty() ? Intrinsics{} : system.intrinsics(), cull);
-  if (!mesh.empty())
-    eval::color_vertices(mesh, [&](const std::vector<Eigen::Vector3f>& points, std::vector<Eigen::Vector3f>& colors) {
-      query.color(points, colors);
-    });
-  return mesh;
 }
 
 struct Totals {
@@ -242,14 +213,12 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   ate = running_ate(to_trajectory(poses), truth);
   size_t faces = 0;
   if (system.map()) {
-    if (output.checkpoint) {
-      fs::create_directories(out / "checkpoint");
-      system.map()->store().save(out / "checkpoint" / "parameters.bin");
-      config.write_resolved(out / "checkpoint" / "config.yaml");
-      io::write_tum_trajectory(out / "checkpoint" / "trajectory.txt", to_trajectory(poses));
-      write_keyframes(out / "checkpoint" / "keyframes.txt", poses);
-    }
-    const Mesh mesh = extract_mesh(system, output.mesh_voxel_size);
+    if (output.checkpoint) io::save_checkpoint(out / "checkpoint", system, config);
+    eval::TrajectoryPlotOptions plot;
+    plot.keyframes = keyframe_indices(poses);
+    plot.title = "slaim: " + dataset->name() + ", " + std::to_string(poses.size()) + " frames (top-down)";
+    eval::plot_trajectory_top_down(to_trajectory(poses), truth, out / "trajectory.png", plot);
+    const Mesh mesh = extract_mesh(*system.map(), system.intrinsics(), output.mesh_voxel_size);
     faces = mesh.faces.size();
     if (!mesh.empty()) io::write_ply(out / "mesh.ply", mesh);
   }

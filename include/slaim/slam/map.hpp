@@ -71,6 +71,7 @@ class Map {
   render::Renderer& renderer() { return renderer_; }
   render::FieldIteration& iteration() { return iteration_; }
   render::OccupancyGrid& occupancy() { return occupancy_; }
+  const render::OccupancyGrid& occupancy() const { return occupancy_; }
   gpu::Recorder& recorder() { return recorder_; }
   std::mt19937& rng() { return rng_; }
 
