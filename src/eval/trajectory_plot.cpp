@@ -146,7 +146,7 @@ TrajectoryPlotLayout plot_trajectory_top_down(const Trajectory& estimate, const 
   };
   if (has_truth) polyline(truth_points, bgr(options.ground_truth_color), 1);
   polyline(estimate_points, bgr(options.estimate_color), 2);
-  for (size_t k : options.keyframes) cv::circle(image, pixel_of(layout, estimate_points[k]), 4, bgr(options.keyframe_color), 1);
+  for (size_t k : options.keyframes) cv::circle(image, pixel_of(layout, estimate_points[k]), 5, bgr(options.keyframe_color), 2);
   cv::circle(image, pixel_of(layout, estimate_points.front()), 6, bgr(options.start_color), cv::FILLED);
 
   put_text(image, options.title, {kMarginLeft, 24}, 0.6);
@@ -164,7 +164,7 @@ TrajectoryPlotLayout plot_trajectory_top_down(const Trajectory& estimate, const 
   const int y = 50;
   for (const Entry& entry : legend) {
     if (entry.kind == 0) cv::line(image, {x, y - 4}, {x + 24, y - 4}, entry.colour, 2, cv::LINE_8);
-    if (entry.kind == 1) cv::circle(image, {x + 12, y - 4}, 4, entry.colour, 1);
+    if (entry.kind == 1) cv::circle(image, {x + 12, y - 4}, 5, entry.colour, 2);
     if (entry.kind == 2) cv::circle(image, {x + 12, y - 4}, 6, entry.colour, cv::FILLED);
     put_text(image, entry.label, {x + 30, y});
     int baseline = 0;
