@@ -239,6 +239,8 @@ void save_checkpoint(const fs::path& dir, const slam::System& system, const Conf
   const slam::Map* map = system.map();
   if (!map) throw std::logic_error("save_checkpoint: the system has processed no frame, so there is no map to save");
   fs::create_directories(dir);
+  // Overwriting an older checkpoint: without its map.yaml it reads as incomplete until this one is.
+  fs::remove(dir / "map.yaml");
   map->store().save(dir / "parameters.bin");
   write_file_atomically(dir / "occupancy.bin", occupancy_bytes(map->occupancy()));
   config.write_resolved(dir / "config.yaml");

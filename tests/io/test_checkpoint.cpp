@@ -168,6 +168,7 @@ TEST_F(CheckpointTest, RestoredMapMatchesTheSavedOne) {
 
 TEST_F(CheckpointTest, DamagedOrMissingFilesAreNamed) {
   run_and_save();
+  save_checkpoint(dir_, *system_, config_);  // over an existing checkpoint
   ASSERT_EQ(load_error(ctx(), dir_), "");
 
   {

@@ -8,8 +8,8 @@
 //   DIR/keyframes.txt   per keyframe: frame index, timestamp, camera-to-world 3x4 (exact decimals)
 //   DIR/trajectory.txt  every processed frame's pose (TUM format)
 //
-// Every file is written atomically; map.yaml is written last, so a folder with a map.yaml holds a
-// complete set. Keyframe images are not stored: a restored map's keyframes have empty pyramids.
+// Every file is written atomically; map.yaml is removed first and written last, so a folder with
+// a map.yaml holds a complete set. Keyframe images are not stored: a restored map's keyframes have empty pyramids.
 #include <filesystem>
 #include <memory>
 
