@@ -21,6 +21,13 @@ render:
   transmittance_floor: 0.0001
   z_near: 0.05
   z_far: 12.0
+  fine_step: 0.0             # unit-cube step within fine_band of the measured depth; 0 = off
+  fine_band: 0.05            # metres either side of the measured depth (authors: 0.05, ScanNet 0.1)
+  coarse_skip: true          # cross empty coarse cells (8^3 fine cells) in one jump; same samples
+  occupancy_update_interval: 0  # mapping iterations per density update of the grid; 0 = keyframe-forced cells only
+  occupancy_decay: 0.95      # v = max(decay * v, sigma * dt)
+  occupancy_threshold: 0.01  # occupied when v > min(threshold, mean v)
+  occupancy_seed: 0.02       # v of a cell when a keyframe's frustum first covers it
 loss:
   lambda_depth: 1.0
   lambda_kl: 10.0

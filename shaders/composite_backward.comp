@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 // Gradients of colour, depth and the KL regulariser with respect to each sample's density
 // and colour. With g_k = dL/dw_k:
-//   dL/dsigma_k = dt (T_{k+1} g_k - sum_{j>k} w_j g_j),  dL/dc_k = w_k dL/dC.
+//   dL/dsigma_k = dt_k (T_{k+1} g_k - sum_{j>k} w_j g_j),  dL/dc_k = w_k dL/dC.
 // The KL target is normalised over the ray's samples (its discrete sum), as the authors do.
 #include "common.glsl"
 #include "render.h"
@@ -19,6 +19,7 @@ layout(std430, binding = 7) readonly buffer GradDepth { float grad_depth[]; };
 layout(std430, binding = 8) writeonly buffer GradDensity { float grad_density[]; };
 layout(std430, binding = 9) writeonly buffer GradRgb { vec4 grad_rgb[]; };
 layout(std430, binding = 10) writeonly buffer KlLoss { float kl_loss[]; };
+layout(std430, binding = 11) readonly buffer SampleDt { float sample_dt[]; };
 
 #include "render_common.glsl"
 
@@ -78,9 +79,10 @@ void main() {
     }
     float g = dot(g_colour, rgb[k].rgb) + g_depth * samples[k].w;
     if (use_kl) g -= p.kl_scale * (target_weight(samples[k].w, measured) / target_sum) / (w + p.log_epsilon);
-    float next_transmittance = transmittance * exp(-density[k] * p.step);  // as in the forward pass
+    float dt = sample_dt[k];
+    float next_transmittance = transmittance * exp(-density[k] * dt);  // as in the forward pass
     prefix += w * g;
-    grad_density[k] = p.step * (next_transmittance * g - (total - prefix));
+    grad_density[k] = dt * (next_transmittance * g - (total - prefix));
     grad_rgb[k] = vec4(w * g_colour, 0.0);
     transmittance = next_transmittance;
   }

@@ -1,7 +1,7 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Volume rendering of each ray's samples: alpha = 1 - exp(-sigma dt), w = alpha T; colour
-// and depth are the w-weighted sums; stops once T falls below the floor.
+// Volume rendering of each ray's samples: alpha = 1 - exp(-sigma dt) with each sample's own dt,
+// w = alpha T; colour and depth are the w-weighted sums; stops once T falls below the floor.
 #include "common.glsl"
 #include "render.h"
 
@@ -14,6 +14,7 @@ layout(std430, binding = 4) writeonly buffer Weights { float weights[]; };
 layout(std430, binding = 5) writeonly buffer RayColour { vec4 ray_colour[]; };
 layout(std430, binding = 6) readonly buffer Requests { vec4 requests[]; };
 layout(std430, binding = 7) writeonly buffer DepthCells { vec4 depth_cells[]; };
+layout(std430, binding = 8) readonly buffer SampleDt { float sample_dt[]; };
 
 void main() {
   uint ray = slaim_global_index();
@@ -28,7 +29,7 @@ void main() {
       weights[k] = 0.0;
       continue;
     }
-    float keep = exp(-density[k] * p.step);
+    float keep = exp(-density[k] * sample_dt[k]);
     float w = (1.0 - keep) * transmittance;
     weights[k] = w;
     colour += w * rgb[k].rgb;

@@ -69,6 +69,13 @@ void read_slam_options(ConfigReader& reader, slam::SlamOptions& o) {
   reader.read("render.transmittance_floor", o.render.transmittance_floor, Range{0.0, 1.0, false, true});
   reader.read("render.z_near", o.render.z_near, Range::non_negative());
   reader.read("render.z_far", o.render.z_far, Range::positive());
+  reader.read("render.fine_step", o.render.fine_step, Range::non_negative());
+  reader.read("render.fine_band", o.render.fine_band, Range::non_negative());
+  reader.read("render.coarse_skip", o.render.coarse_skip);
+  reader.read("render.occupancy_update_interval", o.render.occupancy_update_interval, Range{0, 100000});
+  reader.read("render.occupancy_decay", o.render.occupancy.decay, Range{0.0, 1.0});
+  reader.read("render.occupancy_threshold", o.render.occupancy.threshold_cap, Range::non_negative());
+  reader.read("render.occupancy_seed", o.render.occupancy.seed, Range::non_negative());
 
   reader.read("loss.lambda_depth", o.loss.lambda_depth, Range::non_negative());
   reader.read("loss.lambda_kl", o.loss.lambda_kl, Range::non_negative());

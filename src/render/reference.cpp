@@ -1,6 +1,7 @@
 #include "slaim/render/reference.hpp"
 
 #include <cmath>
+#include <stdexcept>
 
 namespace slaim::render::reference {
 namespace {
@@ -12,13 +13,15 @@ struct Composited {
   size_t used = 0;
 };
 
+double step_of(const Ray& ray, size_t k, double step) { return ray.dt.empty() ? step : ray.dt[k]; }
+
 Composited composite(const Ray& ray, double step, double floor) {
   Composited c;
   c.weights.assign(ray.z.size(), 0.0);
   double transmittance = 1.0;
   for (size_t k = 0; k < ray.z.size(); ++k) {
     if (transmittance < floor) break;
-    double keep = std::exp(-ray.density[k] * step);
+    double keep = std::exp(-ray.density[k] * step_of(ray, k, step));
     double w = (1 - keep) * transmittance;
     c.weights[k] = w;
     c.colour += w * ray.rgb[k];
@@ -138,13 +141,82 @@ Result evaluate(const std::vector<Ray>& rays, const loss::PatchBatch& batch, con
     for (size_t k = 0; k < c.used; ++k) {
       double suffix = 0;
       for (size_t j = k + 1; j < c.used; ++j) suffix += c.weights[j] * g[j];
-      double next = transmittance * std::exp(-ray.density[k] * step);
-      result.grad_density[r][k] = step * (next * g[k] - suffix);
+      const double dt = step_of(ray, k, step);
+      double next = transmittance * std::exp(-ray.density[k] * dt);
+      result.grad_density[r][k] = dt * (next * g[k] - suffix);
       result.grad_rgb[r][k] = c.weights[k] * grad_colour[r];
       transmittance = next;
     }
   }
   return result;
+}
+
+namespace {
+bool bit(const std::vector<uint32_t>& bits, size_t cell) { return (bits[cell >> 5] >> (cell & 31)) & 1u; }
+}  // namespace
+
+std::vector<MarchSample> march(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double z0, double z1,
+                               double measured_depth, const std::vector<uint32_t>& bits, const RenderOptions& render) {
+  const int r = static_cast<int>(render.grid_resolution);
+  std::vector<MarchSample> out;
+  auto walk = [&](double begin, double end, double dt) {
+    if (!(end > begin)) return;
+    const double dz = dt / d.norm();
+    for (int k = 0; begin + (k + 0.5) * dz < end && out.size() < render.max_samples_per_ray; ++k) {
+      const double z = begin + (k + 0.5) * dz;
+      const Eigen::Vector3d x = o + z * d;
+      const Eigen::Vector3i c = (x * r).array().floor().cast<int>().cwiseMax(0).cwiseMin(r - 1);
+      if (bit(bits, (size_t(c.z()) * r + c.y()) * r + c.x())) out.push_back({x, z, dt});
+    }
+  };
+  if (render.fine_step > 0 && render.fine_band > 0 && measured_depth > 0) {
+    const double f0 = measured_depth - render.fine_band, f1 = measured_depth + render.fine_band;
+    walk(z0, std::min(z1, f0), render.step);
+    walk(std::max(z0, f0), std::min(z1, f1), render.fine_step);
+    walk(std::max(z0, f1), z1, render.step);
+  } else {
+    walk(z0, z1, render.step);
+  }
+  return out;
+}
+
+void occupancy_seed(std::vector<float>& thickness, const std::vector<uint32_t>& newly_seen, float value) {
+  for (size_t cell = 0; cell < thickness.size(); ++cell)
+    if (bit(newly_seen, cell)) thickness[cell] = std::max(thickness[cell], value);
+}
+
+void occupancy_decay(std::vector<float>& thickness, float decay) {
+  for (float& v : thickness) v *= decay;
+}
+
+void occupancy_scatter(std::vector<float>& thickness, const std::vector<float>& samples,
+                       const std::vector<float>& density, const std::vector<float>& sample_dt, uint32_t resolution) {
+  const int r = static_cast<int>(resolution);
+  for (size_t k = 0; k < density.size(); ++k) {
+    int c[3];
+    for (int a = 0; a < 3; ++a) c[a] = std::clamp(int(std::floor(samples[4 * k + a] * float(r))), 0, r - 1);
+    const float value = density[k] * sample_dt[k];
+    if (!(value > 0)) continue;
+    float& v = thickness[(size_t(c[2]) * r + c[1]) * r + c[0]];
+    v = std::max(v, value);
+  }
+}
+
+double occupancy_mean(const std::vector<float>& thickness) {
+  double sum = 0;
+  for (float v : thickness) sum += v;
+  return thickness.empty() ? 0.0 : sum / double(thickness.size());
+}
+
+std::vector<uint32_t> occupancy_bits(const std::vector<float>& thickness, float threshold,
+                                     const std::vector<uint32_t>& forced, const std::vector<uint32_t>& seen) {
+  if (forced.size() * 32 < thickness.size() || seen.size() != forced.size())
+    throw std::invalid_argument("occupancy bitfields do not cover the thickness grid");
+  std::vector<uint32_t> bits(forced.size(), 0u);
+  for (size_t cell = 0; cell < thickness.size(); ++cell)
+    if (thickness[cell] > threshold) bits[cell >> 5] |= 1u << (cell & 31);
+  for (size_t w = 0; w < bits.size(); ++w) bits[w] = (bits[w] & seen[w]) | forced[w];
+  return bits;
 }
 
 }  // namespace slaim::render::reference

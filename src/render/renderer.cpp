@@ -12,55 +12,6 @@ using B = gpu::BindingType;
 constexpr uint32_t kGroup = 64;
 }  // namespace
 
-OccupancyGrid::OccupancyGrid(gpu::Context& context, uint32_t resolution)
-    : resolution_(resolution),
-      bits_((size_t(resolution) * resolution * resolution + 31) / 32, 0u),
-      bits_buffer_(context, bits_.size() * sizeof(uint32_t), "occupancy bits") {
-  upload();
-}
-
-void OccupancyGrid::clear() { std::fill(bits_.begin(), bits_.end(), 0u); }
-void OccupancyGrid::fill() { std::fill(bits_.begin(), bits_.end(), ~0u); }
-
-void OccupancyGrid::mark_cell(uint32_t x, uint32_t y, uint32_t z) {
-  size_t cell = (size_t(z) * resolution_ + y) * resolution_ + x;
-  bits_[cell >> 5] |= 1u << (cell & 31);
-}
-
-bool OccupancyGrid::occupied(uint32_t x, uint32_t y, uint32_t z) const {
-  size_t cell = (size_t(z) * resolution_ + y) * resolution_ + x;
-  return (bits_[cell >> 5] >> (cell & 31)) & 1u;
-}
-
-size_t OccupancyGrid::occupied_count() const {
-  size_t n = 0;
-  for (uint32_t word : bits_) n += std::popcount(word);
-  return n;
-}
-
-void OccupancyGrid::mark_depth(const Frame& frame, const Eigen::Isometry3d& camera_to_world, const SceneBox& box,
-                               uint32_t dilation_cells, uint32_t pixel_stride) {
-  const Intrinsics& k = frame.intrinsics;
-  int r = static_cast<int>(resolution_), dilation = static_cast<int>(dilation_cells);
-  for (uint32_t v = 0; v < k.height; v += pixel_stride) {
-    for (uint32_t u = 0; u < k.width; u += pixel_stride) {
-      float z = frame.depth[size_t(v) * k.width + u];
-      if (!(z > 0)) continue;
-      Eigen::Vector3d camera((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
-      Eigen::Vector3d unit = box.to_unit(camera_to_world * camera) * r;
-      int cx = int(std::floor(unit.x())), cy = int(std::floor(unit.y())), cz = int(std::floor(unit.z()));
-      for (int dz = -dilation; dz <= dilation; ++dz)
-        for (int dy = -dilation; dy <= dilation; ++dy)
-          for (int dx = -dilation; dx <= dilation; ++dx) {
-            int x = cx + dx, y = cy + dy, w = cz + dz;
-            if (x >= 0 && y >= 0 && w >= 0 && x < r && y < r && w < r) mark_cell(x, y, w);
-          }
-    }
-  }
-}
-
-void OccupancyGrid::upload() { bits_buffer_.upload(bits_); }
-
 Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const LossOptions& loss, const SceneBox& box,
                    uint32_t max_rays, uint32_t max_slots)
     : context_(context),
@@ -72,6 +23,8 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const Los
       max_rays_(max_rays),
       max_slots_(max_slots) {
   if (max_rays == 0 || max_slots == 0) throw std::invalid_argument("renderer needs at least one ray and one slot");
+  if (render.fine_step < 0 || render.fine_band < 0)
+    throw std::invalid_argument("render.fine_step and render.fine_band must not be negative");
   uint64_t samples = uint64_t(max_rays) * render.max_samples_per_ray;
   uint64_t largest = samples * 16;
   if (largest > context.caps().max_storage_buffer_range)
@@ -91,6 +44,7 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const Los
   scan_scratch_ = make(gpu::Primitives::scan_scratch_bytes(max_rays + 1), "scan scratch");
   sample_count_ = make(4, "sample count");
   samples_ = make(samples * 16, "samples");
+  sample_dt_ = make(samples * 4, "sample dt");
   density_ = make(samples * 4, "density");
   rgb_ = make(samples * 16, "rgb");
   weights_ = make(samples * 4, "weights");
@@ -165,26 +119,33 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
                              float(inverse_side), render_.z_near, render_.z_far, render_.depth_band};
   recorder.dispatch_items(rays, {requests_, pose_states_, rays_}, ray_push, ray_count_);
 
-  shaders::MarchPush march{ray_count_, render_.max_samples_per_ray, render_.grid_resolution, render_.step};
-  const auto& count = context_.kernel({"march_count", {B::Storage, B::Storage, B::Storage}, sizeof(march), kGroup});
-  const auto& write =
-      context_.kernel({"march_write", {B::Storage, B::Storage, B::Storage, B::Storage}, sizeof(march), kGroup});
+  const uint32_t coarse_block = render_.coarse_skip ? occupancy.coarse_block() : 0u;
+  shaders::MarchPush march{ray_count_,       render_.max_samples_per_ray, render_.grid_resolution, render_.step,
+                           coarse_block,     render_.fine_step,           render_.fine_band};
+  const auto& count = context_.kernel(
+      {"march_count", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage}, sizeof(march), kGroup});
+  const auto& write = context_.kernel({"march_write",
+                                       {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+                                       sizeof(march), kGroup});
   recorder.fill(counts_.range(0, (ray_count_ + 1) * 4ull), 0u);
-  recorder.dispatch_items(count, {rays_, occupancy.bits(), counts_}, march, ray_count_);
+  recorder.dispatch_items(count, {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, counts_}, march,
+                          ray_count_);
   primitives_.exclusive_scan(recorder, counts_, offsets_, ray_count_ + 1, scan_scratch_);
-  recorder.dispatch_items(write, {rays_, occupancy.bits(), offsets_, samples_}, march, ray_count_);
+  recorder.dispatch_items(write,
+                          {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, offsets_, samples_, sample_dt_},
+                          march, ray_count_);
   // The total sits at offsets[ray_count], an offset no kernel may bind; its own buffer can be.
   recorder.copy(offsets_.range(uint64_t(ray_count_) * 4, 4), sample_count_.range());
 }
 
 void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
-  shaders::CompositePush composite{ray_count_, render_.step, render_.transmittance_floor};
+  shaders::CompositePush composite{ray_count_, render_.transmittance_floor};
   const auto& forward = context_.kernel({"composite_forward",
                                          {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-                                          B::Storage, B::Storage},
+                                          B::Storage, B::Storage, B::Storage},
                                          sizeof(composite), kGroup});
   recorder.dispatch_items(forward,
-                          {offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_},
+                          {offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_, sample_dt_},
                           composite, ray_count_);
 
   // Depth pyramid: level-0 cells -> ... -> one cell per patch.
@@ -223,7 +184,6 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
                     : loss_.target == loss::TerminationTarget::Gaussian ? 2u
                                                                         : 0u;
   shaders::CompositeBackwardPush backward{ray_count_,
-                                          render_.step,
                                           valid_depth_rays_ ? loss_.lambda_kl / valid_depth_rays_ : 0.0f,
                                           target,
                                           float(loss_.sharpness),
@@ -235,11 +195,12 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
                                           render_.transmittance_floor};
   const auto& composite_backward = context_.kernel({"composite_backward",
                                                     {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-                                                     B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+                                                     B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
+                                                     B::Storage},
                                                     sizeof(backward), kGroup});
   recorder.dispatch_items(composite_backward,
                           {offsets_, density_, rgb_, samples_, weights_, requests_, grad_colour_, grad_depth_,
-                           grad_density_, grad_rgb_, kl_loss_},
+                           grad_density_, grad_rgb_, kl_loss_, sample_dt_},
                           backward, ray_count_);
 
   const VkDeviceSize a = gpu::kBindingAlignment;

@@ -105,12 +105,30 @@ uint32_t Map::occupancy_dilation() const {
   const double support = options_.loss.target == loss::TerminationTarget::None
                              ? 0.0
                              : loss::Sech2Target::kSupport * options_.loss.sigma;
+  // With density updates the field decides which space around a surface stays occupied; the
+  // forced cells then only keep the observed surface itself.
+  if (density_driven_occupancy()) return options_.mapping.occupancy_dilation;
   return static_cast<uint32_t>(std::ceil(support / cell)) + options_.mapping.occupancy_dilation;
+}
+
+bool Map::density_driven_occupancy() const { return options_.render.occupancy_update_interval > 0; }
+
+void Map::record_occupancy_update(gpu::Recorder& recorder) {
+  occupancy_.record_update(recorder, renderer_.sample_positions(), renderer_.density(), renderer_.sample_dt(),
+                           renderer_.sample_count(), options_.render.occupancy);
 }
 
 void Map::mark_observed(const Frame& frame, const Eigen::Isometry3d& pose) {
   occupancy_.mark_depth(frame, pose, box_, occupancy_dilation());
+  if (!density_driven_occupancy()) {
+    occupancy_.upload();
+    return;
+  }
+  occupancy_.mark_frustum(frame.intrinsics, pose, box_, options_.render.z_near, options_.render.z_far);
   occupancy_.upload();
+  recorder_.begin();
+  occupancy_.record_refresh(recorder_, options_.render.occupancy);
+  recorder_.submit_and_wait();
 }
 
 void Map::add_keyframe(const Frame& frame, const Eigen::Isometry3d& pose, std::vector<loss::ImageLevel> pyramid) {

@@ -84,6 +84,8 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
     std::optional<gpu::BufferRange> pose_gradients;
     if (optimise_poses) pose_gradients = store.gradients("pose_offsets");
     map_.iteration().record(recorder, store.parameters("pose_offsets"), map_.occupancy(), pose_gradients);
+    const uint32_t update_interval = map_.options().render.occupancy_update_interval;
+    if (update_interval > 0 && (i + 1) % update_interval == 0) map_.record_occupancy_update(recorder);
     store.record_adam_step(recorder);
     recorder.submit_and_wait();
     const render::LossValues losses = renderer.read_losses();

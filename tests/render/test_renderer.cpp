@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cstring>
 #include <random>
 
@@ -50,8 +51,10 @@ struct Harness {
   Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
   std::vector<float> pose_offsets{0.02f, -0.03f, 0.01f, 0.05f, -0.02f, 0.03f};
 
-  Harness(gpu::Context& ctx, uint32_t level, uint32_t patches, LossOptions loss_options = {})
-      : loss(loss_options),
+  Harness(gpu::Context& ctx, uint32_t level, uint32_t patches, LossOptions loss_options = {},
+          RenderOptions render_options = small_render())
+      : render(render_options),
+        loss(loss_options),
         renderer(ctx, render, loss, scene.box, 2048, 2),
         occupancy(ctx, render.grid_resolution),
         offsets(ctx, 12 * sizeof(float), "pose offsets"),
@@ -102,6 +105,84 @@ TEST_F(GpuTest, PosesComposeAsExpOfOffsetTimesBase) {
   }
 }
 
+struct MarchOutput {
+  std::vector<uint32_t> offsets;
+  std::vector<float> samples, dt;
+  bool operator==(const MarchOutput&) const = default;
+};
+
+MarchOutput run_march(Harness& h, gpu::Context& ctx) {
+  h.run_phase1(ctx);
+  uint32_t rays = h.batch.ray_count();
+  MarchOutput out;
+  out.offsets = h.renderer.offsets_buffer().download<uint32_t>(0, rays + 1);
+  out.samples = h.renderer.sample_positions().buffer->download<float>(0, size_t(out.offsets[rays]) * 4);
+  out.dt = h.renderer.sample_dt().buffer->download<float>(0, out.offsets[rays]);
+  return out;
+}
+
+// Sparse occupancy in clusters, so that whole coarse cells are empty and others are not.
+void carve_clusters(OccupancyGrid& grid, uint32_t seed) {
+  std::mt19937 rng(seed);
+  const uint32_t r = grid.resolution();
+  grid.clear();
+  for (int cluster = 0; cluster < 8; ++cluster) {
+    uint32_t cx = rng() % r, cy = rng() % r, cz = rng() % r;
+    for (int i = 0; i < 300; ++i) {
+      uint32_t x = std::min(r - 1, cx + rng() % 6), y = std::min(r - 1, cy + rng() % 6), z = std::min(r - 1, cz + rng() % 6);
+      grid.mark_cell(x, y, z);
+    }
+  }
+  grid.upload();
+}
+
+// The unit-cube ray of request r as render_rays builds it, in double.
+void host_ray(const Harness& h, uint32_t r, Eigen::Vector3d& o, Eigen::Vector3d& d, double& z0, double& z1) {
+  Eigen::Isometry3d pose = h.effective_pose();
+  const Intrinsics& k = h.scene.intrinsics;
+  double u = h.batch.requests[4 * r], v = h.batch.requests[4 * r + 1];
+  d = pose.linear() * Eigen::Vector3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0) / h.scene.box.side();
+  o = h.scene.box.to_unit(pose.translation());
+  z0 = h.render.z_near, z1 = h.render.z_far;
+  double measured = h.batch.requests[4 * r + 3];
+  if (measured > 0) {
+    z0 = std::max(z0, measured - double(h.render.depth_band));
+    z1 = std::min(z1, measured + double(h.render.depth_band));
+  }
+  for (int a = 0; a < 3; ++a) {
+    double t0 = -o[a] / d[a], t1 = (1 - o[a]) / d[a];
+    z0 = std::max(z0, std::min(t0, t1));
+    z1 = std::min(z1, std::max(t0, t1));
+  }
+}
+
+// Against the double walk of the reference: a float and a double walk may disagree where a
+// sample sits on a cell face, so a few rays may differ in their count.
+void expect_march_matches_reference(Harness& h, const MarchOutput& got, size_t min_total) {
+  uint32_t rays = h.batch.ray_count();
+  size_t mismatches = 0;
+  for (uint32_t r = 0; r < rays; ++r) {
+    Eigen::Vector3d o, d;
+    double z0, z1;
+    host_ray(h, r, o, d, z0, z1);
+    auto expected = reference::march(o, d, z0, z1, h.batch.requests[4 * r + 3], h.occupancy.host_bits(), h.render);
+    uint32_t count = got.offsets[r + 1] - got.offsets[r];
+    if (count != expected.size()) {
+      ++mismatches;
+      continue;
+    }
+    for (uint32_t s = 0; s < count; ++s) {
+      size_t i = got.offsets[r] + s;
+      for (int c = 0; c < 3; ++c) ASSERT_NEAR(got.samples[4 * i + c], expected[s].x[c], 2e-5) << r << " " << s;
+      ASSERT_NEAR(got.samples[4 * i + 3], expected[s].z, 2e-5) << r << " " << s;
+      ASSERT_EQ(got.dt[i], float(expected[s].dt)) << r << " " << s;
+    }
+  }
+  EXPECT_LE(mismatches, rays / 50);
+  EXPECT_GT(got.offsets[rays], min_total);
+  EXPECT_EQ(h.renderer.sample_count().buffer->download<uint32_t>(0, 1)[0], got.offsets[rays]);
+}
+
 TEST_F(GpuTest, MarchingMatchesAHostWalkAndCompacts) {
   Harness h(ctx(), 0, 64);
   // Carve half of the grid so occupancy matters.
@@ -111,49 +192,47 @@ TEST_F(GpuTest, MarchingMatchesAHostWalkAndCompacts) {
       for (uint32_t x = 0; x < 32; ++x)
         if ((x + y + z) % 3 != 0) h.occupancy.mark_cell(x, y, z);
   h.occupancy.upload();
-  h.run_phase1(ctx());
-  uint32_t rays = h.batch.ray_count();
-  auto offsets = h.renderer.offsets_buffer().download<uint32_t>(0, rays + 1);
-  auto samples = h.renderer.sample_positions().buffer->download<float>(0, size_t(offsets[rays]) * 4);
-  Eigen::Isometry3d pose = h.effective_pose();
-  double side = h.scene.box.side();
-  size_t mismatches = 0;
-  for (uint32_t r = 0; r < rays; ++r) {
-    const Intrinsics& k = h.scene.intrinsics;
-    double u = h.batch.requests[4 * r], v = h.batch.requests[4 * r + 1];
-    Eigen::Vector3d d = pose.linear() * Eigen::Vector3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0) / side;
-    Eigen::Vector3d o = h.scene.box.to_unit(pose.translation());
-    double z0 = h.render.z_near, z1 = h.render.z_far;
-    double measured = h.batch.requests[4 * r + 3];
-    if (measured > 0) {
-      z0 = std::max(z0, measured - double(h.render.depth_band));
-      z1 = std::min(z1, measured + double(h.render.depth_band));
+  expect_march_matches_reference(h, run_march(h, ctx()), h.batch.ray_count() * 10u);
+}
+
+RenderOptions fine_render() {
+  RenderOptions o = small_render();
+  o.fine_step = o.step / 4;
+  o.fine_band = 0.02f;
+  o.max_samples_per_ray = 96;
+  return o;
+}
+
+TEST_F(GpuTest, FineStepsNearTheMeasuredDepthMatchTheHostWalk) {
+  Harness h(ctx(), 0, 64, {}, fine_render());
+  MarchOutput got = run_march(h, ctx());
+  expect_march_matches_reference(h, got, h.batch.ray_count() * 10u);
+  size_t fine = 0;
+  for (float dt : got.dt) fine += dt == h.render.fine_step;
+  EXPECT_GT(fine, got.dt.size() / 4);
+  EXPECT_LT(fine, got.dt.size());
+}
+
+// The coarse level only skips steps in empty coarse cells: the samples are the same bits.
+TEST_F(GpuTest, CoarseSkipLeavesTheSamplesUnchanged) {
+  for (RenderOptions options : {small_render(), fine_render()}) {
+    for (uint32_t seed : {1u, 2u, 3u}) {
+      options.coarse_skip = false;
+      Harness plain(ctx(), 0, 64, {}, options);
+      carve_clusters(plain.occupancy, seed);
+      MarchOutput without = run_march(plain, ctx());
+      options.coarse_skip = true;
+      Harness skipping(ctx(), 0, 64, {}, options);
+      carve_clusters(skipping.occupancy, seed);
+      ASSERT_NE(skipping.occupancy.coarse_block(), 0u);
+      auto coarse = coarse_occupancy(skipping.occupancy.host_bits(), 32, 8);
+      ASSERT_LT(std::popcount(coarse[0]) + std::popcount(coarse[1]), 64);  // some coarse cells are empty
+      MarchOutput with = run_march(skipping, ctx());
+      EXPECT_GT(with.offsets.back(), 0u);
+      EXPECT_TRUE(with == without) << "seed " << seed << ": " << with.offsets.back() << " vs " << without.offsets.back();
+      expect_march_matches_reference(skipping, with, 0);
     }
-    for (int a = 0; a < 3; ++a) {
-      double t0 = -o[a] / d[a], t1 = (1 - o[a]) / d[a];
-      z0 = std::max(z0, std::min(t0, t1));
-      z1 = std::min(z1, std::max(t0, t1));
-    }
-    double dz = h.render.step / d.norm();
-    std::vector<Eigen::Vector4d> expected;
-    for (int s = 0; z0 + (s + 0.5) * dz < z1 && expected.size() < h.render.max_samples_per_ray; ++s) {
-      double z = z0 + (s + 0.5) * dz;
-      Eigen::Vector3d x = o + z * d;
-      Eigen::Vector3i c = (x * 32).array().floor().cast<int>().cwiseMax(0).cwiseMin(31);
-      if (h.occupancy.occupied(c.x(), c.y(), c.z())) expected.push_back({x.x(), x.y(), x.z(), z});
-    }
-    uint32_t count = offsets[r + 1] - offsets[r];
-    // Float and double walks may disagree where a sample sits on a cell face.
-    if (count != expected.size()) {
-      ++mismatches;
-      continue;
-    }
-    for (uint32_t s = 0; s < count; ++s)
-      for (int c = 0; c < 4; ++c) ASSERT_NEAR(samples[4 * (offsets[r] + s) + c], expected[s][c], 2e-5) << r << " " << s;
   }
-  EXPECT_LE(mismatches, rays / 50);
-  EXPECT_GT(offsets[rays], rays * 10u);
-  EXPECT_EQ(h.renderer.sample_count().buffer->download<uint32_t>(0, 1)[0], offsets[rays]);
 }
 
 TEST_F(GpuTest, SampleCountBindsAsAKernelInput) {
@@ -175,6 +254,7 @@ std::vector<reference::Ray> random_field(Harness& h, std::mt19937& rng) {
   uint32_t rays = h.batch.ray_count();
   auto offsets = h.renderer.offsets_buffer().download<uint32_t>(0, rays + 1);
   auto samples = h.renderer.sample_positions().buffer->download<float>(0, size_t(offsets[rays]) * 4);
+  auto dt = h.renderer.sample_dt().buffer->download<float>(0, offsets[rays]);
   std::vector<float> density(offsets[rays]), rgb(size_t(offsets[rays]) * 4);
   std::uniform_real_distribution<float> sigma(0.0f, 150.0f), colour(0.0f, 1.0f);
   std::vector<reference::Ray> out(rays);
@@ -184,6 +264,7 @@ std::vector<reference::Ray> random_field(Harness& h, std::mt19937& rng) {
       density[k] = sigma(rng);
       for (int c = 0; c < 3; ++c) rgb[4 * k + c] = colour(rng);
       out[r].z.push_back(samples[4 * k + 3]);
+      out[r].dt.push_back(dt[k]);
       out[r].density.push_back(density[k]);
       out[r].rgb.emplace_back(rgb[4 * k], rgb[4 * k + 1], rgb[4 * k + 2]);
     }
@@ -193,13 +274,14 @@ std::vector<reference::Ray> random_field(Harness& h, std::mt19937& rng) {
   return out;
 }
 
-class LossChain : public GpuTest, public ::testing::WithParamInterface<std::tuple<uint32_t, loss::TerminationTarget>> {};
+class LossChain : public GpuTest,
+                  public ::testing::WithParamInterface<std::tuple<uint32_t, loss::TerminationTarget, bool>> {};
 
 TEST_P(LossChain, GpuMatchesTheDoubleReference) {
-  auto [level, target] = GetParam();
+  auto [level, target, fine_steps] = GetParam();
   LossOptions options;
   options.target = target;
-  Harness h(ctx(), level, level == 0 ? 200 : level == 1 ? 24 : 4, options);
+  Harness h(ctx(), level, level == 0 ? 200 : level == 1 ? 24 : 4, options, fine_steps ? fine_render() : small_render());
   h.run_phase1(ctx());
   std::mt19937 rng(4);
   auto rays = random_field(h, rng);
@@ -231,10 +313,12 @@ TEST_P(LossChain, GpuMatchesTheDoubleReference) {
 }
 
 INSTANTIATE_TEST_SUITE_P(LevelsAndTargets, LossChain,
-                         ::testing::Values(std::make_tuple(0u, loss::TerminationTarget::Sech2),
-                                           std::make_tuple(1u, loss::TerminationTarget::Sech2),
-                                           std::make_tuple(2u, loss::TerminationTarget::Gaussian),
-                                           std::make_tuple(1u, loss::TerminationTarget::None)));
+                         ::testing::Values(std::make_tuple(0u, loss::TerminationTarget::Sech2, false),
+                                           std::make_tuple(1u, loss::TerminationTarget::Sech2, false),
+                                           std::make_tuple(2u, loss::TerminationTarget::Gaussian, false),
+                                           std::make_tuple(1u, loss::TerminationTarget::None, false),
+                                           std::make_tuple(0u, loss::TerminationTarget::Sech2, true),
+                                           std::make_tuple(1u, loss::TerminationTarget::Gaussian, true)));
 
 TEST(ReferenceLoss, GradientsMatchCentralDifferences) {
   // A small batch at level 1 with hand-made rays: the double reference against its own
@@ -253,7 +337,9 @@ TEST(ReferenceLoss, GradientsMatchCentralDifferences) {
     ray.measured_depth = u01(rng) < 0.2 ? 0.0 : 0.98 + 0.06 * u01(rng);
     batch.requests.insert(batch.requests.end(), {0, 0, 0, float(ray.measured_depth)});
     if (ray.measured_depth > 0) ++batch.valid_depth_rays;
+    // Coarse steps, then fine steps around the measured depth, as the marcher lays them out.
     for (int k = 0; k < 30; ++k) {
+      ray.dt.push_back(k < 10 || k >= 24 ? 0.01 : 0.0025);
       ray.z.push_back(0.9 + 0.007 * k);
       ray.density.push_back(40 * u01(rng) + (k > 12 ? 200.0 : 0.0));
       ray.rgb.emplace_back(u01(rng), u01(rng), u01(rng));

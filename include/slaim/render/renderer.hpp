@@ -13,18 +13,10 @@
 #include "slaim/gpu/recorder.hpp"
 #include "slaim/loss/pyramid.hpp"
 #include "slaim/loss/termination_target.hpp"
+#include "slaim/render/occupancy.hpp"
 #include "slaim/slam/frame.hpp"
 
 namespace slaim::render {
-
-// Axis-aligned scene bounds in metres, mapped to the unit cube with one scale for all axes
-// (the longest side) so that densities stay isotropic.
-struct SceneBox {
-  Eigen::Vector3d minimum = Eigen::Vector3d::Constant(-1.0);
-  Eigen::Vector3d maximum = Eigen::Vector3d::Constant(1.0);
-  double side() const { return (maximum - minimum).maxCoeff(); }
-  Eigen::Vector3d to_unit(const Eigen::Vector3d& x) const { return (x - minimum) / side(); }
-};
 
 struct RenderOptions {
   float step = std::sqrt(3.0f) / 1024.0f;  // unit-cube length between samples
@@ -35,6 +27,16 @@ struct RenderOptions {
   // Rays with a measured depth d sample only within d +- depth_band (metres); 0 disables.
   // It must cover the KL target's support (about 10 sigma_d in front of the depth).
   float depth_band = 0.25f;
+  // Within fine_band metres of a measured depth, samples are fine_step apart (unit-cube
+  // length; 0 = off); each sample carries its own dt into the compositing.
+  float fine_step = 0.0f;
+  float fine_band = 0.05f;
+  // The marcher crosses empty coarse cells of the occupancy grid in one jump (same samples).
+  bool coarse_skip = true;
+  // Mapping iterations between density updates of the occupancy grid; 0 keeps the grid at the
+  // keyframe-forced cells.
+  uint32_t occupancy_update_interval = 0;
+  OccupancyUpdate occupancy;
 };
 
 struct LossOptions {
@@ -49,30 +51,6 @@ struct LossOptions {
 struct LossValues {
   double rgb = 0, depth = 0, kl = 0;
   double total() const { return rgb + depth + kl; }
-};
-
-// Occupancy over the unit cube as a bitfield. Cells hit by a keyframe's back-projected depth
-// are marked (dilated by a margin); everything else stays empty, so rays sample only near
-// observed surfaces and space no keyframe has seen is never sampled.
-class OccupancyGrid {
- public:
-  OccupancyGrid(gpu::Context& context, uint32_t resolution);
-  uint32_t resolution() const { return resolution_; }
-  void clear();
-  void fill();
-  void mark_depth(const Frame& frame, const Eigen::Isometry3d& camera_to_world, const SceneBox& box,
-                  uint32_t dilation_cells, uint32_t pixel_stride = 2);
-  void mark_cell(uint32_t x, uint32_t y, uint32_t z);
-  bool occupied(uint32_t x, uint32_t y, uint32_t z) const;
-  size_t occupied_count() const;
-  void upload();
-  const gpu::Buffer& bits() const { return bits_buffer_; }
-  const std::vector<uint32_t>& host_bits() const { return bits_; }
-
- private:
-  uint32_t resolution_;
-  std::vector<uint32_t> bits_;
-  gpu::Buffer bits_buffer_;
 };
 
 class Renderer {
@@ -90,7 +68,8 @@ class Renderer {
   void set_base_pose(uint32_t slot, const Eigen::Isometry3d& camera_to_world);
 
   // Phase 1: poses (base + offsets), rays, marching with compaction. Afterwards
-  // sample_positions() holds vec4(unit xyz, z) and sample_count() the device-side count.
+  // sample_positions() holds vec4(unit xyz, z), sample_dt() each sample's step length (unit
+  // cube) and sample_count() the device-side count.
   void record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
                                const OccupancyGrid& occupancy);
   // Phase 2 (after the field wrote density() and rgb()): compositing, pyramid reduce, losses
@@ -105,6 +84,7 @@ class Renderer {
 
   gpu::BufferRange sample_positions() const { return samples_; }
   gpu::BufferRange sample_count() const { return sample_count_; }  // one uint32 on the device
+  gpu::BufferRange sample_dt() const { return sample_dt_; }
   gpu::BufferRange density() const { return density_; }
   gpu::BufferRange rgb() const { return rgb_; }
   gpu::BufferRange grad_density() const { return grad_density_; }
@@ -139,7 +119,7 @@ class Renderer {
 
   gpu::Buffer base_poses_, pose_states_, requests_, targets_, reduce_weights_, slot_ranges_;
   gpu::Buffer rays_, counts_, offsets_, scan_scratch_, sample_count_;
-  gpu::Buffer samples_, density_, rgb_, weights_, grad_density_, grad_rgb_, position_grad_;
+  gpu::Buffer samples_, sample_dt_, density_, rgb_, weights_, grad_density_, grad_rgb_, position_grad_;
   gpu::Buffer ray_colour_, depth_cells_, reduce_a_, reduce_b_, patch_losses_, reduced_colour_;
   gpu::Buffer grad_colour_, grad_depth_, kl_loss_, ray_pose_grad_, loss_sums_, reduce_scratch_;
   gpu::BufferRange reduced_depth_final_;

@@ -29,22 +29,26 @@ struct RaysPush {
 };
 SLAIM_CHECK_PUSH(RaysPush)
 
-// march.comp (variants march_count, march_write): 0 ray states, 1 occupancy bits,
-// 2 counts (count) or offsets (write), 3 samples (write only).
+// march.comp (variants march_count, march_write): 0 ray states, 1 occupancy bits, 2 coarse
+// occupancy bits, 3 requests, 4 counts (count) or offsets (write), 5 samples and 6 per-sample
+// step lengths dt (write only).
 struct MarchPush {
   uint ray_count;
   uint max_samples;
   uint grid_resolution;
-  float step;  // unit-cube length between samples
+  float step;          // unit-cube length between samples
+  uint coarse_block;   // fine cells per side of a coarse cell; 0 walks without the coarse level
+  float fine_step;     // unit-cube length between samples near the measured depth; 0 = off
+  float fine_band;     // metres either side of the measured depth that use fine_step
 };
 SLAIM_CHECK_PUSH(MarchPush)
 
 // composite_forward.comp: 0 offsets (ray_count + 1), 1 density, 2 rgb, 3 samples,
 // 4 per-sample weights, 5 per-ray colour (rgb, opacity), 6 requests,
-// 7 per-ray depth cells (depth, ray index as float bits, 1 if measured depth is valid, used samples).
+// 7 per-ray depth cells (depth, ray index as float bits, 1 if measured depth is valid, used samples),
+// 8 per-sample step lengths dt.
 struct CompositePush {
   uint ray_count;
-  float step;
   float transmittance_floor;
 };
 SLAIM_CHECK_PUSH(CompositePush)
@@ -73,10 +77,10 @@ struct PatchPush {
 SLAIM_CHECK_PUSH(PatchPush)
 
 // composite_backward.comp: 0 offsets, 1 density, 2 rgb, 3 samples, 4 weights, 5 requests,
-// 6 grad colour, 7 grad depth, 8 grad density, 9 grad rgb (vec4), 10 per-ray KL loss.
+// 6 grad colour, 7 grad depth, 8 grad density, 9 grad rgb (vec4), 10 per-ray KL loss,
+// 11 per-sample step lengths dt.
 struct CompositeBackwardPush {
   uint ray_count;
-  float step;
   float kl_scale;   // lambda_KL / rays with valid depth
   uint target;      // 0 none, 1 sech2, 2 gaussian
   float sharpness;  // S
@@ -102,6 +106,41 @@ struct PoseReducePush {
   uint slot_count;
 };
 SLAIM_CHECK_PUSH(PoseReducePush)
+
+// Occupancy grid (occupancy_*.comp). Optical thickness v per fine cell is stored as the bits of
+// a non-negative float, so that atomicMax on uint is an exact float max.
+// occupancy_seed.comp: 0 thickness, 1 newly seen bits; v = max(v, value) on newly seen cells.
+// occupancy_decay.comp: 0 thickness; v *= decay.
+struct OccupancyCellPush {
+  uint cell_count;
+  float value;  // seed value or decay factor
+};
+SLAIM_CHECK_PUSH(OccupancyCellPush)
+
+// occupancy_scatter.comp (indirect over the sample count): 0 samples, 1 density, 2 sample dt,
+// 3 sample count (one uint), 4 thickness; v = max(v, sigma dt) in each sample's cell.
+struct OccupancyScatterPush {
+  uint resolution;
+};
+SLAIM_CHECK_PUSH(OccupancyScatterPush)
+
+// occupancy_threshold.comp, one invocation per 32-cell word: 0 thickness, 1 thickness sum (one
+// float), 2 forced bits, 3 seen bits, 4 output bits = ((v > min(cap, mean)) & seen) | forced.
+struct OccupancyThresholdPush {
+  uint word_count;
+  float inverse_cell_count;
+  float threshold_cap;
+};
+SLAIM_CHECK_PUSH(OccupancyThresholdPush)
+
+// occupancy_coarse.comp, one invocation per 32-cell word of the coarse level: 0 fine bits,
+// 1 coarse bits; a coarse cell is occupied when any of its block^3 fine cells is.
+struct OccupancyCoarsePush {
+  uint resolution;         // fine cells per side
+  uint block;              // fine cells per coarse cell side; 8, and the resolution a multiple of it
+  uint coarse_word_count;
+};
+SLAIM_CHECK_PUSH(OccupancyCoarsePush)
 
 SLAIM_SHADER_NAMESPACE_END
 

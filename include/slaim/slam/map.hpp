@@ -79,8 +79,13 @@ class Map {
   uint32_t max_slots() const { return max_slots_; }
   // Adds a keyframe (marking the occupancy grid); releases older pyramids beyond the budget.
   void add_keyframe(const Frame& frame, const Eigen::Isometry3d& pose, std::vector<loss::ImageLevel> pyramid);
-  // Marks the cells around a frame's depth as occupied and uploads the grid.
+  // Forces the cells around a frame's depth occupied (and, with density updates, marks its
+  // frustum seen) and brings the device grid up to date.
   void mark_observed(const Frame& frame, const Eigen::Isometry3d& pose);
+  // render.occupancy_update_interval > 0: mapping iterations update the grid from their samples.
+  bool density_driven_occupancy() const;
+  // Records the occupancy update from the samples and densities of the iteration just recorded.
+  void record_occupancy_update(gpu::Recorder& recorder);
   size_t keyframe_bytes() const;
   uint32_t occupancy_dilation() const;
 
