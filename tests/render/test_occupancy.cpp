@@ -70,13 +70,12 @@ TEST_F(GpuTest, DensityUpdateMatchesTheReference) {
   std::uniform_real_distribution<float> u01(0.0f, 1.0f);
   std::vector<float> thickness(cells);
   for (auto& v : thickness) v = u01(rng) < 0.7f ? 0.0f : 0.03f * u01(rng);
-  grid.upload_thickness(thickness);
   set_forced(grid, random_bits(words, 0.01, rng));
-  // Seen: everything but the cells of one camera that looks away; marked through the mask API.
-  grid.mark_all_seen();
+  // Seen: the frustum of a camera at the cube's centre (the box is [-1, 1]^3), part of the grid.
+  grid.mark_frustum(Intrinsics{40, 30, 30.0, 30.0, 19.5, 14.5}, Eigen::Isometry3d::Identity(), SceneBox{}, 0.05f, 10.0f);
   auto seen = grid.host_seen_bits();
+  auto newly_seen = seen;
   grid.upload();
-  std::vector<uint32_t> newly_seen(words, ~0u);  // everything is newly seen once
 
   // Samples clustered so that many hit the same cells (atomic contention).
   const uint32_t count = 20000;
@@ -101,8 +100,11 @@ TEST_F(GpuTest, DensityUpdateMatchesTheReference) {
   recorder.begin();
   grid.record_refresh(recorder, settings);  // consumes the seed
   recorder.submit_and_wait();
-  reference::occupancy_seed(thickness, newly_seen, settings.seed);
-  ASSERT_EQ(grid.download_thickness(), thickness);
+  std::vector<float> seeded(cells, 0.0f);
+  reference::occupancy_seed(seeded, newly_seen, settings.seed);
+  ASSERT_EQ(grid.download_thickness(), seeded);
+  // A mixed state to update from.
+  grid.upload_thickness(thickness);
 
   recorder.begin();
   grid.record_update(recorder, sample_buffer, density_buffer, dt_buffer, count_buffer, settings);
@@ -114,7 +116,7 @@ TEST_F(GpuTest, DensityUpdateMatchesTheReference) {
   size_t changed = 0;
   for (size_t c = 0; c < cells; ++c) {
     ASSERT_EQ(std::bit_cast<uint32_t>(got[c]), std::bit_cast<uint32_t>(thickness[c])) << "cell " << c;
-    changed += thickness[c] > settings.seed * settings.decay;
+    changed += thickness[c] > 0.03f * settings.decay;
   }
   EXPECT_GT(changed, 100u);
 

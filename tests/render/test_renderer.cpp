@@ -129,7 +129,8 @@ void carve_clusters(OccupancyGrid& grid, uint32_t seed) {
   for (int cluster = 0; cluster < 8; ++cluster) {
     uint32_t cx = rng() % r, cy = rng() % r, cz = rng() % r;
     for (int i = 0; i < 300; ++i) {
-      uint32_t x = std::min(r - 1, cx + rng() % 6), y = std::min(r - 1, cy + rng() % 6), z = std::min(r - 1, cz + rng() % 6);
+      auto near = [&](uint32_t c) { return std::min<uint32_t>(r - 1, c + rng() % 6); };
+      uint32_t x = near(cx), y = near(cy), z = near(cz);
       grid.mark_cell(x, y, z);
     }
   }
