@@ -63,7 +63,8 @@ float coarse_exit(uvec3 coarse, float z) {
 void walk(float z_begin, float z_end, float dt) {
   if (!(z_end > z_begin)) return;
   float dz = dt / length(d);
-  uint steps = uint(ceil((z_end - z_begin) / dz));
+  // Steps whose sample lies before z_end, so that neighbouring segments do not overlap.
+  uint steps = uint(max(ceil((z_end - z_begin) / dz - 0.5), 0.0));
   for (uint k = 0; k < steps && n < p.max_samples;) {
     float z = z_begin + (float(k) + 0.5) * dz;
     vec3 x = o + z * d;
