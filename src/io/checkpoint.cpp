@@ -21,7 +21,8 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr char kOccupancyMagic[8] = {'S', 'L', 'A', 'I', 'M', 'O', 'C', 'C'};
-constexpr uint32_t kOccupancyVersion = 1;
+// Version 2: forced bits, seen bits and optical thickness (version 1 held the forced bits only).
+constexpr uint32_t kOccupancyVersion = 2;
 
 uint64_t fnv1a(const uint8_t* data, size_t size) {
   uint64_t hash = 1469598103934665603ull;
@@ -67,9 +68,13 @@ std::string occupancy_bytes(const render::OccupancyGrid& grid) {
   std::string bytes(kOccupancyMagic, sizeof(kOccupancyMagic));
   append(bytes, kOccupancyVersion);
   append(bytes, grid.resolution());
-  const std::vector<uint32_t>& words = grid.host_bits();
-  append(bytes, static_cast<uint64_t>(words.size()));
-  bytes.append(reinterpret_cast<const char*>(words.data()), words.size() * sizeof(uint32_t));
+  append(bytes, static_cast<uint64_t>(grid.word_count()));
+  auto append_array = [&](const auto& values) {
+    bytes.append(reinterpret_cast<const char*>(values.data()), values.size() * sizeof(values[0]));
+  };
+  append_array(grid.host_bits());
+  append_array(grid.host_seen_bits());
+  append_array(grid.download_thickness());
   append(bytes, fnv1a(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()));
   return bytes;
 }
@@ -170,9 +175,10 @@ slam::SlamOptions options_of(const Config& config) {
   return options;
 }
 
-void restore_occupancy(render::OccupancyGrid& grid, const fs::path& path) {
+void restore_occupancy(slam::Map& map, const fs::path& path) {
+  render::OccupancyGrid& grid = map.occupancy();
   const std::string name = path.string();
-  const std::string bytes = read_whole_file(path, "the occupancy grid's bits");
+  const std::string bytes = read_whole_file(path, "the occupancy grid");
   const size_t header = sizeof(kOccupancyMagic) + 2 * sizeof(uint32_t) + sizeof(uint64_t);
   if (bytes.size() < header + sizeof(uint64_t) || std::memcmp(bytes.data(), kOccupancyMagic, sizeof(kOccupancyMagic)) != 0)
     throw std::runtime_error(name + ": not a slaim occupancy file (bad magic)");
@@ -187,27 +193,30 @@ void restore_occupancy(render::OccupancyGrid& grid, const fs::path& path) {
   if (resolution != grid.resolution())
     throw std::runtime_error(name + ": occupancy grid of resolution " + std::to_string(resolution) +
                              "; the configuration's render.grid_resolution is " + std::to_string(grid.resolution()));
-  if (word_count != grid.host_bits().size() || bytes.size() != header + word_count * 4 + sizeof(uint64_t))
-    throw std::runtime_error(name + ": damaged (expected " + std::to_string(grid.host_bits().size()) +
-                             " words of bits for resolution " + std::to_string(resolution) + ")");
+  const size_t cells = grid.cell_count();
+  if (word_count != grid.word_count() || bytes.size() != header + 2 * word_count * 4 + cells * 4 + sizeof(uint64_t))
+    throw std::runtime_error(name + ": damaged (expected " + std::to_string(grid.word_count()) +
+                             " words of forced and of seen bits and " + std::to_string(cells) +
+                             " thickness values for resolution " + std::to_string(resolution) + ")");
   const size_t payload = bytes.size() - sizeof(uint64_t);
   std::memcpy(&stored_checksum, bytes.data() + payload, sizeof(uint64_t));
   if (stored_checksum != fnv1a(reinterpret_cast<const uint8_t*>(bytes.data()), payload))
     throw std::runtime_error(name + ": damaged (checksum mismatch)");
 
-  // The grid's only host-side writer is mark_cell; its cell numbering is x fastest, then y, z.
-  grid.clear();
-  const uint64_t r = resolution, cells = r * r * r;
-  for (uint64_t w = 0; w < word_count; ++w) {
-    uint32_t word;
-    std::memcpy(&word, bytes.data() + header + w * 4, 4);
-    for (; word != 0; word &= word - 1) {
-      const uint64_t cell = w * 32 + static_cast<uint64_t>(std::countr_zero(word));
-      if (cell >= cells) throw std::runtime_error(name + ": damaged (bit beyond the last cell)");
-      grid.mark_cell(static_cast<uint32_t>(cell % r), static_cast<uint32_t>((cell / r) % r), static_cast<uint32_t>(cell / (r * r)));
-    }
-  }
+  std::vector<uint32_t> forced(word_count), seen(word_count);
+  std::vector<float> thickness(cells);
+  std::memcpy(forced.data(), bytes.data() + header, word_count * 4);
+  std::memcpy(seen.data(), bytes.data() + header + word_count * 4, word_count * 4);
+  std::memcpy(thickness.data(), bytes.data() + header + 2 * word_count * 4, cells * 4);
+  grid.restore_host_bits(forced, seen);
   grid.upload();
+  grid.upload_thickness(thickness);
+  if (map.density_driven_occupancy()) {
+    // The marcher's bits combine thickness, seen and forced cells; rebuild them as mapping left them.
+    map.recorder().begin();
+    grid.record_refresh(map.recorder(), map.options().render.occupancy);
+    map.recorder().submit_and_wait();
+  }
 }
 
 std::vector<slam::Keyframe> read_keyframes(const fs::path& path) {
@@ -296,7 +305,7 @@ LoadedCheckpoint load_checkpoint(gpu::Context& context, const fs::path& dir) {
 
   loaded.map = std::make_unique<slam::Map>(context, options, file.box);
   loaded.map->store().load(parameters_path);
-  restore_occupancy(loaded.map->occupancy(), dir / "occupancy.bin");
+  restore_occupancy(*loaded.map, dir / "occupancy.bin");
   loaded.map->keyframes() = std::move(keyframes);
   loaded.intrinsics = file.intrinsics;
   return loaded;

@@ -141,6 +141,17 @@ void OccupancyGrid::mark_all_seen() {
   seed_pending_ = true;
 }
 
+void OccupancyGrid::restore_host_bits(const std::vector<uint32_t>& forced, const std::vector<uint32_t>& seen) {
+  if (forced.size() != forced_.size() || seen.size() != seen_.size())
+    throw std::invalid_argument("occupancy bits of " + std::to_string(forced.size()) + " and " + std::to_string(seen.size()) +
+                                " words; " + std::to_string(forced_.size()) + " expected for resolution " +
+                                std::to_string(resolution_));
+  forced_ = forced;
+  seen_ = seen;
+  std::fill(newly_seen_.begin(), newly_seen_.end(), 0u);
+  seed_pending_ = false;
+}
+
 void OccupancyGrid::upload() {
   forced_buffer_.upload(forced_);
   bits_buffer_.upload(forced_);

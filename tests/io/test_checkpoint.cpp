@@ -1,5 +1,6 @@
 // Saving a small map and restoring it into a fresh one: bit-identical parameters and occupancy,
 // the same box, keyframes and densities; and the errors for damaged or missing files.
+#include <algorithm>
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -60,11 +61,13 @@ std::string load_error(gpu::Context& context, const fs::path& dir) {
   return "";
 }
 
-class CheckpointTest : public GpuTest {
+class CheckpointTest : public GpuTest, public ::testing::WithParamInterface<bool> {
  protected:
-  // Runs the tiny system and saves its checkpoint into a fresh folder.
-  void run_and_save() {
+  // Runs the tiny system and saves its checkpoint into a fresh folder; with a density-driven
+  // occupancy grid the thickness and seen mask must survive too.
+  void run_and_save(bool density_driven_occupancy = false) {
     config_ = Config::parse(kTinyConfig, "tiny_checkpoint.yaml");
+    if (density_driven_occupancy) config_.set("render.occupancy_update_interval", "1", "test");
     options_ = slam::test::read_options(config_);
     system_ = std::make_unique<slam::System>(ctx(), options_);
     const SyntheticScene scene(tiny_scene());
@@ -86,8 +89,8 @@ class CheckpointTest : public GpuTest {
   fs::path dir_;
 };
 
-TEST_F(CheckpointTest, RestoredMapMatchesTheSavedOne) {
-  run_and_save();
+TEST_P(CheckpointTest, RestoredMapMatchesTheSavedOne) {
+  run_and_save(GetParam());
   for (const char* file : {"map.yaml", "config.yaml", "parameters.bin", "occupancy.bin", "keyframes.txt", "trajectory.txt"})
     EXPECT_TRUE(fs::is_regular_file(dir_ / file)) << file;
   for (const auto& entry : fs::directory_iterator(dir_))
@@ -114,7 +117,15 @@ TEST_F(CheckpointTest, RestoredMapMatchesTheSavedOne) {
   ASSERT_GT(original.occupancy().occupied_count(), 0u);
   EXPECT_EQ(restored.occupancy().resolution(), original.occupancy().resolution());
   EXPECT_EQ(restored.occupancy().host_bits(), original.occupancy().host_bits());
-  EXPECT_EQ(restored.occupancy().bits().download<uint32_t>(), original.occupancy().host_bits()) << "grid not uploaded";
+  EXPECT_EQ(restored.occupancy().host_seen_bits(), original.occupancy().host_seen_bits());
+  EXPECT_EQ(restored.occupancy().download_thickness(), original.occupancy().download_thickness());
+  EXPECT_EQ(restored.occupancy().download_bits(), original.occupancy().download_bits()) << "grid not uploaded";
+  EXPECT_EQ(restored.occupancy().download_coarse_bits(), original.occupancy().download_coarse_bits());
+  if (GetParam()) {
+    const std::vector<float> thickness = original.occupancy().download_thickness();
+    EXPECT_GT(*std::max_element(thickness.begin(), thickness.end()), 0.0f) << "the density-driven grid was never updated";
+    EXPECT_NE(original.occupancy().download_bits(), original.occupancy().host_bits()) << "bits are only the forced cells";
+  }
 
   ASSERT_EQ(original.keyframes().size(), 2u);  // frames 0 and 2
   ASSERT_EQ(restored.keyframes().size(), original.keyframes().size());
@@ -165,6 +176,11 @@ TEST_F(CheckpointTest, RestoredMapMatchesTheSavedOne) {
   for (size_t i = 0; i < ca.size(); ++i) ASSERT_EQ(ca[i], cb[i]) << "colour at point " << i;
   EXPECT_EQ(loaded.config.resolved_yaml().empty(), false);
 }
+
+INSTANTIATE_TEST_SUITE_P(Occupancy, CheckpointTest, ::testing::Values(false, true),
+                         [](const ::testing::TestParamInfo<bool>& info) {
+                           return info.param ? std::string("DensityDriven") : std::string("KeyframeCells");
+                         });
 
 TEST_F(CheckpointTest, DamagedOrMissingFilesAreNamed) {
   run_and_save();

@@ -66,6 +66,9 @@ class OccupancyGrid {
   bool seen(uint32_t x, uint32_t y, uint32_t z) const;
   const std::vector<uint32_t>& host_seen_bits() const { return seen_; }
 
+  // Replaces the forced and seen bits (a restored checkpoint); no cell counts as newly seen.
+  void restore_host_bits(const std::vector<uint32_t>& forced, const std::vector<uint32_t>& seen);
+
   // Uploads forced and seen bits. The marcher's bits become the forced cells (and their coarse
   // level) until record_refresh() combines them with the thickness.
   void upload();
