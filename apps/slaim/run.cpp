@@ -8,6 +8,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "commands.hpp"
@@ -22,6 +25,7 @@
 #include "slaim/io/trajectory.hpp"
 #include "slaim/slam/field_query.hpp"
 #include "slaim/slam/system.hpp"
+#include "slaim/slam/view_renderer.hpp"
 
 namespace slaim::app {
 
@@ -47,6 +51,8 @@ output: {mesh_voxel_size: 0.04}
 struct OutputOptions {
   double mesh_voxel_size = 0.02;
   bool checkpoint = true;
+  uint32_t views = 4;         // keyframes rendered into views/, evenly spaced; 0 = none
+  uint32_t view_width = 320;  // pixels; views are never rendered larger than the input
 };
 
 struct RunArguments {
@@ -124,6 +130,72 @@ Mesh extract_mesh(slam::System& system, double voxel_size) {
   return mesh;
 }
 
+// For `views` keyframes evenly spaced over the run (first and last included), writes
+// views/view_<frame index>.png: input colour | rendered colour over input depth | rendered
+// depth, both depths colour-mapped over the input depth's range. Returns the seconds spent.
+double write_views(slam::System& system, const io::Dataset& dataset, const OutputOptions& output, const fs::path& folder) {
+  const auto start = std::chrono::steady_clock::now();
+  slam::Map& map = *system.map();
+  const auto& keyframes = map.keyframes();
+  const size_t count = std::min<size_t>(output.views, keyframes.size());
+  if (count == 0) return 0;
+  fs::create_directories(folder);
+  slam::ViewRenderer renderer(map);
+  for (size_t i = 0; i < count; ++i) {
+    const size_t chosen = count == 1 ? keyframes.size() / 2 : (i * (keyframes.size() - 1) + (count - 1) / 2) / (count - 1);
+    const slam::Keyframe& keyframe = keyframes[chosen];
+    const Frame input = dataset.frame(keyframe.frame_index);
+    const Intrinsics k = slam::scale_intrinsics(
+        input.intrinsics, std::min(1.0, double(output.view_width) / input.intrinsics.width));
+    const loss::ImageLevel view = renderer.render(keyframe.pose, k);
+    const cv::Size size(int(k.width), int(k.height));
+
+    cv::Mat input_rgb(int(input.intrinsics.height), int(input.intrinsics.width), CV_8UC3,
+                      const_cast<uint8_t*>(input.rgb.data()));
+    cv::Mat input_depth(int(input.intrinsics.height), int(input.intrinsics.width), CV_32F,
+                        const_cast<float*>(input.depth.data()));
+    cv::Mat input_colour, scaled_depth, rendered_colour;
+    cv::resize(input_rgb, input_colour, size, 0, 0, cv::INTER_AREA);
+    // Nearest keeps holes and depth edges as they are instead of averaging across them.
+    cv::resize(input_depth, scaled_depth, size, 0, 0, cv::INTER_NEAREST);
+    cv::Mat(size, CV_32FC3, const_cast<float*>(view.rgb.data())).convertTo(rendered_colour, CV_8UC3, 255.0);
+    cv::Mat rendered_depth(size, CV_32F, const_cast<float*>(view.depth.data()));
+
+    auto valid_depths = [](const cv::Mat& depth) {
+      std::vector<float> values;
+      for (auto it = depth.begin<float>(); it != depth.end<float>(); ++it)
+        if (*it > 0) values.push_back(*it);
+      return values;
+    };
+    std::vector<float> valid = valid_depths(scaled_depth);
+    if (valid.empty()) valid = valid_depths(rendered_depth);
+    float lowest = 0, highest = 1;
+    if (!valid.empty()) {
+      // Percentiles, so that a few stray depths do not wash out the map.
+      std::sort(valid.begin(), valid.end());
+      lowest = valid[valid.size() / 100];
+      highest = std::max(valid[valid.size() - 1 - valid.size() / 100], lowest + 1e-3f);
+    }
+    auto colour_map = [&](const cv::Mat& depth) {
+      cv::Mat scaled, mapped;
+      depth.convertTo(scaled, CV_8U, 255.0 / (highest - lowest), -255.0 * lowest / (highest - lowest));
+      cv::applyColorMap(scaled, mapped, cv::COLORMAP_TURBO);
+      mapped.setTo(cv::Scalar::all(0), depth <= 0);
+      return mapped;
+    };
+    cv::Mat top, bottom, grid;
+    cv::hconcat(input_colour, rendered_colour, top);
+    cv::cvtColor(top, top, cv::COLOR_RGB2BGR);
+    cv::hconcat(colour_map(scaled_depth), colour_map(rendered_depth), bottom);
+    cv::vconcat(top, bottom, grid);
+    std::vector<uchar> png;
+    const fs::path path = folder / ("view_" + std::to_string(keyframe.frame_index) + ".png");
+    if (!cv::imencode(".png", grid, png)) throw std::runtime_error(path.string() + ": PNG encoding failed");
+    io::write_file_atomically(path, std::string(png.begin(), png.end()));
+  }
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
 struct Totals {
   double tracking = 0, mapping = 0, wall = 0;
   size_t frames = 0, keyframes = 0;
@@ -183,6 +255,8 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   OutputOptions output;
   reader.read("output.mesh_voxel_size", output.mesh_voxel_size, io::Range::positive());
   reader.read("output.checkpoint", output.checkpoint);
+  reader.read("output.views", output.views, io::Range{0, 100000});
+  reader.read("output.view_width", output.view_width, io::Range{1, 16384});
   reader.reject_unknown_keys();
 
   const fs::path out = args.out;
@@ -252,6 +326,8 @@ void run(const GlobalOptions& global, const RunArguments& args) {
     const Mesh mesh = extract_mesh(system, output.mesh_voxel_size);
     faces = mesh.faces.size();
     if (!mesh.empty()) io::write_ply(out / "mesh.ply", mesh);
+    if (const size_t views = std::min<size_t>(output.views, system.map()->keyframes().size()))
+      std::fprintf(stderr, "%zu views in %.2f s\n", views, write_views(system, *dataset, output, out / "views"));
   }
   io::write_file_atomically(out / "metrics.json", metrics_json(totals, ate, system, context, interrupted, faces));
   std::printf("%zu frames (%zu keyframes) in %.1f s (%.2f fps; tracking %.3f s, mapping %.3f s per frame)", totals.frames,

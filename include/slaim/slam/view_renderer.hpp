@@ -1,0 +1,53 @@
+#pragma once
+// Whole images of the mapped field seen from any camera (views for the run's outputs and for
+// checking the map against its input frames), without touching the map's training state.
+#include <Eigen/Geometry>
+#include <cstdint>
+
+#include "slaim/loss/pyramid.hpp"
+#include "slaim/slam/map.hpp"
+
+namespace slaim::slam {
+
+struct ViewOptions {
+  // Rays per submission and the sample cap per ray; their product sizes the renderer's and
+  // the field's buffers (about 1 KB per sample), so 256 x 512 costs what the training
+  // renderer of the demo does.
+  uint32_t rays_per_batch = 256;
+  uint32_t max_samples_per_ray = 512;
+  // Pixels whose opacity stays below this get depth 0 (no surface).
+  float depth_opacity_threshold = 0.5f;
+};
+
+// The camera of an image resized by `factor` (both sides rounded, at least one pixel); the
+// focal lengths and principal point follow the exact per-axis ratio of the new sides, with
+// pixel centres at integers as in OpenCV.
+Intrinsics scale_intrinsics(const Intrinsics& intrinsics, double factor);
+
+class ViewRenderer {
+ public:
+  // Its own renderer (the map's render options without the depth band, with the larger
+  // sample cap) and field iteration on the map's field; it records into the map's recorder.
+  explicit ViewRenderer(Map& map, const ViewOptions& options = {});
+
+  const ViewOptions& options() const { return options_; }
+  const render::RenderOptions& render_options() const { return renderer_.render_options(); }
+
+  // Every pixel's ray through the map's occupancy: colour 0..1 composited over black and
+  // depth in metres, the expected termination depth of the ray's opaque part (the weighted
+  // depth sum over the opacity), 0 where the opacity is below the threshold.
+  loss::ImageLevel render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics);
+
+  // Per-pixel opacity of the last render (row-major), for diagnostics.
+  const std::vector<float>& last_opacity() const { return opacity_; }
+
+ private:
+  Map& map_;
+  ViewOptions options_;
+  render::Renderer renderer_;
+  render::FieldIteration iteration_;
+  gpu::Buffer zero_offsets_;
+  std::vector<float> opacity_;
+};
+
+}  // namespace slaim::slam

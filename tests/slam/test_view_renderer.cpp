@@ -1,0 +1,276 @@
+// Views of a map fitted to a few synthetic frames: pixels against a host march through the
+// same occupancy with the double field reference, batching, the map's state left alone, and
+// the rendered keyframes against their input frames.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+
+#include "slam_test_support.hpp"
+#include "slaim/field/field_reference.hpp"
+#include "slaim/io/synthetic.hpp"
+#include "slaim/slam/system.hpp"
+#include "slaim/slam/view_renderer.hpp"
+#include "support/gpu_test.hpp"
+
+namespace slaim::slam {
+namespace {
+
+using slaim::test::GpuTest;
+
+constexpr uint32_t kWidth = 40, kHeight = 30, kFrames = 5;
+
+// The CI settings on 40x30 frames of the synthetic room; frames 0 and 4 become keyframes.
+struct FittedRoom {
+  io::SyntheticScene scene;
+  SlamOptions options;
+  std::unique_ptr<System> system;
+
+  static io::SyntheticSceneOptions scene_options() {
+    io::SyntheticSceneOptions o;
+    o.width = kWidth;
+    o.height = kHeight;
+    o.frames = kFrames;
+    return o;
+  }
+
+  explicit FittedRoom(gpu::Context& context)
+      : scene(scene_options()), options(test::read_options(io::Config::load(test::configs_folder() / "ci.yaml"))) {
+    system = std::make_unique<System>(context, options);
+    for (uint32_t i = 0; i < kFrames; ++i) system->process(scene.render(i));
+  }
+  Map& map() { return *system->map(); }
+};
+
+FittedRoom& fitted_room(gpu::Context& context) {
+  static FittedRoom room(context);
+  return room;
+}
+
+struct HostPixel {
+  double r = 0, g = 0, b = 0, opacity = 0, depth = 0;
+  uint32_t samples = 0;
+  bool ambiguous = false;  // a float walk may differ: a sample on a cell face or a step count on an integer
+};
+
+// render_rays + march + composite_forward for one pixel in double, with the field reference.
+HostPixel host_pixel(Map& map, const field::FieldReference& field, const render::RenderOptions& render,
+                     const Eigen::Isometry3d& pose, const Intrinsics& k, uint32_t u, uint32_t v) {
+  const render::SceneBox& box = map.box();
+  const Eigen::Vector3d camera((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
+  const Eigen::Vector3d d = pose.linear() * camera / box.side();
+  const Eigen::Vector3d o = box.to_unit(pose.translation());
+  double z0 = render.z_near, z1 = render.z_far;
+  for (int a = 0; a < 3; ++a) {
+    const double t0 = -o[a] / d[a], t1 = (1 - o[a]) / d[a];
+    z0 = std::max(z0, std::min(t0, t1));
+    z1 = std::min(z1, std::max(t0, t1));
+  }
+  HostPixel out;
+  const double dz = double(render.step) / d.norm();
+  const uint32_t resolution = render.grid_resolution;
+  const render::OccupancyGrid& occupancy = map.occupancy();
+  double transmittance = 1;
+  if (z1 > z0) {
+    const double span = (z1 - z0) / dz;
+    if (std::abs(span - std::round(span)) < 1e-4) out.ambiguous = true;
+    const uint64_t steps = static_cast<uint64_t>(std::ceil(span));
+    for (uint64_t s = 0; s < steps && out.samples < render.max_samples_per_ray; ++s) {
+      const double z = z0 + (s + 0.5) * dz;
+      const Eigen::Vector3d x = o + z * d;
+      const Eigen::Vector3d grid = x * resolution;
+      auto occupied = [&](const Eigen::Vector3d& g) {
+        const Eigen::Vector3i c = g.array().floor().cast<int>().cwiseMax(0).cwiseMin(int(resolution) - 1);
+        const size_t cell = (size_t(c.z()) * resolution + c.y()) * resolution + c.x();
+        return ((occupancy.host_bits()[cell >> 5] >> (cell & 31)) & 1u) != 0;
+      };
+      const bool inside = occupied(grid);
+      // The device walks in float (about 1e-5 cells off): near a face between an occupied and
+      // an empty cell the two walks may disagree on this sample.
+      for (int a = 0; a < 3; ++a)
+        for (double shift : {-1e-4, 1e-4}) {
+          Eigen::Vector3d g = grid;
+          g[a] += shift;
+          if (occupied(g) != inside) out.ambiguous = true;
+        }
+      if (!inside) continue;
+      ++out.samples;
+      if (transmittance < render.transmittance_floor) continue;
+      const field::FieldReference::Sample f = field.forward({x.x(), x.y(), x.z()});
+      const double keep = std::exp(-f.density * double(render.step));
+      const double w = (1 - keep) * transmittance;
+      out.r += w * f.rgb[0];
+      out.g += w * f.rgb[1];
+      out.b += w * f.rgb[2];
+      out.depth += w * z;
+      transmittance *= keep;
+    }
+  }
+  out.opacity = 1 - transmittance;
+  out.depth = out.opacity >= 0.5 ? out.depth / out.opacity : 0.0;
+  return out;
+}
+
+double colour_psnr(const loss::ImageLevel& view, const Frame& frame) {
+  double squared = 0;
+  for (size_t i = 0; i < view.rgb.size(); ++i) {
+    const double e = view.rgb[i] - frame.rgb[i] / 255.0;
+    squared += e * e;
+  }
+  return 10 * std::log10(1.0 / (squared / view.rgb.size()));
+}
+
+struct DepthError {
+  double l1 = 0;         // metres, mean over pixels with both depths
+  double coverage = 0;   // share of input-depth pixels the view gives a depth
+};
+
+DepthError depth_error(const loss::ImageLevel& view, const Frame& frame) {
+  double sum = 0;
+  size_t both = 0, measured = 0;
+  for (size_t i = 0; i < view.depth.size(); ++i) {
+    if (!(frame.depth[i] > 0)) continue;
+    ++measured;
+    if (!(view.depth[i] > 0)) continue;
+    sum += std::abs(view.depth[i] - frame.depth[i]);
+    ++both;
+  }
+  return {both ? sum / both : 1e9, measured ? double(both) / measured : 0.0};
+}
+
+TEST(ScaleIntrinsics, HalvingMatchesTheSameCameraAtHalfTheSize) {
+  // The synthetic camera is defined by its field of view, so its 64x48 and 32x24 versions
+  // must be related exactly by the scale.
+  io::SyntheticSceneOptions large, small;
+  large.width = 64, large.height = 48, small.width = 32, small.height = 24;
+  large.frames = small.frames = 1;
+  const Intrinsics k = scale_intrinsics(io::SyntheticScene(large).intrinsics(), 0.5);
+  const Intrinsics expected = io::SyntheticScene(small).intrinsics();
+  EXPECT_EQ(k.width, expected.width);
+  EXPECT_EQ(k.height, expected.height);
+  EXPECT_NEAR(k.fx, expected.fx, 1e-12);
+  EXPECT_NEAR(k.fy, expected.fy, 1e-12);
+  EXPECT_NEAR(k.cx, expected.cx, 1e-12);
+  EXPECT_NEAR(k.cy, expected.cy, 1e-12);
+}
+
+TEST(ScaleIntrinsics, FollowsTheRoundedSidesAndRejectsBadFactors) {
+  const Intrinsics k{640, 480, 525.0, 520.0, 319.5, 239.5};
+  const Intrinsics s = scale_intrinsics(k, 0.3);  // 192 x 144
+  EXPECT_EQ(s.width, 192u);
+  EXPECT_EQ(s.height, 144u);
+  EXPECT_NEAR(s.fx, 525.0 * 0.3, 1e-12);
+  EXPECT_NEAR(s.cx, 320.0 * 0.3 - 0.5, 1e-12);
+  const Intrinsics odd = scale_intrinsics({10, 7, 10, 10, 4.5, 3}, 0.5);  // 5 x 4: y scales by 4/7
+  EXPECT_EQ(odd.height, 4u);
+  EXPECT_NEAR(odd.fy, 10.0 * 4 / 7, 1e-12);
+  EXPECT_NEAR(odd.cy, 3.5 * 4 / 7 - 0.5, 1e-12);
+  EXPECT_THROW(scale_intrinsics(k, 0.0), std::invalid_argument);
+  EXPECT_THROW(scale_intrinsics(k, -1.0), std::invalid_argument);
+  EXPECT_THROW(scale_intrinsics(k, std::nan("")), std::invalid_argument);
+  EXPECT_THROW(scale_intrinsics(Intrinsics{}, 0.5), std::invalid_argument);
+}
+
+TEST_F(GpuTest, PixelsMatchAHostMarchWithTheFieldReference) {
+  FittedRoom& room = fitted_room(ctx());
+  Map& map = room.map();
+  ViewRenderer views(map);
+  const Keyframe& keyframe = map.keyframes().back();
+  const Intrinsics k = room.scene.intrinsics();
+  const loss::ImageLevel view = views.render(keyframe.pose, k);
+  const auto& store = map.store();
+  const field::FieldReference field(map.field().config(), store.download("hash_grid"), store.download("geometry_mlp"),
+                                    store.download("color_mlp"));
+  uint32_t compared = 0, opaque = 0;
+  for (uint32_t v = 1; v < k.height; v += 7)
+    for (uint32_t u = 2; u < k.width; u += 9) {
+      const HostPixel expected = host_pixel(map, field, views.render_options(), keyframe.pose, k, u, v);
+      if (expected.ambiguous) continue;
+      const size_t p = size_t(v) * k.width + u;
+      SCOPED_TRACE("pixel " + std::to_string(u) + ", " + std::to_string(v));
+      EXPECT_NEAR(view.rgb[3 * p], expected.r, 1e-4);
+      EXPECT_NEAR(view.rgb[3 * p + 1], expected.g, 1e-4);
+      EXPECT_NEAR(view.rgb[3 * p + 2], expected.b, 1e-4);
+      EXPECT_NEAR(views.last_opacity()[p], expected.opacity, 1e-4);
+      EXPECT_NEAR(view.depth[p], expected.depth, 1e-4);
+      EXPECT_GT(expected.samples, 0u);
+      EXPECT_LT(expected.samples, views.render_options().max_samples_per_ray) << "the cap would cut the march";
+      ++compared;
+      opaque += expected.opacity > 0.5 ? 1 : 0;
+    }
+  std::printf("%u of 25 pixels compared, %u opaque\n", compared, opaque);
+  EXPECT_GE(compared, 16u);
+  EXPECT_GE(opaque, compared * 3 / 4) << "the fitted walls should be opaque";
+}
+
+TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
+  FittedRoom& room = fitted_room(ctx());
+  Map& map = room.map();
+  const std::vector<float> grid_before = map.store().download("hash_grid");
+  const std::vector<float> mlp_before = map.store().download("geometry_mlp");
+  const uint32_t rays_before = map.renderer().ray_count();
+  const std::vector<float> training_colour = map.renderer().ray_colour_buffer().download<float>();
+
+  const Intrinsics k = scale_intrinsics(room.scene.intrinsics(), 0.5);  // 20 x 15
+  ViewOptions whole_batches;
+  whole_batches.rays_per_batch = 300;  // one batch
+  ViewOptions odd_batches;
+  odd_batches.rays_per_batch = 37;  // a partial last batch
+  const Eigen::Isometry3d pose = map.keyframes().front().pose;
+  const loss::ImageLevel a = ViewRenderer(map, whole_batches).render(pose, k);
+  const loss::ImageLevel b = ViewRenderer(map, odd_batches).render(pose, k);
+  ASSERT_EQ(a.width, 20u);
+  ASSERT_EQ(a.height, 15u);
+  EXPECT_EQ(a.rgb, b.rgb);
+  EXPECT_EQ(a.depth, b.depth);
+  size_t lit = 0;
+  for (float c : a.rgb) lit += c > 0.05f ? 1 : 0;
+  EXPECT_GT(lit, a.rgb.size() / 2);
+
+  EXPECT_EQ(map.store().download("hash_grid"), grid_before);
+  EXPECT_EQ(map.store().download("geometry_mlp"), mlp_before);
+  EXPECT_EQ(map.renderer().ray_count(), rays_before);
+  EXPECT_EQ(map.renderer().ray_colour_buffer().download<float>(), training_colour);
+}
+
+TEST_F(GpuTest, AMapWithoutObservationsRendersBlackWithoutDepth) {
+  const SlamOptions options = test::read_options(io::Config::load(test::configs_folder() / "ci.yaml"));
+  render::SceneBox box;
+  box.minimum = Eigen::Vector3d(-1, -1, -1);
+  box.maximum = Eigen::Vector3d(1, 1, 1);
+  Map map(ctx(), options, box);  // the occupancy grid starts empty: no ray has a sample
+  ViewRenderer views(map);
+  const loss::ImageLevel view = views.render(Eigen::Isometry3d::Identity(), Intrinsics{8, 6, 6.0, 6.0, 3.5, 2.5});
+  EXPECT_EQ(view.rgb, std::vector<float>(8 * 6 * 3, 0.0f));
+  EXPECT_EQ(view.depth, std::vector<float>(8 * 6, 0.0f));
+}
+
+TEST_F(GpuTest, KeyframeViewsReproduceTheirInputFrames) {
+  FittedRoom& room = fitted_room(ctx());
+  Map& map = room.map();
+  ASSERT_EQ(map.keyframes().size(), 2u);
+  ViewRenderer views(map);
+  for (const Keyframe& keyframe : map.keyframes()) {
+    const Frame input = room.scene.render(keyframe.frame_index);
+    const loss::ImageLevel view = views.render(keyframe.pose, input.intrinsics);
+    const double psnr = colour_psnr(view, input);
+    const DepthError depth = depth_error(view, input);
+    std::printf("keyframe of frame %u: colour PSNR %.2f dB, depth L1 %.4f m over %.1f%% of the measured pixels\n",
+                keyframe.frame_index, psnr, depth.l1, 100 * depth.coverage);
+    SCOPED_TRACE("frame " + std::to_string(keyframe.frame_index));
+    // Measured 11.5 and 12.1 dB, 0.42 m and 100 %. The bounds describe today's map, not a
+    // good one: the colour decoder has not yet learnt more than a near-uniform wall colour
+    // (an image of the frame's mean colour scores about as well), and the views march every
+    // occupied cell while mapping only ever samples +-render.depth_band around measured depth,
+    // so density in the occupied shell outside that band is unconstrained and ends rays
+    // 0.3-0.9 m early (the same view marched only within the band is within 1.1 cm).
+    EXPECT_GT(psnr, 10.5);
+    EXPECT_LT(depth.l1, 0.5);
+    EXPECT_GT(depth.coverage, 0.95);
+  }
+}
+
+}  // namespace
+}  // namespace slaim::slam
