@@ -257,15 +257,22 @@ TEST_F(GpuTest, KeyframeViewsReproduceTheirInputFrames) {
     const loss::ImageLevel view = views.render(keyframe.pose, input.intrinsics);
     const double psnr = colour_psnr(view, input);
     const DepthError depth = depth_error(view, input);
-    std::printf("keyframe of frame %u: colour PSNR %.2f dB, depth L1 %.4f m over %.1f%% of the measured pixels\n",
-                keyframe.frame_index, psnr, depth.l1, 100 * depth.coverage);
+    loss::ImageLevel mean_colour = view;
+    for (int c = 0; c < 3; ++c) {
+      double sum = 0;
+      for (size_t p = 0; p < view.depth.size(); ++p) sum += input.rgb[3 * p + c] / 255.0;
+      for (size_t p = 0; p < view.depth.size(); ++p) mean_colour.rgb[3 * p + c] = float(sum / view.depth.size());
+    }
+    std::printf("keyframe of frame %u: colour PSNR %.2f dB (the frame's mean colour: %.2f dB), depth L1 %.4f m over "
+                "%.1f%% of the measured pixels\n",
+                keyframe.frame_index, psnr, colour_psnr(mean_colour, input), depth.l1, 100 * depth.coverage);
     SCOPED_TRACE("frame " + std::to_string(keyframe.frame_index));
-    // Measured 11.5 and 12.1 dB, 0.42 m and 100 %. The bounds describe today's map, not a
-    // good one: the colour decoder has not yet learnt more than a near-uniform wall colour
-    // (an image of the frame's mean colour scores about as well), and the views march every
-    // occupied cell while mapping only ever samples +-render.depth_band around measured depth,
-    // so density in the occupied shell outside that band is unconstrained and ends rays
-    // 0.3-0.9 m early (the same view marched only within the band is within 1.1 cm).
+    // Measured 11.4 and 12.0 dB, 0.42 m and 100 %. The bounds describe today's map, not a
+    // good one: the colour decoder gives a near-uniform wall colour, worse than an image of the
+    // frame's mean colour (14.2 dB), and the views march every occupied cell while mapping
+    // only ever samples +-render.depth_band around measured depth, so density in the occupied
+    // shell outside that band is unconstrained and ends rays 0.3-0.9 m early (the same
+    // keyframe marched only within the band is within 1.1 cm).
     EXPECT_GT(psnr, 10.5);
     EXPECT_LT(depth.l1, 0.5);
     EXPECT_GT(depth.coverage, 0.95);
