@@ -27,6 +27,7 @@ void add_synth_command(CLI::App& app);
 void add_eval_mesh_command(CLI::App& app);
 void add_run_command(CLI::App& app, const GlobalOptions& global);
 void add_mesh_command(CLI::App& app, const GlobalOptions& global);
+void add_render_command(CLI::App& app, const GlobalOptions& global);
 
 // Median of timings; the benchmarks' statistic.
 double median(std::vector<double> values);

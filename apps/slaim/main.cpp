@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   slaim::app::add_eval_mesh_command(app);
   slaim::app::add_run_command(app, global);
   slaim::app::add_mesh_command(app, global);
+  slaim::app::add_render_command(app, global);
   try {
     app.parse(argc, argv);
     if (app.get_subcommands().empty()) {

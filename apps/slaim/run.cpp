@@ -21,6 +21,7 @@
 #include "slaim/io/config.hpp"
 #include "slaim/io/dataset.hpp"
 #include "slaim/io/ply.hpp"
+#include "slaim/io/png.hpp"
 #include "slaim/io/slam_options.hpp"
 #include "slaim/io/synthetic.hpp"
 #include "slaim/io/trajectory.hpp"
@@ -159,10 +160,7 @@ double write_views(slam::System& system, const io::Dataset& dataset, const Outpu
     cv::cvtColor(top, top, cv::COLOR_RGB2BGR);
     cv::hconcat(colour_map(scaled_depth), colour_map(rendered_depth), bottom);
     cv::vconcat(top, bottom, grid);
-    std::vector<uchar> png;
-    const fs::path path = folder / ("view_" + std::to_string(keyframe.frame_index) + ".png");
-    if (!cv::imencode(".png", grid, png)) throw std::runtime_error(path.string() + ": PNG encoding failed");
-    io::write_file_atomically(path, std::string(png.begin(), png.end()));
+    io::write_png_atomically(folder / ("view_" + std::to_string(keyframe.frame_index) + ".png"), grid);
   }
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -247,6 +245,8 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   }
   const std::optional<io::Trajectory> truth = dataset->ground_truth();
   if (truth) io::write_tum_trajectory(out / "groundtruth.txt", *truth);
+  // The intrinsics of the frames as tracked (after cropping and undistortion), for `slaim eval mesh --camera`.
+  io::write_camera_file(out / "camera.yaml", io::CameraFile{dataset->intrinsics(), 5000});
 
   gpu::Context context(global.context_options());
   slam::System system(context, options);

@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
+#include "slaim/io/png.hpp"
 #include "slaim/eval/ate.hpp"
 #include "slaim/io/trajectory.hpp"
 
@@ -171,10 +172,7 @@ TrajectoryPlotLayout plot_trajectory_top_down(const Trajectory& estimate, const 
     x += 30 + cv::getTextSize(entry.label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &baseline).width + 24;
   }
 
-  std::vector<uchar> png;
-  if (!cv::imencode(".png", image, png))
-    throw std::runtime_error("trajectory plot '" + png_path.string() + "': PNG encoding failed");
-  io::write_file_atomically(png_path, std::string(png.begin(), png.end()));
+  io::write_png_atomically(png_path, image);
   return layout;
 }
 

@@ -15,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "slaim/io/png.hpp"
 #include "slaim/io/ply.hpp"
 
 namespace slaim::io {
@@ -333,12 +334,6 @@ std::string timestamp_text(double t) {
   char text[32];
   std::snprintf(text, sizeof(text), "%.6f", t);
   return text;
-}
-
-void write_png_atomically(const std::filesystem::path& path, const cv::Mat& image) {
-  std::vector<uchar> bytes;
-  if (!cv::imencode(".png", image, bytes)) throw std::runtime_error(path.string() + ": PNG encoding failed");
-  write_file_atomically(path, std::string(bytes.begin(), bytes.end()));
 }
 
 }  // namespace
@@ -663,12 +658,17 @@ void generate_synthetic_scene(const SyntheticSceneOptions& options, const std::f
   write_file_atomically(out_dir / "depth.txt", depth_list.str());
   write_tum_trajectory(out_dir / "groundtruth.txt", scene.trajectory());
   write_ply(out_dir / "mesh.ply", scene.mesh());
-  std::ostringstream camera;
-  camera.precision(10);
-  camera << "# pinhole intrinsics of the synthetic sequence (no distortion); metres = depth PNG value / depth_scale\n"
-         << "fx: " << k.fx << "\nfy: " << k.fy << "\ncx: " << k.cx << "\ncy: " << k.cy << "\nwidth: " << k.width
-         << "\nheight: " << k.height << "\ndepth_scale: 5000\n";
-  write_file_atomically(out_dir / "camera.yaml", camera.str());
+  write_camera_file(out_dir / "camera.yaml", CameraFile{k, 5000});
+}
+
+void write_camera_file(const std::filesystem::path& path, const CameraFile& camera) {
+  const Intrinsics& k = camera.intrinsics;
+  std::ostringstream text;
+  text.precision(10);
+  text << "# pinhole intrinsics (no distortion); metres = depth PNG value / depth_scale\n"
+       << "fx: " << k.fx << "\nfy: " << k.fy << "\ncx: " << k.cx << "\ncy: " << k.cy << "\nwidth: " << k.width
+       << "\nheight: " << k.height << "\ndepth_scale: " << camera.depth_scale << '\n';
+  write_file_atomically(path, text.str());
 }
 
 CameraFile read_camera_file(const std::filesystem::path& path) {

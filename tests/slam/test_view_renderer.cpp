@@ -11,6 +11,7 @@
 #include "slam_test_support.hpp"
 #include "slaim/field/field_reference.hpp"
 #include "slaim/io/synthetic.hpp"
+#include "slaim/render/reference.hpp"
 #include "slaim/slam/system.hpp"
 #include "slaim/slam/view_renderer.hpp"
 #include "support/gpu_test.hpp"
@@ -69,42 +70,39 @@ HostPixel host_pixel(Map& map, const field::FieldReference& field, const render:
     z1 = std::min(z1, std::max(t0, t1));
   }
   HostPixel out;
-  const double dz = double(render.step) / d.norm();
   const uint32_t resolution = render.grid_resolution;
-  const render::OccupancyGrid& occupancy = map.occupancy();
+  const std::vector<uint32_t> bits = map.occupancy().download_bits();
   double transmittance = 1;
   if (z1 > z0) {
-    const double span = (z1 - z0) / dz;
-    if (std::abs(span - std::round(span)) < 1e-4) out.ambiguous = true;
-    const uint64_t steps = static_cast<uint64_t>(std::ceil(span));
-    for (uint64_t s = 0; s < steps && out.samples < render.max_samples_per_ray; ++s) {
+    // The device walks in float (about 1e-5 cells off): a step landing on the ray's end or near
+    // a face between an occupied and an empty cell may be decided differently there.
+    const double dz = double(render.step) / d.norm();
+    auto occupied = [&](const Eigen::Vector3d& g) {
+      const Eigen::Vector3i c = g.array().floor().cast<int>().cwiseMax(0).cwiseMin(int(resolution) - 1);
+      const size_t cell = (size_t(c.z()) * resolution + c.y()) * resolution + c.x();
+      return ((bits[cell >> 5] >> (cell & 31)) & 1u) != 0;
+    };
+    for (uint64_t s = 0; z0 + (s - 0.5) * dz < z1; ++s) {
       const double z = z0 + (s + 0.5) * dz;
-      const Eigen::Vector3d x = o + z * d;
-      const Eigen::Vector3d grid = x * resolution;
-      auto occupied = [&](const Eigen::Vector3d& g) {
-        const Eigen::Vector3i c = g.array().floor().cast<int>().cwiseMax(0).cwiseMin(int(resolution) - 1);
-        const size_t cell = (size_t(c.z()) * resolution + c.y()) * resolution + c.x();
-        return ((occupancy.host_bits()[cell >> 5] >> (cell & 31)) & 1u) != 0;
-      };
-      const bool inside = occupied(grid);
-      // The device walks in float (about 1e-5 cells off): near a face between an occupied and
-      // an empty cell the two walks may disagree on this sample.
+      if (std::abs(z - z1) < 1e-4 * dz) out.ambiguous = true;
+      const Eigen::Vector3d grid = (o + z * d) * resolution;
       for (int a = 0; a < 3; ++a)
         for (double shift : {-1e-4, 1e-4}) {
           Eigen::Vector3d g = grid;
           g[a] += shift;
-          if (occupied(g) != inside) out.ambiguous = true;
+          if (occupied(g) != occupied(grid)) out.ambiguous = true;
         }
-      if (!inside) continue;
+    }
+    for (const render::reference::MarchSample& sample : render::reference::march(o, d, z0, z1, 0.0, bits, render)) {
       ++out.samples;
       if (transmittance < render.transmittance_floor) continue;
-      const field::FieldReference::Sample f = field.forward({x.x(), x.y(), x.z()});
-      const double keep = std::exp(-f.density * double(render.step));
+      const field::FieldReference::Sample f = field.forward({sample.x.x(), sample.x.y(), sample.x.z()});
+      const double keep = std::exp(-f.density * sample.dt);
       const double w = (1 - keep) * transmittance;
       out.r += w * f.rgb[0];
       out.g += w * f.rgb[1];
       out.b += w * f.rgb[2];
-      out.depth += w * z;
+      out.depth += w * sample.z;
       transmittance *= keep;
     }
   }

@@ -82,5 +82,7 @@ struct CameraFile {
 // Reads the camera.yaml that generate_synthetic_scene writes; throws std::runtime_error naming
 // the file and the missing, unknown or invalid key.
 CameraFile read_camera_file(const std::filesystem::path& path);
+// Writes `camera` in the format read_camera_file reads, atomically.
+void write_camera_file(const std::filesystem::path& path, const CameraFile& camera);
 
 }  // namespace slaim::io
