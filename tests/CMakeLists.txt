@@ -53,3 +53,12 @@ if(SLAIM_TEST_ICD)
   set_tests_properties(install.find_package PROPERTIES
     ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
 endif()
+
+# The slaim binary end to end: run, mesh and render from its checkpoint, eval, bad input.
+add_test(NAME cli.commands
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_commands.sh $<TARGET_FILE:slaim> ${CMAKE_CURRENT_BINARY_DIR}/cli_work)
+set_tests_properties(cli.commands PROPERTIES LABELS "cli" TIMEOUT 600)
+if(SLAIM_TEST_ICD)
+  set_tests_properties(cli.commands PROPERTIES
+    ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
+endif()
