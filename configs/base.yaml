@@ -61,3 +61,5 @@ mapping:
 output:
   mesh_voxel_size: 0.02      # metres between marching-cubes samples
   checkpoint: true
+  views: 4                   # keyframes rendered into views/ at the end (0 = none)
+  view_width: 320            # pixels; never above the input width
