@@ -20,6 +20,7 @@ layout(std430, binding = 8) writeonly buffer GradDensity { float grad_density[];
 layout(std430, binding = 9) writeonly buffer GradRgb { vec4 grad_rgb[]; };
 layout(std430, binding = 10) writeonly buffer KlLoss { float kl_loss[]; };
 layout(std430, binding = 11) readonly buffer SampleDt { float sample_dt[]; };
+layout(std430, binding = 12) readonly buffer Multiplicity { uint multiplicity[]; };
 
 #include "render_common.glsl"
 
@@ -47,7 +48,9 @@ void main() {
   vec3 g_colour = grad_colour[ray].rgb;
   float g_depth = grad_depth[ray];
   float measured = requests[ray].w;
-  bool use_kl = p.target != 0u && measured > 0.0 && p.kl_scale > 0.0;
+  // A ray shared by m patch-major positions carries the KL of all m.
+  float kl_scale = p.kl_scale * float(multiplicity[ray]);
+  bool use_kl = p.target != 0u && measured > 0.0 && kl_scale > 0.0;
 
   float target_sum = 0.0;
   if (use_kl)
@@ -61,11 +64,11 @@ void main() {
     if (use_kl) {
       float target = target_weight(samples[k].w, measured) / target_sum;
       kl -= target * log(w + p.log_epsilon);
-      g -= p.kl_scale * target / (w + p.log_epsilon);
+      g -= kl_scale * target / (w + p.log_epsilon);
     }
     total += w * g;
   }
-  kl_loss[ray] = use_kl ? kl * p.kl_scale : 0.0;
+  kl_loss[ray] = use_kl ? kl * kl_scale : 0.0;
 
   // Second walk: the suffix sum is the total minus the running prefix.
   float transmittance = 1.0, prefix = 0.0;
@@ -78,7 +81,7 @@ void main() {
       continue;
     }
     float g = dot(g_colour, rgb[k].rgb) + g_depth * samples[k].w;
-    if (use_kl) g -= p.kl_scale * (target_weight(samples[k].w, measured) / target_sum) / (w + p.log_epsilon);
+    if (use_kl) g -= kl_scale * (target_weight(samples[k].w, measured) / target_sum) / (w + p.log_epsilon);
     float dt = sample_dt[k];
     float next_transmittance = transmittance * exp(-density[k] * dt);  // as in the forward pass
     prefix += w * g;

@@ -39,6 +39,15 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions) {
   render::FieldIteration iteration(renderer, field);
   gpu::Recorder recorder(context);
   std::mt19937 rng(3);
+  auto run_iteration = [&] {  // one whole iteration on the batch set last; wall ms of its submission
+    recorder.begin();
+    store.record_zero_gradients(recorder);
+    iteration.record(recorder, store.parameters("pose_offsets"), occupancy, store.gradients("pose_offsets"));
+    store.record_adam_step(recorder);
+    auto start = std::chrono::steady_clock::now();
+    recorder.submit_and_wait();
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  };
 
   struct Row {
     const char* name;
@@ -46,42 +55,49 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions) {
     bool mapping;
   };
   std::string rows;
+  // Each repetition samples one batch and runs it twice: with overlapping patches sharing rays
+  // (as the tracker and mapper run) and with the same patches duplicated (every patch-major
+  // position its own ray), so both timings see the same patches.
   for (Row row : {Row{"tracking_gpl0", 2048, 0, false}, Row{"tracking_gpl2_level2", 2048, 2, false},
-                  Row{"mapping", 4096, 0, true}}) {
+                  Row{"mapping", 4096, 0, true}, Row{"mapping_level2", 4096, 2, true}}) {
     for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"}) store.set_frozen(g, !row.mapping);
     uint32_t side = loss::receptive_field_side(row.level);
-    std::vector<double> device_ms, host_ms, samples_per_ray;
+    std::vector<double> device_ms, host_ms, samples_per_ray, duplicated_ms, shared_fraction, unique_rays;
     for (uint32_t r = 0; r < repetitions + 1; ++r) {  // the first run warms up (pipeline compile)
       auto host_start = std::chrono::steady_clock::now();
       auto batch = loss::sample_patches({&pyramid}, row.level, {row.rays / (side * side)}, rng);
       renderer.set_batch(batch, frame.intrinsics);
-      recorder.begin();
-      store.record_zero_gradients(recorder);
-      iteration.record(recorder, store.parameters("pose_offsets"), occupancy, store.gradients("pose_offsets"));
-      store.record_adam_step(recorder);
       auto start = std::chrono::steady_clock::now();
-      recorder.submit_and_wait();
-      auto end = std::chrono::steady_clock::now();
-      if (r == 0) continue;
-      device_ms.push_back(std::chrono::duration<double, std::milli>(end - start).count());
-      host_ms.push_back(std::chrono::duration<double, std::milli>(start - host_start).count());
-      uint32_t total = renderer.sample_count().buffer->download<uint32_t>(0, 1)[0];
-      samples_per_ray.push_back(double(total) / batch.ray_count());
+      const double ms = run_iteration();
+      if (r != 0) {
+        device_ms.push_back(ms);
+        host_ms.push_back(std::chrono::duration<double, std::milli>(start - host_start).count());
+        uint32_t total = renderer.sample_count().buffer->download<uint32_t>(0, 1)[0];
+        samples_per_ray.push_back(double(total) / batch.ray_count());
+        shared_fraction.push_back(batch.shared_fraction());
+        unique_rays.push_back(batch.ray_count());
+      }
+      renderer.set_batch(loss::expand_shared_rays(batch), frame.intrinsics);
+      const double duplicated = run_iteration();
+      if (r != 0) duplicated_ms.push_back(duplicated);
     }
-    char text[512];
+    char text[768];
     std::snprintf(text, sizeof(text),
                   "%s    {\"iteration\": \"%s\", \"rays\": %u, \"pyramid_level\": %u, \"network_frozen\": %s, "
-                  "\"ms\": %.2f, \"host_batch_ms\": %.2f, \"samples_per_ray\": %.1f}",
+                  "\"ms\": %.2f, \"host_batch_ms\": %.2f, \"samples_per_ray\": %.1f, \"shared_fraction\": %.4f, "
+                  "\"unique_rays\": %.0f, \"ms_without_sharing\": %.2f}",
                   rows.empty() ? "" : ",\n", row.name, (row.rays / (side * side)) * side * side, row.level,
-                  row.mapping ? "false" : "true", median(device_ms), median(host_ms), median(samples_per_ray));
+                  row.mapping ? "false" : "true", median(device_ms), median(host_ms), median(samples_per_ray),
+                  median(shared_fraction), median(unique_rays), median(duplicated_ms));
     rows += text;
   }
-  char head[768];
+  char head[1024];
   std::snprintf(head, sizeof(head),
                 "{\n  \"target\": \"render\",\n  \"device\": \"%s\",\n  \"driver\": \"%s %s\",\n"
                 "  \"config\": {\"image\": \"synthetic room 320x240, frame 0\", \"max_samples_per_ray\": %u, "
                 "\"depth_band_m\": %.2f, \"fine_step\": %.6f, \"fine_band_m\": %.2f, \"coarse_skip\": %s, \"grid_resolution\": %u, \"finest_resolution\": %u, \"repetitions\": %u, "
-                "\"timing\": \"median wall time of submit_and_wait; host_batch_ms is patch sampling and upload\"},\n"
+                "\"timing\": \"median wall time of submit_and_wait; host_batch_ms is patch sampling and upload; "
+                "shared_fraction is 1 - unique rays / patch rays; ms_without_sharing runs the same patches duplicated\"},\n"
                 "  \"peak_device_memory_mib\": %.1f,\n  \"results\": [\n",
                 context.caps().device_name.c_str(), context.caps().driver_name.c_str(), context.caps().driver_info.c_str(),
                 render_options.max_samples_per_ray, render_options.depth_band, render_options.fine_step,

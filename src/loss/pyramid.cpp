@@ -4,6 +4,8 @@
 #include <bit>
 #include <cstring>
 #include <stdexcept>
+#include <string>
+#include <unordered_map>
 
 namespace slaim::loss {
 namespace {
@@ -89,11 +91,15 @@ std::vector<ImageLevel> build_pyramid(const Frame& frame, uint32_t max_level) {
 }
 
 PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyramids, uint32_t level,
-                          const std::vector<uint32_t>& patches_per_slot, std::mt19937& rng) {
+                          const std::vector<uint32_t>& patches_per_slot, std::mt19937& rng, RaySharing sharing) {
+  if (patches_per_slot.size() != pyramids.size())
+    throw std::invalid_argument("sample_patches needs one patch count per pyramid, got " +
+                                std::to_string(patches_per_slot.size()) + " for " + std::to_string(pyramids.size()));
   PatchBatch batch;
   batch.level = level;
   batch.side = receptive_field_side(level);
   const int half = static_cast<int>(batch.side / 2), stride = 1 << level;
+  std::unordered_map<uint64_t, uint32_t> ray_of_pixel;  // (v, u) of the current slot -> ray
   for (size_t slot = 0; slot < pyramids.size(); ++slot) {
     const auto& pyramid = *pyramids[slot];
     if (pyramid.size() <= level) throw std::invalid_argument("pyramid has too few levels");
@@ -110,6 +116,7 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
     uint32_t slot_bits = static_cast<uint32_t>(slot);
     float slot_float;
     std::memcpy(&slot_float, &slot_bits, 4);
+    ray_of_pixel.clear();
     for (uint32_t n = 0; n < patches_per_slot[slot]; ++n) {
       int x = px(rng), y = py(rng);
       size_t t = size_t(y) * target.width + x;
@@ -121,13 +128,73 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
           int u = stride * x + j, v = stride * y + i;
           float d = base.depth[size_t(v) * base.width + u];
           if (d > 0) ++batch.valid_depth_rays;
-          batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});
+          uint64_t pixel = (uint64_t(uint32_t(v)) << 32) | uint32_t(u);
+          auto [at, inserted] = ray_of_pixel.try_emplace(pixel, batch.ray_count());
+          if (inserted) {
+            batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});
+            batch.ray_multiplicity.push_back(0);
+          }
+          ++batch.ray_multiplicity[at->second];
+          batch.patch_rays.push_back(at->second);
         }
       }
     }
     batch.slot_ranges.push_back({begin, batch.ray_count()});
   }
-  return batch;
+  return sharing == RaySharing::Shared ? batch : expand_shared_rays(batch);
+}
+
+std::vector<uint32_t> ray_multiplicities(const PatchBatch& batch) {
+  const uint32_t rays = batch.ray_count();
+  if (!batch.patch_rays.empty() && batch.patch_rays.size() != size_t(batch.patch_count()) * batch.side * batch.side)
+    throw std::invalid_argument("patch batch has " + std::to_string(batch.patch_rays.size()) +
+                                " patch ray entries, expected patches x side^2 = " +
+                                std::to_string(size_t(batch.patch_count()) * batch.side * batch.side));
+  std::vector<uint32_t> counts(rays, 0u);
+  for (uint32_t position = 0; position < batch.patch_ray_count(); ++position) {
+    const uint32_t ray = batch.ray_of(position);
+    if (ray >= rays)
+      throw std::invalid_argument("patch position " + std::to_string(position) + " names ray " + std::to_string(ray) +
+                                  " of a batch of " + std::to_string(rays));
+    ++counts[ray];
+  }
+  for (uint32_t ray = 0; ray < rays; ++ray)
+    if (counts[ray] == 0) throw std::invalid_argument("ray " + std::to_string(ray) + " of the patch batch is used by no patch");
+  if (!batch.ray_multiplicity.empty() && batch.ray_multiplicity != counts)
+    throw std::invalid_argument("patch batch ray_multiplicity disagrees with its patch_rays");
+  return counts;
+}
+
+PatchBatch expand_shared_rays(const PatchBatch& batch) {
+  PatchBatch out;
+  out.level = batch.level;
+  out.side = batch.side;
+  out.targets = batch.targets;
+  out.valid_depth_patches = batch.valid_depth_patches;
+  out.valid_depth_rays = batch.valid_depth_rays;
+  const uint32_t positions = batch.patch_ray_count();
+  out.requests.reserve(size_t(positions) * 4);
+  // Positions are patch-major and each patch lies in one slot, so a slot's positions are
+  // contiguous; the slot of a position is that of its ray.
+  size_t slot = 0;
+  uint32_t begin = 0;
+  for (uint32_t position = 0; position < positions; ++position) {
+    const uint32_t ray = batch.ray_of(position);
+    while (slot < batch.slot_ranges.size() && ray >= batch.slot_ranges[slot][1]) {
+      out.slot_ranges.push_back({begin, position});
+      begin = position;
+      ++slot;
+    }
+    if (slot == batch.slot_ranges.size() || ray < batch.slot_ranges[slot][0])
+      throw std::invalid_argument("patch batch positions are not grouped by slot");
+    out.requests.insert(out.requests.end(), batch.requests.begin() + 4 * size_t(ray),
+                        batch.requests.begin() + 4 * size_t(ray) + 4);
+  }
+  for (; slot < batch.slot_ranges.size(); ++slot) {
+    out.slot_ranges.push_back({begin, positions});
+    begin = positions;
+  }
+  return out;
 }
 
 }  // namespace slaim::loss

@@ -58,27 +58,34 @@ Result evaluate(const std::vector<Ray>& rays, const loss::PatchBatch& batch, con
     result.ray_colour.push_back(composited.back().colour);
     result.ray_depth.push_back(composited.back().depth);
   }
+  if (n != batch.ray_count())
+    throw std::invalid_argument("reference::evaluate got " + std::to_string(n) + " rays for a batch of " +
+                                std::to_string(batch.ray_count()));
+  // Patch-major positions read their (possibly shared) ray; gradients of all positions of a
+  // ray add up on it.
+  const std::vector<uint32_t> multiplicity = loss::ray_multiplicities(batch);
   auto kernel = loss::composed_kernel(batch.level);
   std::vector<Eigen::Vector3d> grad_colour(n, Eigen::Vector3d::Zero());
   std::vector<double> grad_depth(n, 0.0);
   double rgb_scale = 1.0 / batch.patch_count();
   double depth_scale = batch.valid_depth_patches ? options.lambda_depth / batch.valid_depth_patches : 0.0;
   for (uint32_t p = 0; p < batch.patch_count(); ++p) {
+    auto ray_at = [&](size_t k) { return batch.ray_of(uint32_t(p * per_patch + k)); };
     Eigen::Vector3d colour = Eigen::Vector3d::Zero();
-    for (size_t k = 0; k < per_patch; ++k) colour += kernel[k / batch.side] * kernel[k % batch.side] * composited[p * per_patch + k].colour;
+    for (size_t k = 0; k < per_patch; ++k) colour += kernel[k / batch.side] * kernel[k % batch.side] * composited[ray_at(k)].colour;
     Eigen::Vector3d target(batch.targets[4 * p], batch.targets[4 * p + 1], batch.targets[4 * p + 2]);
     Eigen::Vector3d diff = colour - target;
     result.loss.rgb += diff.squaredNorm() * rgb_scale;
     for (size_t k = 0; k < per_patch; ++k)
-      grad_colour[p * per_patch + k] = 2 * rgb_scale * kernel[k / batch.side] * kernel[k % batch.side] * diff;
+      grad_colour[ray_at(k)] += 2 * rgb_scale * kernel[k / batch.side] * kernel[k % batch.side] * diff;
 
     // Median chain: level-0 cells of the patch, reduced level by level.
     std::vector<double> values(per_patch);
     std::vector<int> sources(per_patch), valid(per_patch);
     for (size_t k = 0; k < per_patch; ++k) {
-      values[k] = composited[p * per_patch + k].depth;
-      sources[k] = int(p * per_patch + k);
-      valid[k] = batch.requests[4 * (p * per_patch + k) + 3] > 0;
+      values[k] = composited[ray_at(k)].depth;
+      sources[k] = int(ray_at(k));
+      valid[k] = batch.requests[4 * ray_at(k) + 3] > 0;
     }
     uint32_t side = batch.side;
     for (uint32_t l = 0; l < batch.level; ++l) {
@@ -120,6 +127,7 @@ Result evaluate(const std::vector<Ray>& rays, const loss::PatchBatch& batch, con
   for (size_t r = 0; r < n; ++r) {
     const Ray& ray = rays[r];
     const Composited& c = composited[r];
+    const double ray_kl_scale = kl_scale * multiplicity[r];
     size_t m = ray.z.size();
     std::vector<double> g(m, 0.0);
     double target_sum = 0;
@@ -131,8 +139,9 @@ Result evaluate(const std::vector<Ray>& rays, const loss::PatchBatch& batch, con
       g[k] = grad_colour[r].dot(ray.rgb[k]) + grad_depth[r] * ray.z[k];
       if (use_kl) {
         double t = target_weight(options, sech2, ray.z[k], ray.measured_depth) / target_sum;
-        result.loss.kl -= kl_scale * t * std::log(c.weights[k] + options.log_epsilon);
-        g[k] -= kl_scale * t / (c.weights[k] + options.log_epsilon);
+        // A ray shared by m positions carries the KL of all m.
+        result.loss.kl -= ray_kl_scale * t * std::log(c.weights[k] + options.log_epsilon);
+        g[k] -= ray_kl_scale * t / (c.weights[k] + options.log_epsilon);
       }
     }
     result.grad_density[r].assign(m, 0.0);

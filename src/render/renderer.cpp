@@ -63,6 +63,14 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const Los
   ray_pose_grad_ = make(max_rays * 32ull, "ray pose gradients");
   loss_sums_ = make(3 * gpu::kBindingAlignment, "loss sums");
   reduce_scratch_ = make(gpu::Primitives::reduce_scratch_bytes(max_rays), "loss reduce scratch");
+  patch_rays_ = make(max_rays * 4ull, "patch rays");
+  inverse_offsets_ = make((max_rays + 1) * 4ull, "shared ray position offsets");
+  inverse_positions_ = make(max_rays * 4ull, "shared ray positions");
+  multiplicity_ = make(max_rays * 4ull, "ray multiplicity");
+  patch_colour_ = make(max_rays * 16ull, "patch-major colour");
+  patch_cells_ = make(max_rays * 16ull, "patch-major depth cells");
+  patch_grad_colour_ = make(max_rays * 16ull, "patch-major grad colour");
+  patch_grad_depth_ = make(max_rays * 4ull, "patch-major grad depth");
 }
 
 
@@ -78,10 +86,11 @@ void Renderer::set_base_pose(uint32_t slot, const Eigen::Isometry3d& camera_to_w
 
 void Renderer::set_batch(const loss::PatchBatch& batch, const Intrinsics& intrinsics) {
   if (batch.ray_count() == 0) throw std::invalid_argument("empty ray batch");
-  if (batch.ray_count() > max_rays_)
-    throw std::invalid_argument("batch of " + std::to_string(batch.ray_count()) + " rays exceeds the renderer's " +
-                                std::to_string(max_rays_));
+  if (batch.patch_ray_count() > max_rays_)
+    throw std::invalid_argument("batch of " + std::to_string(batch.patch_ray_count()) +
+                                " patch rays exceeds the renderer's " + std::to_string(max_rays_));
   if (batch.slot_ranges.size() > max_slots_) throw std::invalid_argument("batch uses more frame slots than allocated");
+  const std::vector<uint32_t> multiplicity = loss::ray_multiplicities(batch);
   intrinsics_ = intrinsics;
   ray_count_ = batch.ray_count();
   patch_count_ = batch.patch_count();
@@ -101,6 +110,23 @@ void Renderer::set_batch(const loss::PatchBatch& batch, const Intrinsics& intrin
   std::vector<uint32_t> ranges;
   for (const auto& r : batch.slot_ranges) ranges.insert(ranges.end(), {r[0], r[1]});
   slot_ranges_.upload(ranges);
+
+  patch_ray_count_ = batch.patch_ray_count();
+  shares_rays_ = patch_ray_count_ != ray_count_;
+  bool identity = !shares_rays_;
+  for (uint32_t position = 0; identity && position < patch_ray_count_; ++position) identity = batch.ray_of(position) == position;
+  // A permutation without sharing still needs the gathers; only the identity skips them.
+  shares_rays_ = !identity;
+  multiplicity_.upload(multiplicity);
+  if (shares_rays_) {
+    std::vector<uint32_t> offsets(ray_count_ + 1, 0u), positions(patch_ray_count_);
+    for (uint32_t ray = 0; ray < ray_count_; ++ray) offsets[ray + 1] = offsets[ray] + multiplicity[ray];
+    std::vector<uint32_t> next(offsets.begin(), offsets.end() - 1);
+    for (uint32_t position = 0; position < patch_ray_count_; ++position) positions[next[batch.ray_of(position)]++] = position;
+    patch_rays_.upload(batch.patch_rays);
+    inverse_offsets_.upload(offsets);
+    inverse_positions_.upload(positions);
+  }
 }
 
 void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
@@ -148,9 +174,21 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
                           {offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_, sample_dt_},
                           composite, ray_count_);
 
+  // The pyramid and the patch losses work on patch-major positions.
+  const gpu::Buffer& patch_colour = shares_rays_ ? patch_colour_ : ray_colour_;
+  const gpu::Buffer& patch_cells = shares_rays_ ? patch_cells_ : depth_cells_;
+  const gpu::Buffer& patch_grad_colour = shares_rays_ ? patch_grad_colour_ : grad_colour_;
+  const gpu::Buffer& patch_grad_depth = shares_rays_ ? patch_grad_depth_ : grad_depth_;
+  if (shares_rays_) {
+    const auto& gather = context_.kernel({"share_gather_forward", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+                                          sizeof(shaders::ShareGatherPush), kGroup});
+    recorder.dispatch_items(gather, {patch_rays_, ray_colour_, depth_cells_, patch_colour_, patch_cells_},
+                            shaders::ShareGatherPush{patch_ray_count_}, patch_ray_count_);
+  }
+
   // Depth pyramid: level-0 cells -> ... -> one cell per patch.
   const auto& depth_reduce = context_.kernel({"depth_reduce", {B::Storage, B::Storage}, sizeof(shaders::DepthReducePush), kGroup});
-  const gpu::Buffer* input = &depth_cells_;
+  const gpu::Buffer* input = &patch_cells;
   const gpu::Buffer* outputs[2] = {&reduce_a_, &reduce_b_};
   uint32_t side = side_;
   for (uint32_t l = 0; l < level_; ++l) {
@@ -171,14 +209,22 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
                                             {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
                                             sizeof(patch), kGroup});
   recorder.dispatch_items(patch_loss,
-                          {targets_, reduce_weights_, ray_colour_, reduced_depth_final_, rgb_losses, depth_losses, reduced_colour_},
+                          {targets_, reduce_weights_, patch_colour, reduced_depth_final_, rgb_losses, depth_losses, reduced_colour_},
                           patch, patch_count_);
   const auto& patch_backward = context_.kernel({"patch_backward",
                                                 {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
                                                 sizeof(patch), kGroup});
   recorder.dispatch_items(patch_backward,
-                          {targets_, reduce_weights_, reduced_colour_, reduced_depth_final_, grad_colour_, grad_depth_},
-                          patch, ray_count_);
+                          {targets_, reduce_weights_, reduced_colour_, reduced_depth_final_, patch_grad_colour, patch_grad_depth},
+                          patch, patch_ray_count_);
+  if (shares_rays_) {
+    const auto& gather = context_.kernel({"share_gather_backward",
+                                          {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+                                          sizeof(shaders::ShareGatherPush), kGroup});
+    recorder.dispatch_items(gather,
+                            {inverse_offsets_, inverse_positions_, patch_grad_colour_, patch_grad_depth_, grad_colour_, grad_depth_},
+                            shaders::ShareGatherPush{ray_count_}, ray_count_);
+  }
 
   uint32_t target = loss_.target == loss::TerminationTarget::Sech2 ? 1u
                     : loss_.target == loss::TerminationTarget::Gaussian ? 2u
@@ -196,11 +242,11 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
   const auto& composite_backward = context_.kernel({"composite_backward",
                                                     {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
                                                      B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-                                                     B::Storage},
+                                                     B::Storage, B::Storage},
                                                     sizeof(backward), kGroup});
   recorder.dispatch_items(composite_backward,
                           {offsets_, density_, rgb_, samples_, weights_, requests_, grad_colour_, grad_depth_,
-                           grad_density_, grad_rgb_, kl_loss_, sample_dt_},
+                           grad_density_, grad_rgb_, kl_loss_, sample_dt_, multiplicity_},
                           backward, ray_count_);
 
   const VkDeviceSize a = gpu::kBindingAlignment;

@@ -1,7 +1,9 @@
 #include <gtest/gtest.h>
 
 #include <opencv2/imgproc.hpp>
+#include <bit>
 #include <random>
+#include <set>
 
 #include "slaim/loss/pyramid.hpp"
 
@@ -92,9 +94,8 @@ TEST(Pyramid, SampledPatchesLieInsideAndCarryTheirTargets) {
   PatchBatch batch = sample_patches({&pyramid, &pyramid}, 2, {3, 4}, rng);
   EXPECT_EQ(batch.side, 13u);
   EXPECT_EQ(batch.patch_count(), 7u);
-  EXPECT_EQ(batch.ray_count(), 7u * 169u);
-  EXPECT_EQ(batch.slot_ranges[0][1], 3u * 169u);
-  EXPECT_EQ(batch.slot_ranges[1][1], 7u * 169u);
+  EXPECT_EQ(batch.patch_ray_count(), 7u * 169u);
+  EXPECT_LE(batch.ray_count(), batch.patch_ray_count());
   for (uint32_t r = 0; r < batch.ray_count(); ++r) {
     float u = batch.requests[4 * r], v = batch.requests[4 * r + 1];
     EXPECT_GE(u, 0);
@@ -105,10 +106,106 @@ TEST(Pyramid, SampledPatchesLieInsideAndCarryTheirTargets) {
   }
   // The centre ray of each patch sits at 4x the level-2 pixel whose target the patch holds.
   for (uint32_t p = 0; p < batch.patch_count(); ++p) {
-    uint32_t centre = p * 169 + 84;
+    uint32_t centre = batch.ray_of(p * 169 + 84);
     int x = int(batch.requests[4 * centre]) / 4, y = int(batch.requests[4 * centre + 1]) / 4;
     EXPECT_EQ(batch.targets[4 * p], pyramid[2].rgb[(y * pyramid[2].width + x) * 3]);
   }
+}
+
+uint32_t slot_of(const PatchBatch& batch, uint32_t ray) { return std::bit_cast<uint32_t>(batch.requests[4 * ray + 2]); }
+
+// Many patches on a small image overlap: each distinct (slot, u, v) is one ray, and every
+// patch-major position maps to the ray of its own pixel.
+TEST(Pyramid, OverlappingPatchesShareTheirRaysWithinASlot) {
+  Frame frame = random_frame(40, 32, 4);
+  auto pyramid = build_pyramid(frame, 1);
+  for (uint32_t level : {0u, 1u}) {
+    std::mt19937 rng(6);
+    const std::vector<uint32_t> per_slot{level == 0 ? 900u : 60u, 0u, level == 0 ? 500u : 40u};
+    PatchBatch batch = sample_patches({&pyramid, &pyramid, &pyramid}, level, per_slot, rng);
+    const uint32_t side = batch.side, per_patch = side * side;
+    const int half = int(side / 2);
+    ASSERT_EQ(batch.patch_ray_count(), (per_slot[0] + per_slot[2]) * per_patch);
+    ASSERT_EQ(batch.patch_rays.size(), batch.patch_ray_count());
+    EXPECT_GT(batch.shared_fraction(), 0.15) << "level " << level;
+    ASSERT_EQ(batch.slot_ranges.size(), 3u);
+
+    // Slot ranges partition the rays in order; the rays of a range carry its slot and are distinct.
+    EXPECT_EQ(batch.slot_ranges[0][0], 0u);
+    EXPECT_EQ(batch.slot_ranges[2][1], batch.ray_count());
+    for (uint32_t s = 0; s < 3; ++s) {
+      if (s > 0) EXPECT_EQ(batch.slot_ranges[s][0], batch.slot_ranges[s - 1][1]);
+      std::set<std::pair<float, float>> pixels;
+      for (uint32_t r = batch.slot_ranges[s][0]; r < batch.slot_ranges[s][1]; ++r) {
+        EXPECT_EQ(slot_of(batch, r), s);
+        EXPECT_TRUE(pixels.insert({batch.requests[4 * r], batch.requests[4 * r + 1]}).second) << "ray " << r;
+        EXPECT_EQ(batch.requests[4 * r + 3], frame.depth[size_t(batch.requests[4 * r + 1]) * 40 + size_t(batch.requests[4 * r])]);
+      }
+    }
+    EXPECT_EQ(batch.slot_ranges[1][0], batch.slot_ranges[1][1]);  // slot 1 drew no patch
+    // Every position of a patch names the ray of its pixel around the patch centre, in the
+    // patch's slot; the centre is the target's level-l pixel.
+    std::vector<uint32_t> counted(batch.ray_count(), 0u);
+    uint32_t valid_positions = 0;
+    for (uint32_t p = 0; p < batch.patch_count(); ++p) {
+      const uint32_t slot = p < per_slot[0] ? 0u : 2u;
+      const uint32_t centre = batch.ray_of(p * per_patch + per_patch / 2);
+      const float cu = batch.requests[4 * centre], cv = batch.requests[4 * centre + 1];
+      ASSERT_EQ(int(cu) % (1 << level), 0);
+      ASSERT_EQ(int(cv) % (1 << level), 0);
+      const size_t t = size_t(cv) / (1 << level) * pyramid[level].width + size_t(cu) / (1 << level);
+      EXPECT_EQ(batch.targets[4 * p + 1], pyramid[level].rgb[3 * t + 1]);
+      for (uint32_t k = 0; k < per_patch; ++k) {
+        const uint32_t ray = batch.ray_of(p * per_patch + k);
+        ASSERT_LT(ray, batch.ray_count());
+        EXPECT_EQ(slot_of(batch, ray), slot);
+        EXPECT_EQ(batch.requests[4 * ray], cu + float(int(k % side) - half));
+        EXPECT_EQ(batch.requests[4 * ray + 1], cv + float(int(k / side) - half));
+        ++counted[ray];
+        valid_positions += batch.requests[4 * ray + 3] > 0;
+      }
+    }
+    EXPECT_EQ(batch.ray_multiplicity, counted);
+    EXPECT_EQ(ray_multiplicities(batch), counted);
+    EXPECT_EQ(batch.valid_depth_rays, valid_positions);
+
+    // Without sharing: the same patches, one ray per position, in patch-major order.
+    std::mt19937 again(6);
+    PatchBatch duplicated = sample_patches({&pyramid, &pyramid, &pyramid}, level, per_slot, again, RaySharing::Duplicated);
+    EXPECT_TRUE(duplicated.patch_rays.empty());
+    EXPECT_EQ(duplicated.ray_count(), batch.patch_ray_count());
+    EXPECT_EQ(duplicated.targets, batch.targets);
+    EXPECT_EQ(duplicated.valid_depth_rays, batch.valid_depth_rays);
+    EXPECT_EQ(duplicated.valid_depth_patches, batch.valid_depth_patches);
+    for (uint32_t position = 0; position < batch.patch_ray_count(); ++position)
+      for (int c = 0; c < 4; ++c)
+        ASSERT_EQ(std::bit_cast<uint32_t>(duplicated.requests[4 * position + c]),
+                  std::bit_cast<uint32_t>(batch.requests[4 * batch.ray_of(position) + c]));
+    const std::array<uint32_t, 2> expected_ranges[3] = {
+        {0u, per_slot[0] * per_patch}, {per_slot[0] * per_patch, per_slot[0] * per_patch},
+        {per_slot[0] * per_patch, (per_slot[0] + per_slot[2]) * per_patch}};
+    for (uint32_t s = 0; s < 3; ++s) EXPECT_EQ(duplicated.slot_ranges[s], expected_ranges[s]);
+    EXPECT_EQ(ray_multiplicities(duplicated), std::vector<uint32_t>(duplicated.ray_count(), 1u));
+  }
+}
+
+TEST(Pyramid, InconsistentSharingIsRejected) {
+  Frame frame = random_frame(40, 32, 4);
+  auto pyramid = build_pyramid(frame, 1);
+  std::mt19937 rng(7);
+  PatchBatch batch = sample_patches({&pyramid}, 1, {30}, rng);
+  PatchBatch wrong_count = batch;
+  ++wrong_count.ray_multiplicity[0];
+  EXPECT_THROW(ray_multiplicities(wrong_count), std::invalid_argument);
+  PatchBatch out_of_range = batch;
+  out_of_range.patch_rays[3] = batch.ray_count();
+  out_of_range.ray_multiplicity.clear();
+  EXPECT_THROW(ray_multiplicities(out_of_range), std::invalid_argument);
+  PatchBatch short_map = batch;
+  short_map.patch_rays.pop_back();
+  short_map.ray_multiplicity.clear();
+  EXPECT_THROW(ray_multiplicities(short_map), std::invalid_argument);
+  EXPECT_THROW(sample_patches({&pyramid}, 1, {3, 4}, rng), std::invalid_argument);
 }
 
 }  // namespace

@@ -291,6 +291,8 @@ TEST_P(LossChain, GpuMatchesTheDoubleReference) {
   LossOptions options;
   options.target = target;
   Harness h(ctx(), level, level == 0 ? 200 : level == 1 ? 24 : 4, options, fine_steps ? fine_render() : small_render());
+  // On this small image the patches of levels 1 and 2 overlap: the reference sees the shared layout.
+  if (level > 0) ASSERT_TRUE(h.renderer.shares_rays());
   h.run_phase1(ctx());
   std::mt19937 rng(4);
   auto rays = random_field(h, rng);

@@ -2,6 +2,7 @@
 // The Gaussian pyramid of SLAIM's coarse-to-fine loss (SPEC section 4): reduce = 5-tap
 // [1,4,6,4,1]/16 separable blur then every second pixel; depth by the median of the valid
 // values of each 5x5 window. A loss pixel at level l covers a (2^(l+2)-3)^2 patch at level 0.
+#include <array>
 #include <cstdint>
 #include <random>
 #include <vector>
@@ -30,21 +31,49 @@ ImageLevel reduce_level(const ImageLevel& level);
 float median_of_valid(std::vector<float> values, int* chosen_index = nullptr);
 
 // A batch of loss pixels at one pyramid level: each one's level-0 receptive field as rays.
+// Overlapping patches of the same frame slot share their common rays (SPEC section 4): the
+// rays are the distinct (slot, u, v) of the batch, and patch_rays maps each patch-major
+// position (patch * side^2 + row * side + column) to its ray.
 struct PatchBatch {
   uint32_t level = 0;
   uint32_t side = 1;
   std::vector<float> requests;  // per ray: u, v (level-0 pixel, centres at integers as in OpenCV intrinsics), slot bits, depth
   std::vector<float> targets;   // per patch: r, g, b, depth at level l
   std::vector<std::array<uint32_t, 2>> slot_ranges;  // rays [begin, end) of each slot
+  // Per patch-major position, its ray; empty means position i is ray i (nothing shared).
+  std::vector<uint32_t> patch_rays;
+  // Per ray, how many patch-major positions use it (sample_patches fills it; empty: count
+  // patch_rays, see ray_multiplicities).
+  std::vector<uint32_t> ray_multiplicity;
   uint32_t valid_depth_patches = 0;
-  uint32_t valid_depth_rays = 0;
+  uint32_t valid_depth_rays = 0;  // patch-major positions with a valid measured depth
   uint32_t ray_count() const { return static_cast<uint32_t>(requests.size() / 4); }
   uint32_t patch_count() const { return static_cast<uint32_t>(targets.size() / 4); }
+  uint32_t patch_ray_count() const { return patch_rays.empty() ? ray_count() : static_cast<uint32_t>(patch_rays.size()); }
+  uint32_t ray_of(uint32_t position) const { return patch_rays.empty() ? position : patch_rays[position]; }
+  // The fraction of patch-major positions whose ray another position already renders.
+  double shared_fraction() const {
+    return patch_ray_count() ? 1.0 - double(ray_count()) / double(patch_ray_count()) : 0.0;
+  }
 };
+
+enum class RaySharing { Shared, Duplicated };
 
 // Draws `patches_per_slot[s]` loss pixels uniformly among the level-l pixels whose receptive
 // field lies inside the image, for each frame slot s, and appends their rays slot by slot.
+// Shared: each distinct (slot, u, v) is one ray, in order of first use. Duplicated: every
+// patch-major position is its own ray (the same patches for the same generator state).
 PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyramids, uint32_t level,
-                          const std::vector<uint32_t>& patches_per_slot, std::mt19937& rng);
+                          const std::vector<uint32_t>& patches_per_slot, std::mt19937& rng,
+                          RaySharing sharing = RaySharing::Shared);
+
+// Per ray, the number of patch-major positions that use it, counted from patch_rays. Throws
+// when a position names no ray of the batch, a ray is unused, or a stored ray_multiplicity
+// disagrees.
+std::vector<uint32_t> ray_multiplicities(const PatchBatch& batch);
+
+// The same batch with one ray per patch-major position (patch_rays and ray_multiplicity
+// empty): the layout without sharing, for comparisons.
+PatchBatch expand_shared_rays(const PatchBatch& batch);
 
 }  // namespace slaim::loss

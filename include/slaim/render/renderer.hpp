@@ -64,6 +64,7 @@ class Renderer {
   uint32_t max_samples() const { return max_rays_ * render_.max_samples_per_ray; }
 
   // Host side, before recording: the batch (level-0 rays of its patches) and the base poses.
+  // max_rays bounds the batch's patch-major positions; shared rays are rendered once.
   void set_batch(const loss::PatchBatch& batch, const Intrinsics& intrinsics);
   void set_base_pose(uint32_t slot, const Eigen::Isometry3d& camera_to_world);
 
@@ -96,7 +97,8 @@ class Renderer {
   gpu::Buffer& rgb_buffer() { return rgb_; }
   gpu::Buffer& position_gradient_buffer() { return position_grad_; }
 
-  // Device buffers of the last iteration, for tests and diagnostics.
+  // Device buffers of the last iteration, for tests and diagnostics. Colour and depth cells
+  // are per ray (the batch's distinct rays).
   const gpu::Buffer& ray_colour_buffer() const { return ray_colour_; }
   const gpu::Buffer& depth_cell_buffer() const { return depth_cells_; }
   const gpu::Buffer& offsets_buffer() const { return offsets_; }
@@ -104,6 +106,9 @@ class Renderer {
   const gpu::Buffer& pose_state_buffer() const { return pose_states_; }
   const gpu::Buffer& weights_buffer() const { return weights_; }
   uint32_t ray_count() const { return ray_count_; }
+  uint32_t patch_ray_count() const { return patch_ray_count_; }
+  // Whether the current batch has rays used by more than one patch-major position.
+  bool shares_rays() const { return shares_rays_; }
 
  private:
   gpu::Context& context_;
@@ -115,13 +120,18 @@ class Renderer {
   uint32_t max_rays_, max_slots_;
   Intrinsics intrinsics_;
   uint32_t ray_count_ = 0, patch_count_ = 0, side_ = 1, level_ = 0, slot_count_ = 0;
-  uint32_t valid_depth_patches_ = 0, valid_depth_rays_ = 0;
+  uint32_t valid_depth_patches_ = 0, valid_depth_rays_ = 0, patch_ray_count_ = 0;
+  bool shares_rays_ = false;
 
   gpu::Buffer base_poses_, pose_states_, requests_, targets_, reduce_weights_, slot_ranges_;
   gpu::Buffer rays_, counts_, offsets_, scan_scratch_, sample_count_;
   gpu::Buffer samples_, sample_dt_, density_, rgb_, weights_, grad_density_, grad_rgb_, position_grad_;
   gpu::Buffer ray_colour_, depth_cells_, reduce_a_, reduce_b_, patch_losses_, reduced_colour_;
   gpu::Buffer grad_colour_, grad_depth_, kl_loss_, ray_pose_grad_, loss_sums_, reduce_scratch_;
+  // Sharing: position -> ray, the inverse index (CSR: per ray its positions, increasing), the
+  // per-ray multiplicity, and the patch-major copies the pyramid and patch losses work on.
+  gpu::Buffer patch_rays_, inverse_offsets_, inverse_positions_, multiplicity_;
+  gpu::Buffer patch_colour_, patch_cells_, patch_grad_colour_, patch_grad_depth_;
   gpu::BufferRange reduced_depth_final_;
 };
 

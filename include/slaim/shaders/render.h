@@ -76,12 +76,24 @@ struct PatchPush {
 };
 SLAIM_CHECK_PUSH(PatchPush)
 
+// share_gather.comp, for batches whose overlapping patches share rays.
+// share_gather_forward, per patch-major position: 0 patch rays (uint per position), 1 per-ray
+// colour, 2 per-ray depth cells, 3 patch-major colour, 4 patch-major depth cells (y = position).
+// share_gather_backward, per ray: 0 inverse offsets (ray_count + 1), 1 positions of each ray in
+// increasing order, 2 patch-major grad colour, 3 patch-major grad depth, 4 per-ray grad colour,
+// 5 per-ray grad depth.
+struct ShareGatherPush {
+  uint count;  // positions (forward) or rays (backward)
+};
+SLAIM_CHECK_PUSH(ShareGatherPush)
+
 // composite_backward.comp: 0 offsets, 1 density, 2 rgb, 3 samples, 4 weights, 5 requests,
 // 6 grad colour, 7 grad depth, 8 grad density, 9 grad rgb (vec4), 10 per-ray KL loss,
-// 11 per-sample step lengths dt.
+// 11 per-sample step lengths dt, 12 per-ray multiplicity (patch-major positions using the ray,
+// as uint), which weights its KL term so that shared rays count as often as they are used.
 struct CompositeBackwardPush {
   uint ray_count;
-  float kl_scale;   // lambda_KL / rays with valid depth
+  float kl_scale;   // lambda_KL / patch-major positions with valid depth
   uint target;      // 0 none, 1 sech2, 2 gaussian
   float sharpness;  // S
   float sigma;      // sigma_d (metres)
