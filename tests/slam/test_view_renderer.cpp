@@ -209,7 +209,8 @@ TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
   const std::vector<float> grid_before = map.store().download("hash_grid");
   const std::vector<float> mlp_before = map.store().download("geometry_mlp");
   const uint32_t rays_before = map.renderer().ray_count();
-  const std::vector<float> training_colour = map.renderer().ray_colour_buffer().download<float>();
+  // As bits: the buffer's unused tail is uninitialised memory, which may hold NaN patterns.
+  const std::vector<uint32_t> training_colour = map.renderer().ray_colour_buffer().download<uint32_t>();
 
   const Intrinsics k = scale_intrinsics(room.scene.intrinsics(), 0.5);  // 20 x 15
   ViewOptions whole_batches;
@@ -230,7 +231,7 @@ TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
   EXPECT_EQ(map.store().download("hash_grid"), grid_before);
   EXPECT_EQ(map.store().download("geometry_mlp"), mlp_before);
   EXPECT_EQ(map.renderer().ray_count(), rays_before);
-  EXPECT_EQ(map.renderer().ray_colour_buffer().download<float>(), training_colour);
+  EXPECT_EQ(map.renderer().ray_colour_buffer().download<uint32_t>(), training_colour);
 }
 
 TEST_F(GpuTest, AMapWithoutObservationsRendersBlackWithoutDepth) {
