@@ -2,7 +2,6 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include <bit>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -13,6 +12,7 @@
 
 #include "slaim/io/slam_options.hpp"
 #include "slaim/slam/system.hpp"
+#include "yaml_file.hpp"
 
 namespace slaim::io {
 
@@ -33,12 +33,6 @@ uint64_t fnv1a(const uint8_t* data, size_t size) {
 template <typename T>
 void append(std::string& bytes, const T& value) {
   bytes.append(reinterpret_cast<const char*>(&value), sizeof(T));
-}
-
-std::string read_whole_file(const fs::path& path, const std::string& what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path.string() + ": missing or unreadable (expected " + what + ")");
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
 // Doubles written with enough digits to read back bit for bit.
@@ -105,14 +99,7 @@ struct MapFile {
 MapFile read_map_file(const fs::path& path) {
   const std::string name = path.string();
   if (!fs::exists(path)) throw std::runtime_error(name + ": missing (expected the checkpoint's map.yaml)");
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(name);
-  } catch (const YAML::BadFile&) {
-    throw std::runtime_error(name + ": cannot open (expected the checkpoint's map.yaml)");
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(name + ": not valid YAML (" + e.msg + ")");
-  }
+  const YAML::Node root = load_yaml_file(path, "the checkpoint's map.yaml");
   if (!root.IsMap())
     throw std::runtime_error(name + ": expected a map of format_version, box_min, box_max, intrinsics, grid_resolution, keyframes");
   auto node = [&](const YAML::Node& parent, const std::string& key, const std::string& full_key) {
@@ -178,7 +165,7 @@ slam::SlamOptions options_of(const Config& config) {
 void restore_occupancy(slam::Map& map, const fs::path& path) {
   render::OccupancyGrid& grid = map.occupancy();
   const std::string name = path.string();
-  const std::string bytes = read_whole_file(path, "the occupancy grid");
+  const std::string bytes = read_file(path, "the checkpoint's occupancy grid");
   const size_t header = sizeof(kOccupancyMagic) + 2 * sizeof(uint32_t) + sizeof(uint64_t);
   if (bytes.size() < header + sizeof(uint64_t) || std::memcmp(bytes.data(), kOccupancyMagic, sizeof(kOccupancyMagic)) != 0)
     throw std::runtime_error(name + ": not a slaim occupancy file (bad magic)");

@@ -152,20 +152,11 @@ class DataCursor {
   uint64_t index_ = 0;
 };
 
-std::string read_whole_file(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open PLY file");
-  std::ostringstream contents;
-  contents << in.rdbuf();
-  if (in.bad()) throw std::runtime_error(path.string() + ": read failed");
-  return contents.str();
-}
-
 }  // namespace
 
 Mesh read_ply(const std::filesystem::path& file) {
   const std::string path = file.string();
-  const std::string data = read_whole_file(file);
+  const std::string data = read_file(file, "PLY file");
 
   // ---- header ----
   size_t offset = 0;

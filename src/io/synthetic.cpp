@@ -17,6 +17,7 @@
 
 #include "slaim/io/png.hpp"
 #include "slaim/io/ply.hpp"
+#include "yaml_file.hpp"
 
 namespace slaim::io {
 namespace {
@@ -673,14 +674,7 @@ void write_camera_file(const std::filesystem::path& path, const CameraFile& came
 
 CameraFile read_camera_file(const std::filesystem::path& path) {
   const std::string name = path.string();
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(name);
-  } catch (const YAML::BadFile&) {
-    throw std::runtime_error(name + ": cannot open camera file");
-  } catch (const YAML::Exception& e) {
-    throw std::runtime_error(name + ": not valid YAML (" + e.msg + ")");
-  }
+  const YAML::Node root = load_yaml_file(path, "camera file");
   if (!root.IsMap()) throw std::runtime_error(name + ": expected a map of fx fy cx cy width height depth_scale");
   static const char* const keys[] = {"fx", "fy", "cx", "cy", "width", "height", "depth_scale"};
   for (const auto& entry : root) {

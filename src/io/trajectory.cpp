@@ -42,6 +42,15 @@ Trajectory read_tum_trajectory(const std::filesystem::path& path) {
   return trajectory;
 }
 
+std::string read_file(const std::filesystem::path& path, const std::string& what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open " + what);
+  std::ostringstream contents;
+  contents << in.rdbuf();
+  if (in.bad()) throw std::runtime_error(path.string() + ": read failed");
+  return contents.str();
+}
+
 void write_file_atomically(const std::filesystem::path& path, const std::string& contents) {
   std::filesystem::path temporary = path;
   temporary += ".tmp";

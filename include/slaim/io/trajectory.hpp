@@ -23,6 +23,10 @@ Trajectory read_tum_trajectory(const std::filesystem::path& path);
 // Written to a temporary file beside `path`, then renamed, so a crash never leaves half a file.
 void write_tum_trajectory(const std::filesystem::path& path, const Trajectory& trajectory);
 
+// The whole file as bytes; throws std::runtime_error "<path>: cannot open <what>" when it
+// cannot be opened and "<path>: read failed" when reading fails.
+std::string read_file(const std::filesystem::path& path, const std::string& what);
+
 // Writes `contents` to `path` atomically (temporary file in the same folder, then rename).
 void write_file_atomically(const std::filesystem::path& path, const std::string& contents);
 
