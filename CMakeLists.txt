@@ -27,9 +27,11 @@ slaim_embed_shaders(slaim_shaders
   INCLUDE_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/lib ${CMAKE_CURRENT_SOURCE_DIR}/include/slaim/shaders)
 
 # ---- core: gpu, field, render, loss, slam (Vulkan headers + Eigen only) ----
+# The core types (include/slaim/*.hpp) have their sources directly in src/.
+file(GLOB SLAIM_CORE_TYPE_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 file(GLOB_RECURSE SLAIM_CORE_SOURCES CONFIGURE_DEPENDS
   src/gpu/*.cpp src/field/*.cpp src/render/*.cpp src/loss/*.cpp src/slam/*.cpp)
-add_library(slaim_core ${SLAIM_CORE_SOURCES} ${SLAIM_EMBEDDED_SHADER_SOURCES})
+add_library(slaim_core ${SLAIM_CORE_TYPE_SOURCES} ${SLAIM_CORE_SOURCES} ${SLAIM_EMBEDDED_SHADER_SOURCES})
 add_library(slaim::core ALIAS slaim_core)
 target_include_directories(slaim_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

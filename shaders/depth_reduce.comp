@@ -4,7 +4,7 @@
 // 2 (invalid depth ignored, as for the ground-truth pyramid). The chosen cell's source ray is
 // carried along so the gradient reaches exactly that ray.
 #include "common.glsl"
-#include "render.h"
+#include "loss.h"
 
 layout(push_constant) uniform Push { DepthReducePush p; };
 layout(std430, binding = 0) readonly buffer Input { vec4 cells_in[]; };

@@ -6,7 +6,7 @@
 // composed 5-tap kernel, depth by the median chain of depth_reduce), compared with the
 // frame's level-l ground truth. Backward sends the gradient through the same weights.
 #include "common.glsl"
-#include "render.h"
+#include "loss.h"
 
 layout(push_constant) uniform Push { PatchPush p; };
 layout(std430, binding = 0) readonly buffer Targets { vec4 targets[]; };

@@ -11,7 +11,8 @@ set(SLAIM_TEST_ICD "${SLAIM_LAVAPIPE_ICD}" CACHE STRING "Vulkan driver manifest 
 set(SLAIM_TEST_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data")
 
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
-add_library(slaim_test_support STATIC support/gpu_test.cpp)
+# The double-precision references the kernels are tested against are test oracles, not library code.
+add_library(slaim_test_support STATIC support/gpu_test.cpp support/field_reference.cpp support/render_reference.cpp)
 target_link_libraries(slaim_test_support PUBLIC slaim_core GTest::gtest ${OpenCV_LIBS})
 target_include_directories(slaim_test_support SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_include_directories(slaim_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -62,3 +63,7 @@ if(SLAIM_TEST_ICD)
   set_tests_properties(cli.commands PROPERTIES
     ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
 endif()
+
+# Headers and sources include only their own layer and the layers below it.
+add_test(NAME layering.includes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.sh ${CMAKE_SOURCE_DIR})
+set_tests_properties(layering.includes PROPERTIES LABELS "layering" TIMEOUT 60)

@@ -23,7 +23,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions) {
   box.minimum = Eigen::Vector3d(-2.2, -1.7, -0.2);
   box.maximum = Eigen::Vector3d(2.2, 1.7, 2.8);
   render::RenderOptions render_options;
-  render::LossOptions loss_options;
+  loss::LossOptions loss_options;
   field::FieldConfig field_config;
   field_config.grid.finest_resolution = static_cast<uint32_t>(box.side() / 0.02);
   const uint32_t max_rays = 4096;

@@ -19,6 +19,7 @@
 #include "slaim/io/checkpoint.hpp"
 #include "slaim/io/config.hpp"
 #include "slaim/io/dataset.hpp"
+#include "slaim/io/file.hpp"
 #include "slaim/io/ply.hpp"
 #include "slaim/io/png.hpp"
 #include "slaim/io/slam_options.hpp"
@@ -59,22 +60,6 @@ struct RunArguments {
   std::string config, data, out = "slaim_out";
   std::vector<std::string> settings;
   uint32_t max_frames = 0;
-};
-
-// The synthetic room as a dataset whose frames are ray traced on demand.
-class SyntheticDataset : public io::Dataset {
- public:
-  explicit SyntheticDataset(const io::SyntheticSceneOptions& options) : scene_(options) {}
-  size_t size() const override { return scene_.options().frames; }
-  Frame frame(size_t i) const override { return scene_.render(static_cast<uint32_t>(i)); }
-  Intrinsics intrinsics() const override { return scene_.intrinsics(); }
-  Distortion distortion() const override { return {}; }
-  std::optional<io::Trajectory> ground_truth() const override { return scene_.trajectory(); }
-  std::string name() const override { return "synthetic"; }
-  const io::SyntheticScene& scene() const { return scene_; }
-
- private:
-  io::SyntheticScene scene_;
 };
 
 std::optional<eval::AteResult> running_ate(const io::Trajectory& estimate, const std::optional<io::Trajectory>& truth) {
@@ -213,13 +198,6 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   dataset_options.read(reader);
   slam::SlamOptions options;
   io::read_slam_options(reader, options);
-  io::SyntheticSceneOptions synthetic;
-  reader.read("synthetic.width", synthetic.width, io::Range{16, 4096});
-  reader.read("synthetic.height", synthetic.height, io::Range{16, 4096});
-  reader.read("synthetic.frames", synthetic.frames, io::Range{1, 100000});
-  reader.read("synthetic.depth_noise", synthetic.depth_noise, io::Range::non_negative());
-  reader.read("synthetic.hole_fraction", synthetic.hole_fraction, io::Range::unit_interval());
-  reader.read("synthetic.seed", synthetic.seed);
   OutputOptions output;
   reader.read("output.mesh_voxel_size", output.mesh_voxel_size, io::Range::positive());
   reader.read("output.checkpoint", output.checkpoint);
@@ -231,17 +209,9 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   fs::create_directories(out);
   config.write_resolved(out / "config.yaml");
 
-  std::unique_ptr<io::Dataset> dataset;
-  const SyntheticDataset* synthetic_dataset = nullptr;
-  if (dataset_options.type == io::DatasetType::synthetic) {
-    if (dataset_options.max_frames > 0) synthetic.frames = std::min(synthetic.frames, dataset_options.max_frames);
-    auto owned = std::make_unique<SyntheticDataset>(synthetic);
-    synthetic_dataset = owned.get();
-    dataset = std::move(owned);
-    io::write_ply(out / "ground_truth_mesh.ply", synthetic_dataset->scene().mesh());
-  } else {
-    dataset = io::open_dataset(dataset_options);
-  }
+  const std::unique_ptr<io::Dataset> dataset = io::open_dataset(dataset_options);
+  if (const std::optional<Mesh> truth_mesh = dataset->ground_truth_mesh())
+    io::write_ply(out / "ground_truth_mesh.ply", *truth_mesh);
   const std::optional<io::Trajectory> truth = dataset->ground_truth();
   if (truth) io::write_tum_trajectory(out / "groundtruth.txt", *truth);
   // The intrinsics of the frames as tracked (after cropping and undistortion), for `slaim eval mesh --camera`.

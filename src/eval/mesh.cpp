@@ -8,18 +8,6 @@
 
 namespace slaim::eval {
 
-void validate_mesh(const Mesh& mesh) {
-  if (!mesh.colors.empty() && mesh.colors.size() != mesh.vertices.size())
-    throw std::invalid_argument("mesh has " + std::to_string(mesh.colors.size()) + " colours for " +
-                                std::to_string(mesh.vertices.size()) + " vertices");
-  const int n = static_cast<int>(mesh.vertices.size());
-  for (size_t f = 0; f < mesh.faces.size(); ++f)
-    for (int k = 0; k < 3; ++k)
-      if (mesh.faces[f][k] < 0 || mesh.faces[f][k] >= n)
-        throw std::invalid_argument("mesh face " + std::to_string(f) + " refers to vertex " +
-                                    std::to_string(mesh.faces[f][k]) + " of " + std::to_string(n));
-}
-
 double surface_area(const Mesh& mesh) {
   double area = 0.0;
   for (const Eigen::Vector3i& f : mesh.faces) {
@@ -38,41 +26,6 @@ double enclosed_volume(const Mesh& mesh) {
     six_volume += a.dot(b.cross(c));
   }
   return six_volume / 6.0;
-}
-
-void append_mesh(Mesh& mesh, const Mesh& part) {
-  const bool keep_colors = (mesh.vertices.empty() || mesh.has_colors()) && part.has_colors();
-  if (!keep_colors) mesh.colors.clear();
-  const int offset = static_cast<int>(mesh.vertices.size());
-  mesh.vertices.insert(mesh.vertices.end(), part.vertices.begin(), part.vertices.end());
-  if (keep_colors) mesh.colors.insert(mesh.colors.end(), part.colors.begin(), part.colors.end());
-  for (const Eigen::Vector3i& f : part.faces) mesh.faces.push_back(f + Eigen::Vector3i::Constant(offset));
-}
-
-Mesh transformed(const Mesh& mesh, const Eigen::Isometry3f& transform) {
-  Mesh out = mesh;
-  for (Eigen::Vector3f& v : out.vertices) v = transform * v;
-  return out;
-}
-
-Mesh remove_unreferenced_vertices(const Mesh& mesh) {
-  std::vector<int> new_index(mesh.vertices.size(), -1);
-  Mesh out;
-  out.faces.reserve(mesh.faces.size());
-  for (const Eigen::Vector3i& f : mesh.faces) {
-    Eigen::Vector3i g;
-    for (int k = 0; k < 3; ++k) {
-      int& index = new_index[f[k]];
-      if (index < 0) {
-        index = static_cast<int>(out.vertices.size());
-        out.vertices.push_back(mesh.vertices[f[k]]);
-        if (mesh.has_colors()) out.colors.push_back(mesh.colors[f[k]]);
-      }
-      g[k] = index;
-    }
-    out.faces.push_back(g);
-  }
-  return out;
 }
 
 std::vector<Eigen::Vector3f> sample_surface(const Mesh& mesh, size_t count, uint64_t seed) {

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "slaim/io/file.hpp"
 #include "slaim/io/slam_options.hpp"
 #include "slaim/slam/system.hpp"
 #include "yaml_file.hpp"

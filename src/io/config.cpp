@@ -10,7 +10,7 @@
 #include <iomanip>
 #include <sstream>
 
-#include "slaim/io/trajectory.hpp"
+#include "slaim/io/file.hpp"
 
 namespace slaim::io {
 

@@ -1,8 +1,6 @@
 #include "slaim/io/dataset.hpp"
 
 #include <algorithm>
-#include <map>
-#include <mutex>
 #include <stdexcept>
 
 #include "dataset_sequence.hpp"
@@ -21,15 +19,21 @@ const std::vector<std::pair<std::string, DatasetType>>& type_names() {
   return names;
 }
 
-struct FactoryRegistry {
-  std::mutex mutex;
-  std::map<DatasetType, DatasetFactory> factories;
-};
+// The synthetic room as a dataset whose frames are ray traced on demand.
+class SyntheticDataset : public Dataset {
+ public:
+  explicit SyntheticDataset(const SyntheticSceneOptions& options) : scene_(options) {}
+  size_t size() const override { return scene_.options().frames; }
+  Frame frame(size_t i) const override { return scene_.render(static_cast<uint32_t>(i)); }
+  Intrinsics intrinsics() const override { return scene_.intrinsics(); }
+  Distortion distortion() const override { return {}; }
+  std::optional<Trajectory> ground_truth() const override { return scene_.trajectory(); }
+  std::string name() const override { return "synthetic"; }
+  std::optional<Mesh> ground_truth_mesh() const override { return scene_.mesh(); }
 
-FactoryRegistry& registry() {
-  static FactoryRegistry instance;
-  return instance;
-}
+ private:
+  SyntheticScene scene_;
+};
 
 }  // namespace
 
@@ -52,21 +56,20 @@ void DatasetOptions::read(ConfigReader& reader, const std::string& prefix) {
   reader.read(p + "association_tolerance", association_tolerance, Range{0.0, 1.0, true});
   reader.read_enum(p + "camera", camera, std::vector<std::pair<std::string, std::string>>{
                                              {"fr1", "fr1"}, {"fr2", "fr2"}, {"fr3", "fr3"}});
-}
-
-void register_dataset_factory(DatasetType type, DatasetFactory factory) {
-  std::lock_guard lock(registry().mutex);
-  registry().factories[type] = std::move(factory);
+  reader.read("synthetic.width", synthetic.width, Range{16, 4096});
+  reader.read("synthetic.height", synthetic.height, Range{16, 4096});
+  reader.read("synthetic.frames", synthetic.frames, Range{1, 100000});
+  reader.read("synthetic.depth_noise", synthetic.depth_noise, Range::non_negative());
+  reader.read("synthetic.hole_fraction", synthetic.hole_fraction, Range::unit_interval());
+  reader.read("synthetic.seed", synthetic.seed);
 }
 
 std::unique_ptr<Dataset> open_dataset(const DatasetOptions& options) {
-  {
-    std::lock_guard lock(registry().mutex);
-    auto it = registry().factories.find(options.type);
-    if (it != registry().factories.end()) return it->second(options);
+  if (options.type == DatasetType::synthetic) {
+    SyntheticSceneOptions scene = options.synthetic;
+    if (options.max_frames > 0) scene.frames = std::min(scene.frames, options.max_frames);
+    return std::make_unique<SyntheticDataset>(scene);
   }
-  if (options.type == DatasetType::synthetic)
-    throw std::runtime_error("dataset type 'synthetic' has no loader registered in this program");
   if (options.path.empty()) throw std::runtime_error("dataset.path is empty");
   if (!std::filesystem::is_directory(options.path))
     throw std::runtime_error(options.path.string() + ": dataset folder does not exist");

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "dataset_sequence.hpp"
+#include "slaim/io/file.hpp"
 #include "slaim/io/trajectory.hpp"
 
 namespace slaim::io::detail {

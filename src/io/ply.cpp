@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "slaim/io/trajectory.hpp"
+#include "slaim/io/file.hpp"
 
 namespace slaim::io {
 namespace {
@@ -352,7 +352,7 @@ Mesh read_ply(const std::filesystem::path& file) {
 }
 
 void write_ply(const std::filesystem::path& path, const Mesh& mesh, PlyFormat format) {
-  eval::validate_mesh(mesh);
+  validate_mesh(mesh);
   const bool colored = mesh.has_colors();
   std::ostringstream out;
   out << "ply\nformat " << (format == PlyFormat::Ascii ? "ascii" : "binary_little_endian") << " 1.0\n"

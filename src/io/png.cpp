@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "slaim/io/trajectory.hpp"
+#include "slaim/io/file.hpp"
 
 namespace slaim::io {
 

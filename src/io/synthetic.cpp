@@ -1,3 +1,4 @@
+#include "slaim/io/file.hpp"
 #include "slaim/io/synthetic.hpp"
 
 #include <yaml-cpp/yaml.h>
@@ -15,8 +16,8 @@
 #include <thread>
 #include <vector>
 
-#include "slaim/io/png.hpp"
 #include "slaim/io/ply.hpp"
+#include "slaim/io/png.hpp"
 #include "yaml_file.hpp"
 
 namespace slaim::io {
@@ -579,7 +580,7 @@ struct SyntheticScene::Impl {
       Eigen::Isometry3f to_world = Eigen::Isometry3f::Identity();
       to_world.linear() = p.rotation.cast<float>();
       to_world.translation() = p.center.cast<float>();
-      eval::append_mesh(scene, eval::transformed(part, to_world));
+      append_mesh(scene, transformed(part, to_world));
     }
     return scene;
   }

@@ -5,7 +5,7 @@
 #include <filesystem>
 #include <string>
 
-#include "slaim/io/trajectory.hpp"
+#include "slaim/io/file.hpp"
 
 namespace slaim::io {
 

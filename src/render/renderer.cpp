@@ -12,14 +12,13 @@ using B = gpu::BindingType;
 constexpr uint32_t kGroup = 64;
 }  // namespace
 
-Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const LossOptions& loss, const SceneBox& box,
-                   uint32_t max_rays, uint32_t max_slots)
+Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const loss::LossOptions& loss,
+                   const SceneBox& box, uint32_t max_rays, uint32_t max_slots)
     : context_(context),
       primitives_(context),
       render_(render),
-      loss_(loss),
+      loss_(context, loss, std::max(max_rays, 1u)),
       box_(box),
-      sech2_(loss.sharpness, loss.sigma),
       max_rays_(max_rays),
       max_slots_(max_slots) {
   if (max_rays == 0 || max_slots == 0) throw std::invalid_argument("renderer needs at least one ray and one slot");
@@ -35,8 +34,6 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const Los
   base_poses_ = make(max_slots * 48ull, "base poses");
   pose_states_ = make(max_slots * 96ull, "pose states");
   requests_ = make(max_rays * 16ull, "ray requests");
-  targets_ = make(max_rays * 16ull, "patch targets");
-  reduce_weights_ = make(max_rays * 4ull, "pyramid weights");
   slot_ranges_ = make(max_slots * 8ull, "slot ray ranges");
   rays_ = make(max_rays * 32ull, "rays");
   counts_ = make((max_rays + 1) * 4ull, "sample counts");
@@ -53,16 +50,10 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const Los
   position_grad_ = make(samples * 16, "position gradients");
   ray_colour_ = make(max_rays * 16ull, "ray colour");
   depth_cells_ = make(max_rays * 16ull, "depth cells");
-  reduce_a_ = make(max_rays * 16ull, "depth reduce a");
-  reduce_b_ = make(max_rays * 16ull, "depth reduce b");
-  patch_losses_ = make(2 * gpu::align_binding(max_rays * 4ull), "patch losses");
-  reduced_colour_ = make(max_rays * 16ull, "reduced colour");
   grad_colour_ = make(max_rays * 16ull, "grad colour");
   grad_depth_ = make(max_rays * 4ull, "grad depth");
   kl_loss_ = make(max_rays * 4ull, "kl loss");
   ray_pose_grad_ = make(max_rays * 32ull, "ray pose gradients");
-  loss_sums_ = make(3 * gpu::kBindingAlignment, "loss sums");
-  reduce_scratch_ = make(gpu::Primitives::reduce_scratch_bytes(max_rays), "loss reduce scratch");
   patch_rays_ = make(max_rays * 4ull, "patch rays");
   inverse_offsets_ = make((max_rays + 1) * 4ull, "shared ray position offsets");
   inverse_positions_ = make(max_rays * 4ull, "shared ray positions");
@@ -93,20 +84,9 @@ void Renderer::set_batch(const loss::PatchBatch& batch, const Intrinsics& intrin
   const std::vector<uint32_t> multiplicity = loss::ray_multiplicities(batch);
   intrinsics_ = intrinsics;
   ray_count_ = batch.ray_count();
-  patch_count_ = batch.patch_count();
-  side_ = batch.side;
-  level_ = batch.level;
   slot_count_ = static_cast<uint32_t>(batch.slot_ranges.size());
-  valid_depth_patches_ = batch.valid_depth_patches;
-  valid_depth_rays_ = batch.valid_depth_rays;
   requests_.upload(batch.requests);
-  targets_.upload(batch.targets);
-  std::vector<double> kernel = loss::composed_kernel(level_);
-  // The composed kernel is separable; entry (i, j) multiplies row i, column j of the patch.
-  std::vector<float> ordered(side_ * side_);
-  for (uint32_t i = 0; i < side_; ++i)
-    for (uint32_t j = 0; j < side_; ++j) ordered[i * side_ + j] = static_cast<float>(kernel[i] * kernel[j]);
-  reduce_weights_.upload(ordered);
+  loss_.set_batch(batch);
   std::vector<uint32_t> ranges;
   for (const auto& r : batch.slot_ranges) ranges.insert(ranges.end(), {r[0], r[1]});
   slot_ranges_.upload(ranges);
@@ -186,37 +166,7 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
                             shaders::ShareGatherPush{patch_ray_count_}, patch_ray_count_);
   }
 
-  // Depth pyramid: level-0 cells -> ... -> one cell per patch.
-  const auto& depth_reduce = context_.kernel({"depth_reduce", {B::Storage, B::Storage}, sizeof(shaders::DepthReducePush), kGroup});
-  const gpu::Buffer* input = &patch_cells;
-  const gpu::Buffer* outputs[2] = {&reduce_a_, &reduce_b_};
-  uint32_t side = side_;
-  for (uint32_t l = 0; l < level_; ++l) {
-    uint32_t side_out = (side - 5) / 2 + 1;
-    const gpu::Buffer* output = outputs[l % 2];
-    shaders::DepthReducePush push{patch_count_, side, side_out};
-    recorder.dispatch_items(depth_reduce, {*input, *output}, push, uint64_t(patch_count_) * side_out * side_out);
-    input = output;
-    side = side_out;
-  }
-  reduced_depth_final_ = input->range();
-
-  shaders::PatchPush patch{patch_count_, side_, 1.0f / patch_count_,
-                           valid_depth_patches_ ? loss_.lambda_depth / valid_depth_patches_ : 0.0f};
-  gpu::BufferRange rgb_losses = patch_losses_.range(0, patch_count_ * 4ull);
-  gpu::BufferRange depth_losses = patch_losses_.range(gpu::align_binding(max_rays_ * 4ull), patch_count_ * 4ull);
-  const auto& patch_loss = context_.kernel({"patch_loss",
-                                            {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                            sizeof(patch), kGroup});
-  recorder.dispatch_items(patch_loss,
-                          {targets_, reduce_weights_, patch_colour, reduced_depth_final_, rgb_losses, depth_losses, reduced_colour_},
-                          patch, patch_count_);
-  const auto& patch_backward = context_.kernel({"patch_backward",
-                                                {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                                sizeof(patch), kGroup});
-  recorder.dispatch_items(patch_backward,
-                          {targets_, reduce_weights_, reduced_colour_, reduced_depth_final_, patch_grad_colour, patch_grad_depth},
-                          patch, patch_ray_count_);
+  loss_.record(recorder, patch_colour, patch_cells, patch_grad_colour, patch_grad_depth);
   if (shares_rays_) {
     const auto& gather = context_.kernel({"share_gather_backward",
                                           {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
@@ -226,19 +176,10 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
                             shaders::ShareGatherPush{ray_count_}, ray_count_);
   }
 
-  uint32_t target = loss_.target == loss::TerminationTarget::Sech2 ? 1u
-                    : loss_.target == loss::TerminationTarget::Gaussian ? 2u
-                                                                        : 0u;
-  shaders::CompositeBackwardPush backward{ray_count_,
-                                          valid_depth_rays_ ? loss_.lambda_kl / valid_depth_rays_ : 0.0f,
-                                          target,
-                                          float(loss_.sharpness),
-                                          float(loss_.sigma),
-                                          float(sech2_.integral_a()),
-                                          float(sech2_.integral_b()),
-                                          loss_.log_epsilon,
-                                          float(loss::Sech2Target::kSupport),
-                                          render_.transmittance_floor};
+  const loss::KlTerms kl = loss_.kl_terms();
+  shaders::CompositeBackwardPush backward{ray_count_,   kl.scale,      kl.target,       kl.sharpness,
+                                          kl.sigma,     kl.integral_a, kl.integral_b,   kl.log_epsilon,
+                                          kl.support,   render_.transmittance_floor};
   const auto& composite_backward = context_.kernel({"composite_backward",
                                                     {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
                                                      B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
@@ -249,10 +190,7 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
                            grad_density_, grad_rgb_, kl_loss_, sample_dt_, multiplicity_},
                           backward, ray_count_);
 
-  const VkDeviceSize a = gpu::kBindingAlignment;
-  primitives_.reduce_sum(recorder, rgb_losses, patch_count_, loss_sums_.range(0, 4), reduce_scratch_);
-  primitives_.reduce_sum(recorder, depth_losses, patch_count_, loss_sums_.range(a, 4), reduce_scratch_);
-  primitives_.reduce_sum(recorder, kl_loss_, ray_count_, loss_sums_.range(2 * a, 4), reduce_scratch_);
+  loss_.record_sums(recorder, kl_loss_, ray_count_);
 }
 
 void Renderer::record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients) {
@@ -265,11 +203,4 @@ void Renderer::record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange p
   recorder.dispatch(reduce, {ray_pose_grad_, slot_ranges_, pose_states_, pose_offset_gradients},
                     shaders::PoseReducePush{slot_count_}, slot_count_);
 }
-
-LossValues Renderer::read_losses() const {
-  const VkDeviceSize a = gpu::kBindingAlignment / 4;
-  auto sums = loss_sums_.download<float>();
-  return {sums[0], sums[a], sums[2 * a]};
-}
-
 }  // namespace slaim::render

@@ -88,7 +88,7 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
     if (update_interval > 0 && (i + 1) % update_interval == 0) map_.record_occupancy_update(recorder);
     store.record_adam_step(recorder);
     recorder.submit_and_wait();
-    const render::LossValues losses = renderer.read_losses();
+    const loss::LossValues losses = renderer.read_losses();
     if (i == 0) result.first = losses;
     result.last = losses;
     ++result.iterations;

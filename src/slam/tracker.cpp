@@ -30,7 +30,7 @@ Tracker::Result Tracker::track(const std::vector<loss::ImageLevel>& pyramid, con
     store.record_zero_gradients(recorder, "tracking_pose");
     map_.iteration().record(recorder, store.parameters("tracking_pose"), map_.occupancy(), store.gradients("tracking_pose"));
     recorder.submit_and_wait();
-    const render::LossValues losses = renderer.read_losses();
+    const loss::LossValues losses = renderer.read_losses();
     if (i == 0) result.losses.first = losses;
     result.losses.last = losses;
     ++result.losses.iterations;

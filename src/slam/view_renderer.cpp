@@ -16,7 +16,7 @@ render::RenderOptions view_render_options(render::RenderOptions options, const V
   return options;
 }
 
-render::LossOptions view_loss_options(render::LossOptions options) {
+loss::LossOptions view_loss_options(loss::LossOptions options) {
   // The forward pass also computes losses against the batch's targets; views have none, so
   // the termination target (the costliest part of that work) is switched off.
   options.target = loss::TerminationTarget::None;

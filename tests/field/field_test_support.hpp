@@ -7,7 +7,7 @@
 #include <random>
 #include <vector>
 
-#include "slaim/field/field_reference.hpp"
+#include "support/field_reference.hpp"
 #include "slaim/field/neural_field.hpp"
 #include "slaim/gpu/buffer.hpp"
 #include "slaim/gpu/context.hpp"

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iomanip>
@@ -580,12 +581,51 @@ TEST(DatasetOptions, ReadsFromConfigAndRejectsBadValues) {
   EXPECT_EQ(dataset_type_name(DatasetType::replica), "replica");
 }
 
-TEST(DatasetOptions, MissingFolderAndUnregisteredTypesAreNamed) {
+TEST(DatasetOptions, MissingFolderIsNamed) {
   DatasetOptions options;
   options.path = "/nonexistent/slaim/dataset";
   expect_error([&] { open_dataset(options); }, {"/nonexistent/slaim/dataset", "does not exist"});
-  options.type = DatasetType::synthetic;
-  expect_error([&] { open_dataset(options); }, {"synthetic"});
+}
+
+TEST(SyntheticDataset, OpensFromAConfigWithItsGroundTruth) {
+  Config config = Config::parse(
+      "dataset: {type: synthetic, path: ., max_frames: 3}\nsynthetic: {width: 32, height: 24, frames: 5, seed: 7}\n",
+      "synthetic.yaml");
+  ConfigReader reader(config);
+  DatasetOptions options;
+  options.read(reader);
+  EXPECT_NO_THROW(reader.reject_unknown_keys());
+  EXPECT_EQ(options.synthetic.width, 32u);
+  EXPECT_EQ(options.synthetic.seed, 7u);
+  const std::unique_ptr<Dataset> dataset = open_dataset(options);
+  EXPECT_EQ(dataset->name(), "synthetic");
+  ASSERT_EQ(dataset->size(), 3u);  // max_frames caps the scene's frames
+  EXPECT_EQ(dataset->intrinsics().width, 32u);
+  EXPECT_EQ(dataset->intrinsics().height, 24u);
+  const Frame frame = dataset->frame(2);
+  EXPECT_EQ(frame.rgb.size(), 32u * 24u * 3u);
+  ASSERT_EQ(frame.depth.size(), 32u * 24u);
+  EXPECT_GT(*std::max_element(frame.depth.begin(), frame.depth.end()), 0.5f);
+  const std::optional<Trajectory> truth = dataset->ground_truth();
+  ASSERT_TRUE(truth.has_value());
+  ASSERT_EQ(truth->size(), 3u);
+  ASSERT_TRUE(frame.ground_truth.has_value());
+  EXPECT_TRUE(frame.ground_truth->isApprox((*truth)[2].camera_to_world, 1e-12));
+  const std::optional<Mesh> mesh = dataset->ground_truth_mesh();
+  ASSERT_TRUE(mesh.has_value());
+  EXPECT_FALSE(mesh->empty());
+
+  SyntheticScene scene(options.synthetic);
+  const Frame direct = scene.render(2);
+  EXPECT_EQ(direct.rgb, frame.rgb);
+  EXPECT_EQ(direct.depth, frame.depth);
+}
+
+TEST(SyntheticDataset, BadSettingsAreNamed) {
+  Config config = Config::parse("dataset: {type: synthetic, path: .}\nsynthetic: {width: 8}\n", "bad.yaml");
+  ConfigReader reader(config);
+  DatasetOptions options;
+  expect_error([&] { options.read(reader); }, {"bad.yaml", "key 'synthetic.width'", "[16, 4096]"});
 }
 
 TEST(InterpolatePose, SlerpsBetweenNeighboursWithinTheGap) {

@@ -3,10 +3,10 @@
 #include <random>
 
 #include "field/field_test_support.hpp"
-#include "slaim/field/field_reference.hpp"
+#include "support/field_reference.hpp"
 #include "slaim/field/parameter_store.hpp"
 #include "slaim/render/field_iteration.hpp"
-#include "slaim/render/reference.hpp"
+#include "support/render_reference.hpp"
 #include "slaim/slam/se3.hpp"
 #include "support/gpu_test.hpp"
 
@@ -25,7 +25,7 @@ struct HostChain {
   SceneBox box;
   Eigen::Isometry3d base;
   RenderOptions render;
-  LossOptions loss;
+  loss::LossOptions loss;
   std::vector<std::vector<double>> depths;  // per ray, from the device's marching
 
   std::vector<std::array<double, 3>> positions(const std::array<double, 6>& offset, size_t ray) const {
@@ -95,7 +95,7 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
   RenderOptions render;
   render.max_samples_per_ray = 40;
   render.grid_resolution = 32;
-  LossOptions loss;
+  loss::LossOptions loss;
   loss.sharpness = 2000;  // a wider target, so FD steps resolve it
   SceneBox box;
   Eigen::Isometry3d base = Eigen::Isometry3d::Identity();

@@ -4,7 +4,7 @@
 #include <cstring>
 #include <random>
 
-#include "slaim/render/reference.hpp"
+#include "support/render_reference.hpp"
 #include "slaim/render/renderer.hpp"
 #include "support/gpu_test.hpp"
 

@@ -29,7 +29,7 @@ struct FittedScene {
   std::vector<std::vector<loss::ImageLevel>> pyramids;
   SceneBox box;
   RenderOptions render;
-  LossOptions loss;
+  loss::LossOptions loss;
   field::ParameterStore store;
   std::unique_ptr<field::NeuralField> field;
   std::unique_ptr<OccupancyGrid> occupancy;
@@ -74,7 +74,7 @@ struct FittedScene {
     for (uint32_t s = 0; s < 3; ++s) renderer->set_base_pose(s, scene.pose(kFrames[s]));
     std::mt19937 rng(1);
     gpu::Recorder recorder(ctx);
-    LossValues first, last;
+    loss::LossValues first, last;
     for (int step = 0; step < 300; ++step) {
       uint32_t per_slot = kRays / 3;
       renderer->set_batch(loss::sample_patches({&pyramids[0], &pyramids[1], &pyramids[2]}, 0,

@@ -5,7 +5,7 @@
 #include <cstring>
 #include <random>
 
-#include "slaim/render/reference.hpp"
+#include "support/render_reference.hpp"
 #include "slaim/render/renderer.hpp"
 #include "slaim/slam/se3.hpp"
 #include "support/gpu_test.hpp"
@@ -44,7 +44,7 @@ RenderOptions small_render() {
 struct Harness {
   Scene scene{1};
   RenderOptions render = small_render();
-  LossOptions loss;
+  loss::LossOptions loss;
   Renderer renderer;
   OccupancyGrid occupancy;
   gpu::Buffer offsets, offset_grads;
@@ -52,7 +52,7 @@ struct Harness {
   Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
   std::vector<float> pose_offsets{0.02f, -0.03f, 0.01f, 0.05f, -0.02f, 0.03f};
 
-  Harness(gpu::Context& ctx, uint32_t level, uint32_t patches, LossOptions loss_options = {},
+  Harness(gpu::Context& ctx, uint32_t level, uint32_t patches, loss::LossOptions loss_options = {},
           RenderOptions render_options = small_render())
       : render(render_options),
         loss(loss_options),
@@ -288,7 +288,7 @@ class LossChain : public GpuTest,
 
 TEST_P(LossChain, GpuMatchesTheDoubleReference) {
   auto [level, target, fine_steps] = GetParam();
-  LossOptions options;
+  loss::LossOptions options;
   options.target = target;
   Harness h(ctx(), level, level == 0 ? 200 : level == 1 ? 24 : 4, options, fine_steps ? fine_render() : small_render());
   // On this small image the patches of levels 1 and 2 overlap: the reference sees the shared layout.
@@ -301,7 +301,7 @@ TEST_P(LossChain, GpuMatchesTheDoubleReference) {
   h.renderer.record_loss_and_backward(recorder);
   recorder.submit_and_wait();
   reference::Result expected = reference::evaluate(rays, h.batch, h.render, h.loss);
-  LossValues got = h.renderer.read_losses();
+  loss::LossValues got = h.renderer.read_losses();
   EXPECT_NEAR(got.rgb, expected.loss.rgb, 1e-4 * std::max(1.0, expected.loss.rgb));
   EXPECT_NEAR(got.depth, expected.loss.depth, 1e-4 * std::max(1.0, expected.loss.depth));
   EXPECT_NEAR(got.kl, expected.loss.kl, 2e-4 * std::max(1.0, expected.loss.kl));
@@ -359,7 +359,7 @@ TEST(ReferenceLoss, GradientsMatchCentralDifferences) {
   RenderOptions render;
   render.step = 0.01f;
   for (auto target : {loss::TerminationTarget::Sech2, loss::TerminationTarget::Gaussian}) {
-    LossOptions options;
+    loss::LossOptions options;
     options.target = target;
     options.sigma = 0.02;
     options.sharpness = 2000;

@@ -8,7 +8,7 @@
 #include "field/field_test_support.hpp"
 #include "slaim/field/parameter_store.hpp"
 #include "slaim/render/field_iteration.hpp"
-#include "slaim/render/reference.hpp"
+#include "support/render_reference.hpp"
 #include "slaim/slam/se3.hpp"
 #include "support/gpu_test.hpp"
 
@@ -22,7 +22,7 @@ const char* const kFieldGroups[] = {"hash_grid", "geometry_mlp", "color_mlp"};
 
 // One whole iteration (rays, field, losses, field and pose gradients) on a batch.
 struct IterationOutput {
-  LossValues loss;
+  loss::LossValues loss;
   std::vector<float> colour, cells;  // per ray
   std::vector<uint32_t> offsets;
   std::vector<float> grad_density, grad_rgb, samples;
@@ -37,7 +37,7 @@ struct SharedRig {
   field::ParameterStore store;
   field::NeuralField field;
   RenderOptions render;
-  LossOptions loss;
+  loss::LossOptions loss;
   Renderer renderer;
   OccupancyGrid occupancy;
   FieldIteration iteration;
@@ -49,8 +49,8 @@ struct SharedRig {
     o.grid_resolution = 32;
     return o;
   }
-  static LossOptions loss_options() {
-    LossOptions o;
+  static loss::LossOptions loss_options() {
+    loss::LossOptions o;
     o.sharpness = 2000;
     return o;
   }
@@ -293,7 +293,7 @@ TEST(ReferenceLoss, SharedLayoutEqualsTheDuplicatedLayout) {
     for (uint32_t position = 0; position < shared.patch_ray_count(); ++position) copies.push_back(rays[shared.ray_of(position)]);
     RenderOptions render;
     render.step = 0.01f;
-    LossOptions options;
+    loss::LossOptions options;
     options.sharpness = 2000;
     auto a = reference::evaluate(rays, shared, render, options);
     auto b = reference::evaluate(copies, duplicated, render, options);

@@ -9,9 +9,9 @@
 #include <memory>
 
 #include "slam_test_support.hpp"
-#include "slaim/field/field_reference.hpp"
+#include "support/field_reference.hpp"
 #include "slaim/io/synthetic.hpp"
-#include "slaim/render/reference.hpp"
+#include "support/render_reference.hpp"
 #include "slaim/slam/system.hpp"
 #include "slaim/slam/view_renderer.hpp"
 #include "support/gpu_test.hpp"

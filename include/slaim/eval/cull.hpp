@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "slaim/eval/mesh.hpp"
-#include "slaim/slam/frame.hpp"
+#include "slaim/frame.hpp"
 
 namespace slaim::eval {
 

@@ -13,9 +13,9 @@
 #include <filesystem>
 #include <memory>
 
+#include "slaim/frame.hpp"
 #include "slaim/io/config.hpp"
 #include "slaim/io/trajectory.hpp"
-#include "slaim/slam/frame.hpp"
 #include "slaim/slam/map.hpp"
 
 namespace slaim::slam {

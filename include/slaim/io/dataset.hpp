@@ -1,21 +1,22 @@
 #pragma once
 // RGB-D sequences behind one interface: TUM RGB-D, Replica (as NICE-SLAM ships it), ScanNet,
-// and a plain folder for a user's own camera. Every loader checks its files when it opens, so
+// a plain folder for a user's own camera, and the built-in synthetic room. Every loader checks its files when it opens, so
 // a missing or truncated image stops the run before it starts; frames decode on demand.
 //
 // Conventions shared by every loader: colour is 8-bit RGB, depth is in metres (0 = invalid),
 // images are undistorted once (Frame::intrinsics is a pinhole camera), poses are
 // camera-to-world with the OpenCV camera axes (x right, y down, z forward).
 #include <filesystem>
-#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "slaim/frame.hpp"
+#include "slaim/io/synthetic.hpp"
 #include "slaim/io/trajectory.hpp"
-#include "slaim/slam/frame.hpp"
+#include "slaim/mesh.hpp"
 
 namespace slaim::io {
 
@@ -42,8 +43,11 @@ struct DatasetOptions {
   double association_tolerance = 0.02;
   // TUM camera ("fr1", "fr2", "fr3"); empty: taken from the folder name (...freiburg1...).
   std::string camera;
+  // The synthetic room (type synthetic), read from the top-level "synthetic" keys; max_frames
+  // caps its frame count.
+  SyntheticSceneOptions synthetic;
 
-  // Reads the keys under `prefix` ("dataset.type", "dataset.path", ...).
+  // Reads the keys under `prefix` ("dataset.type", "dataset.path", ...) and "synthetic.*".
   void read(ConfigReader& reader, const std::string& prefix = "dataset");
 };
 
@@ -62,17 +66,14 @@ class Dataset {
   // timestamps; nullopt when the dataset has none.
   virtual std::optional<Trajectory> ground_truth() const = 0;
   virtual std::string name() const = 0;
+  // The scene's true surface, where the dataset has one (the synthetic room); nullopt otherwise.
+  virtual std::optional<Mesh> ground_truth_mesh() const { return std::nullopt; }
   // Problems the loader worked around (skipped frames, say), already printed to stderr.
   virtual std::vector<std::string> warnings() const { return {}; }
 };
 
 // Opens the dataset the options describe; throws naming the first missing or corrupt file.
 std::unique_ptr<Dataset> open_dataset(const DatasetOptions& options);
-
-// Lets a dataset type that lives outside this module (the synthetic scene) plug into
-// open_dataset; a later registration for the same type replaces the earlier one.
-using DatasetFactory = std::function<std::unique_ptr<Dataset>(const DatasetOptions&)>;
-void register_dataset_factory(DatasetType type, DatasetFactory factory);
 
 // Pose at `timestamp`, interpolated (linear translation, slerp rotation) between the two
 // samples of a time-sorted trajectory around it; nullopt outside the trajectory or when those

@@ -2,7 +2,7 @@
 // PLY meshes: a binary little-endian writer (atomic) and a reader for ascii and binary files.
 #include <filesystem>
 
-#include "slaim/eval/mesh.hpp"
+#include "slaim/mesh.hpp"
 
 namespace slaim::io {
 

@@ -11,9 +11,9 @@
 #include <memory>
 #include <optional>
 
-#include "slaim/eval/mesh.hpp"
+#include "slaim/frame.hpp"
 #include "slaim/io/trajectory.hpp"
-#include "slaim/slam/frame.hpp"
+#include "slaim/mesh.hpp"
 
 namespace slaim::io {
 

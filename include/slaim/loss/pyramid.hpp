@@ -1,5 +1,5 @@
 #pragma once
-// The Gaussian pyramid of SLAIM's coarse-to-fine loss (SPEC section 4): reduce = 5-tap
+// The Gaussian pyramid of SLAIM's coarse-to-fine loss (paper Sec. 3.3): reduce = 5-tap
 // [1,4,6,4,1]/16 separable blur then every second pixel; depth by the median of the valid
 // values of each 5x5 window. A loss pixel at level l covers a (2^(l+2)-3)^2 patch at level 0.
 #include <array>
@@ -7,7 +7,7 @@
 #include <random>
 #include <vector>
 
-#include "slaim/slam/frame.hpp"
+#include "slaim/frame.hpp"
 
 namespace slaim::loss {
 
@@ -31,7 +31,7 @@ ImageLevel reduce_level(const ImageLevel& level);
 float median_of_valid(std::vector<float> values, int* chosen_index = nullptr);
 
 // A batch of loss pixels at one pyramid level: each one's level-0 receptive field as rays.
-// Overlapping patches of the same frame slot share their common rays (SPEC section 4): the
+// Overlapping patches of the same frame slot share their common rays: the
 // rays are the distinct (slot, u, v) of the batch, and patch_rays maps each patch-major
 // position (patch * side^2 + row * side + column) to its ray.
 struct PatchBatch {

@@ -1,5 +1,5 @@
 #pragma once
-// Target ray-termination distributions for the KL regulariser (SPEC section 3).
+// Target ray-termination distributions for the KL regulariser (paper Sec. 3.2 and supplement A.1).
 #include <cstdint>
 #include <string>
 

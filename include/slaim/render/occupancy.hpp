@@ -1,5 +1,5 @@
 #pragma once
-// The occupancy grid over the unit cube (SPEC section 2). Three parts decide which cells the
+// The occupancy grid over the unit cube (paper Sec. 3.1). Three parts decide which cells the
 // marcher samples:
 //   - forced cells (host): hit by a keyframe's back-projected depth, dilated; always occupied;
 //   - the seen mask (host): cells inside some keyframe's frustum; nothing outside is sampled;
@@ -11,10 +11,10 @@
 #include <cstdint>
 #include <vector>
 
+#include "slaim/frame.hpp"
 #include "slaim/gpu/buffer.hpp"
 #include "slaim/gpu/primitives.hpp"
 #include "slaim/gpu/recorder.hpp"
-#include "slaim/slam/frame.hpp"
 
 namespace slaim::render {
 

@@ -1,6 +1,6 @@
 #pragma once
 // Everything between a batch of pixels with their camera poses and a scalar loss, on the GPU
-// (SPEC sections 2-4). The field is evaluated by the caller between the phases, so the
+// (paper Sec. 3.1-3.3). The field is evaluated by the caller between the phases, so the
 // renderer works with any field that reads sample positions and writes density and colour.
 #include <Eigen/Geometry>
 #include <array>
@@ -8,13 +8,13 @@
 #include <cstdint>
 #include <vector>
 
+#include "slaim/frame.hpp"
 #include "slaim/gpu/buffer.hpp"
 #include "slaim/gpu/primitives.hpp"
 #include "slaim/gpu/recorder.hpp"
+#include "slaim/loss/patch_loss.hpp"
 #include "slaim/loss/pyramid.hpp"
-#include "slaim/loss/termination_target.hpp"
 #include "slaim/render/occupancy.hpp"
-#include "slaim/slam/frame.hpp"
 
 namespace slaim::render {
 
@@ -39,27 +39,13 @@ struct RenderOptions {
   OccupancyUpdate occupancy;
 };
 
-struct LossOptions {
-  float lambda_depth = 1.0f;
-  float lambda_kl = 10.0f;
-  loss::TerminationTarget target = loss::TerminationTarget::Sech2;
-  double sharpness = 10000.0;  // S
-  double sigma = 0.02;         // sigma_d, metres
-  float log_epsilon = 1e-5f;
-};
-
-struct LossValues {
-  double rgb = 0, depth = 0, kl = 0;
-  double total() const { return rgb + depth + kl; }
-};
-
 class Renderer {
  public:
-  Renderer(gpu::Context& context, const RenderOptions& render, const LossOptions& loss, const SceneBox& box,
+  Renderer(gpu::Context& context, const RenderOptions& render, const loss::LossOptions& loss, const SceneBox& box,
            uint32_t max_rays, uint32_t max_slots);
 
   const RenderOptions& render_options() const { return render_; }
-  const LossOptions& loss_options() const { return loss_; }
+  const loss::LossOptions& loss_options() const { return loss_.options(); }
   const SceneBox& box() const { return box_; }
   uint32_t max_samples() const { return max_rays_ * render_.max_samples_per_ray; }
 
@@ -73,15 +59,16 @@ class Renderer {
   // cube) and sample_count() the device-side count.
   void record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
                                const OccupancyGrid& occupancy);
-  // Phase 2 (after the field wrote density() and rgb()): compositing, pyramid reduce, losses
-  // and their gradients; fills grad_density() and grad_rgb() for the field's backward pass.
+  // Phase 2 (after the field wrote density() and rgb()): compositing, the loss module's pyramid
+  // losses, the KL term and their gradients; fills grad_density() and grad_rgb() for the
+  // field's backward pass.
   void record_loss_and_backward(gpu::Recorder& recorder);
   // Phase 3 (after the field wrote position_gradients()): adds dL/d(pose offset) of every slot
   // of the batch into `pose_offset_gradients` (6 floats per slot).
   void record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients);
 
   // After submission.
-  LossValues read_losses() const;
+  loss::LossValues read_losses() const { return loss_.read_values(); }
 
   gpu::BufferRange sample_positions() const { return samples_; }
   gpu::BufferRange sample_count() const { return sample_count_; }  // one uint32 on the device
@@ -114,25 +101,21 @@ class Renderer {
   gpu::Context& context_;
   gpu::Primitives primitives_;
   RenderOptions render_;
-  LossOptions loss_;
+  loss::PatchLoss loss_;
   SceneBox box_;
-  loss::Sech2Target sech2_;
   uint32_t max_rays_, max_slots_;
   Intrinsics intrinsics_;
-  uint32_t ray_count_ = 0, patch_count_ = 0, side_ = 1, level_ = 0, slot_count_ = 0;
-  uint32_t valid_depth_patches_ = 0, valid_depth_rays_ = 0, patch_ray_count_ = 0;
+  uint32_t ray_count_ = 0, slot_count_ = 0, patch_ray_count_ = 0;
   bool shares_rays_ = false;
 
-  gpu::Buffer base_poses_, pose_states_, requests_, targets_, reduce_weights_, slot_ranges_;
+  gpu::Buffer base_poses_, pose_states_, requests_, slot_ranges_;
   gpu::Buffer rays_, counts_, offsets_, scan_scratch_, sample_count_;
   gpu::Buffer samples_, sample_dt_, density_, rgb_, weights_, grad_density_, grad_rgb_, position_grad_;
-  gpu::Buffer ray_colour_, depth_cells_, reduce_a_, reduce_b_, patch_losses_, reduced_colour_;
-  gpu::Buffer grad_colour_, grad_depth_, kl_loss_, ray_pose_grad_, loss_sums_, reduce_scratch_;
+  gpu::Buffer ray_colour_, depth_cells_, grad_colour_, grad_depth_, kl_loss_, ray_pose_grad_;
   // Sharing: position -> ray, the inverse index (CSR: per ray its positions, increasing), the
   // per-ray multiplicity, and the patch-major copies the pyramid and patch losses work on.
   gpu::Buffer patch_rays_, inverse_offsets_, inverse_positions_, multiplicity_;
   gpu::Buffer patch_colour_, patch_cells_, patch_grad_colour_, patch_grad_depth_;
-  gpu::BufferRange reduced_depth_final_;
 };
 
 }  // namespace slaim::render

@@ -1,6 +1,7 @@
 #ifndef SLAIM_SHADERS_RENDER_H
 #define SLAIM_SHADERS_RENDER_H
 #include "interface.h"
+#include "loss.h"
 
 SLAIM_SHADER_NAMESPACE_BEGIN
 
@@ -53,29 +54,6 @@ struct CompositePush {
 };
 SLAIM_CHECK_PUSH(CompositePush)
 
-// depth_reduce.comp: one Gaussian-pyramid level of rendered depth by the median rule over
-// the valid cells of each 5x5 window, stride 2. 0 input cells, 1 output cells (both depth cells,
-// patch-major, side_in^2 and side_out^2 per patch).
-struct DepthReducePush {
-  uint patch_count;
-  uint side_in;
-  uint side_out;
-};
-SLAIM_CHECK_PUSH(DepthReducePush)
-
-// patch_loss.comp: 0 patch targets (vec4 rgb, depth), 1 reduce weights (side^2, patch-local
-// row-major), 2 per-ray colour, 3 reduced depth cells (one per patch), 4 per-patch colour loss,
-// 5 per-patch depth loss, 6 per-patch reduced colour (vec4).
-// patch_backward.comp: 0 patch targets, 1 reduce weights, 2 reduced colour, 3 reduced depth cells,
-// 4 per-ray grad colour (vec4), 5 per-ray grad depth.
-struct PatchPush {
-  uint patch_count;
-  uint side;          // receptive field side at level 0
-  float rgb_scale;    // 1 / patches
-  float depth_scale;  // lambda_d / patches with valid depth
-};
-SLAIM_CHECK_PUSH(PatchPush)
-
 // share_gather.comp, for batches whose overlapping patches share rays.
 // share_gather_forward, per patch-major position: 0 patch rays (uint per position), 1 per-ray
 // colour, 2 per-ray depth cells, 3 patch-major colour, 4 patch-major depth cells (y = position).
@@ -94,7 +72,7 @@ SLAIM_CHECK_PUSH(ShareGatherPush)
 struct CompositeBackwardPush {
   uint ray_count;
   float kl_scale;   // lambda_KL / patch-major positions with valid depth
-  uint target;      // 0 none, 1 sech2, 2 gaussian
+  uint target;      // SLAIM_KL_TARGET_* (loss.h)
   float sharpness;  // S
   float sigma;      // sigma_d (metres)
   float integral_a, integral_b;

@@ -52,7 +52,7 @@ class PoseAdam {
 
 // Losses of one phase: the first and last iteration's.
 struct PhaseLosses {
-  render::LossValues first, last;
+  loss::LossValues first, last;
   uint32_t iterations = 0;
 };
 

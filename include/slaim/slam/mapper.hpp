@@ -1,5 +1,5 @@
 #pragma once
-// Mapping (SPEC section 6): the first frame's long initialisation, then per mapping step a local
+// Mapping (paper Sec. 3.3): the first frame's long initialisation, then per mapping step a local
 // BA over the M-1 newest keyframes plus the current frame and a global BA over all keyframes.
 // The network steps every iteration; poses step every k_p iterations from accumulated
 // gradients; keyframe 0 stays fixed.

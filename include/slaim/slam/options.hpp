@@ -1,6 +1,7 @@
 #pragma once
-// Settings of the SLAM system (SPEC sections 5-7) as plain structs; slaim::io reads them from
-// a configuration (io/slam_options.hpp), so the core needs no YAML.
+// Settings of the SLAM system (paper Sec. 3.3-3.4 and the supplement's hyperparameters) as
+// plain structs; slaim::io reads them from a configuration (io/slam_options.hpp), so the core
+// needs no YAML.
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <optional>
@@ -56,7 +57,7 @@ struct SlamOptions {
   SceneOptions scene;
   field::FieldConfig field;          // finest_resolution is set from the box and scene.cell_size
   render::RenderOptions render;
-  render::LossOptions loss;
+  loss::LossOptions loss;
   TrackingOptions tracking;
   MappingOptions mapping;
 

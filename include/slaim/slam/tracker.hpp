@@ -1,5 +1,5 @@
 #pragma once
-// Per-frame camera tracking (SPEC section 5): Adam on the 6-vector pose offset with the network
+// Per-frame camera tracking (paper Sec. 3.3): Adam on the 6-vector pose offset with the network
 // frozen, the iterations split evenly over the levels of the coarse-to-fine schedule.
 #include "slaim/slam/map.hpp"
 

@@ -1,4 +1,4 @@
-#include "slaim/render/reference.hpp"
+#include "support/render_reference.hpp"
 
 #include <cmath>
 #include <stdexcept>
@@ -32,7 +32,7 @@ Composited composite(const Ray& ray, double step, double floor) {
   return c;
 }
 
-double target_weight(const LossOptions& options, const loss::Sech2Target& sech2, double z, double depth) {
+double target_weight(const loss::LossOptions& options, const loss::Sech2Target& sech2, double z, double depth) {
   switch (options.target) {
     case loss::TerminationTarget::Sech2: return sech2.weight(z, depth);
     case loss::TerminationTarget::Gaussian:
@@ -47,7 +47,7 @@ double target_weight(const LossOptions& options, const loss::Sech2Target& sech2,
 }  // namespace
 
 Result evaluate(const std::vector<Ray>& rays, const loss::PatchBatch& batch, const RenderOptions& render,
-                const LossOptions& options) {
+                const loss::LossOptions& options) {
   loss::Sech2Target sech2(options.sharpness, options.sigma);
   const double step = render.step;
   const size_t n = rays.size(), per_patch = size_t(batch.side) * batch.side;

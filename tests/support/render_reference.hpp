@@ -18,7 +18,7 @@ struct Ray {
 };
 
 struct Result {
-  LossValues loss;
+  loss::LossValues loss;
   std::vector<std::vector<double>> grad_density;
   std::vector<std::vector<Eigen::Vector3d>> grad_rgb;
   std::vector<Eigen::Vector3d> ray_colour;
@@ -26,7 +26,7 @@ struct Result {
 };
 
 Result evaluate(const std::vector<Ray>& rays, const loss::PatchBatch& batch, const RenderOptions& render,
-                const LossOptions& loss);
+                const loss::LossOptions& loss);
 
 // The marcher's walk along one unit-cube ray x = o + z d over [z0, z1): fixed steps, fine steps
 // within fine_band of a measured depth, samples kept in occupied cells of `bits`, at most

@@ -1,4 +1,4 @@
-#include "slaim/field/field_reference.hpp"
+#include "support/field_reference.hpp"
 
 #include <algorithm>
 #include <cmath>

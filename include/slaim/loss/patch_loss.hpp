@@ -1,0 +1,74 @@
+#pragma once
+// The coarse-to-fine loss on the device (paper Sec. 3.3): rendered depth reduced through the
+// Gaussian pyramid, colour and depth of each patch compared with the frame's level-l pixel,
+// their gradients back to the patch's level-0 rays, and the sums of every term. The KL term
+// needs each ray's samples, so the compositing backward pass adds it per ray with the settings
+// this module gives (kl_terms) and the module sums it.
+#include <cstdint>
+
+#include "slaim/gpu/buffer.hpp"
+#include "slaim/gpu/primitives.hpp"
+#include "slaim/gpu/recorder.hpp"
+#include "slaim/loss/pyramid.hpp"
+#include "slaim/loss/termination_target.hpp"
+
+namespace slaim::loss {
+
+struct LossOptions {
+  float lambda_depth = 1.0f;
+  float lambda_kl = 10.0f;
+  TerminationTarget target = TerminationTarget::Sech2;
+  double sharpness = 10000.0;  // S
+  double sigma = 0.02;         // sigma_d, metres
+  float log_epsilon = 1e-5f;
+};
+
+struct LossValues {
+  double rgb = 0, depth = 0, kl = 0;
+  double total() const { return rgb + depth + kl; }
+};
+
+// The KL term's settings for the current batch, as the compositing backward pass takes them.
+struct KlTerms {
+  float scale = 0;  // lambda_KL / patch-major positions with a valid measured depth
+  uint32_t target = 0;  // SLAIM_KL_TARGET_* of shaders/loss.h
+  float sharpness = 0, sigma = 0, integral_a = 0, integral_b = 0, log_epsilon = 0;
+  float support = 0;  // the target is zero beyond support * sigma from its centre
+};
+
+// The shader code of a termination target (SLAIM_KL_TARGET_*).
+uint32_t kl_target_code(TerminationTarget target);
+
+class PatchLoss {
+ public:
+  // max_positions bounds the patch-major positions (patches x side^2) of a batch.
+  PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t max_positions);
+
+  const LossOptions& options() const { return options_; }
+
+  // Host side, before recording: the batch's level-l targets and the pyramid weights.
+  void set_batch(const PatchBatch& batch);
+  KlTerms kl_terms() const;
+
+  // From patch-major colour (vec4 rgb, opacity) and depth cells (vec4 depth, ray index bits,
+  // valid, samples; as the compositing writes them): the per-patch losses and, per patch-major
+  // position, dL/d(colour) (vec4) and dL/d(depth) (float).
+  void record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::BufferRange depth_cells,
+              gpu::BufferRange grad_colour, gpu::BufferRange grad_depth);
+  // Sums the colour and depth losses of record() and the per-ray KL terms (float[ray_count])
+  // into the values read_values() returns after submission.
+  void record_sums(gpu::Recorder& recorder, gpu::BufferRange kl_per_ray, uint32_t ray_count);
+  LossValues read_values() const;
+
+ private:
+  gpu::Context& context_;
+  gpu::Primitives primitives_;
+  LossOptions options_;
+  Sech2Target sech2_;
+  uint32_t max_positions_;
+  uint32_t patch_count_ = 0, side_ = 1, level_ = 0, valid_depth_patches_ = 0, valid_depth_rays_ = 0;
+  gpu::Buffer targets_, reduce_weights_, reduce_a_, reduce_b_, patch_losses_, reduced_colour_;
+  gpu::Buffer loss_sums_, reduce_scratch_;
+};
+
+}  // namespace slaim::loss

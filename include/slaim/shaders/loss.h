@@ -1,0 +1,39 @@
+// Push constants and codes of the loss kernels (depth_reduce.comp, patch_loss.comp) and of the
+// KL term that composite_backward.comp adds per ray.
+#ifndef SLAIM_SHADERS_LOSS_H
+#define SLAIM_SHADERS_LOSS_H
+#include "interface.h"
+
+// Ray-termination targets of the KL term (loss::TerminationTarget on the host).
+#define SLAIM_KL_TARGET_NONE 0u
+#define SLAIM_KL_TARGET_SECH2 1u
+#define SLAIM_KL_TARGET_GAUSSIAN 2u
+
+SLAIM_SHADER_NAMESPACE_BEGIN
+
+// depth_reduce.comp: one Gaussian-pyramid level of rendered depth by the median rule over
+// the valid cells of each 5x5 window, stride 2. 0 input cells, 1 output cells (both depth cells,
+// patch-major, side_in^2 and side_out^2 per patch).
+struct DepthReducePush {
+  uint patch_count;
+  uint side_in;
+  uint side_out;
+};
+SLAIM_CHECK_PUSH(DepthReducePush)
+
+// patch_loss.comp: 0 patch targets (vec4 rgb, depth), 1 reduce weights (side^2, patch-local
+// row-major), 2 per-ray colour, 3 reduced depth cells (one per patch), 4 per-patch colour loss,
+// 5 per-patch depth loss, 6 per-patch reduced colour (vec4).
+// patch_backward.comp: 0 patch targets, 1 reduce weights, 2 reduced colour, 3 reduced depth cells,
+// 4 per-ray grad colour (vec4), 5 per-ray grad depth.
+struct PatchPush {
+  uint patch_count;
+  uint side;          // receptive field side at level 0
+  float rgb_scale;    // 1 / patches
+  float depth_scale;  // lambda_d / patches with valid depth
+};
+SLAIM_CHECK_PUSH(PatchPush)
+
+SLAIM_SHADER_NAMESPACE_END
+
+#endif

@@ -1,0 +1,46 @@
+#include "slaim/io/file.hpp"
+
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace slaim::io {
+
+void for_each_data_line(const std::filesystem::path& path,
+                        const std::function<void(std::istringstream& fields, size_t line_number)>& parse) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path.string() + ": file does not exist or cannot be opened");
+  std::string line;
+  size_t line_number = 0;
+  while (std::getline(in, line)) {
+    ++line_number;
+    size_t first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos || line[first] == '#') continue;
+    std::istringstream fields(line);
+    parse(fields, line_number);
+  }
+}
+
+std::string read_file(const std::filesystem::path& path, const std::string& what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open " + what);
+  std::ostringstream contents;
+  contents << in.rdbuf();
+  if (in.bad()) throw std::runtime_error(path.string() + ": read failed");
+  return contents.str();
+}
+
+void write_file_atomically(const std::filesystem::path& path, const std::string& contents) {
+  std::filesystem::path temporary = path;
+  temporary += ".tmp";
+  {
+    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error(temporary.string() + ": cannot open for writing");
+    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
+    out.flush();
+    if (!out) throw std::runtime_error(temporary.string() + ": write failed (disk full?)");
+  }
+  std::filesystem::rename(temporary, path);
+}
+
+}  // namespace slaim::io

@@ -1,0 +1,121 @@
+#include "slaim/loss/patch_loss.hpp"
+
+#include <stdexcept>
+
+#include "slaim/gpu/context.hpp"
+#include "slaim/shaders/loss.h"
+
+namespace slaim::loss {
+namespace {
+using B = gpu::BindingType;
+constexpr uint32_t kGroup = 64;
+}  // namespace
+
+uint32_t kl_target_code(TerminationTarget target) {
+  switch (target) {
+    case TerminationTarget::Sech2: return SLAIM_KL_TARGET_SECH2;
+    case TerminationTarget::Gaussian: return SLAIM_KL_TARGET_GAUSSIAN;
+    case TerminationTarget::None: return SLAIM_KL_TARGET_NONE;
+  }
+  throw std::invalid_argument("unknown termination target");
+}
+
+PatchLoss::PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t max_positions)
+    : context_(context),
+      primitives_(context),
+      options_(options),
+      sech2_(options.sharpness, options.sigma),
+      max_positions_(max_positions) {
+  if (max_positions == 0) throw std::invalid_argument("the patch loss needs room for at least one position");
+  auto make = [&](uint64_t bytes, const char* name) { return gpu::Buffer(context, std::max<uint64_t>(bytes, 16), name); };
+  targets_ = make(max_positions * 16ull, "patch targets");
+  reduce_weights_ = make(max_positions * 4ull, "pyramid weights");
+  reduce_a_ = make(max_positions * 16ull, "depth reduce a");
+  reduce_b_ = make(max_positions * 16ull, "depth reduce b");
+  patch_losses_ = make(2 * gpu::align_binding(max_positions * 4ull), "patch losses");
+  reduced_colour_ = make(max_positions * 16ull, "reduced colour");
+  loss_sums_ = make(3 * gpu::kBindingAlignment, "loss sums");
+  reduce_scratch_ = make(gpu::Primitives::reduce_scratch_bytes(max_positions), "loss reduce scratch");
+}
+
+void PatchLoss::set_batch(const PatchBatch& batch) {
+  if (batch.patch_ray_count() > max_positions_)
+    throw std::invalid_argument("batch of " + std::to_string(batch.patch_ray_count()) +
+                                " patch rays exceeds the loss's " + std::to_string(max_positions_));
+  patch_count_ = batch.patch_count();
+  side_ = batch.side;
+  level_ = batch.level;
+  valid_depth_patches_ = batch.valid_depth_patches;
+  valid_depth_rays_ = batch.valid_depth_rays;
+  targets_.upload(batch.targets);
+  std::vector<double> kernel = composed_kernel(level_);
+  // The composed kernel is separable; entry (i, j) multiplies row i, column j of the patch.
+  std::vector<float> ordered(side_ * side_);
+  for (uint32_t i = 0; i < side_; ++i)
+    for (uint32_t j = 0; j < side_; ++j) ordered[i * side_ + j] = static_cast<float>(kernel[i] * kernel[j]);
+  reduce_weights_.upload(ordered);
+}
+
+KlTerms PatchLoss::kl_terms() const {
+  KlTerms terms;
+  terms.scale = valid_depth_rays_ ? options_.lambda_kl / valid_depth_rays_ : 0.0f;
+  terms.target = kl_target_code(options_.target);
+  terms.sharpness = float(options_.sharpness);
+  terms.sigma = float(options_.sigma);
+  terms.integral_a = float(sech2_.integral_a());
+  terms.integral_b = float(sech2_.integral_b());
+  terms.log_epsilon = options_.log_epsilon;
+  terms.support = float(Sech2Target::kSupport);
+  return terms;
+}
+
+void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::BufferRange depth_cells,
+                       gpu::BufferRange grad_colour, gpu::BufferRange grad_depth) {
+  // Depth pyramid: level-0 cells -> ... -> one cell per patch.
+  const auto& depth_reduce = context_.kernel({"depth_reduce", {B::Storage, B::Storage}, sizeof(shaders::DepthReducePush), kGroup});
+  gpu::BufferRange input = depth_cells;
+  const gpu::Buffer* outputs[2] = {&reduce_a_, &reduce_b_};
+  uint32_t side = side_;
+  for (uint32_t l = 0; l < level_; ++l) {
+    uint32_t side_out = (side - 5) / 2 + 1;
+    gpu::BufferRange output = outputs[l % 2]->range();
+    shaders::DepthReducePush push{patch_count_, side, side_out};
+    recorder.dispatch_items(depth_reduce, {input, output}, push, uint64_t(patch_count_) * side_out * side_out);
+    input = output;
+    side = side_out;
+  }
+  const gpu::BufferRange reduced_depth = input;
+
+  shaders::PatchPush patch{patch_count_, side_, 1.0f / patch_count_,
+                           valid_depth_patches_ ? options_.lambda_depth / valid_depth_patches_ : 0.0f};
+  gpu::BufferRange rgb_losses = patch_losses_.range(0, patch_count_ * 4ull);
+  gpu::BufferRange depth_losses = patch_losses_.range(gpu::align_binding(max_positions_ * 4ull), patch_count_ * 4ull);
+  const auto& patch_loss = context_.kernel({"patch_loss",
+                                            {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+                                            sizeof(patch), kGroup});
+  recorder.dispatch_items(patch_loss,
+                          {targets_, reduce_weights_, colour, reduced_depth, rgb_losses, depth_losses, reduced_colour_},
+                          patch, patch_count_);
+  const auto& patch_backward = context_.kernel({"patch_backward",
+                                                {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
+                                                sizeof(patch), kGroup});
+  recorder.dispatch_items(patch_backward, {targets_, reduce_weights_, reduced_colour_, reduced_depth, grad_colour, grad_depth},
+                          patch, uint64_t(patch_count_) * side_ * side_);
+}
+
+void PatchLoss::record_sums(gpu::Recorder& recorder, gpu::BufferRange kl_per_ray, uint32_t ray_count) {
+  const VkDeviceSize a = gpu::kBindingAlignment;
+  gpu::BufferRange rgb_losses = patch_losses_.range(0, patch_count_ * 4ull);
+  gpu::BufferRange depth_losses = patch_losses_.range(gpu::align_binding(max_positions_ * 4ull), patch_count_ * 4ull);
+  primitives_.reduce_sum(recorder, rgb_losses, patch_count_, loss_sums_.range(0, 4), reduce_scratch_);
+  primitives_.reduce_sum(recorder, depth_losses, patch_count_, loss_sums_.range(a, 4), reduce_scratch_);
+  primitives_.reduce_sum(recorder, kl_per_ray, ray_count, loss_sums_.range(2 * a, 4), reduce_scratch_);
+}
+
+LossValues PatchLoss::read_values() const {
+  const VkDeviceSize a = gpu::kBindingAlignment / 4;
+  auto sums = loss_sums_.download<float>();
+  return {sums[0], sums[a], sums[2 * a]};
+}
+
+}  // namespace slaim::loss
