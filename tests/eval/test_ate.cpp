@@ -234,8 +234,8 @@ TEST(Report, JsonCarriesTheStatistics) {
 
 // The shared TUM subset's ground truth, associated with its frames the way an estimate would be.
 TEST(Ate, SharedTumFramesAssociateWithGroundTruth) {
-  const fs::path folder = test::shared_data() / "tum_fr1_xyz_150";
-  if (!fs::exists(folder / "groundtruth.txt")) GTEST_SKIP() << "shared data not found at " << folder;
+  const fs::path folder = test::shared_dataset_or_skip("tum_fr1_xyz_150", "groundtruth.txt");
+  if (folder.empty()) return;
   io::DatasetOptions options;
   options.type = io::DatasetType::tum;
   options.path = folder;

@@ -236,8 +236,8 @@ TEST_F(TumFixture, WrongDepthFormatIsNamed) {
 
 // The shared subset of fr1/xyz: real Kinect data with distortion.
 TEST(SharedTum, LoadsAssociatesAndMatchesGroundTruth) {
-  const fs::path folder = test::shared_data() / "tum_fr1_xyz_150";
-  if (!fs::exists(folder / "rgb.txt")) GTEST_SKIP() << "shared data not found at " << folder;
+  const fs::path folder = test::shared_dataset_or_skip("tum_fr1_xyz_150", "rgb.txt");
+  if (folder.empty()) return;
   DatasetOptions o;
   o.type = DatasetType::tum;
   o.path = folder;

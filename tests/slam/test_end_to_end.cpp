@@ -58,8 +58,10 @@ TEST_F(GpuTest, TinySyntheticSequenceTracksWithinACentimetre) {
 }
 
 TEST_F(GpuTest, FirstThirtyTumFramesTrackWithinTheBound) {
+  const std::filesystem::path folder = slaim::test::shared_dataset_or_skip("tum_fr1_xyz_150", "rgb.txt");
+  if (folder.empty()) return;
   io::Config config = io::Config::load(test::configs_folder() / "ci_tum.yaml");
-  config.set("dataset.path", "\"" + (slaim::test::shared_data() / "tum_fr1_xyz_150").string() + "\"", "test");
+  config.set("dataset.path", "\"" + folder.string() + "\"", "test");
   io::DatasetOptions dataset_options;
   const SlamOptions options = test::read_options(config, &dataset_options);
   const auto dataset = io::open_dataset(dataset_options);

@@ -74,4 +74,19 @@ std::filesystem::path shared_data() {
   return dir ? std::filesystem::path(dir) : std::filesystem::path(SLAIM_TEST_SHARED_DATA);
 }
 
+std::filesystem::path shared_dataset_or_skip(const std::string& name, const std::string& marker) {
+  const std::filesystem::path folder = shared_data() / name;
+  if (std::filesystem::exists(folder / marker)) return folder;
+  const char* required = std::getenv("SLAIM_REQUIRE_SHARED_DATA");
+  const std::string message = "shared data set " + name + " not found at " + folder.string() +
+                              " (set SLAIM_SHARED_DATA to the folder holding it)";
+  if (required && std::string(required) == "1") {
+    ADD_FAILURE() << message << "; SLAIM_REQUIRE_SHARED_DATA=1 requires it";
+  } else {
+    // GTEST_SKIP returns from the function it is written in; the lambda keeps this one's return.
+    [&] { GTEST_SKIP() << message; }();
+  }
+  return {};
+}
+
 }  // namespace slaim::test

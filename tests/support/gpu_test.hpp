@@ -37,4 +37,11 @@ std::filesystem::path scratch_directory(const std::string& prefix);
 // ../shared/data beside the source tree, or $SLAIM_SHARED_DATA.
 std::filesystem::path shared_data();
 
+// The shared data set `name` (a folder under shared_data()) when `marker` exists in it. A
+// user's clone has no shared data, so the calling test is skipped with a message saying so,
+// unless SLAIM_REQUIRE_SHARED_DATA=1 (set by CI), which fails it instead. Use as
+//   const auto folder = test::shared_dataset_or_skip("tum_fr1_xyz_150", "rgb.txt");
+//   if (folder.empty()) return;
+std::filesystem::path shared_dataset_or_skip(const std::string& name, const std::string& marker);
+
 }  // namespace slaim::test
