@@ -1,5 +1,6 @@
 #pragma once
 #include <CLI/CLI.hpp>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,11 @@ struct GlobalOptions {
     options.validation = validation;
     return options;
   }
+};
+
+// A command stopped by Ctrl-C after writing what it had; the process exits with 130.
+struct Interrupted : std::runtime_error {
+  using std::runtime_error::runtime_error;
 };
 
 // Each subcommand registers itself on the app; the callback runs when it is chosen.

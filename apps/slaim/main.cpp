@@ -30,6 +30,9 @@ int main(int argc, char** argv) {
     }
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const slaim::app::Interrupted& e) {
+    std::fprintf(stderr, "slaim: %s\n", e.what());
+    return 130;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "slaim: error: %s\n", e.what());
     return 1;

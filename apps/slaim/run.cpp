@@ -8,9 +8,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
+#include <unistd.h>
 
 #include "commands.hpp"
 #include "map_outputs.hpp"
@@ -34,8 +36,69 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::atomic<bool> g_interrupted{false};
-extern "C" void on_interrupt(int) { g_interrupted = true; }
+// The first Ctrl-C lets the current frame finish and every output be written; a second one
+// ends the process at once.
+std::atomic<int> g_interrupts{0};
+extern "C" void on_interrupt(int) {
+  if (g_interrupts.fetch_add(1) == 0) return;
+  static const char message[] = "\nslaim: second interrupt: aborting now; the outputs may be incomplete\n";
+  (void)!write(STDERR_FILENO, message, sizeof(message) - 1);
+  _exit(130);
+}
+
+// Keeps on_interrupt installed for the whole run, outputs included.
+class InterruptHandler {
+ public:
+  InterruptHandler() : previous_(std::signal(SIGINT, on_interrupt)) { g_interrupts = 0; }
+  ~InterruptHandler() { std::signal(SIGINT, previous_); }
+  InterruptHandler(const InterruptHandler&) = delete;
+  InterruptHandler& operator=(const InterruptHandler&) = delete;
+  bool interrupted() const { return g_interrupts > 0; }
+
+ private:
+  void (*previous_)(int);
+};
+
+// What `slaim run` writes into its folder; --overwrite removes these (and nothing else).
+constexpr const char* kRunOutputs[] = {"config.yaml",  "camera.yaml", "groundtruth.txt", "ground_truth_mesh.ply",
+                                       "trajectory.txt", "keyframes.txt", "metrics.json", "checkpoint",
+                                       "trajectory.png", "mesh.ply",      "views"};
+
+// An output folder must be new or empty, unless `overwrite` allows replacing a run's files.
+void prepare_output_folder(const fs::path& out, bool overwrite) {
+  if (fs::exists(out) && !fs::is_directory(out))
+    throw std::runtime_error(out.string() + ": --out names a file, expected a folder");
+  if (fs::exists(out) && !fs::is_empty(out)) {
+    if (!overwrite)
+      throw std::runtime_error(out.string() + ": output folder is not empty; choose a new --out, or pass --overwrite to "
+                               "replace the files of an earlier run there");
+    for (const char* name : kRunOutputs) {
+      fs::remove_all(out / name);
+      fs::path temporary = out / name;
+      temporary += ".tmp";
+      fs::remove_all(temporary);
+    }
+  }
+  fs::create_directories(out);
+}
+
+// Which phase of a frame produced a non-finite loss or pose, or nullptr when all are finite.
+const char* non_finite_phase(const slam::FrameResult& result) {
+  auto finite = [](const slam::PhaseLosses& losses) {
+    return std::isfinite(losses.first.total()) && std::isfinite(losses.last.total());
+  };
+  if (!finite(result.tracking)) return "tracking";
+  if (!finite(result.local_ba)) return "local bundle adjustment";
+  if (!finite(result.global_ba)) return "global bundle adjustment";
+  if (!result.pose.matrix().allFinite()) return result.mapped ? "mapping" : "tracking";
+  return nullptr;
+}
+
+bool trajectory_is_finite(const std::vector<slam::TrajectoryPose>& poses) {
+  for (const auto& p : poses)
+    if (!p.pose.matrix().allFinite()) return false;
+  return true;
+}
 
 // The built-in demo: the synthetic room at 160x120 (configs/synthetic.yaml holds the same).
 constexpr const char* kDemoConfig = R"(
@@ -60,6 +123,7 @@ struct RunArguments {
   std::string config, data, out = "slaim_out";
   std::vector<std::string> settings;
   uint32_t max_frames = 0;
+  bool overwrite = false;
 };
 
 std::optional<eval::AteResult> running_ate(const io::Trajectory& estimate, const std::optional<io::Trajectory>& truth) {
@@ -154,8 +218,26 @@ struct Totals {
   size_t frames = 0, keyframes = 0;
 };
 
+// A JSON string literal of `text`.
+std::string json_string(const std::string& text) {
+  std::string quoted = "\"";
+  for (char c : text) {
+    if (c == '"' || c == '\\') {
+      quoted += '\\';
+      quoted += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      char escaped[8];
+      std::snprintf(escaped, sizeof(escaped), "\\u%04x", c);
+      quoted += escaped;
+    } else {
+      quoted += c;
+    }
+  }
+  return quoted + "\"";
+}
+
 std::string metrics_json(const Totals& totals, const std::optional<eval::AteResult>& ate, const slam::System& system,
-                         const gpu::Context& context, bool interrupted, size_t mesh_faces) {
+                         const gpu::Context& context, bool interrupted, const std::string& error, size_t mesh_faces) {
   std::ostringstream j;
   j.precision(9);
   j << "{\n";
@@ -169,6 +251,7 @@ std::string metrics_json(const Totals& totals, const std::optional<eval::AteResu
   const double frames = std::max<double>(1.0, double(totals.frames));
   j << "  \"frames\": " << totals.frames << ",\n  \"keyframes\": " << totals.keyframes << ",\n";
   j << "  \"interrupted\": " << (interrupted ? "true" : "false") << ",\n";
+  j << "  \"error\": " << (error.empty() ? "null" : json_string(error)) << ",\n";
   j << "  \"timings\": {\"wall_s\": " << totals.wall << ", \"tracking_s\": " << totals.tracking
     << ", \"mapping_s\": " << totals.mapping << ", \"tracking_per_frame_s\": " << totals.tracking / frames
     << ", \"mapping_per_frame_s\": " << totals.mapping / frames << ", \"fps\": " << totals.frames / std::max(1e-9, totals.wall)
@@ -205,11 +288,11 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   reader.read("output.view_width", output.view_width, io::Range{1, 16384});
   reader.reject_unknown_keys();
 
-  const fs::path out = args.out;
-  fs::create_directories(out);
-  config.write_resolved(out / "config.yaml");
-
+  // Nothing is written before the configuration and the dataset have been checked.
   const std::unique_ptr<io::Dataset> dataset = io::open_dataset(dataset_options);
+  const fs::path out = args.out;
+  prepare_output_folder(out, args.overwrite);
+  config.write_resolved(out / "config.yaml");
   if (const std::optional<Mesh> truth_mesh = dataset->ground_truth_mesh())
     io::write_ply(out / "ground_truth_mesh.ply", *truth_mesh);
   const std::optional<io::Trajectory> truth = dataset->ground_truth();
@@ -219,22 +302,45 @@ void run(const GlobalOptions& global, const RunArguments& args) {
 
   gpu::Context context(global.context_options());
   slam::System system(context, options);
-  g_interrupted = false;
-  auto previous_handler = std::signal(SIGINT, on_interrupt);
+  InterruptHandler interrupt;
   Totals totals;
   const auto start = std::chrono::steady_clock::now();
   const size_t n = dataset->size();
   std::optional<eval::AteResult> ate;
-  for (size_t i = 0; i < n && !g_interrupted; ++i) {
-    Frame frame = dataset->frame(i);
-    const slam::FrameResult result = system.process(frame);
+  // The trajectory as of the last frame whose numbers were all finite.
+  std::vector<slam::TrajectoryPose> poses;
+  std::string error;
+  bool map_broken = false;
+  for (size_t i = 0; i < n && !interrupt.interrupted(); ++i) {
+    slam::FrameResult result;
+    try {
+      Frame frame = dataset->frame(i);
+      result = system.process(frame);
+    } catch (const std::exception& e) {
+      error = "frame " + std::to_string(i) + ": " + e.what();
+      break;
+    }
+    if (const char* phase = non_finite_phase(result)) {
+      error = "frame " + std::to_string(i) + ": " + phase +
+              " produced a non-finite loss or pose: the optimisation diverged (a learning rate too high? "
+              "tracking.rotation_learning_rate, tracking.translation_learning_rate, mapping.network_learning_rate)";
+      map_broken = true;
+      break;
+    }
     totals.tracking += result.tracking_seconds;
     totals.mapping += result.mapping_seconds;
     ++totals.frames;
     totals.keyframes += result.keyframe ? 1 : 0;
     totals.wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::vector<slam::TrajectoryPose> current = system.trajectory();
+    if (!trajectory_is_finite(current)) {
+      error = "frame " + std::to_string(i) + ": bundle adjustment moved a keyframe to a non-finite pose: the optimisation "
+              "diverged (a learning rate too high? mapping.rotation_learning_rate, mapping.translation_learning_rate)";
+      map_broken = true;
+      break;
+    }
+    poses = std::move(current);
     if (result.keyframe || i + 1 == n) {
-      const auto poses = system.trajectory();
       io::write_tum_trajectory(out / "trajectory.txt", to_trajectory(poses));
       write_keyframes(out / "keyframes.txt", poses);
       ate = running_ate(to_trajectory(poses), truth);
@@ -246,33 +352,61 @@ void run(const GlobalOptions& global, const RunArguments& args) {
     std::fflush(stderr);
   }
   std::fprintf(stderr, "\n");
-  std::signal(SIGINT, previous_handler);
-  const bool interrupted = g_interrupted;
-  if (interrupted) std::fprintf(stderr, "interrupted: writing what was computed for %zu frames\n", totals.frames);
+  if (!error.empty()) {
+    std::fprintf(stderr, "slaim: error: %s\n", error.c_str());
+    std::fprintf(stderr, "writing what was computed for %zu frames%s\n", totals.frames,
+                 map_broken ? " (the map is not finite: no checkpoint, mesh or views)" : "");
+  } else if (interrupt.interrupted()) {
+    std::fprintf(stderr, "interrupted: writing what was computed for %zu frames (Ctrl-C again aborts)\n", totals.frames);
+  }
 
-  const auto poses = system.trajectory();
   io::write_tum_trajectory(out / "trajectory.txt", to_trajectory(poses));
   write_keyframes(out / "keyframes.txt", poses);
   ate = running_ate(to_trajectory(poses), truth);
   size_t faces = 0;
-  if (system.map()) {
-    if (output.checkpoint) io::save_checkpoint(out / "checkpoint", system, config);
-    eval::TrajectoryPlotOptions plot;
-    plot.keyframes = keyframe_indices(poses);
-    plot.title = "slaim: " + dataset->name() + ", " + std::to_string(poses.size()) + " frames (top-down)";
-    eval::plot_trajectory_top_down(to_trajectory(poses), truth, out / "trajectory.png", plot);
-    const Mesh mesh = extract_mesh(*system.map(), system.intrinsics(), output.mesh_voxel_size);
-    faces = mesh.faces.size();
-    if (!mesh.empty()) io::write_ply(out / "mesh.ply", mesh);
-    if (const size_t views = std::min<size_t>(output.views, system.map()->keyframes().size()))
-      std::fprintf(stderr, "%zu views in %.2f s\n", views, write_views(system, *dataset, output, out / "views"));
+  auto write_metrics = [&] {
+    io::write_file_atomically(out / "metrics.json",
+                              metrics_json(totals, ate, system, context, interrupt.interrupted(), error, faces));
+  };
+  // Written before the slower outputs, so that a failure or an abort among them keeps it.
+  write_metrics();
+  if (system.map() && !map_broken) {
+    // One output failing (out of memory, a full disk) leaves the others to be written.
+    auto attempt = [&](const char* what, const std::function<void()>& write) {
+      try {
+        write();
+      } catch (const std::exception& e) {
+        const std::string message = std::string("writing ") + what + ": " + e.what();
+        std::fprintf(stderr, "slaim: error: %s\n", message.c_str());
+        if (error.empty()) error = message;
+      }
+    };
+    if (output.checkpoint) attempt("the checkpoint", [&] { io::save_checkpoint(out / "checkpoint", system, config); });
+    attempt("trajectory.png", [&] {
+      eval::TrajectoryPlotOptions plot;
+      plot.keyframes = keyframe_indices(poses);
+      plot.title = "slaim: " + dataset->name() + ", " + std::to_string(poses.size()) + " frames (top-down)";
+      eval::plot_trajectory_top_down(to_trajectory(poses), truth, out / "trajectory.png", plot);
+    });
+    attempt("mesh.ply", [&] {
+      std::fprintf(stderr, "extracting the mesh (voxel %.3g m)\n", output.mesh_voxel_size);
+      const Mesh mesh = extract_mesh(*system.map(), system.intrinsics(), output.mesh_voxel_size);
+      faces = mesh.faces.size();
+      if (!mesh.empty()) io::write_ply(out / "mesh.ply", mesh);
+    });
+    attempt("views", [&] {
+      if (const size_t views = std::min<size_t>(output.views, system.map()->keyframes().size()))
+        std::fprintf(stderr, "%zu views in %.2f s\n", views, write_views(system, *dataset, output, out / "views"));
+    });
+    write_metrics();
   }
-  io::write_file_atomically(out / "metrics.json", metrics_json(totals, ate, system, context, interrupted, faces));
   std::printf("%zu frames (%zu keyframes) in %.1f s (%.2f fps; tracking %.3f s, mapping %.3f s per frame)", totals.frames,
               totals.keyframes, totals.wall, totals.frames / std::max(1e-9, totals.wall),
               totals.tracking / std::max<size_t>(1, totals.frames), totals.mapping / std::max<size_t>(1, totals.frames));
   if (ate) std::printf("; ATE RMSE %.2f cm", ate->translation.rmse * 100);
   std::printf("; outputs in %s\n", out.string().c_str());
+  if (!error.empty()) throw std::runtime_error(error + " (what was computed before it is in " + out.string() + ")");
+  if (interrupt.interrupted()) throw Interrupted("interrupted after " + std::to_string(totals.frames) + " frames");
 }
 
 }  // namespace
@@ -285,6 +419,7 @@ void add_run_command(CLI::App& app, const GlobalOptions& global) {
   command->add_option("--out", args->out, "output folder")->capture_default_str();
   command->add_option("--set", args->settings, "override a config key, KEY=VALUE (repeatable)");
   command->add_option("--max-frames", args->max_frames, "process at most this many frames");
+  command->add_flag("--overwrite", args->overwrite, "replace the files of an earlier run in a non-empty --out folder");
   command->callback([&global, args] { run(global, *args); });
 }
 

@@ -59,5 +59,61 @@ expect_error "is not a keyframe" "$slaim" render "$run/checkpoint" --keyframe 1
 expect_error "tracking.iteratons" "$slaim" run "$work/tiny.yaml" --out "$work/bad" --set tracking.iteratons=3
 expect_error "missing.yaml" "$slaim" run "$work/missing.yaml" --out "$work/bad"
 
+# ---- output folders: new or empty, unless --overwrite; nothing written before validation ----
+config_sum=$(cksum < "$run/config.yaml")
+expect_error "output folder is not empty" "$slaim" run "$work/tiny.yaml" --out "$run"
+expect_error "tracking.iteratons" "$slaim" run "$work/tiny.yaml" --out "$run" --overwrite --set tracking.iteratons=3
+[ "$(cksum < "$run/config.yaml")" = "$config_sum" ] || fail "a run that failed at start-up rewrote config.yaml"
+touch "$run/views/view_999.png" "$run/notes.txt"
+"$slaim" run "$work/tiny.yaml" --out "$run" --overwrite --set output.views=0 > "$work/overwrite.txt" 2>&1 ||
+  fail "slaim run --overwrite: $(tail -3 "$work/overwrite.txt")"
+[ -e "$run/views" ] && fail "--overwrite kept the earlier run's views/"
+[ -e "$run/notes.txt" ] || fail "--overwrite removed a file slaim does not write"
+expect_file "$run/metrics.json"
+expect_file "$run/mesh.ply"
+
+# ---- a diverging run stops with an error and keeps only finite numbers ----
+diverged="$work/diverged"
+expect_error "non-finite" "$slaim" run "$work/tiny.yaml" --out "$diverged" --set mapping.network_learning_rate=1e30 \
+  --set tracking.translation_learning_rate=1e30
+grep -qi "nan\|inf" "$diverged/trajectory.txt" && fail "a diverging run wrote non-finite poses"
+grep -q '"error": "frame' "$diverged/metrics.json" || fail "metrics.json of a diverging run names no error"
+[ -e "$diverged/mesh.ply" ] && fail "a diverging run wrote a mesh of a non-finite map"
+
+# ---- a frame that cannot be decoded mid-run: an error, and everything before it kept ----
+sequence="$work/sequence"
+"$slaim" synth --out "$sequence" --width 48 --height 36 --frames 6 > /dev/null 2>&1 || fail "slaim synth"
+mv "$sequence/rgb" "$sequence/colour"  # a plain folder dataset: colour/, depth/, camera.yaml
+damaged=$(ls "$sequence"/colour/*.png | sed -n 4p)
+size=$(stat -c %s "$damaged")
+# Zeros over the image data, header and end intact: the loader's checks at start-up pass.
+dd if=/dev/zero of="$damaged" bs=1 seek=60 count=$((size - 80)) conv=notrunc status=none
+broken="$work/broken"
+expect_error "$(basename "$damaged")" "$slaim" run "$work/tiny.yaml" --out "$broken" \
+  --set dataset.type=folder --set "dataset.path=\"$sequence\""
+grep -q '"error": "frame 3' "$broken/metrics.json" || fail "metrics.json does not name the frame that failed"
+[ "$(grep -vc '^#' "$broken/trajectory.txt")" = 3 ] || fail "trajectory.txt should keep the 3 frames before the damaged one"
+for f in checkpoint/map.yaml mesh.ply keyframes.txt; do expect_file "$broken/$f"; done
+
+# ---- Ctrl-C: the first one finishes the frame and writes everything; a second one aborts ----
+sed 's/frames: 4/frames: 40/' "$work/tiny.yaml" > "$work/long.yaml"
+poses_in() { if [ -s "$1" ]; then grep -vc '^#' "$1"; else echo 0; fi; }
+interrupt_run() {  # interrupt_run OUT SIGNALS: starts a run, interrupts it once 5 poses are on disk
+  "$slaim" run "$work/long.yaml" --out "$1" > "$1.log" 2>&1 &
+  local pid=$! waited=0
+  while [ "$(poses_in "$1/trajectory.txt")" -lt 5 ] && [ $waited -lt 600 ]; do sleep 0.5; waited=$((waited + 1)); done
+  for _ in $(seq "$2"); do kill -INT $pid; sleep 0.2; done
+  wait $pid
+}
+interrupt_run "$work/interrupted" 1
+status=$?
+[ $status = 130 ] || fail "an interrupted run exited with $status, expected 130: $(tail -2 "$work/interrupted.log")"
+grep -q '"interrupted": true' "$work/interrupted/metrics.json" || fail "metrics.json of an interrupted run says it was not"
+for f in checkpoint/map.yaml mesh.ply trajectory.png; do expect_file "$work/interrupted/$f"; done
+interrupt_run "$work/aborted" 2
+status=$?
+[ $status = 130 ] || fail "an aborted run exited with $status, expected 130"
+grep -q "second interrupt" "$work/aborted.log" || fail "a second Ctrl-C did not say it aborts"
+
 if [ "$failures" -ne 0 ]; then echo "$failures failure(s)"; exit 1; fi
 echo "all command checks passed"
