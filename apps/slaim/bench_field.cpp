@@ -118,7 +118,7 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
   static std::string target;
   static uint32_t repetitions = 5;
   command->add_option("target", target, "what to measure: field, render")->required();
-  command->add_option("--repetitions", repetitions, "timed runs after one warm-up")->check(CLI::PositiveNumber);
+  command->add_option("--repetitions", repetitions, "timed runs after one warm-up")->check(positive_number());
   command->callback([&global] {
     gpu::Context context(global.context_options());
     if (target == "field") {

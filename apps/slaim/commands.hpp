@@ -20,6 +20,9 @@ struct GlobalOptions {
   }
 };
 
+// CLI11's PositiveNumber names its range as 0 to DBL_MAX in 309 digits; this one says what it wants.
+CLI::Validator positive_number();
+
 // A command stopped by Ctrl-C after writing what it had; the process exits with 130.
 struct Interrupted : std::runtime_error {
   using std::runtime_error::runtime_error;

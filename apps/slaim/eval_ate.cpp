@@ -30,6 +30,9 @@ struct AteArguments {
 void run_eval_ate(const AteArguments& arguments) {
   const io::Trajectory estimate = io::read_tum_trajectory(arguments.estimate);
   const io::Trajectory ground_truth = io::read_tum_trajectory(arguments.ground_truth);
+  for (const auto& [trajectory, path] : {std::pair{&estimate, &arguments.estimate}, std::pair{&ground_truth, &arguments.ground_truth}})
+    if (trajectory->empty())
+      throw std::runtime_error(*path + ": no poses (expected lines 'timestamp tx ty tz qx qy qz qw')");
   const eval::AlignmentKind kind = arguments.sim3 ? eval::AlignmentKind::sim3 : eval::AlignmentKind::se3;
   const eval::AteResult ate =
       eval::absolute_trajectory_error(estimate, ground_truth, eval::AteOptions{kind, arguments.max_difference});
@@ -72,10 +75,10 @@ void add_eval_ate_command(CLI::App& app) {
   command->add_option("--max-difference", arguments->max_difference,
                       "largest timestamp difference, in seconds, of an associated pose pair")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(positive_number());
   command->add_option("--rpe-delta", arguments->rpe_delta, "time step of the relative pose error, in seconds")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(positive_number());
   command->callback([arguments] { run_eval_ate(*arguments); });
 }
 

@@ -114,14 +114,17 @@ void add_eval_mesh_command(CLI::App& app) {
   command->add_option("--poses", args->poses, "camera-to-world trajectory (TUM format): views for culling and depth L1");
   command->add_option("--camera", args->camera, "camera.yaml with fx fy cx cy width height (as slaim synth writes)");
   command->add_option("--intrinsics", args->intrinsics, "fx,fy,cx,cy,width,height");
-  command->add_option("--view-stride", args->view_stride, "use every n-th pose")->capture_default_str()->check(CLI::PositiveNumber);
+  command->add_option("--view-stride", args->view_stride, "use every n-th pose")->capture_default_str()->check(positive_number());
   command->add_flag("--cull", args->cull, "cull the reconstruction to the views' frusta, occluded by the ground truth");
   command->add_flag("--cull-gt", args->cull_ground_truth, "cull the ground truth the same way");
   command->add_flag("--no-occlusion", args->no_occlusion, "cull by the frusta only");
-  command->add_option("--samples", args->metrics.samples, "points sampled on each mesh")->capture_default_str()->check(CLI::PositiveNumber);
+  // 10^8 points of 12 bytes each, and their k-d tree, are what a 24 GB machine holds.
+  command->add_option("--samples", args->metrics.samples, "points sampled on each mesh")
+      ->capture_default_str()
+      ->check(CLI::Range(size_t(1), size_t(100000000)));
   command->add_option("--seed", args->metrics.seed, "sampling seed")->capture_default_str();
   command->add_option("--threshold", args->metrics.completion_threshold, "completion ratio distance in metres")
-      ->capture_default_str()->check(CLI::PositiveNumber);
+      ->capture_default_str()->check(positive_number());
   command->add_flag("--json", args->json, "print one JSON object (metres) instead of text");
   command->callback([args] { run_eval_mesh(*args); });
 }

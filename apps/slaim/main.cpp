@@ -1,10 +1,31 @@
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <iostream>
 
 #include "commands.hpp"
 #include "slaim/version.hpp"
+
+namespace slaim::app {
+
+CLI::Validator positive_number() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        double value = 0;
+        try {
+          size_t used = 0;
+          value = std::stod(text, &used);
+          if (used != text.size()) return "expected a positive number, got '" + text + "'";
+        } catch (const std::exception&) {
+          return "expected a positive number, got '" + text + "'";
+        }
+        return value > 0 && std::isfinite(value) ? "" : "expected a positive number, got '" + text + "'";
+      },
+      "POSITIVE");
+}
+
+}  // namespace slaim::app
 
 int main(int argc, char** argv) {
   CLI::App app{"slaim: dense neural RGB-D SLAM (SLAIM) on Vulkan compute"};

@@ -41,7 +41,7 @@ void add_mesh_command(CLI::App& app, const GlobalOptions& global) {
   command->add_option("checkpoint", args->checkpoint, "checkpoint folder (DIR/checkpoint of a run)")->required();
   command->add_option("--out", args->out, "PLY file to write")->capture_default_str();
   command->add_option("--voxel-size", args->voxel_size, "marching-cubes voxel in metres (default: the run's output.mesh_voxel_size)")
-      ->check(CLI::PositiveNumber);
+      ->check(positive_number());
   command->callback([&global, args] { mesh(global, *args); });
 }
 

@@ -113,7 +113,7 @@ void add_render_command(CLI::App& app, const GlobalOptions& global) {
   command->add_option("--trajectory", args->trajectory, "render every pose of a TUM-format trajectory file")
       ->check(CLI::ExistingFile);
   command->add_option("--width", args->width, "image width in pixels (default: the stream's; height follows)")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1u, 16384u));
   command->callback([&global, args] { render(global, *args); });
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 #include <unordered_map>
@@ -161,8 +162,22 @@ DensityGrid sample_density_grid(const Eigen::AlignedBox3f& bounds, float voxel_s
                                 size_t batch_size) {
   if (!(voxel_size > 0)) throw std::invalid_argument("density grid voxel size must be positive");
   Eigen::Vector3i resolution;
-  for (int a = 0; a < 3; ++a)
-    resolution[a] = std::max(2, static_cast<int>(std::ceil(bounds.sizes()[a] / voxel_size - 1e-4f)) + 1);
+  double total = 1;
+  for (int a = 0; a < 3; ++a) {
+    const double samples = std::max(2.0, double(std::ceil(bounds.sizes()[a] / voxel_size - 1e-4f)) + 1);
+    total *= samples;
+    resolution[a] = samples < 2e9 ? static_cast<int>(samples) : 0;
+  }
+  // The grid holds a float per sample, and marching cubes about as much again.
+  if (total > kMaxDensityGridSamples) {
+    char message[256];
+    std::snprintf(message, sizeof(message),
+                  "a voxel size of %g m gives a grid of %.3g samples over %.3g x %.3g x %.3g m, more than the %.3g "
+                  "allowed (4 GiB of values); choose a larger voxel size",
+                  voxel_size, total, bounds.sizes().x(), bounds.sizes().y(), bounds.sizes().z(),
+                  double(kMaxDensityGridSamples));
+    throw std::invalid_argument(message);
+  }
   return sample_density_grid(bounds, resolution, density, batch_size);
 }
 

@@ -518,6 +518,12 @@ void ConfigReader::reject_unknown_keys() const {
                             key[prefix.size()] == '.'))
         accepted = true;
     if (accepted) continue;
+    // A known section given a value instead of its keys ("tracking: 5").
+    const std::string section = key + ".";
+    for (const std::string& known : keys_read_)
+      if (known.compare(0, section.size(), section) == 0)
+        throw ConfigError(config_.source_of(key) + ": key '" + key + "' is a section: expected a map of its keys (" +
+                          known + ", ...), got a single value");
     std::string message = config_.source_of(key) + ": unknown key '" + key + "'";
     std::string closest;
     size_t best = std::numeric_limits<size_t>::max();

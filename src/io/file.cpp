@@ -40,7 +40,14 @@ void write_file_atomically(const std::filesystem::path& path, const std::string&
     out.flush();
     if (!out) throw std::runtime_error(temporary.string() + ": write failed (disk full?)");
   }
-  std::filesystem::rename(temporary, path);
+  std::error_code error;
+  std::filesystem::rename(temporary, path, error);
+  if (error) {
+    std::filesystem::remove(temporary);
+    if (std::filesystem::is_directory(path))
+      throw std::runtime_error(path.string() + ": is a folder; expected the path of a file to write");
+    throw std::runtime_error(path.string() + ": cannot replace it (" + error.message() + ")");
+  }
 }
 
 }  // namespace slaim::io

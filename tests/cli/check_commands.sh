@@ -58,6 +58,17 @@ expect_error "expected 7 numbers" "$slaim" render "$run/checkpoint" --pose "1 2"
 expect_error "is not a keyframe" "$slaim" render "$run/checkpoint" --keyframe 1
 expect_error "tracking.iteratons" "$slaim" run "$work/tiny.yaml" --out "$work/bad" --set tracking.iteratons=3
 expect_error "missing.yaml" "$slaim" run "$work/missing.yaml" --out "$work/bad"
+expect_error "not in range 1 to 16384" "$slaim" render "$run/checkpoint" --width 0 --out "$work/bad"
+expect_error "not in range 1 to 16384" "$slaim" render "$run/checkpoint" --width 100000000 --out "$work/bad"
+expect_error "choose a larger voxel size" "$slaim" mesh "$run/checkpoint" --voxel-size 0.00001 --out "$work/bad.ply"
+expect_error "expected a positive number, got '0'" "$slaim" mesh "$run/checkpoint" --voxel-size 0
+expect_error "not in range 1 to 100000000" "$slaim" eval mesh "$run/mesh.ply" "$run/mesh.ply" --samples 100000000000
+: > "$work/empty.txt"
+expect_error "$work/empty.txt: no poses" "$slaim" eval ate "$work/empty.txt" "$run/groundtruth.txt"
+expect_error "key 'tracking' is a section" "$slaim" run "$work/tiny.yaml" --out "$work/bad" --set tracking=5
+mkdir -p "$work/folder.ply"
+expect_error "folder.ply: is a folder" "$slaim" mesh "$run/checkpoint" --out "$work/folder.ply"
+[ -e "$work/folder.ply.tmp" ] && fail "a failed mesh write left folder.ply.tmp behind"
 
 # ---- output folders: new or empty, unless --overwrite; nothing written before validation ----
 config_sum=$(cksum < "$run/config.yaml")

@@ -91,6 +91,16 @@ TEST_F(ConfigFiles, RejectsUnknownKeysNamingFileAndKey) {
                {"child.yaml", "unknown key 'tracking.iters'", "did you mean 'tracking.iterations'"});
 }
 
+TEST_F(ConfigFiles, SectionGivenAValueIsNamedAsASection) {
+  fs::path file = write("scalar.yaml", "tracking: 5\n");
+  Config config = Config::load(file);
+  ConfigReader reader(config);
+  int32_t iterations = 0;
+  reader.read("tracking.iterations", iterations);
+  expect_error([&] { reader.reject_unknown_keys(); },
+               {"scalar.yaml", "key 'tracking' is a section", "tracking.iterations"});
+}
+
 TEST_F(ConfigFiles, UnknownKeyInParentNamesTheParent) {
   write("base.yaml", "typo_key: 1\n");
   Config config = Config::load(write("child.yaml", "inherit_from: base.yaml\nx: 2\n"));

@@ -39,7 +39,11 @@ struct DensityGrid {
 // std::invalid_argument for an empty box or fewer than 2 samples along an axis.
 DensityGrid sample_density_grid(const Eigen::AlignedBox3f& bounds, const Eigen::Vector3i& resolution,
                                 const DensityFunction& density, size_t batch_size = 1 << 16);
-// A lattice whose spacing is at most `voxel_size` along every axis.
+// The largest lattice sample_density_grid builds from a voxel size: 2^30 samples, 4 GiB of
+// values.
+inline constexpr double kMaxDensityGridSamples = 1073741824.0;
+// A lattice whose spacing is at most `voxel_size` along every axis; throws naming the voxel
+// size when the lattice would exceed kMaxDensityGridSamples.
 DensityGrid sample_density_grid(const Eigen::AlignedBox3f& bounds, float voxel_size, const DensityFunction& density,
                                 size_t batch_size = 1 << 16);
 
