@@ -39,6 +39,8 @@ std::string bench_field_json(gpu::Context& context, uint32_t repetitions) {
     const uint32_t n = 1u << log2n;
     field::ParameterStore store(context);
     field::NeuralField nf(context, config, store);
+    field::Adam adam(context, store);
+    field::add_field_groups(adam, field::AdamSettings{}.learning_rate);
     auto workspace = nf.make_workspace(n);
     gpu::Buffer positions(context, size_t(n) * 16, "positions"), count(context, 256, "count");
     gpu::Buffer density(context, size_t(n) * 4, "density"), rgb(context, size_t(n) * 16, "rgb");
@@ -73,15 +75,17 @@ std::string bench_field_json(gpu::Context& context, uint32_t repetitions) {
     recorder.submit_and_wait();
     double backward = time([&] {
       store.record_zero_gradients(recorder);
-      nf.record_backward(recorder, workspace, positions, count, grad_density, grad_rgb, std::nullopt);
+      nf.record_backward(recorder, workspace, positions, count, grad_density, grad_rgb,
+                         field::ParameterGradients::compute, std::nullopt);
     });
     double step = time([&] {
       store.record_zero_gradients(recorder);
       recorder.timestamp("zero gradients");
       nf.record_forward(recorder, workspace, positions, count, density, rgb);
-      nf.record_backward(recorder, workspace, positions, count, grad_density, grad_rgb, std::nullopt);
+      nf.record_backward(recorder, workspace, positions, count, grad_density, grad_rgb,
+                         field::ParameterGradients::compute, std::nullopt);
       recorder.timestamp("backward end");
-      store.record_adam_step(recorder);
+      adam.record_step(recorder);
       recorder.timestamp("adam");
     });
     char row[512];

@@ -3,9 +3,11 @@
 #include <random>
 
 #include "commands.hpp"
+#include "slaim/field/adam.hpp"
 #include "slaim/field/parameter_store.hpp"
 #include "slaim/io/synthetic.hpp"
 #include "slaim/render/field_iteration.hpp"
+#include "slaim/slam/map.hpp"
 
 namespace slaim::app {
 
@@ -30,7 +32,10 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions) {
 
   field::ParameterStore store(context);
   field::NeuralField field(context, field_config, store);
-  store.add_group("pose_offsets", std::vector<float>(6, 0.0f), {1e-3f, 0.9f, 0.99f, 1e-15f, 0.0f, false});
+  store.add_group(slam::kPoseOffsets, std::vector<float>(6, 0.0f));
+  field::Adam adam(context, store);
+  field::add_field_groups(adam, field::AdamSettings{}.learning_rate);
+  adam.add_group(slam::kPoseOffsets, {1e-3f, 0.9f, 0.99f, 1e-15f, 0.0f, false});
   render::Renderer renderer(context, render_options, loss_options, box, max_rays, 1);
   renderer.set_base_pose(0, scene.pose(0));
   render::OccupancyGrid occupancy(context, render_options.grid_resolution);
@@ -39,11 +44,13 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions) {
   render::FieldIteration iteration(renderer, field);
   gpu::Recorder recorder(context);
   std::mt19937 rng(3);
+  field::ParameterGradients parameter_gradients = field::ParameterGradients::compute;
   auto run_iteration = [&] {  // one whole iteration on the batch set last; wall ms of its submission
     recorder.begin();
     store.record_zero_gradients(recorder);
-    iteration.record(recorder, store.parameters("pose_offsets"), occupancy, store.gradients("pose_offsets"));
-    store.record_adam_step(recorder);
+    iteration.record(recorder, store.parameters(slam::kPoseOffsets), occupancy, parameter_gradients,
+                     store.gradients(slam::kPoseOffsets));
+    adam.record_step(recorder);
     auto start = std::chrono::steady_clock::now();
     recorder.submit_and_wait();
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
@@ -60,7 +67,8 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions) {
   // position its own ray), so both timings see the same patches.
   for (Row row : {Row{"tracking_gpl0", 2048, 0, false}, Row{"tracking_gpl2_level2", 2048, 2, false},
                   Row{"mapping", 4096, 0, true}, Row{"mapping_level2", 4096, 2, true}}) {
-    for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"}) store.set_frozen(g, !row.mapping);
+    parameter_gradients = row.mapping ? field::ParameterGradients::compute : field::ParameterGradients::skip;
+    for (field::ParameterGroup g : field::kFieldGroups) adam.set_frozen(g, !row.mapping);
     uint32_t side = loss::receptive_field_side(row.level);
     std::vector<double> device_ms, host_ms, samples_per_ray, duplicated_ms, shared_fraction, unique_rays;
     for (uint32_t r = 0; r < repetitions + 1; ++r) {  // the first run warms up (pipeline compile)

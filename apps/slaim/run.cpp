@@ -191,7 +191,7 @@ std::string metrics_json(const Totals& totals, const std::optional<eval::AteResu
   j << "  \"peak_device_memory_bytes\": " << context.peak_allocated_bytes() << ",\n";
   size_t parameters = 0;
   if (system.map())
-    for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"}) parameters += system.map()->store().count(g);
+    for (field::ParameterGroup g : field::kFieldGroups) parameters += system.map()->store().count(g);
   j << "  \"parameter_count\": " << parameters << ",\n";
   j << "  \"keyframe_host_bytes\": " << (system.map() ? system.map()->keyframe_bytes() : 0) << ",\n";
   j << "  \"mesh_faces\": " << mesh_faces << "\n}\n";

@@ -209,26 +209,32 @@ void HashGrid::record_backward(gpu::Recorder& recorder, gpu::BufferRange table, 
 NeuralField::NeuralField(gpu::Context& context, const FieldConfig& config, ParameterStore& store)
     : context_(context), config_(config), store_(store), grid_(context, config.grid), primitives_(context) {
   validate(config);
-  const std::pair<const char*, size_t> groups[] = {{"hash_grid", hash_grid_parameter_count(config.grid)},
-                                                   {"geometry_mlp", geometry_parameter_count(config)},
-                                                   {"color_mlp", color_parameter_count(config)}};
-  for (auto [name, size] : groups) {
-    if (store.has_group(name)) {
-      if (store.count(name) != size)
-        throw std::invalid_argument(std::string("parameter group '") + name + "' holds " + std::to_string(store.count(name)) +
-                                    " floats; this field needs " + std::to_string(size));
+  const std::pair<ParameterGroup, size_t> groups[] = {{kHashGrid, hash_grid_parameter_count(config.grid)},
+                                                      {kGeometryMlp, geometry_parameter_count(config)},
+                                                      {kColorMlp, color_parameter_count(config)}};
+  for (auto [group, size] : groups) {
+    if (store.has_group(group)) {
+      if (store.count(group) != size)
+        throw std::invalid_argument("parameter group '" + std::string(group.name()) + "' holds " +
+                                    std::to_string(store.count(group)) + " floats; this field needs " + std::to_string(size));
       continue;
     }
-    ParameterStore::AdamSettings adam;
-    adam.skip_zero_gradients = std::string(name) == "hash_grid";
-    std::vector<float> initial = std::string(name) == "hash_grid"      ? initial_hash_grid(config.grid)
-                                 : std::string(name) == "geometry_mlp" ? initial_geometry_mlp(config)
-                                                                       : initial_color_mlp(config);
-    store.add_group(name, initial, adam);
+    store.add_group(group, group == kHashGrid      ? initial_hash_grid(config.grid)
+                           : group == kGeometryMlp ? initial_geometry_mlp(config)
+                                                   : initial_color_mlp(config));
   }
   for (size_t bytes : {geometry_parameter_count(config) * 4, color_parameter_count(config) * 4})
     if (vec4_count(bytes / 4) * 16 > context.caps().max_uniform_buffer_range)
       throw gpu::UnsupportedError("decoder weights of " + std::to_string(bytes) + " bytes exceed the device's uniform buffer range");
+}
+
+void add_field_groups(Adam& adam, float learning_rate) {
+  for (ParameterGroup group : kFieldGroups) {
+    AdamSettings settings;
+    settings.learning_rate = learning_rate;
+    settings.skip_zero_gradients = group == kHashGrid;
+    adam.add_group(group, settings);
+  }
 }
 
 void NeuralField::set_max_active_level(uint32_t level) {
@@ -279,7 +285,7 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
                                  gpu::BufferRange density, gpu::BufferRange rgb) {
   record_args(recorder, w, count);
   mark(recorder, "args");
-  grid_.record_forward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample), w.features);
+  grid_.record_forward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample), w.features);
   mark(recorder, "encode");
   const gpu::Kernel& kernel = context_.kernel(
       {"field_mlp_forward",
@@ -289,7 +295,7 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
        kMlpGroupSize,
        mlp_specialization()});
   recorder.dispatch_indirect(kernel,
-                             {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
+                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColorMlp)),
                               count, scalar_texels(w.features), density, rgb, scalar_texels(w.hidden1),
                               scalar_texels(w.geometry_out), scalar_texels(w.hidden2)},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
@@ -299,29 +305,28 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
 void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
                                  gpu::BufferRange density) {
   record_args(recorder, w, count);
-  grid_.record_forward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample), w.features);
+  grid_.record_forward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample), w.features);
   const gpu::Kernel& kernel =
       context_.kernel({"field_mlp_density", {B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::Storage},
                        sizeof(shaders::FieldMlpPush), kMlpGroupSize, mlp_specialization()});
   recorder.dispatch_indirect(kernel,
-                             {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
+                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColorMlp)),
                               count, scalar_texels(w.features), density},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
 }
 
 void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
                                   gpu::BufferRange grad_density, gpu::BufferRange grad_rgb,
+                                  ParameterGradients parameter_gradients,
                                   std::optional<gpu::BufferRange> position_gradients) {
-  const bool train_grid = !store_.frozen("hash_grid");
-  const bool train_geometry = !store_.frozen("geometry_mlp");
-  const bool train_color = !store_.frozen("color_mlp");
-  if (!train_grid && !train_geometry && !train_color && !position_gradients) return;
+  const bool train = parameter_gradients == ParameterGradients::compute;
+  if (!train && !position_gradients) return;
   record_args(recorder, w, count);
   mark(recorder, "args");
 
-  // A frozen decoder pair needs no layer gradients (tracking): the kernel then writes only
-  // dL/d(features), and the unused outputs bind stand-ins it never touches.
-  const bool layer_gradients = train_geometry || train_color;
+  // Without parameter gradients (tracking) the kernel writes only dL/d(features), and the
+  // unused outputs bind stand-ins it never touches.
+  const bool layer_gradients = train;
   std::vector<uint32_t> specialization = mlp_specialization();
   specialization.push_back(layer_gradients ? 1u : 0u);
   const gpu::Kernel& backward = context_.kernel(
@@ -338,14 +343,14 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     return vec4s ? vectors(range) : scalars(range);
   };
   recorder.dispatch_indirect(backward,
-                             {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
+                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColorMlp)),
                               count, scalars(grad_density), vectors(grad_rgb), scalars(w.hidden1), scalars(w.geometry_out),
                               scalars(w.hidden2), layer_output(w.grad_hidden1, false), layer_output(w.grad_geometry_out, false),
                               layer_output(w.grad_hidden2, false), layer_output(w.grad_color, true), scalars(w.grad_features)},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   mark(recorder, "mlp backward");
 
-  if (train_geometry || train_color) {
+  if (train) {
     const uint32_t in = grid_.output_width(), gh = config_.geometry_hidden, go = config_.geometry_outputs,
                    ch = config_.color_hidden;
     const uint32_t geometry_count = static_cast<uint32_t>(geometry_parameter_count(config_));
@@ -364,28 +369,24 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     };
     const gpu::Kernel& reduce = context_.kernel({"field_weight_grad_reduce", {B::Storage, B::Storage, B::Storage},
                                                  sizeof(shaders::FieldWeightReducePush), kReduceGroupSize});
-    if (train_geometry) {
-      layer(w.grad_hidden1, w.features, {gh, in, gh, in, 0, 0});
-      layer(w.grad_geometry_out, w.hidden1, {go, gh, go, gh, 0, gh * in});
-      recorder.dispatch_items(reduce, {count, w.partials, store_.gradients("geometry_mlp")},
-                              shaders::FieldWeightReducePush{geometry_count, stride, 0, w.max_samples()}, geometry_count);
-      mark(recorder, "weight grad reduce");
-    }
-    if (train_color) {
-      layer(w.grad_hidden2, w.geometry_out, {ch, go - 1, ch, go, 1, geometry_count});
-      layer(w.grad_color, w.hidden2, {3, ch, 4, ch, 0, geometry_count + ch * (go - 1)});
-      const uint32_t color_count = stride - geometry_count;
-      recorder.dispatch_items(reduce, {count, w.partials, store_.gradients("color_mlp")},
-                              shaders::FieldWeightReducePush{color_count, stride, geometry_count, w.max_samples()},
-                              color_count);
-      mark(recorder, "weight grad reduce");
-    }
+    layer(w.grad_hidden1, w.features, {gh, in, gh, in, 0, 0});
+    layer(w.grad_geometry_out, w.hidden1, {go, gh, go, gh, 0, gh * in});
+    recorder.dispatch_items(reduce, {count, w.partials, store_.gradients(kGeometryMlp)},
+                            shaders::FieldWeightReducePush{geometry_count, stride, 0, w.max_samples()}, geometry_count);
+    mark(recorder, "weight grad reduce");
+    layer(w.grad_hidden2, w.geometry_out, {ch, go - 1, ch, go, 1, geometry_count});
+    layer(w.grad_color, w.hidden2, {3, ch, 4, ch, 0, geometry_count + ch * (go - 1)});
+    const uint32_t color_count = stride - geometry_count;
+    recorder.dispatch_items(reduce, {count, w.partials, store_.gradients(kColorMlp)},
+                            shaders::FieldWeightReducePush{color_count, stride, geometry_count, w.max_samples()},
+                            color_count);
+    mark(recorder, "weight grad reduce");
   }
 
-  if (train_grid || position_gradients) {
+  if (train || position_gradients) {
     std::optional<gpu::BufferRange> table_gradients;
-    if (train_grid) table_gradients = store_.gradients("hash_grid");
-    grid_.record_backward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample),
+    if (train) table_gradients = store_.gradients(kHashGrid);
+    grid_.record_backward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample),
                           w.grad_features, table_gradients, position_gradients);
     mark(recorder, "encode backward");
   }

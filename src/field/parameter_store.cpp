@@ -1,6 +1,5 @@
 #include "slaim/field/parameter_store.hpp"
 
-#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <stdexcept>
@@ -9,14 +8,12 @@
 
 #include "slaim/gpu/context.hpp"
 #include "slaim/gpu/primitives.hpp"
-#include "slaim/shaders/field.h"
 
 namespace slaim::field {
 namespace {
 
 constexpr char kMagic[8] = {'S', 'L', 'A', 'I', 'M', 'P', 'R', 'M'};
 constexpr uint32_t kFormatVersion = 1;
-constexpr uint32_t kAdamGroupSize = 256;
 
 uint64_t fnv1a(const uint8_t* data, size_t bytes) {
   uint64_t hash = 1469598103934665603ull;
@@ -67,14 +64,14 @@ class Reader {
 
 ParameterStore::ParameterStore(gpu::Context& context) : context_(context) {}
 
-void ParameterStore::add_group(const std::string& name, const std::vector<float>& initial, AdamSettings adam) {
+void ParameterStore::add_group(ParameterGroup handle, const std::vector<float>& initial) {
+  const std::string name(handle.name());
   if (name.empty()) throw std::invalid_argument("parameter group needs a name");
   if (index_.count(name)) throw std::invalid_argument("parameter group '" + name + "' exists already");
   if (initial.empty()) throw std::invalid_argument("parameter group '" + name + "' has no parameters");
   Group g;
-  g.name = name;
+  g.handle = handle;
   g.count = initial.size();
-  g.adam = adam;
   g.stride = gpu::align_binding(g.count * sizeof(float));
   g.storage = gpu::Buffer(context_, 4 * g.stride, "parameters '" + name + "'");
   std::vector<float> zeros(g.count, 0.0f);
@@ -84,103 +81,76 @@ void ParameterStore::add_group(const std::string& name, const std::vector<float>
   groups_.push_back(std::move(g));
 }
 
-bool ParameterStore::has_group(const std::string& name) const { return index_.count(name) != 0; }
+bool ParameterStore::has_group(ParameterGroup handle) const { return index_.find(handle.name()) != index_.end(); }
 
-std::vector<std::string> ParameterStore::group_names() const {
-  std::vector<std::string> names;
-  for (const Group& g : groups_) names.push_back(g.name);
-  return names;
+std::vector<ParameterGroup> ParameterStore::groups() const {
+  std::vector<ParameterGroup> handles;
+  for (const Group& g : groups_) handles.push_back(g.handle);
+  return handles;
 }
 
-ParameterStore::Group& ParameterStore::group(const std::string& name) {
+ParameterStore::Group& ParameterStore::group(std::string_view name) {
   auto it = index_.find(name);
-  if (it == index_.end()) throw std::invalid_argument("no parameter group named '" + name + "'");
+  if (it == index_.end()) throw std::invalid_argument("no parameter group named '" + std::string(name) + "'");
   return groups_[it->second];
 }
-const ParameterStore::Group& ParameterStore::group(const std::string& name) const {
+const ParameterStore::Group& ParameterStore::group(std::string_view name) const {
   return const_cast<ParameterStore*>(this)->group(name);
 }
 
-size_t ParameterStore::count(const std::string& name) const { return group(name).count; }
+size_t ParameterStore::count(ParameterGroup handle) const { return group(handle.name()).count; }
 
 gpu::BufferRange ParameterStore::section(const Group& g, int index) const {
   return g.storage.range(index * g.stride, g.count * sizeof(float));
 }
-gpu::BufferRange ParameterStore::parameters(const std::string& name) const { return section(group(name), 0); }
-gpu::BufferRange ParameterStore::gradients(const std::string& name) const { return section(group(name), 1); }
-gpu::BufferRange ParameterStore::first_moments(const std::string& name) const { return section(group(name), 2); }
-gpu::BufferRange ParameterStore::second_moments(const std::string& name) const { return section(group(name), 3); }
+gpu::BufferRange ParameterStore::parameters(ParameterGroup handle) const { return section(group(handle.name()), 0); }
+gpu::BufferRange ParameterStore::gradients(ParameterGroup handle) const { return section(group(handle.name()), 1); }
+gpu::BufferRange ParameterStore::first_moments(ParameterGroup handle) const { return section(group(handle.name()), 2); }
+gpu::BufferRange ParameterStore::second_moments(ParameterGroup handle) const { return section(group(handle.name()), 3); }
 
-void ParameterStore::set_frozen(const std::string& name, bool frozen) { group(name).frozen = frozen; }
-bool ParameterStore::frozen(const std::string& name) const { return group(name).frozen; }
-void ParameterStore::set_learning_rate(const std::string& name, float learning_rate) {
-  group(name).adam.learning_rate = learning_rate;
-}
-const ParameterStore::AdamSettings& ParameterStore::adam_settings(const std::string& name) const {
-  return group(name).adam;
-}
-uint64_t ParameterStore::adam_steps(const std::string& name) const { return group(name).steps; }
+uint64_t ParameterStore::optimiser_steps(ParameterGroup handle) const { return group(handle.name()).steps; }
+void ParameterStore::set_optimiser_steps(ParameterGroup handle, uint64_t steps) { group(handle.name()).steps = steps; }
 
-void ParameterStore::record_zero_gradients(gpu::Recorder& recorder, const std::string& name) {
-  for (const Group& g : groups_)
-    if (name.empty() || g.name == name) recorder.fill(section(g, 1), 0u);
-  if (!name.empty()) group(name);  // throws for an unknown name
-}
-
-void ParameterStore::record_adam_step(gpu::Recorder& recorder) {
-  using B = gpu::BindingType;
-  const gpu::Kernel& kernel =
-      context_.kernel({"adam", {B::Storage, B::Storage, B::Storage, B::Storage}, sizeof(shaders::AdamPush), kAdamGroupSize});
-  for (Group& g : groups_) {
-    if (g.frozen) continue;
-    ++g.steps;
-    shaders::AdamPush push{};
-    push.count = static_cast<uint32_t>(g.count);
-    push.learning_rate = g.adam.learning_rate;
-    push.beta1 = g.adam.beta1;
-    push.beta2 = g.adam.beta2;
-    push.epsilon = g.adam.epsilon;
-    push.l2 = g.adam.l2;
-    push.bias_correction1 = static_cast<float>(1.0 - std::pow(double(g.adam.beta1), double(g.steps)));
-    push.bias_correction2 = static_cast<float>(1.0 - std::pow(double(g.adam.beta2), double(g.steps)));
-    push.skip_zero_gradients = g.adam.skip_zero_gradients ? 1u : 0u;
-    recorder.dispatch_items(kernel, {section(g, 0), section(g, 1), section(g, 2), section(g, 3)}, push, g.count);
-  }
-}
-
-void ParameterStore::reset_adam(const std::string& name) {
-  Group& g = group(name);
+void ParameterStore::clear_optimiser_state(ParameterGroup handle) {
+  Group& g = group(handle.name());
   std::vector<float> zeros(g.count, 0.0f);
   g.storage.upload(zeros.data(), g.count * sizeof(float), 2 * g.stride);
   g.storage.upload(zeros.data(), g.count * sizeof(float), 3 * g.stride);
   g.steps = 0;
 }
 
-std::vector<float> ParameterStore::download(const std::string& name) const {
-  const Group& g = group(name);
+void ParameterStore::record_zero_gradients(gpu::Recorder& recorder) {
+  for (const Group& g : groups_) recorder.fill(section(g, 1), 0u);
+}
+void ParameterStore::record_zero_gradients(gpu::Recorder& recorder, ParameterGroup handle) {
+  recorder.fill(section(group(handle.name()), 1), 0u);
+}
+
+std::vector<float> ParameterStore::download(ParameterGroup handle) const {
+  const Group& g = group(handle.name());
   std::vector<float> out(g.count);
   g.storage.download(out.data(), g.count * sizeof(float), 0);
   return out;
 }
-std::vector<float> ParameterStore::download_gradients(const std::string& name) const {
-  const Group& g = group(name);
+std::vector<float> ParameterStore::download_gradients(ParameterGroup handle) const {
+  const Group& g = group(handle.name());
   std::vector<float> out(g.count);
   g.storage.download(out.data(), g.count * sizeof(float), g.stride);
   return out;
 }
 
-void ParameterStore::upload(const std::string& name, const std::vector<float>& values) {
-  Group& g = group(name);
+void ParameterStore::upload(ParameterGroup handle, const std::vector<float>& values) {
+  Group& g = group(handle.name());
   if (values.size() != g.count)
-    throw std::invalid_argument("parameter group '" + name + "' holds " + std::to_string(g.count) + " floats, got " +
-                                std::to_string(values.size()));
+    throw std::invalid_argument("parameter group '" + std::string(handle.name()) + "' holds " + std::to_string(g.count) +
+                                " floats, got " + std::to_string(values.size()));
   g.storage.upload(values.data(), g.count * sizeof(float), 0);
 }
-void ParameterStore::upload_gradients(const std::string& name, const std::vector<float>& values) {
-  Group& g = group(name);
+void ParameterStore::upload_gradients(ParameterGroup handle, const std::vector<float>& values) {
+  Group& g = group(handle.name());
   if (values.size() != g.count)
-    throw std::invalid_argument("gradients of group '" + name + "' hold " + std::to_string(g.count) + " floats, got " +
-                                std::to_string(values.size()));
+    throw std::invalid_argument("gradients of group '" + std::string(handle.name()) + "' hold " + std::to_string(g.count) +
+                                " floats, got " + std::to_string(values.size()));
   g.storage.upload(values.data(), g.count * sizeof(float), g.stride);
 }
 
@@ -197,8 +167,9 @@ void ParameterStore::save(const std::filesystem::path& path) const {
   w.put(static_cast<uint32_t>(groups_.size()));
   std::vector<float> values;
   for (const Group& g : groups_) {
-    w.put(static_cast<uint32_t>(g.name.size()));
-    w.put_bytes(g.name.data(), g.name.size());
+    const std::string_view name = g.handle.name();
+    w.put(static_cast<uint32_t>(name.size()));
+    w.put_bytes(name.data(), name.size());
     w.put(static_cast<uint64_t>(g.count));
     w.put(g.steps);
     values.resize(g.count);
@@ -268,7 +239,7 @@ void ParameterStore::load(const std::filesystem::path& path) {
     std::string name(name_size, '\0');
     r.get_bytes(name.data(), name_size);
     uint64_t count = r.get<uint64_t>();
-    if (!has_group(name)) throw std::runtime_error(file + " holds group '" + name + "', which this store lacks");
+    if (index_.find(name) == index_.end()) throw std::runtime_error(file + " holds group '" + name + "', which this store lacks");
     Group& g = group(name);
     if (count != g.count)
       throw std::runtime_error(file + " holds group '" + name + "' with " + std::to_string(count) +

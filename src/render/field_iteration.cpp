@@ -14,12 +14,13 @@ void FieldIteration::record_forward(gpu::Recorder& recorder, gpu::BufferRange po
 }
 
 void FieldIteration::record(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,
+                            field::ParameterGradients parameter_gradients,
                             std::optional<gpu::BufferRange> pose_offset_gradients) {
   record_forward(recorder, pose_offsets, occupancy);
   std::optional<gpu::BufferRange> position_gradients;
   if (pose_offset_gradients) position_gradients = renderer_.position_gradients();
   field_.record_backward(recorder, workspace_, renderer_.sample_positions(), renderer_.sample_count(),
-                         renderer_.grad_density(), renderer_.grad_rgb(), position_gradients);
+                         renderer_.grad_density(), renderer_.grad_rgb(), parameter_gradients, position_gradients);
   if (pose_offset_gradients) renderer_.record_pose_gradients(recorder, *pose_offset_gradients);
 }
 

@@ -33,43 +33,18 @@ field::FieldConfig field_config_for_box(field::FieldConfig config, const render:
   return config;
 }
 
-PoseAdam::PoseAdam(double rotation_learning_rate, double translation_learning_rate)
-    : rotation_lr_(rotation_learning_rate), translation_lr_(translation_learning_rate) {}
-
-void PoseAdam::reset(size_t slots) {
-  m_.assign(slots * 6, 0.0);
-  v_.assign(slots * 6, 0.0);
-  steps_ = 0;
+field::AdamSettings pose_adam_settings(double rotation_learning_rate, double translation_learning_rate) {
+  field::AdamSettings settings;
+  settings.learning_rate = static_cast<float>(rotation_learning_rate);
+  settings.beta1 = 0.9f;
+  settings.beta2 = 0.999f;
+  settings.epsilon = 1e-12f;
+  settings.l2 = 0.0f;
+  settings.block = 6;
+  settings.split = 3;
+  settings.tail_learning_rate = static_cast<float>(translation_learning_rate);
+  return settings;
 }
-
-void PoseAdam::step(std::vector<float>& offsets, const std::vector<float>& gradients, const std::vector<bool>& active) {
-  constexpr double beta1 = 0.9, beta2 = 0.999, epsilon = 1e-12;
-  if (m_.size() < active.size() * 6) throw std::logic_error("pose Adam has fewer slots than the step asks for");
-  ++steps_;
-  const double c1 = 1.0 - std::pow(beta1, double(steps_)), c2 = 1.0 - std::pow(beta2, double(steps_));
-  for (size_t s = 0; s < active.size(); ++s) {
-    if (!active[s]) continue;
-    for (size_t k = 0; k < 6; ++k) {
-      const size_t i = s * 6 + k;
-      const double g = gradients[i];
-      m_[i] = beta1 * m_[i] + (1 - beta1) * g;
-      v_[i] = beta2 * v_[i] + (1 - beta2) * g * g;
-      const double lr = k < 3 ? rotation_lr_ : translation_lr_;
-      offsets[i] -= static_cast<float>(lr * (m_[i] / c1) / (std::sqrt(v_[i] / c2) + epsilon));
-    }
-  }
-}
-
-namespace {
-
-field::ParameterStore::AdamSettings network_adam(float learning_rate, bool hash_table) {
-  field::ParameterStore::AdamSettings adam;
-  adam.learning_rate = learning_rate;
-  adam.skip_zero_gradients = hash_table;
-  return adam;
-}
-
-}  // namespace
 
 Map::Map(gpu::Context& context, const SlamOptions& options, const render::SceneBox& box)
     : context_(context),
@@ -77,26 +52,21 @@ Map::Map(gpu::Context& context, const SlamOptions& options, const render::SceneB
       box_(box),
       max_slots_(options.mapping.max_keyframes + 1),
       store_(context),
-      field_(context,
-             [&] {
-               const field::FieldConfig config = field_config_for_box(options.field, box, options.scene.cell_size);
-               const float lr = options.mapping.network_learning_rate;
-               store_.add_group("hash_grid", field::initial_hash_grid(config.grid), network_adam(lr, true));
-               store_.add_group("geometry_mlp", field::initial_geometry_mlp(config), network_adam(lr, false));
-               store_.add_group("color_mlp", field::initial_color_mlp(config), network_adam(lr, false));
-               return config;
-             }(),
-             store_),
+      adam_(context, store_),
+      field_(context, field_config_for_box(options.field, box, options.scene.cell_size), store_),
       renderer_(context, options.render, options.loss, box, std::max(options.tracking.rays, options.mapping.rays),
                 max_slots_),
       iteration_(renderer_, field_),
       occupancy_(context, options.render.grid_resolution),
       recorder_(context),
       rng_(static_cast<uint32_t>(options.seed)) {
-  store_.add_group("pose_offsets", std::vector<float>(6 * max_slots_, 0.0f), {});
-  store_.add_group("tracking_pose", std::vector<float>(6, 0.0f), {});
-  store_.set_frozen("pose_offsets", true);
-  store_.set_frozen("tracking_pose", true);
+  field::add_field_groups(adam_, options.mapping.network_learning_rate);
+  store_.add_group(kPoseOffsets, std::vector<float>(6 * max_slots_, 0.0f));
+  store_.add_group(kTrackingPose, std::vector<float>(6, 0.0f));
+  adam_.add_group(kPoseOffsets,
+                  pose_adam_settings(options.mapping.rotation_learning_rate, options.mapping.translation_learning_rate));
+  adam_.add_group(kTrackingPose,
+                  pose_adam_settings(options.tracking.rotation_learning_rate, options.tracking.translation_learning_rate));
   occupancy_.clear();
 }
 
@@ -152,10 +122,6 @@ size_t Map::keyframe_bytes() const {
   size_t bytes = 0;
   for (const auto& k : keyframes_) bytes += pyramid_bytes(k.pyramid);
   return bytes;
-}
-
-void Map::set_field_frozen(bool frozen) {
-  for (const char* group : {"hash_grid", "geometry_mlp", "color_mlp"}) store_.set_frozen(group, frozen);
 }
 
 uint32_t Map::schedule_level(uint32_t i, uint32_t n, uint32_t top) {

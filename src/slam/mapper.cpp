@@ -4,11 +4,7 @@
 
 namespace slaim::slam {
 
-Mapper::Mapper(Map& map, const MappingOptions& options)
-    : map_(map),
-      options_(options),
-      adam_(options.rotation_learning_rate, options.translation_learning_rate),
-      offsets_(6 * map.max_slots(), 0.0f) {}
+Mapper::Mapper(Map& map, const MappingOptions& options) : map_(map), options_(options) {}
 
 PhaseLosses Mapper::initialise(const Intrinsics& intrinsics) {
   return run_phase(intrinsics, {0}, options_.first_frame_iterations, false, nullptr, nullptr);
@@ -44,6 +40,7 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   if (window.empty() || iterations == 0) return result;
   auto& keyframes = map_.keyframes();
   auto& store = map_.store();
+  auto& adam = map_.adam();
   auto& renderer = map_.renderer();
   auto& recorder = map_.recorder();
   const uint32_t current_slot = static_cast<uint32_t>(keyframes.size());
@@ -61,10 +58,10 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
     renderer.set_base_pose(slot, pose_of(slot));
     active[slot] = optimise_poses && slot != 0;  // keyframe 0 anchors the world
   }
-  std::fill(offsets_.begin(), offsets_.end(), 0.0f);
-  store.upload("pose_offsets", offsets_);
-  adam_.reset(slots);
-  map_.set_field_frozen(false);
+  const std::vector<float> zero_offsets(store.count(kPoseOffsets), 0.0f);
+  store.upload(kPoseOffsets, zero_offsets);
+  adam.reset(kPoseOffsets);
+  if (optimise_poses) adam.set_active_blocks(kPoseOffsets, active);
   const uint32_t top = map_.options().coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level;
   std::uniform_int_distribution<size_t> pick(0, window.size() - 1);
   bool zero_pose_gradients = true;
@@ -78,37 +75,36 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
     for (uint32_t p = 0; p < patches; ++p) ++per_slot[window[pick(map_.rng())]];
     renderer.set_batch(loss::sample_patches(pyramids, level, per_slot, map_.rng()), intrinsics);
     recorder.begin();
-    for (const char* group : {"hash_grid", "geometry_mlp", "color_mlp"}) store.record_zero_gradients(recorder, group);
-    if (optimise_poses && zero_pose_gradients) store.record_zero_gradients(recorder, "pose_offsets");
+    for (field::ParameterGroup group : field::kFieldGroups) store.record_zero_gradients(recorder, group);
+    if (optimise_poses && zero_pose_gradients) store.record_zero_gradients(recorder, kPoseOffsets);
     zero_pose_gradients = false;
     std::optional<gpu::BufferRange> pose_gradients;
-    if (optimise_poses) pose_gradients = store.gradients("pose_offsets");
-    map_.iteration().record(recorder, store.parameters("pose_offsets"), map_.occupancy(), pose_gradients);
+    if (optimise_poses) pose_gradients = store.gradients(kPoseOffsets);
+    map_.iteration().record(recorder, store.parameters(kPoseOffsets), map_.occupancy(), field::ParameterGradients::compute,
+                            pose_gradients);
     const uint32_t update_interval = map_.options().render.occupancy_update_interval;
     if (update_interval > 0 && (i + 1) % update_interval == 0) map_.record_occupancy_update(recorder);
-    store.record_adam_step(recorder);
+    adam.record_step(recorder, field::kFieldGroups);
+    // Poses step from the gradients accumulated since their last step.
+    const bool step_poses = optimise_poses && ((i + 1) % options_.pose_update_interval == 0 || i + 1 == iterations);
+    if (step_poses) adam.record_step(recorder, kPoseOffsets);
     recorder.submit_and_wait();
     const render::LossValues losses = renderer.read_losses();
     if (i == 0) result.first = losses;
     result.last = losses;
     ++result.iterations;
-    if (optimise_poses && ((i + 1) % options_.pose_update_interval == 0 || i + 1 == iterations)) {
-      std::vector<float> gradients = store.download_gradients("pose_offsets");
-      adam_.step(offsets_, gradients, active);
-      store.upload("pose_offsets", offsets_);
-      zero_pose_gradients = true;
-    }
+    if (step_poses) zero_pose_gradients = true;
   }
   map_.apply_schedule_level(0);
   if (optimise_poses) {
     // Fold the offsets into the poses so that the next phase starts from zero offsets.
+    const std::vector<float> offsets = store.download(kPoseOffsets);
     for (uint32_t slot : window) {
-      const float* o = &offsets_[6 * slot];
+      const float* o = &offsets[6 * slot];
       pose_of(slot) = apply_offset(pose_of(slot), {o[0], o[1], o[2], o[3], o[4], o[5]});
       renderer.set_base_pose(slot, pose_of(slot));
     }
-    std::fill(offsets_.begin(), offsets_.end(), 0.0f);
-    store.upload("pose_offsets", offsets_);
+    store.upload(kPoseOffsets, zero_offsets);
   }
   return result;
 }

@@ -29,6 +29,8 @@ TEST_F(GpuTest, FitsAColouredSphereWithinAFixedNumberOfAdamSteps) {
   FieldConfig config = small_config();
   ParameterStore store(ctx());
   NeuralField field(ctx(), config, store);
+  Adam adam(ctx(), store);
+  add_field_groups(adam, AdamSettings{}.learning_rate);
   const uint32_t n = 4096, steps = 150;
   auto workspace = field.make_workspace(n);
   gpu::Buffer positions(ctx(), n * 16, "positions"), count = count_buffer(ctx(), n);
@@ -67,8 +69,9 @@ TEST_F(GpuTest, FitsAColouredSphereWithinAFixedNumberOfAdamSteps) {
     grad_rgb.upload(gc);
     recorder.begin();
     store.record_zero_gradients(recorder);
-    field.record_backward(recorder, workspace, positions, count, grad_density, grad_rgb, std::nullopt);
-    store.record_adam_step(recorder);
+    field.record_backward(recorder, workspace, positions, count, grad_density, grad_rgb, ParameterGradients::compute,
+                          std::nullopt);
+    adam.record_step(recorder);
     recorder.submit_and_wait();
   }
   std::printf("sphere fit: loss %.5f after 1 step, %.5f after %u steps\n", first_loss, last_loss, steps);

@@ -17,12 +17,12 @@ struct TestField {
   explicit TestField(gpu::Context& context) : store(context), field(context, config, store) {
     std::mt19937 rng(21);
     std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
-    auto table = store.download("hash_grid");
+    auto table = store.download(kHashGrid);
     for (float& v : table) v = uniform(rng);
-    store.upload("hash_grid", table);
+    store.upload(kHashGrid, table);
   }
   FieldReference reference() const {
-    return FieldReference(config, store.download("hash_grid"), store.download("geometry_mlp"), store.download("color_mlp"));
+    return FieldReference(config, store.download(kHashGrid), store.download(kGeometryMlp), store.download(kColorMlp));
   }
 };
 
@@ -45,7 +45,7 @@ struct Outputs {
 };
 
 Outputs run_field(gpu::Context& context, TestField& t, const std::vector<Point>& points, const Upstream* upstream,
-                  bool position_gradients) {
+                  bool position_gradients, ParameterGradients parameter_gradients = ParameterGradients::compute) {
   const uint32_t n = static_cast<uint32_t>(points.size());
   auto workspace = t.field.make_workspace(n + 5);
   gpu::Buffer positions = upload_floats(context, as_vec4(points), "positions");
@@ -58,7 +58,7 @@ Outputs run_field(gpu::Context& context, TestField& t, const std::vector<Point>&
   t.store.record_zero_gradients(recorder);
   t.field.record_forward(recorder, workspace, positions, count, density, rgb);
   if (upstream)
-    t.field.record_backward(recorder, workspace, positions, count, gd, gc,
+    t.field.record_backward(recorder, workspace, positions, count, gd, gc, parameter_gradients,
                             position_gradients ? std::optional<gpu::BufferRange>(dx) : std::nullopt);
   recorder.submit_and_wait();
   return {density.download<float>(), rgb.download<float>(), dx.download<float>()};
@@ -124,9 +124,9 @@ void check_backward(gpu::Context& context) {
     for (int d = 0; d < 3; ++d) device_dx.push_back(out.position_gradients[i * 4 + d]), reference_dx.push_back(grads.position[d]);
     if (ref.forward(points[i]).min_preactivation > 1e-4 && ref.min_face_distance(points[i]) > 1e-4) smooth.push_back(i);
   }
-  expect_close(t.store.download_gradients("hash_grid"), grads.hash_grid, 1e-5, "hash grid gradients");
-  expect_close(t.store.download_gradients("geometry_mlp"), grads.geometry_mlp, 1e-5, "geometry gradients");
-  expect_close(t.store.download_gradients("color_mlp"), grads.color_mlp, 1e-5, "color gradients");
+  expect_close(t.store.download_gradients(kHashGrid), grads.hash_grid, 1e-5, "hash grid gradients");
+  expect_close(t.store.download_gradients(kGeometryMlp), grads.geometry_mlp, 1e-5, "geometry gradients");
+  expect_close(t.store.download_gradients(kColorMlp), grads.color_mlp, 1e-5, "color gradients");
   expect_close(device_dx, reference_dx, 1e-5, "position gradients");
 
   // The reference backward against central differences of the reference forward, restricted
@@ -175,15 +175,14 @@ void check_backward(gpu::Context& context) {
 
 TEST_F(GpuTest, FieldBackwardMatchesReferenceAndFiniteDifferences) { check_backward(ctx()); }
 
-TEST_F(GpuTest, FrozenFieldLeavesGradientsAndStillGivesPositionGradients) {
+TEST_F(GpuTest, BackwardWithoutParameterGradientsLeavesThemAndStillGivesPositionGradients) {
   TestField t(ctx());
   auto points = test_points(t.config.grid, 100, 36);
   Upstream u = random_upstream(points.size(), 37);
   Outputs trained = run_field(ctx(), t, points, &u, true);
-  for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"}) t.store.set_frozen(g, true);
-  Outputs frozen = run_field(ctx(), t, points, &u, true);
-  for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"})
-    for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g;
+  Outputs frozen = run_field(ctx(), t, points, &u, true, ParameterGradients::skip);
+  for (ParameterGroup g : kFieldGroups)
+    for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g.name();
   EXPECT_EQ(trained.position_gradients, frozen.position_gradients);
 }
 

@@ -5,6 +5,7 @@
 #include <fstream>
 #include <random>
 
+#include "slaim/field/adam.hpp"
 #include "slaim/field/parameter_store.hpp"
 #include "support/gpu_test.hpp"
 
@@ -21,72 +22,28 @@ std::vector<float> random_values(size_t n, uint32_t seed, float scale = 1.0f) {
   return v;
 }
 
-TEST_F(GpuTest, AdamMatchesHostReferenceAndSkipsFrozenGroups) {
-  ParameterStore store(ctx());
-  ParameterStore::AdamSettings sparse;
-  sparse.skip_zero_gradients = true;
-  sparse.learning_rate = 3e-2f;
-  const size_t n = 1000;
-  auto initial = random_values(n, 1);
-  store.add_group("dense", initial, {});
-  store.add_group("sparse", initial, sparse);
-  store.add_group("frozen", initial, {});
-  store.set_frozen("frozen", true);
-  std::vector<double> w_dense(initial.begin(), initial.end()), w_sparse = w_dense, m_d(n), v_d(n), m_s(n), v_s(n);
-  gpu::Recorder recorder(ctx());
-  for (int step = 1; step <= 3; ++step) {
-    auto grads = random_values(n, 10 + step);
-    for (size_t i = 0; i < n; i += 3) grads[i] = 0.0f;
-    for (const char* g : {"dense", "sparse", "frozen"}) store.upload_gradients(g, grads);
-    recorder.begin();
-    store.record_adam_step(recorder);
-    recorder.submit_and_wait();
-    auto host_adam = [&](std::vector<double>& w, std::vector<double>& m, std::vector<double>& v,
-                         const ParameterStore::AdamSettings& s) {
-      for (size_t i = 0; i < n; ++i) {
-        if (s.skip_zero_gradients && grads[i] == 0.0f) continue;
-        double g = grads[i] + double(s.l2) * w[i];
-        m[i] = s.beta1 * m[i] + (1 - s.beta1) * g;
-        v[i] = s.beta2 * v[i] + (1 - s.beta2) * g * g;
-        double mh = m[i] / (1 - std::pow(double(s.beta1), step)), vh = v[i] / (1 - std::pow(double(s.beta2), step));
-        w[i] -= s.learning_rate * mh / (std::sqrt(vh) + s.epsilon);
-      }
-    };
-    host_adam(w_dense, m_d, v_d, {});
-    host_adam(w_sparse, m_s, v_s, sparse);
-  }
-  auto dense = store.download("dense"), sp = store.download("sparse");
-  for (size_t i = 0; i < n; ++i) {
-    ASSERT_NEAR(dense[i], w_dense[i], 1e-5 * std::max(1.0, std::abs(w_dense[i]))) << i;
-    ASSERT_NEAR(sp[i], w_sparse[i], 1e-5 * std::max(1.0, std::abs(w_sparse[i]))) << i;
-    if (i % 3 == 0) ASSERT_EQ(sp[i], initial[i]) << "zero gradient moved a sparse entry";
-  }
-  EXPECT_EQ(store.download("frozen"), initial);
-  EXPECT_EQ(store.adam_steps("dense"), 3u);
-  EXPECT_EQ(store.adam_steps("frozen"), 0u);
-  store.reset_adam("dense");
-  EXPECT_EQ(store.adam_steps("dense"), 0u);
-  EXPECT_EQ(store.parameter_count(), 3 * n);
-}
+const ParameterGroup kA{"a"}, kB{"b"}, kGrid{"grid"}, kMlp{"mlp"};
 
 TEST_F(GpuTest, ZeroGradientsClearsOneOrAllGroups) {
   ParameterStore store(ctx());
-  store.add_group("a", random_values(10, 2), {});
-  store.add_group("b", random_values(300, 3), {});
-  store.upload_gradients("a", random_values(10, 4));
-  store.upload_gradients("b", random_values(300, 5));
+  store.add_group(kA, random_values(10, 2));
+  store.add_group(kB, random_values(300, 3));
+  store.upload_gradients(kA, random_values(10, 4));
+  store.upload_gradients(kB, random_values(300, 5));
   gpu::Recorder recorder(ctx());
   recorder.begin();
-  store.record_zero_gradients(recorder, "a");
+  store.record_zero_gradients(recorder, kA);
   recorder.submit_and_wait();
-  for (float g : store.download_gradients("a")) ASSERT_EQ(g, 0.0f);
-  EXPECT_EQ(store.download_gradients("b"), random_values(300, 5));
+  for (float g : store.download_gradients(kA)) ASSERT_EQ(g, 0.0f);
+  EXPECT_EQ(store.download_gradients(kB), random_values(300, 5));
   recorder.begin();
   store.record_zero_gradients(recorder);
   recorder.submit_and_wait();
-  for (float g : store.download_gradients("b")) ASSERT_EQ(g, 0.0f);
-  EXPECT_THROW(store.add_group("a", {1.0f}, {}), std::invalid_argument);
-  EXPECT_THROW(store.parameters("missing"), std::invalid_argument);
+  for (float g : store.download_gradients(kB)) ASSERT_EQ(g, 0.0f);
+  EXPECT_THROW(store.add_group(kA, {1.0f}), std::invalid_argument);
+  EXPECT_THROW(store.parameters(ParameterGroup{"missing"}), std::invalid_argument);
+  EXPECT_EQ(store.groups(), (std::vector<ParameterGroup>{kA, kB}));
+  EXPECT_EQ(store.parameter_count(), 310u);
 }
 
 class ParameterFileTest : public GpuTest {
@@ -110,30 +67,33 @@ class ParameterFileTest : public GpuTest {
 
 TEST_F(ParameterFileTest, SaveLoadRoundTripAndClearErrors) {
   ParameterStore store(ctx());
-  store.add_group("grid", random_values(5000, 6), {});
-  store.add_group("mlp", random_values(64, 7), {});
-  store.upload_gradients("grid", random_values(5000, 8));
-  store.upload_gradients("mlp", random_values(64, 9));
+  store.add_group(kGrid, random_values(5000, 6));
+  store.add_group(kMlp, random_values(64, 7));
+  store.upload_gradients(kGrid, random_values(5000, 8));
+  store.upload_gradients(kMlp, random_values(64, 9));
+  Adam adam(ctx(), store);
+  adam.add_group(kGrid, {});
+  adam.add_group(kMlp, {});
   gpu::Recorder recorder(ctx());
   recorder.begin();
-  store.record_adam_step(recorder);
+  adam.record_step(recorder);
   recorder.submit_and_wait();
   const auto path = dir / "params.bin";
   store.save(path);
   for (const auto& entry : std::filesystem::directory_iterator(dir)) EXPECT_EQ(entry.path(), path) << "temporary left";
 
   ParameterStore other(ctx());
-  other.add_group("grid", std::vector<float>(5000, 0.0f), {});
-  other.add_group("mlp", std::vector<float>(64, 0.0f), {});
+  other.add_group(kGrid, std::vector<float>(5000, 0.0f));
+  other.add_group(kMlp, std::vector<float>(64, 0.0f));
   other.load(path);
-  for (const char* g : {"grid", "mlp"}) {
+  for (ParameterGroup g : {kGrid, kMlp}) {
     EXPECT_EQ(other.download(g), store.download(g));
-    EXPECT_EQ(other.adam_steps(g), 1u);
+    EXPECT_EQ(other.optimiser_steps(g), 1u);
   }
 
   ParameterStore wrong_shape(ctx());
-  wrong_shape.add_group("grid", std::vector<float>(4000, 0.0f), {});
-  wrong_shape.add_group("mlp", std::vector<float>(64, 0.0f), {});
+  wrong_shape.add_group(kGrid, std::vector<float>(4000, 0.0f));
+  wrong_shape.add_group(kMlp, std::vector<float>(64, 0.0f));
   expect_load_error(wrong_shape, path, "another shape");
 
   std::vector<char> bytes;
@@ -155,7 +115,7 @@ TEST_F(ParameterFileTest, SaveLoadRoundTripAndClearErrors) {
   expect_load_error(other, dir / "junk.bin", "not a slaim parameter file");
   expect_load_error(other, dir / "missing.bin", "cannot open");
   // A failed load leaves the store as it was.
-  EXPECT_EQ(other.download("grid"), store.download("grid"));
+  EXPECT_EQ(other.download(kGrid), store.download(kGrid));
 }
 
 }  // namespace

@@ -106,12 +106,12 @@ TEST_P(CheckpointTest, RestoredMapMatchesTheSavedOne) {
   EXPECT_EQ(restored.box().minimum, original.box().minimum);
   EXPECT_EQ(restored.box().maximum, original.box().maximum);
 
-  ASSERT_EQ(restored.store().group_names(), original.store().group_names());
-  for (const std::string& group : original.store().group_names()) {
+  ASSERT_EQ(restored.store().groups(), original.store().groups());
+  for (field::ParameterGroup group : original.store().groups()) {
     const std::vector<float> a = original.store().download(group), b = restored.store().download(group);
-    ASSERT_EQ(a.size(), b.size()) << group;
-    EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(float)), 0) << group << " differs";
-    EXPECT_EQ(restored.store().adam_steps(group), original.store().adam_steps(group)) << group;
+    ASSERT_EQ(a.size(), b.size()) << group.name();
+    EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(float)), 0) << group.name() << " differs";
+    EXPECT_EQ(restored.store().optimiser_steps(group), original.store().optimiser_steps(group)) << group.name();
   }
 
   ASSERT_GT(original.occupancy().occupied_count(), 0u);

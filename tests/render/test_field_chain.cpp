@@ -17,6 +17,8 @@ using slam::exp_so3;
 
 using test::GpuTest;
 
+const field::ParameterGroup kPoses{"poses"};
+
 // The whole chain on the host in double: pose offsets -> sample positions (the device's
 // marching depths held fixed) -> FieldReference -> compositing, pyramid reduce and losses.
 struct HostChain {
@@ -73,14 +75,14 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
   std::mt19937 rng(5);
   {
     std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
-    auto table = store.download("hash_grid");
+    auto table = store.download(field::kHashGrid);
     for (float& v : table) v = uniform(rng);
-    store.upload("hash_grid", table);
+    store.upload(field::kHashGrid, table);
   }
   std::array<double, 6> offset{0.01, -0.02, 0.015, 0.03, -0.01, 0.02};
   std::vector<float> offsets(12, 0.0f);
   for (int i = 0; i < 6; ++i) offsets[i] = float(offset[i]);
-  store.add_group("pose_offsets", offsets, {});
+  store.add_group(kPoses, offsets);
 
   Intrinsics intrinsics{48, 40, 40.0, 40.0, 23.5, 19.5};
   Frame frame;
@@ -112,7 +114,8 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
   gpu::Recorder recorder(ctx());
   recorder.begin();
   store.record_zero_gradients(recorder);
-  iteration.record(recorder, store.parameters("pose_offsets"), occupancy, store.gradients("pose_offsets"));
+  iteration.record(recorder, store.parameters(kPoses), occupancy, field::ParameterGradients::compute,
+                   store.gradients(kPoses));
   recorder.submit_and_wait();
 
   uint32_t n = batch.ray_count();
@@ -123,13 +126,13 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
     chain.depths.emplace_back();
     for (uint32_t k = ray_offsets[r]; k < ray_offsets[r + 1]; ++k) chain.depths.back().push_back(samples[4 * k + 3]);
   }
-  field::FieldReference reference(config, store.download("hash_grid"), store.download("geometry_mlp"),
-                                  store.download("color_mlp"));
+  field::FieldReference reference(config, store.download(field::kHashGrid), store.download(field::kGeometryMlp),
+                                  store.download(field::kColorMlp));
   auto base_eval = chain.evaluate(reference, offset);
   EXPECT_NEAR(renderer.read_losses().total(), base_eval.loss, 1e-3 * std::abs(base_eval.loss));
 
   // Pose: device gradients against central differences of the double chain.
-  auto pose_grad = store.download_gradients("pose_offsets");
+  auto pose_grad = store.download_gradients(kPoses);
   for (int c = 0; c < 6; ++c) {
     auto plus = offset, minus = offset;
     plus[c] += 1e-6;
@@ -147,20 +150,21 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
       reference.backward(base_eval.points[r][k], base_eval.result.grad_density[r][k], {g.x(), g.y(), g.z()}, host);
     }
   struct Group {
-    const char* name;
+    field::ParameterGroup group;
     std::vector<double>* host;
     std::vector<double> field::FieldReference::*values;
   };
-  for (Group group : {Group{"geometry_mlp", &host.geometry_mlp, &field::FieldReference::geometry_mlp},
-                      Group{"color_mlp", &host.color_mlp, &field::FieldReference::color_mlp},
-                      Group{"hash_grid", &host.hash_grid, &field::FieldReference::hash_grid}}) {
-    auto device = store.download_gradients(group.name);
+  for (Group group : {Group{field::kGeometryMlp, &host.geometry_mlp, &field::FieldReference::geometry_mlp},
+                      Group{field::kColorMlp, &host.color_mlp, &field::FieldReference::color_mlp},
+                      Group{field::kHashGrid, &host.hash_grid, &field::FieldReference::hash_grid}}) {
+    auto device = store.download_gradients(group.group);
+    const std::string_view name = group.group.name();
     ASSERT_EQ(device.size(), group.host->size());
     double scale = 0;
     for (double g : *group.host) scale = std::max(scale, std::abs(g));
-    ASSERT_GT(scale, 0) << group.name;
+    ASSERT_GT(scale, 0) << name;
     for (size_t i = 0; i < device.size(); ++i)
-      ASSERT_NEAR(device[i], (*group.host)[i], 2e-3 * scale) << group.name << " " << i;
+      ASSERT_NEAR(device[i], (*group.host)[i], 2e-3 * scale) << name << " " << i;
     // The largest few gradients, by finite differences of the whole double chain.
     std::vector<size_t> order(device.size());
     std::iota(order.begin(), order.end(), 0);
@@ -172,7 +176,7 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
       (plus.*group.values)[i] += 1e-6;
       (minus.*group.values)[i] -= 1e-6;
       double fd = (chain.evaluate(plus, offset).loss - chain.evaluate(minus, offset).loss) / 2e-6;
-      EXPECT_NEAR((*group.host)[i], fd, 1e-3 * std::abs(fd) + 1e-6) << group.name << " " << i;
+      EXPECT_NEAR((*group.host)[i], fd, 1e-3 * std::abs(fd) + 1e-6) << name << " " << i;
     }
   }
 }

@@ -4,6 +4,7 @@
 #include <memory>
 #include <random>
 
+#include "slaim/field/adam.hpp"
 #include "slaim/field/parameter_store.hpp"
 #include "slaim/io/synthetic.hpp"
 #include "slaim/render/field_iteration.hpp"
@@ -16,6 +17,8 @@ namespace {
 using slam::exp_so3;
 
 using test::GpuTest;
+
+const field::ParameterGroup kPoses{"poses"};
 
 double rotation_degrees(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   return Eigen::AngleAxisd(a.transpose() * b).angle() * 180.0 / M_PI;
@@ -31,6 +34,7 @@ struct FittedScene {
   RenderOptions render;
   LossOptions loss;
   field::ParameterStore store;
+  field::Adam adam;
   std::unique_ptr<field::NeuralField> field;
   std::unique_ptr<OccupancyGrid> occupancy;
   std::unique_ptr<Renderer> renderer;
@@ -46,7 +50,7 @@ struct FittedScene {
     return o;
   }
 
-  explicit FittedScene(gpu::Context& ctx) : scene(scene_options()), store(ctx) {
+  explicit FittedScene(gpu::Context& ctx) : scene(scene_options()), store(ctx), adam(ctx, store) {
     box.minimum = Eigen::Vector3d(-2.2, -1.7, -0.2);
     box.maximum = Eigen::Vector3d(2.2, 1.7, 2.8);
     render.max_samples_per_ray = 48;
@@ -56,7 +60,9 @@ struct FittedScene {
     field::FieldConfig config;
     config.grid.finest_resolution = static_cast<uint32_t>(box.side() / 0.02);
     field = std::make_unique<field::NeuralField>(ctx, config, store);
-    store.add_group("pose_offsets", std::vector<float>(6 * 3, 0.0f), {1e-3f, 0.9f, 0.99f, 1e-15f, 0.0f, false});
+    field::add_field_groups(adam, field::AdamSettings{}.learning_rate);
+    store.add_group(kPoses, std::vector<float>(6 * 3, 0.0f));
+    adam.add_group(kPoses, {1e-3f, 0.9f, 0.99f, 1e-15f, 0.0f, false});
     occupancy = std::make_unique<OccupancyGrid>(ctx, render.grid_resolution);
     renderer = std::make_unique<Renderer>(ctx, render, loss, box, kRays, 3);
     iteration = std::make_unique<FieldIteration>(*renderer, *field);
@@ -70,7 +76,6 @@ struct FittedScene {
   }
 
   void fit(gpu::Context& ctx) {
-    store.set_frozen("pose_offsets", true);
     for (uint32_t s = 0; s < 3; ++s) renderer->set_base_pose(s, scene.pose(kFrames[s]));
     std::mt19937 rng(1);
     gpu::Recorder recorder(ctx);
@@ -82,8 +87,9 @@ struct FittedScene {
                           scene.intrinsics());
       recorder.begin();
       store.record_zero_gradients(recorder);
-      iteration->record(recorder, store.parameters("pose_offsets"), *occupancy, std::nullopt);
-      store.record_adam_step(recorder);
+      iteration->record(recorder, store.parameters(kPoses), *occupancy, field::ParameterGradients::compute,
+                        std::nullopt);
+      adam.record_step(recorder, field::kFieldGroups);
       recorder.submit_and_wait();
       (step == 0 ? first : last) = renderer->read_losses();
     }
@@ -95,10 +101,8 @@ struct FittedScene {
   // evenly over pyramid levels `levels`..0. Returns the recovered camera-to-world pose.
   Eigen::Isometry3d track(gpu::Context& ctx, uint32_t frame_slot, const Eigen::Isometry3d& start, uint32_t levels,
                           uint32_t iterations, uint32_t rays) {
-    for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"}) store.set_frozen(g, true);
-    store.set_frozen("pose_offsets", false);
-    store.upload("pose_offsets", std::vector<float>(18, 0.0f));
-    store.reset_adam("pose_offsets");
+    store.upload(kPoses, std::vector<float>(18, 0.0f));
+    adam.reset(kPoses);
     renderer->set_base_pose(0, start);
     std::mt19937 rng(7);
     gpu::Recorder recorder(ctx);
@@ -107,20 +111,20 @@ struct FittedScene {
       uint32_t side = loss::receptive_field_side(level);
       // Learning rate falls from 1e-2 to 1e-4 so the last steps can settle to millimetres.
       float fraction = float(it) / float(iterations - 1);
-      store.set_learning_rate("pose_offsets", 1e-2f * std::pow(1e-2f, fraction));
+      adam.set_learning_rate(kPoses, 1e-2f * std::pow(1e-2f, fraction));
       renderer->set_batch(loss::sample_patches({&pyramids[frame_slot]}, level, {rays / (side * side)}, rng),
                           scene.intrinsics());
       recorder.begin();
-      store.record_zero_gradients(recorder, "pose_offsets");
-      iteration->record(recorder, store.parameters("pose_offsets"), *occupancy, store.gradients("pose_offsets"));
-      store.record_adam_step(recorder);
+      store.record_zero_gradients(recorder, kPoses);
+      iteration->record(recorder, store.parameters(kPoses), *occupancy, field::ParameterGradients::skip,
+                        store.gradients(kPoses));
+      adam.record_step(recorder, kPoses);
       recorder.submit_and_wait();
     }
-    auto offset = store.download("pose_offsets");
+    auto offset = store.download(kPoses);
     Eigen::Isometry3d pose;
     pose.linear() = exp_so3({offset[0], offset[1], offset[2]}) * start.linear();
     pose.translation() = start.translation() + Eigen::Vector3d(offset[3], offset[4], offset[5]);
-    for (const char* g : {"hash_grid", "geometry_mlp", "color_mlp"}) store.set_frozen(g, false);
     return pose;
   }
 

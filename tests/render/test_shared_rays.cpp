@@ -18,7 +18,7 @@ namespace {
 using slam::exp_so3;
 using test::GpuTest;
 
-const char* const kFieldGroups[] = {"hash_grid", "geometry_mlp", "color_mlp"};
+const field::ParameterGroup kPoses{"poses"};
 
 // One whole iteration (rays, field, losses, field and pose gradients) on a batch.
 struct IterationOutput {
@@ -26,7 +26,7 @@ struct IterationOutput {
   std::vector<float> colour, cells;  // per ray
   std::vector<uint32_t> offsets;
   std::vector<float> grad_density, grad_rgb, samples;
-  std::map<std::string, std::vector<float>> field_gradients;
+  std::map<std::string_view, std::vector<float>> field_gradients;
   std::vector<float> pose_gradients;
 };
 
@@ -72,12 +72,12 @@ struct SharedRig {
     for (auto& d : frame.depth) d = rng() % 9 == 0 ? 0.0f : 0.12f + (rng() % 1000) * 1e-4f;
     pyramid = loss::build_pyramid(frame, 2);
     std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
-    auto table = store.download("hash_grid");
+    auto table = store.download(field::kHashGrid);
     for (float& v : table) v = uniform(rng);
-    store.upload("hash_grid", table);
+    store.upload(field::kHashGrid, table);
     const std::vector<float> offsets{0.01f, -0.02f, 0.015f, 0.03f, -0.01f, 0.02f,
                                      -0.01f, 0.02f, 0.01f, -0.02f, 0.01f, 0.03f};
-    store.add_group("pose_offsets", offsets, {});
+    store.add_group(kPoses, offsets);
     Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
     base.linear() = exp_so3({0.1, -0.2, 0.05});
     base.translation() = Eigen::Vector3d(0.1, -0.05, -0.2);
@@ -93,7 +93,8 @@ struct SharedRig {
     renderer.set_batch(batch, intrinsics);
     recorder.begin();
     store.record_zero_gradients(recorder);
-    iteration.record(recorder, store.parameters("pose_offsets"), occupancy, store.gradients("pose_offsets"));
+    iteration.record(recorder, store.parameters(kPoses), occupancy, field::ParameterGradients::compute,
+                     store.gradients(kPoses));
     recorder.submit_and_wait();
     IterationOutput out;
     const uint32_t n = batch.ray_count();
@@ -104,8 +105,9 @@ struct SharedRig {
     out.grad_density = renderer.grad_density().buffer->download<float>(0, out.offsets[n]);
     out.samples = renderer.sample_positions().buffer->download<float>(0, size_t(out.offsets[n]) * 4);
     out.grad_rgb = renderer.grad_rgb().buffer->download<float>(0, size_t(out.offsets[n]) * 4);
-    for (const char* group : kFieldGroups) out.field_gradients[group] = store.download_gradients(group);
-    out.pose_gradients = store.download_gradients("pose_offsets");
+    for (field::ParameterGroup group : field::kFieldGroups)
+      out.field_gradients[group.name()] = store.download_gradients(group);
+    out.pose_gradients = store.download_gradients(kPoses);
     return out;
   }
 };
@@ -186,7 +188,8 @@ TEST_F(GpuTest, SharedRaysGiveTheLossAndGradientsOfTheDuplicatedBatch) {
         for (int c = 0; c < 3; ++c) ASSERT_NEAR(a.grad_rgb[4 * i + c], rgb_sum[c], 1e-5 * rgb_scale) << ray << " " << k;
       }
 
-    for (const char* group : kFieldGroups) {
+    for (field::ParameterGroup g : field::kFieldGroups) {
+      const std::string_view group = g.name();
       const auto& got = a.field_gradients[group];
       const auto& expected = b.field_gradients[group];
       ASSERT_EQ(got.size(), expected.size());
@@ -223,7 +226,7 @@ TEST_F(GpuTest, PoseGradientsOfSharedRaysSumTheirCopies) {
     gpu::Buffer out(ctx(), 12 * sizeof(float), "pose gradients");
     out.upload(std::vector<float>(12, 0.0f));
     rig.recorder.begin();
-    rig.renderer.record_rays_and_samples(rig.recorder, rig.store.parameters("pose_offsets"), rig.occupancy);
+    rig.renderer.record_rays_and_samples(rig.recorder, rig.store.parameters(kPoses), rig.occupancy);
     rig.recorder.submit_and_wait();
     rig.renderer.position_gradient_buffer().upload(position_gradients);
     rig.recorder.begin();
@@ -233,7 +236,7 @@ TEST_F(GpuTest, PoseGradientsOfSharedRaysSumTheirCopies) {
   };
   rig.renderer.set_batch(duplicated, rig.intrinsics);
   rig.recorder.begin();
-  rig.renderer.record_rays_and_samples(rig.recorder, rig.store.parameters("pose_offsets"), rig.occupancy);
+  rig.renderer.record_rays_and_samples(rig.recorder, rig.store.parameters(kPoses), rig.occupancy);
   rig.recorder.submit_and_wait();
   const uint32_t positions = duplicated.ray_count();
   const auto copy_offsets = rig.renderer.offsets_buffer().download<uint32_t>(0, positions + 1);
@@ -244,7 +247,7 @@ TEST_F(GpuTest, PoseGradientsOfSharedRaysSumTheirCopies) {
 
   rig.renderer.set_batch(shared, rig.intrinsics);
   rig.recorder.begin();
-  rig.renderer.record_rays_and_samples(rig.recorder, rig.store.parameters("pose_offsets"), rig.occupancy);
+  rig.renderer.record_rays_and_samples(rig.recorder, rig.store.parameters(kPoses), rig.occupancy);
   rig.recorder.submit_and_wait();
   const uint32_t rays = shared.ray_count();
   const auto offsets = rig.renderer.offsets_buffer().download<uint32_t>(0, rays + 1);

@@ -92,19 +92,6 @@ TEST(Se3, ConstantVelocityRepeatsTheLastMotion) {
   EXPECT_TRUE((moved.translation() - Eigen::Vector3d(0.1, 0.5, 0.0)).norm() < 1e-12);
 }
 
-TEST(PoseAdam, StepsRotationAndTranslationAtTheirOwnRatesAndSkipsInactiveSlots) {
-  PoseAdam adam(1e-3, 1e-2);
-  adam.reset(2);
-  std::vector<float> offsets(12, 0.0f), gradients(12, 0.0f);
-  for (int k = 0; k < 6; ++k) gradients[k] = gradients[6 + k] = (k % 2 ? -1.0f : 1.0f) * (k + 1);
-  adam.step(offsets, gradients, {false, true});
-  for (int k = 0; k < 6; ++k) {
-    EXPECT_EQ(offsets[k], 0.0f);
-    const double rate = k < 3 ? 1e-3 : 1e-2;
-    EXPECT_NEAR(offsets[6 + k], -(k % 2 ? -1.0 : 1.0) * rate, rate * 1e-4);  // first Adam step: lr * sign
-  }
-}
-
 TEST(Schedule, IterationsSplitEvenlyFromTheTopLevelDown) {
   std::vector<uint32_t> levels;
   for (uint32_t i = 0; i < 15; ++i) levels.push_back(Map::schedule_level(i, 15, 2));

@@ -179,8 +179,8 @@ TEST_F(GpuTest, PixelsMatchAHostMarchWithTheFieldReference) {
   const Intrinsics k = room.scene.intrinsics();
   const loss::ImageLevel view = views.render(keyframe.pose, k);
   const auto& store = map.store();
-  const field::FieldReference field(map.field().config(), store.download("hash_grid"), store.download("geometry_mlp"),
-                                    store.download("color_mlp"));
+  const field::FieldReference field(map.field().config(), store.download(field::kHashGrid),
+                                    store.download(field::kGeometryMlp), store.download(field::kColorMlp));
   uint32_t compared = 0, opaque = 0;
   for (uint32_t v = 1; v < k.height; v += 7)
     for (uint32_t u = 2; u < k.width; u += 9) {
@@ -206,8 +206,8 @@ TEST_F(GpuTest, PixelsMatchAHostMarchWithTheFieldReference) {
 TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
   FittedRoom& room = fitted_room(ctx());
   Map& map = room.map();
-  const std::vector<float> grid_before = map.store().download("hash_grid");
-  const std::vector<float> mlp_before = map.store().download("geometry_mlp");
+  const std::vector<float> grid_before = map.store().download(field::kHashGrid);
+  const std::vector<float> mlp_before = map.store().download(field::kGeometryMlp);
   const uint32_t rays_before = map.renderer().ray_count();
   // As bits: the buffer's unused tail is uninitialised memory, which may hold NaN patterns.
   const std::vector<uint32_t> training_colour = map.renderer().ray_colour_buffer().download<uint32_t>();
@@ -228,8 +228,8 @@ TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
   for (float c : a.rgb) lit += c > 0.05f ? 1 : 0;
   EXPECT_GT(lit, a.rgb.size() / 2);
 
-  EXPECT_EQ(map.store().download("hash_grid"), grid_before);
-  EXPECT_EQ(map.store().download("geometry_mlp"), mlp_before);
+  EXPECT_EQ(map.store().download(field::kHashGrid), grid_before);
+  EXPECT_EQ(map.store().download(field::kGeometryMlp), mlp_before);
   EXPECT_EQ(map.renderer().ray_count(), rays_before);
   EXPECT_EQ(map.renderer().ray_colour_buffer().download<uint32_t>(), training_colour);
 }

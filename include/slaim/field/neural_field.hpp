@@ -3,6 +3,7 @@
 #include <optional>
 #include <vector>
 
+#include "slaim/field/adam.hpp"
 #include "slaim/field/parameter_store.hpp"
 #include "slaim/gpu/buffer.hpp"
 #include "slaim/gpu/primitives.hpp"
@@ -71,8 +72,21 @@ class HashGrid {
   gpu::Buffer levels_;  // FieldLevel[SLAIM_FIELD_MAX_LEVELS], a uniform buffer
 };
 
-// Hash grid + geometry MLP + colour MLP; its parameters live in the store as groups
-// "hash_grid", "geometry_mlp", "color_mlp" (added by the constructor unless present).
+// The field's parameter groups.
+inline constexpr ParameterGroup kHashGrid{"hash_grid"};
+inline constexpr ParameterGroup kGeometryMlp{"geometry_mlp"};
+inline constexpr ParameterGroup kColorMlp{"color_mlp"};
+inline constexpr ParameterGroup kFieldGroups[] = {kHashGrid, kGeometryMlp, kColorMlp};
+
+// Adds the field groups to an optimiser with instant-ngp's settings (sparse hash-table steps).
+void add_field_groups(Adam& adam, float learning_rate);
+
+// Whether a backward pass adds the gradients of the field's parameters (mapping) or only
+// yields position gradients (tracking, with the network fixed).
+enum class ParameterGradients { skip, compute };
+
+// Hash grid + geometry MLP + colour MLP; its parameters live in the store as the groups
+// kFieldGroups (added by the constructor unless present).
 class NeuralField {
  public:
   NeuralField(gpu::Context& context, const FieldConfig& config, ParameterStore& store);
@@ -105,11 +119,11 @@ class NeuralField {
   void record_density(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
                       gpu::BufferRange count, gpu::BufferRange density);
   // From dL/d(density) float[n] and dL/d(rgb) vec4[n], after record_forward on the same
-  // workspace and positions: adds parameter gradients of the unfrozen field groups and, when
-  // position_gradients is given, writes dL/d(position) vec4[n].
+  // workspace and positions: adds the gradients of the field groups (with
+  // ParameterGradients::compute) and, when position_gradients is given, writes dL/d(position) vec4[n].
   void record_backward(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
                        gpu::BufferRange count, gpu::BufferRange grad_density, gpu::BufferRange grad_rgb,
-                       std::optional<gpu::BufferRange> position_gradients);
+                       ParameterGradients parameter_gradients, std::optional<gpu::BufferRange> position_gradients);
 
  private:
   void record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count) const;

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <map>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "slaim/gpu/buffer.hpp"
@@ -14,49 +15,50 @@ class Context;
 
 namespace slaim::field {
 
-// Named parameter groups in device buffers: parameters, gradients and Adam moments, each group
-// with its own learning rate and freeze flag. Everything is recorded into a caller's recorder.
+// The handle of a parameter group. Its name is the group's name in parameter files and in
+// messages; it must outlive the stores that hold the group (the groups are constants, declared
+// once: the field's in neural_field.hpp, the poses' in slam/map.hpp).
+class ParameterGroup {
+ public:
+  constexpr explicit ParameterGroup(std::string_view name) : name_(name) {}
+  constexpr std::string_view name() const { return name_; }
+  friend constexpr bool operator==(ParameterGroup, ParameterGroup) = default;
+
+ private:
+  std::string_view name_;
+};
+
+// Parameter groups in device buffers: parameters, gradients and the optimiser's state (Adam
+// moments and step count, stepped by field::Adam), which parameter files hold too.
 class ParameterStore {
  public:
   explicit ParameterStore(gpu::Context& context);
   ParameterStore(const ParameterStore&) = delete;
   ParameterStore& operator=(const ParameterStore&) = delete;
 
-  // instant-ngp's Adam defaults. skip_zero_gradients leaves entries whose gradient is exactly
-  // zero untouched (moments included), as instant-ngp does for hash tables.
-  struct AdamSettings {
-    float learning_rate = 1e-2f, beta1 = 0.9f, beta2 = 0.99f, epsilon = 1e-15f, l2 = 1e-6f;
-    bool skip_zero_gradients = false;
-  };
-
   // Adds a group of `initial.size()` floats; throws if the name is taken or the group is empty.
-  void add_group(const std::string& name, const std::vector<float>& initial, AdamSettings adam);
-  bool has_group(const std::string& name) const;
-  std::vector<std::string> group_names() const;  // in the order they were added
-  size_t count(const std::string& name) const;
+  void add_group(ParameterGroup group, const std::vector<float>& initial);
+  bool has_group(ParameterGroup group) const;
+  std::vector<ParameterGroup> groups() const;  // in the order they were added
+  size_t count(ParameterGroup group) const;
 
-  gpu::BufferRange parameters(const std::string& name) const;
-  gpu::BufferRange gradients(const std::string& name) const;  // float accumulators (CAS-compatible bits)
-  gpu::BufferRange first_moments(const std::string& name) const;
-  gpu::BufferRange second_moments(const std::string& name) const;
+  gpu::BufferRange parameters(ParameterGroup group) const;
+  gpu::BufferRange gradients(ParameterGroup group) const;  // float accumulators (CAS-compatible bits)
+  gpu::BufferRange first_moments(ParameterGroup group) const;
+  gpu::BufferRange second_moments(ParameterGroup group) const;
+  uint64_t optimiser_steps(ParameterGroup group) const;
+  void set_optimiser_steps(ParameterGroup group, uint64_t steps);
+  void clear_optimiser_state(ParameterGroup group);  // zero moments and step count
 
-  void set_frozen(const std::string& name, bool frozen);  // frozen: Adam skips it
-  bool frozen(const std::string& name) const;
-  void set_learning_rate(const std::string& name, float learning_rate);
-  const AdamSettings& adam_settings(const std::string& name) const;
-  uint64_t adam_steps(const std::string& name) const;
+  void record_zero_gradients(gpu::Recorder& recorder);  // all groups
+  void record_zero_gradients(gpu::Recorder& recorder, ParameterGroup group);
 
-  void record_zero_gradients(gpu::Recorder& recorder, const std::string& name = "");  // "" = all groups
-  // One Adam step for every unfrozen group; the step counts advance as it is recorded.
-  void record_adam_step(gpu::Recorder& recorder);
-  void reset_adam(const std::string& name);  // zero moments and step count
+  std::vector<float> download(ParameterGroup group) const;
+  std::vector<float> download_gradients(ParameterGroup group) const;
+  void upload(ParameterGroup group, const std::vector<float>& values);
+  void upload_gradients(ParameterGroup group, const std::vector<float>& values);
 
-  std::vector<float> download(const std::string& name) const;
-  std::vector<float> download_gradients(const std::string& name) const;
-  void upload(const std::string& name, const std::vector<float>& values);
-  void upload_gradients(const std::string& name, const std::vector<float>& values);
-
-  // Versioned binary file with every group's parameters, moments, settings and a checksum,
+  // Versioned binary file with every group's parameters, moments, step count and a checksum,
   // written atomically. load() requires the same groups with the same sizes and throws naming
   // the file and what differs (shape, version, damage).
   void save(const std::filesystem::path& path) const;
@@ -66,21 +68,19 @@ class ParameterStore {
 
  private:
   struct Group {
-    std::string name;
+    ParameterGroup handle{""};
     size_t count = 0;
-    AdamSettings adam;
-    bool frozen = false;
     uint64_t steps = 0;
     gpu::Buffer storage;  // [parameters | gradients | first moments | second moments], 256-aligned
     VkDeviceSize stride = 0;
   };
-  Group& group(const std::string& name);
-  const Group& group(const std::string& name) const;
+  Group& group(std::string_view name);
+  const Group& group(std::string_view name) const;
   gpu::BufferRange section(const Group& g, int index) const;
 
   gpu::Context& context_;
   std::vector<Group> groups_;
-  std::map<std::string, size_t> index_;
+  std::map<std::string, size_t, std::less<>> index_;
 };
 
 }  // namespace slaim::field

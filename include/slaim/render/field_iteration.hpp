@@ -15,11 +15,11 @@ class FieldIteration {
   Renderer& renderer() { return renderer_; }
   field::NeuralField& field() { return field_; }
 
-  // Parameter gradients are added for the field groups that are not frozen in the store;
-  // with pose_offset_gradients the field also yields position gradients and dL/d(pose offset)
-  // of every slot of the batch is added there (6 floats per slot).
+  // The field's parameter gradients are added as parameter_gradients says; with
+  // pose_offset_gradients the field also yields position gradients and dL/d(pose offset) of
+  // every slot of the batch is added there (6 floats per slot).
   void record(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,
-              std::optional<gpu::BufferRange> pose_offset_gradients);
+              field::ParameterGradients parameter_gradients, std::optional<gpu::BufferRange> pose_offset_gradients);
 
   // Rendering without gradients (views, diagnostics): rays, marching, field forward,
   // compositing and the loss values.

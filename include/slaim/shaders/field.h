@@ -69,6 +69,9 @@ struct AdamPush {
   float bias_correction1;  // 1 - beta1^t
   float bias_correction2;  // 1 - beta2^t
   uint skip_zero_gradients;
+  uint block;  // 0: one learning rate, no active flags
+  uint split;  // entries i % block < split step at learning_rate, the others at tail_learning_rate
+  float tail_learning_rate;
 };
 SLAIM_CHECK_PUSH(AdamPush)
 

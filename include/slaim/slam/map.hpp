@@ -7,6 +7,7 @@
 #include <random>
 #include <vector>
 
+#include "slaim/field/adam.hpp"
 #include "slaim/field/neural_field.hpp"
 #include "slaim/field/parameter_store.hpp"
 #include "slaim/gpu/context.hpp"
@@ -35,20 +36,14 @@ render::SceneBox scene_box_from_depth(const Frame& frame, const Eigen::Isometry3
 // The field's settings for a box: finest_resolution = box side / cell size (at least the base).
 field::FieldConfig field_config_for_box(field::FieldConfig config, const render::SceneBox& box, double cell_size);
 
-// Adam on the host for 6-vector pose offsets, with one learning rate for the rotation and one
-// for the translation (the parameter store has one learning rate per group).
-class PoseAdam {
- public:
-  PoseAdam(double rotation_learning_rate, double translation_learning_rate);
-  void reset(size_t slots);
-  // Steps offsets[s] from gradients[6 s ..] for every slot s with `active[s]`.
-  void step(std::vector<float>& offsets, const std::vector<float>& gradients, const std::vector<bool>& active);
+// The pose groups: offsets of 6 floats (rotation omega, translation tau) per keyframe slot,
+// the current frame in the slot after the last keyframe, and the tracked frame's offset.
+inline constexpr field::ParameterGroup kPoseOffsets{"pose_offsets"};
+inline constexpr field::ParameterGroup kTrackingPose{"tracking_pose"};
 
- private:
-  double rotation_lr_, translation_lr_;
-  std::vector<double> m_, v_;
-  uint64_t steps_ = 0;
-};
+// Adam for 6-vector pose offsets: one block per slot, rotation and translation at their own
+// learning rates, no regularisation.
+field::AdamSettings pose_adam_settings(double rotation_learning_rate, double translation_learning_rate);
 
 // Losses of one phase: the first and last iteration's.
 struct PhaseLosses {
@@ -58,8 +53,8 @@ struct PhaseLosses {
 
 class Map {
  public:
-  // Pose groups in the store: "pose_offsets" (6 per keyframe slot, the current frame in the
-  // slot after the last keyframe) and "tracking_pose" (6); both are stepped on the host.
+  // The store holds the field groups and the pose groups; the optimiser steps them with the
+  // options' network and pose learning rates (kPoseOffsets: mapping, kTrackingPose: tracking).
   Map(gpu::Context& context, const SlamOptions& options, const render::SceneBox& box);
 
   const SlamOptions& options() const { return options_; }
@@ -67,6 +62,7 @@ class Map {
   gpu::Context& context() { return context_; }
   field::ParameterStore& store() { return store_; }
   const field::ParameterStore& store() const { return store_; }
+  field::Adam& adam() { return adam_; }
   field::NeuralField& field() { return field_; }
   render::Renderer& renderer() { return renderer_; }
   render::FieldIteration& iteration() { return iteration_; }
@@ -90,7 +86,6 @@ class Map {
   size_t keyframe_bytes() const;
   uint32_t occupancy_dilation() const;
 
-  void set_field_frozen(bool frozen);
   // The iteration's schedule level (pyramid level of the loss, or hash-grid cap for MG).
   uint32_t loss_level(uint32_t schedule_level) const;
   void apply_schedule_level(uint32_t schedule_level);
@@ -103,6 +98,7 @@ class Map {
   render::SceneBox box_;
   uint32_t max_slots_;
   field::ParameterStore store_;
+  field::Adam adam_;
   field::NeuralField field_;
   render::Renderer renderer_;
   render::FieldIteration iteration_;

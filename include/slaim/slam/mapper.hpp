@@ -32,8 +32,6 @@ class Mapper {
 
   Map& map_;
   MappingOptions options_;
-  PoseAdam adam_;
-  std::vector<float> offsets_;
 };
 
 }  // namespace slaim::slam

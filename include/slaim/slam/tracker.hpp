@@ -20,7 +20,6 @@ class Tracker {
  private:
   Map& map_;
   TrackingOptions options_;
-  PoseAdam adam_;
 };
 
 }  // namespace slaim::slam
