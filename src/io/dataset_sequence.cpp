@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <optional>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -53,15 +54,28 @@ class SequenceDataset final : public Dataset {
     if (selected_.empty())
       throw std::runtime_error(description_.root.string() + ": no frames selected (first_frame " +
                                std::to_string(options.first_frame) + " of " + std::to_string(total) + " frames)");
-    for (size_t i : selected_) {
-      check_image_file(description_.frames[i].rgb);
-      check_image_file(description_.frames[i].depth);
-    }
+    std::vector<std::pair<ImageSize, ImageSize>> sizes;  // colour, depth
+    for (size_t i : selected_)
+      sizes.emplace_back(check_image_file(description_.frames[i].rgb), check_image_file(description_.frames[i].depth));
     Intrinsics& raw = description_.intrinsics;
     if (raw.width == 0 || raw.height == 0) {
-      cv::Mat first_depth = read_image(description_.frames[selected_[0]].depth, cv::IMREAD_UNCHANGED);
-      raw.width = static_cast<uint32_t>(first_depth.cols);
-      raw.height = static_cast<uint32_t>(first_depth.rows);
+      raw.width = static_cast<uint32_t>(sizes[0].second.width);
+      raw.height = static_cast<uint32_t>(sizes[0].second.height);
+    }
+    // Every frame's size, from its header, so that a wrong one stops the run before it starts.
+    const ImageSize expected{static_cast<int>(raw.width), static_cast<int>(raw.height)};
+    const ImageSize first_colour = sizes[0].first;
+    for (size_t k = 0; k < selected_.size(); ++k) {
+      const FrameRecord& record = description_.frames[selected_[k]];
+      const auto [colour, depth] = sizes[k];
+      if (depth.width != expected.width || depth.height != expected.height)
+        throw std::runtime_error(record.depth.string() + ": expected " + size_text(expected.width, expected.height) +
+                                 ", got " + size_text(depth.width, depth.height));
+      const ImageSize colour_expected = description_.resize_colour_to_depth ? first_colour : expected;
+      if (colour.width != colour_expected.width || colour.height != colour_expected.height)
+        throw std::runtime_error(record.rgb.string() + ": expected " +
+                                 size_text(colour_expected.width, colour_expected.height) + ", got " +
+                                 size_text(colour.width, colour.height));
     }
     if (2 * crop_ >= raw.width || 2 * crop_ >= raw.height)
       throw std::runtime_error("dataset.crop " + std::to_string(crop_) + " leaves nothing of " +
@@ -193,7 +207,37 @@ std::unique_ptr<Dataset> make_sequence_dataset(SequenceDescription description, 
   return std::make_unique<SequenceDataset>(std::move(description), options);
 }
 
-void check_image_file(const fs::path& path) {
+namespace {
+
+uint32_t big_endian(const std::string& bytes, size_t at, size_t count) {
+  uint32_t value = 0;
+  for (size_t i = 0; i < count; ++i) value = (value << 8) | static_cast<unsigned char>(bytes[at + i]);
+  return value;
+}
+
+// The frame size from a JPEG's start-of-frame segment, scanning the segments before it.
+std::optional<ImageSize> jpeg_size(const std::string& head) {
+  size_t at = 2;
+  while (at + 9 < head.size()) {
+    if (static_cast<unsigned char>(head[at]) != 0xff) return std::nullopt;
+    const unsigned marker = static_cast<unsigned char>(head[at + 1]);
+    if (marker == 0xff) {  // fill byte
+      ++at;
+      continue;
+    }
+    const uint32_t length = big_endian(head, at + 2, 2);
+    const bool start_of_frame = marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
+    if (start_of_frame)
+      return ImageSize{static_cast<int>(big_endian(head, at + 7, 2)), static_cast<int>(big_endian(head, at + 5, 2))};
+    if (length < 2) return std::nullopt;
+    at += 2 + length;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+ImageSize check_image_file(const fs::path& path) {
   std::error_code error;
   auto status = fs::status(path, error);
   if (error || !fs::exists(status)) throw std::runtime_error(path.string() + ": image file does not exist");
@@ -202,8 +246,10 @@ void check_image_file(const fs::path& path) {
   if (bytes == 0) throw std::runtime_error(path.string() + ": image file is empty");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path.string() + ": cannot open image file");
-  std::string head(8, '\0');
-  in.read(head.data(), static_cast<std::streamsize>(std::min<uintmax_t>(8, bytes)));
+  // Enough for a PNG's header chunk and for the segments a JPEG has before its frame header
+  // (EXIF thumbnails included, up to 64 KiB each).
+  std::string head(static_cast<size_t>(std::min<uintmax_t>(1 << 18, bytes)), '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
   // Encoders may pad after the end marker, so look for it near the end rather than at it.
   const uintmax_t tail_bytes = std::min<uintmax_t>(64, bytes);
   std::string tail(tail_bytes, '\0');
@@ -216,12 +262,18 @@ void check_image_file(const fs::path& path) {
   static const std::string jpeg_end("\xff\xd9", 2);
   if (head.compare(0, 8, png_signature) == 0) {
     if (!tail_contains(tail, png_end)) throw std::runtime_error(path.string() + ": truncated PNG (no IEND chunk)");
-  } else if (head.compare(0, 3, jpeg_start) == 0) {
+    if (head.size() < 24 || head.compare(12, 4, "IHDR") != 0)
+      throw std::runtime_error(path.string() + ": damaged PNG (no IHDR chunk)");
+    return ImageSize{static_cast<int>(big_endian(head, 16, 4)), static_cast<int>(big_endian(head, 20, 4))};
+  }
+  if (head.compare(0, 3, jpeg_start) == 0) {
     if (!tail_contains(tail, jpeg_end))
       throw std::runtime_error(path.string() + ": truncated JPEG (no end-of-image marker)");
-  } else {
-    throw std::runtime_error(path.string() + ": not a PNG or JPEG image");
+    const std::optional<ImageSize> size = jpeg_size(head);
+    if (!size) throw std::runtime_error(path.string() + ": damaged JPEG (no frame header)");
+    return *size;
   }
+  throw std::runtime_error(path.string() + ": not a PNG or JPEG image");
 }
 
 Eigen::MatrixXd read_matrix_file(const fs::path& path, int rows, int cols) {

@@ -39,9 +39,13 @@ SequenceDescription describe_replica(const DatasetOptions& options);
 SequenceDescription describe_scannet(const DatasetOptions& options);
 SequenceDescription describe_folder(const DatasetOptions& options);
 
-// Throws unless `path` is a non-empty PNG or JPEG file whose end marker is present, which
-// catches missing and truncated images without decoding them.
-void check_image_file(const std::filesystem::path& path);
+struct ImageSize {
+  int width = 0, height = 0;
+};
+// Throws unless `path` is a non-empty PNG or JPEG file whose header gives its size and whose
+// end marker is present, which catches missing, truncated and wrongly sized images without
+// decoding them. Damaged image data between the two is found only when the frame is decoded.
+ImageSize check_image_file(const std::filesystem::path& path);
 
 // Reads `rows` x `cols` whitespace-separated numbers from a text file.
 Eigen::MatrixXd read_matrix_file(const std::filesystem::path& path, int rows, int cols);

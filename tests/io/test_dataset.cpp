@@ -234,6 +234,20 @@ TEST_F(TumFixture, WrongDepthFormatIsNamed) {
   expect_error([&] { open_dataset(options(folder)); }, {first_depth.string(), "expected 640x480, got 320x240"});
 }
 
+// Sizes come from the image headers of every frame, so a wrong one after frame 0 stops the
+// run before it starts instead of in the middle.
+TEST_F(TumFixture, WrongSizeOfALaterFrameIsNamedWhenOpening) {
+  fs::path folder = root_ / "rgbd_dataset_freiburg3_fixture";
+  write_tum(folder);
+  const fs::path third_depth = folder / "depth" / (fixed(t0 + 2 / 30.0 + 0.006) + ".png");
+  const fs::path third_colour = folder / "rgb" / (fixed(t0 + 2 / 30.0) + ".png");
+  write_image(third_depth, depth_image(320, 240, 1.0, 5000.0));
+  expect_error([&] { open_dataset(options(folder)); }, {third_depth.string(), "expected 640x480, got 320x240"});
+  write_tum(folder);
+  write_image(third_colour, colour_image(kWidth + 2, kHeight, cv::Vec3b(1, 2, 3)));
+  expect_error([&] { open_dataset(options(folder)); }, {third_colour.string(), "expected 640x480, got 642x480"});
+}
+
 // The shared subset of fr1/xyz: real Kinect data with distortion.
 TEST(SharedTum, LoadsAssociatesAndMatchesGroundTruth) {
   const fs::path folder = test::shared_dataset_or_skip("tum_fr1_xyz_150", "rgb.txt");
@@ -364,6 +378,15 @@ TEST_F(ReplicaFixture, LoadsFramesPosesAndCamera) {
   EXPECT_TRUE(frame.ground_truth->isApprox(pose_at(3), 1e-9));
   EXPECT_NE(frame.depth_path.find("depth000003.png"), std::string::npos);
   EXPECT_EQ(dataset->ground_truth()->size(), 4u);
+}
+
+// The JPEG header gives the size too.
+TEST_F(ReplicaFixture, WrongSizeOfALaterJpegIsNamedWhenOpening) {
+  const fs::path scene = root_ / "Replica" / "room0";
+  write_replica(scene, 4);
+  const fs::path third_colour = scene / "results" / "frame000002.jpg";
+  write_image(third_colour, colour_image(50, 32, cv::Vec3b(200, 100, 50)));
+  expect_error([&] { open_dataset(options(scene)); }, {third_colour.string(), "expected 48x32, got 50x32"});
 }
 
 TEST_F(ReplicaFixture, RejectsCorruptCopies) {
