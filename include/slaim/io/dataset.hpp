@@ -1,8 +1,8 @@
 #pragma once
 // RGB-D sequences behind one interface: TUM RGB-D, Replica (as NICE-SLAM ships it), ScanNet,
-// a plain folder for a user's own camera, and the built-in synthetic room. Every loader checks its files when it opens, so
-// a missing, truncated or wrongly sized image stops the run before it starts; frames decode on
-// demand.
+// a plain folder for a user's own camera, and the built-in synthetic room. Every loader checks
+// its files when it opens, so a missing, truncated or wrongly sized image stops the run before
+// it starts; frames decode on demand.
 //
 // Conventions shared by every loader: colour is 8-bit RGB, depth is in metres (0 = invalid),
 // images are undistorted once (Frame::intrinsics is a pinhole camera), poses are
