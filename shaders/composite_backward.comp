@@ -25,7 +25,7 @@ layout(std430, binding = 12) readonly buffer Multiplicity { uint multiplicity[];
 #include "render_common.glsl"
 
 float target_weight(float z, float depth) {
-  if (p.target == 1u) {
+  if (p.target == SLAIM_KL_TARGET_SECH2) {
     float center = (depth - p.sharpness * p.sigma * p.sigma * p.integral_a) / (p.sharpness * p.sigma * p.integral_b);
     float y = (z - center) / p.sigma;
     if (abs(y) > p.support) return 0.0;
@@ -33,7 +33,7 @@ float target_weight(float z, float depth) {
     float exponent = -p.sharpness * p.sigma * (one_plus_tanh(y) - one_plus_tanh(-center / p.sigma));
     return p.sharpness / (c * c) * exp(exponent);
   }
-  if (p.target == 2u) {
+  if (p.target == SLAIM_KL_TARGET_GAUSSIAN) {
     float y = (z - depth) / p.sigma;
     if (abs(y) > p.support) return 0.0;
     return exp(-0.5 * y * y);
@@ -50,7 +50,7 @@ void main() {
   float measured = requests[ray].w;
   // A ray shared by m patch-major positions carries the KL of all m.
   float kl_scale = p.kl_scale * float(multiplicity[ray]);
-  bool use_kl = p.target != 0u && measured > 0.0 && kl_scale > 0.0;
+  bool use_kl = p.target != SLAIM_KL_TARGET_NONE && measured > 0.0 && kl_scale > 0.0;
 
   float target_sum = 0.0;
   if (use_kl)

@@ -5,8 +5,8 @@
 #include "field.h"
 #include "field_grid.glsl"
 
-layout(constant_id = 1) const uint LEVELS = 16;
-layout(constant_id = 2) const uint FEATURES = 2;
+layout(constant_id = SLAIM_FIELD_SPEC_LEVELS) const uint LEVELS = 16;
+layout(constant_id = SLAIM_FIELD_SPEC_FEATURES) const uint FEATURES = 2;
 
 layout(push_constant) uniform Push { FieldEncodePush p; };
 layout(std140, binding = 0) uniform Levels { FieldLevel levels[SLAIM_FIELD_MAX_LEVELS]; };

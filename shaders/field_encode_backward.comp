@@ -15,11 +15,11 @@
 #include "field.h"
 #include "field_grid.glsl"
 
-layout(constant_id = 1) const uint LEVELS = 16;
-layout(constant_id = 2) const uint FEATURES = 2;
-layout(constant_id = 3) const bool TABLE_GRADIENTS = true;
-layout(constant_id = 4) const bool POSITION_GRADIENTS = false;
-layout(constant_id = 5) const uint SAMPLES = 4;
+layout(constant_id = SLAIM_FIELD_SPEC_LEVELS) const uint LEVELS = 16;
+layout(constant_id = SLAIM_FIELD_SPEC_FEATURES) const uint FEATURES = 2;
+layout(constant_id = SLAIM_FIELD_SPEC_TABLE_GRADIENTS) const bool TABLE_GRADIENTS = true;
+layout(constant_id = SLAIM_FIELD_SPEC_POSITION_GRADIENTS) const bool POSITION_GRADIENTS = false;
+layout(constant_id = SLAIM_FIELD_SPEC_ENCODE_SAMPLES) const uint SAMPLES = 4;
 
 layout(push_constant) uniform Push { FieldEncodePush p; };
 layout(std140, binding = 0) uniform Levels { FieldLevel levels[SLAIM_FIELD_MAX_LEVELS]; };

@@ -9,7 +9,7 @@
 #include "field.h"
 #include "field_mlp.glsl"
 
-layout(constant_id = 8) const bool LAYER_GRADIENTS = true;
+layout(constant_id = SLAIM_MLP_SPEC_LAYER_GRADIENTS) const bool LAYER_GRADIENTS = true;
 
 layout(push_constant) uniform Push { FieldMlpPush p; };
 layout(std430, binding = 2) readonly buffer Count { uint count; };

@@ -1,7 +1,8 @@
 #ifndef SLAIM_COMMON_GLSL
 #define SLAIM_COMMON_GLSL
+#include "interface.h"
 
-layout(local_size_x_id = 0) in;
+layout(local_size_x_id = SLAIM_SPEC_LOCAL_SIZE_X) in;
 
 // Item index of a dispatch folded into a 2-D grid by Recorder::dispatch_items.
 uint slaim_group_index() { return gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x; }

@@ -1,17 +1,18 @@
 #ifndef SLAIM_FIELD_MLP_GLSL
 #define SLAIM_FIELD_MLP_GLSL
+#include "field.h"
 // Shapes of the two decoders (no biases), weights row-major [out][in]:
 //   geometry: W1 [GEOMETRY_HIDDEN][INPUTS], W2 [GEOMETRY_OUTPUTS][GEOMETRY_HIDDEN]
 //   colour:   W3 [COLOR_HIDDEN][GEOMETRY_OUTPUTS - 1], W4 [3][COLOR_HIDDEN]
 // Each invocation handles SAMPLES consecutive samples so that every weight read from the
 // uniform buffer feeds SAMPLES multiply-adds.
-layout(constant_id = 1) const uint INPUTS = 32;
-layout(constant_id = 2) const uint GEOMETRY_HIDDEN = 32;
-layout(constant_id = 3) const uint GEOMETRY_OUTPUTS = 16;
-layout(constant_id = 4) const uint COLOR_HIDDEN = 32;
-layout(constant_id = 5) const uint SAMPLES = 1;
-layout(constant_id = 6) const uint GEOMETRY_VEC4 = 384;
-layout(constant_id = 7) const uint COLOR_VEC4 = 144;
+layout(constant_id = SLAIM_MLP_SPEC_INPUTS) const uint INPUTS = 32;
+layout(constant_id = SLAIM_MLP_SPEC_GEOMETRY_HIDDEN) const uint GEOMETRY_HIDDEN = 32;
+layout(constant_id = SLAIM_MLP_SPEC_GEOMETRY_OUTPUTS) const uint GEOMETRY_OUTPUTS = 16;
+layout(constant_id = SLAIM_MLP_SPEC_COLOR_HIDDEN) const uint COLOR_HIDDEN = 32;
+layout(constant_id = SLAIM_MLP_SPEC_SAMPLES) const uint SAMPLES = 1;
+layout(constant_id = SLAIM_MLP_SPEC_GEOMETRY_VEC4) const uint GEOMETRY_VEC4 = 384;
+layout(constant_id = SLAIM_MLP_SPEC_COLOR_VEC4) const uint COLOR_VEC4 = 144;
 
 const uint COLOR_INPUTS = GEOMETRY_OUTPUTS - 1;
 const uint W2_OFFSET = GEOMETRY_HIDDEN * INPUTS;

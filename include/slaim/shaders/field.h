@@ -7,6 +7,22 @@
 // Samples one weight-gradient workgroup reduces before writing its partial sums.
 #define SLAIM_FIELD_WEIGHT_GRAD_CHUNK 512
 
+// Specialisation-constant ids of field_encode*.comp.
+#define SLAIM_FIELD_SPEC_LEVELS 1
+#define SLAIM_FIELD_SPEC_FEATURES 2
+#define SLAIM_FIELD_SPEC_TABLE_GRADIENTS 3     // backward: scatter dL/d(table)
+#define SLAIM_FIELD_SPEC_POSITION_GRADIENTS 4  // backward: write dL/d(position)
+#define SLAIM_FIELD_SPEC_ENCODE_SAMPLES 5      // backward: consecutive samples per invocation
+// Specialisation-constant ids of field_mlp_*.comp (lib/field_mlp.glsl): the decoder shapes.
+#define SLAIM_MLP_SPEC_INPUTS 1
+#define SLAIM_MLP_SPEC_GEOMETRY_HIDDEN 2
+#define SLAIM_MLP_SPEC_GEOMETRY_OUTPUTS 3
+#define SLAIM_MLP_SPEC_COLOR_HIDDEN 4
+#define SLAIM_MLP_SPEC_SAMPLES 5        // consecutive samples per invocation
+#define SLAIM_MLP_SPEC_GEOMETRY_VEC4 6  // vec4s of the geometry decoder's uniform buffer
+#define SLAIM_MLP_SPEC_COLOR_VEC4 7
+#define SLAIM_MLP_SPEC_LAYER_GRADIENTS 8  // backward: write the per-layer gradients too
+
 SLAIM_SHADER_NAMESPACE_BEGIN
 
 // One hash-grid level, std140 (16 bytes): table entries [offset, offset + size).
@@ -27,13 +43,13 @@ struct FieldEncodePush {
   uint feature_stride;    // floats per sample in the feature buffer
   uint max_samples;       // samples the feature buffer holds; the device count is clamped to it
 };
-SLAIM_CHECK_PUSH(FieldEncodePush)
+SLAIM_CHECK_PUSH(FieldEncodePush, (max_active_level, feature_stride, max_samples))
 
 // field_mlp_*.comp: features -> activations, density, rgb (and back).
 struct FieldMlpPush {
   uint max_samples;
 };
-SLAIM_CHECK_PUSH(FieldMlpPush)
+SLAIM_CHECK_PUSH(FieldMlpPush, (max_samples))
 
 // field_weight_grad.comp: partial[group][r][c] = sum over the group's samples of
 // out_grad[s][r] * input[s][input_offset + c].
@@ -47,7 +63,8 @@ struct FieldWeightGradPush {
   uint group_stride;    // floats between consecutive groups' partial sums
   uint max_samples;
 };
-SLAIM_CHECK_PUSH(FieldWeightGradPush)
+SLAIM_CHECK_PUSH(FieldWeightGradPush, (rows, cols, out_stride, input_stride, input_offset,
+                                       partial_offset, group_stride, max_samples))
 
 // field_weight_grad_reduce.comp: gradient[i] += sum over groups of partial[group][i].
 struct FieldWeightReducePush {
@@ -56,7 +73,7 @@ struct FieldWeightReducePush {
   uint partial_offset;   // first partial sum of this parameter group
   uint max_samples;
 };
-SLAIM_CHECK_PUSH(FieldWeightReducePush)
+SLAIM_CHECK_PUSH(FieldWeightReducePush, (weights, group_stride, partial_offset, max_samples))
 
 // adam.comp: one Adam step over `count` parameters.
 struct AdamPush {
@@ -70,7 +87,8 @@ struct AdamPush {
   float bias_correction2;  // 1 - beta2^t
   uint skip_zero_gradients;
 };
-SLAIM_CHECK_PUSH(AdamPush)
+SLAIM_CHECK_PUSH(AdamPush, (count, learning_rate, beta1, beta2, epsilon, l2, bias_correction1,
+                            bias_correction2, skip_zero_gradients))
 
 SLAIM_SHADER_NAMESPACE_END
 

@@ -9,20 +9,20 @@ struct ReduceSumPush {
   uint count;
   uint items_per_group;
 };
-SLAIM_CHECK_PUSH(ReduceSumPush)
+SLAIM_CHECK_PUSH(ReduceSumPush, (count, items_per_group))
 
 // scan_blocks.comp: binding 0 input, 1 output (exclusive scan within each block), 2 block totals.
 // scan_add.comp: binding 0 output, 1 scanned block totals.
 struct ScanPush {
   uint count;
 };
-SLAIM_CHECK_PUSH(ScanPush)
+SLAIM_CHECK_PUSH(ScanPush, (count))
 
 // scatter_add_{native,cas}.comp: binding 0 values, 1 target indices, 2 accumulators.
 struct ScatterAddPush {
   uint count;
 };
-SLAIM_CHECK_PUSH(ScatterAddPush)
+SLAIM_CHECK_PUSH(ScatterAddPush, (count))
 
 // dispatch_args.comp: binding 0 the item count (uint at count_index), 1 three uint group counts.
 struct DispatchArgsPush {
@@ -30,14 +30,14 @@ struct DispatchArgsPush {
   uint items_per_group;
   uint max_groups_x;
 };
-SLAIM_CHECK_PUSH(DispatchArgsPush)
+SLAIM_CHECK_PUSH(DispatchArgsPush, (count_index, items_per_group, max_groups_x))
 
 // fill_sequence.comp: binding 0 the item count (uint at count_index), 1 output.
 struct FillSequencePush {
   uint count_index;
   uint first;
 };
-SLAIM_CHECK_PUSH(FillSequencePush)
+SLAIM_CHECK_PUSH(FillSequencePush, (count_index, first))
 
 SLAIM_SHADER_NAMESPACE_END
 

@@ -2,6 +2,11 @@
 #define SLAIM_SHADERS_RENDER_H
 #include "interface.h"
 
+// CompositeBackwardPush::target: the ray-termination distribution the KL term pulls towards.
+#define SLAIM_KL_TARGET_NONE 0u
+#define SLAIM_KL_TARGET_SECH2 1u
+#define SLAIM_KL_TARGET_GAUSSIAN 2u
+
 SLAIM_SHADER_NAMESPACE_BEGIN
 
 // Layouts in buffers (all std430, whole vec4s):
@@ -16,7 +21,7 @@ SLAIM_SHADER_NAMESPACE_BEGIN
 struct PoseComposePush {
   uint slot_count;
 };
-SLAIM_CHECK_PUSH(PoseComposePush)
+SLAIM_CHECK_PUSH(PoseComposePush, (slot_count))
 
 // render_rays.comp: 0 requests, 1 pose states, 2 ray states.
 struct RaysPush {
@@ -27,7 +32,8 @@ struct RaysPush {
   float z_near, z_far;  // metres along the camera axis
   float depth_band;     // rays with a measured depth d march only [d - band, d + band]; 0 = off
 };
-SLAIM_CHECK_PUSH(RaysPush)
+SLAIM_CHECK_PUSH(RaysPush, (ray_count, fx, fy, cx, cy, box_min_x, box_min_y, box_min_z,
+                            inverse_side, z_near, z_far, depth_band))
 
 // march.comp (variants march_count, march_write): 0 ray states, 1 occupancy bits, 2 coarse
 // occupancy bits, 3 requests, 4 counts (count) or offsets (write), 5 samples and 6 per-sample
@@ -41,7 +47,8 @@ struct MarchPush {
   float fine_step;     // unit-cube length between samples near the measured depth; 0 = off
   float fine_band;     // metres either side of the measured depth that use fine_step
 };
-SLAIM_CHECK_PUSH(MarchPush)
+SLAIM_CHECK_PUSH(MarchPush, (ray_count, max_samples, grid_resolution, step, coarse_block, fine_step,
+                             fine_band))
 
 // composite_forward.comp: 0 offsets (ray_count + 1), 1 density, 2 rgb, 3 samples,
 // 4 per-sample weights, 5 per-ray colour (rgb, opacity), 6 requests,
@@ -51,7 +58,7 @@ struct CompositePush {
   uint ray_count;
   float transmittance_floor;
 };
-SLAIM_CHECK_PUSH(CompositePush)
+SLAIM_CHECK_PUSH(CompositePush, (ray_count, transmittance_floor))
 
 // depth_reduce.comp: one Gaussian-pyramid level of rendered depth by the median rule over
 // the valid cells of each 5x5 window, stride 2. 0 input cells, 1 output cells (both depth cells,
@@ -61,7 +68,7 @@ struct DepthReducePush {
   uint side_in;
   uint side_out;
 };
-SLAIM_CHECK_PUSH(DepthReducePush)
+SLAIM_CHECK_PUSH(DepthReducePush, (patch_count, side_in, side_out))
 
 // patch_loss.comp: 0 patch targets (vec4 rgb, depth), 1 reduce weights (side^2, patch-local
 // row-major), 2 per-ray colour, 3 reduced depth cells (one per patch), 4 per-patch colour loss,
@@ -74,7 +81,7 @@ struct PatchPush {
   float rgb_scale;    // 1 / patches
   float depth_scale;  // lambda_d / patches with valid depth
 };
-SLAIM_CHECK_PUSH(PatchPush)
+SLAIM_CHECK_PUSH(PatchPush, (patch_count, side, rgb_scale, depth_scale))
 
 // share_gather.comp, for batches whose overlapping patches share rays.
 // share_gather_forward, per patch-major position: 0 patch rays (uint per position), 1 per-ray
@@ -85,7 +92,7 @@ SLAIM_CHECK_PUSH(PatchPush)
 struct ShareGatherPush {
   uint count;  // positions (forward) or rays (backward)
 };
-SLAIM_CHECK_PUSH(ShareGatherPush)
+SLAIM_CHECK_PUSH(ShareGatherPush, (count))
 
 // composite_backward.comp: 0 offsets, 1 density, 2 rgb, 3 samples, 4 weights, 5 requests,
 // 6 grad colour, 7 grad depth, 8 grad density, 9 grad rgb (vec4), 10 per-ray KL loss,
@@ -94,7 +101,7 @@ SLAIM_CHECK_PUSH(ShareGatherPush)
 struct CompositeBackwardPush {
   uint ray_count;
   float kl_scale;   // lambda_KL / patch-major positions with valid depth
-  uint target;      // 0 none, 1 sech2, 2 gaussian
+  uint target;      // SLAIM_KL_TARGET_*
   float sharpness;  // S
   float sigma;      // sigma_d (metres)
   float integral_a, integral_b;
@@ -102,7 +109,8 @@ struct CompositeBackwardPush {
   float support;    // target is zero beyond support * sigma from its centre
   float transmittance_floor;
 };
-SLAIM_CHECK_PUSH(CompositeBackwardPush)
+SLAIM_CHECK_PUSH(CompositeBackwardPush, (ray_count, kl_scale, target, sharpness, sigma, integral_a,
+                                         integral_b, log_epsilon, support, transmittance_floor))
 
 // pose_ray_gradients.comp: 0 ray states, 1 offsets, 2 samples, 3 position gradients (vec4),
 // 4 per-ray pose gradients (2 vec4: left rotation, translation).
@@ -110,14 +118,14 @@ struct PoseRayPush {
   uint ray_count;
   float inverse_side;
 };
-SLAIM_CHECK_PUSH(PoseRayPush)
+SLAIM_CHECK_PUSH(PoseRayPush, (ray_count, inverse_side))
 
 // pose_reduce.comp: 0 per-ray pose gradients, 1 slot ray ranges (uvec2), 2 pose states,
 // 3 offset gradients (6 floats per slot, accumulated).
 struct PoseReducePush {
   uint slot_count;
 };
-SLAIM_CHECK_PUSH(PoseReducePush)
+SLAIM_CHECK_PUSH(PoseReducePush, (slot_count))
 
 // Occupancy grid (occupancy_*.comp). Optical thickness v per fine cell is stored as the bits of
 // a non-negative float, so that atomicMax on uint is an exact float max.
@@ -127,14 +135,14 @@ struct OccupancyCellPush {
   uint cell_count;
   float value;  // seed value or decay factor
 };
-SLAIM_CHECK_PUSH(OccupancyCellPush)
+SLAIM_CHECK_PUSH(OccupancyCellPush, (cell_count, value))
 
 // occupancy_scatter.comp (indirect over the sample count): 0 samples, 1 density, 2 sample dt,
 // 3 sample count (one uint), 4 thickness; v = max(v, sigma dt) in each sample's cell.
 struct OccupancyScatterPush {
   uint resolution;
 };
-SLAIM_CHECK_PUSH(OccupancyScatterPush)
+SLAIM_CHECK_PUSH(OccupancyScatterPush, (resolution))
 
 // occupancy_threshold.comp, one invocation per 32-cell word: 0 thickness, 1 thickness sum (one
 // float), 2 forced bits, 3 seen bits, 4 output bits = ((v > min(cap, mean)) & seen) | forced.
@@ -143,7 +151,7 @@ struct OccupancyThresholdPush {
   float inverse_cell_count;
   float threshold_cap;
 };
-SLAIM_CHECK_PUSH(OccupancyThresholdPush)
+SLAIM_CHECK_PUSH(OccupancyThresholdPush, (word_count, inverse_cell_count, threshold_cap))
 
 // occupancy_coarse.comp, one invocation per 32-cell word of the coarse level: 0 fine bits,
 // 1 coarse bits; a coarse cell is occupied when any of its block^3 fine cells is.
@@ -152,7 +160,7 @@ struct OccupancyCoarsePush {
   uint block;              // fine cells per coarse cell side; 8, and the resolution a multiple of it
   uint coarse_word_count;
 };
-SLAIM_CHECK_PUSH(OccupancyCoarsePush)
+SLAIM_CHECK_PUSH(OccupancyCoarsePush, (resolution, block, coarse_word_count))
 
 SLAIM_SHADER_NAMESPACE_END
 
