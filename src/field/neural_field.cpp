@@ -14,8 +14,6 @@
 namespace slaim::field {
 namespace {
 
-using B = gpu::BindingType;
-
 constexpr uint32_t kMlpGroupSize = 64;
 constexpr uint32_t kMlpForwardSamples = 4;  // samples per invocation of the forward MLP
 constexpr uint32_t kReduceGroupSize = 64;
@@ -169,15 +167,31 @@ HashGrid::HashGrid(gpu::Context& context, const HashGridConfig& config)
 
 void HashGrid::record_forward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
                               gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange features) const {
-  const gpu::Kernel& kernel =
-      context_.kernel({"field_encode", {B::Uniform, B::UniformTexel, B::Storage, B::UniformTexel, B::StorageTexel},
-                       sizeof(shaders::FieldEncodePush), kGroupSize, {config_.levels, config_.features_per_level}});
+  if (!encode_)
+    encode_ = context_.kernel<shaders::FieldEncodePush>(
+        {"field_encode", kGroupSize,
+         {{SLAIM_FIELD_SPEC_LEVELS, config_.levels}, {SLAIM_FIELD_SPEC_FEATURES, config_.features_per_level}}});
   shaders::FieldEncodePush push{config_.max_active_level, output_width(),
                                 static_cast<uint32_t>(features.size / (sizeof(float) * output_width()))};
-  recorder.dispatch_indirect(kernel, {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
-                                      positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
-                                      features.as_texels(VK_FORMAT_R32_SFLOAT)},
+  recorder.dispatch_indirect(encode_, {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
+                                       positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
+                                       features.as_texels(VK_FORMAT_R32_SFLOAT)},
                              push, args);
+}
+
+gpu::KernelRef<shaders::FieldEncodePush> HashGrid::encode_backward_kernel(bool table_gradients,
+                                                                         bool position_gradients) const {
+  auto& kernel = encode_backward_[(table_gradients ? 1 : 0) + (position_gradients ? 2 : 0)];
+  if (!kernel)
+    kernel = context_.kernel<shaders::FieldEncodePush>(
+        {context_.atomic_variant("field_encode_backward"),
+         kGroupSize / kEncodeBackwardSamples,
+         {{SLAIM_FIELD_SPEC_LEVELS, config_.levels},
+          {SLAIM_FIELD_SPEC_FEATURES, config_.features_per_level},
+          {SLAIM_FIELD_SPEC_TABLE_GRADIENTS, table_gradients ? 1u : 0u},
+          {SLAIM_FIELD_SPEC_POSITION_GRADIENTS, position_gradients ? 1u : 0u},
+          {SLAIM_FIELD_SPEC_ENCODE_SAMPLES, kEncodeBackwardSamples}}});
+  return kernel;
 }
 
 void HashGrid::record_backward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
@@ -186,18 +200,11 @@ void HashGrid::record_backward(gpu::Recorder& recorder, gpu::BufferRange table, 
                                std::optional<gpu::BufferRange> position_gradients) const {
   if (!table_gradients && !position_gradients)
     throw std::invalid_argument("hash grid backward needs table gradients, position gradients or both");
-  const gpu::Kernel& kernel = context_.kernel(
-      {context_.atomic_variant("field_encode_backward"),
-       {B::Uniform, B::UniformTexel, B::Storage, B::UniformTexel, B::UniformTexel, B::Storage, B::Storage},
-       sizeof(shaders::FieldEncodePush),
-       kGroupSize / kEncodeBackwardSamples,
-       {config_.levels, config_.features_per_level, table_gradients ? 1u : 0u, position_gradients ? 1u : 0u,
-        kEncodeBackwardSamples}});
   shaders::FieldEncodePush push{config_.max_active_level, output_width(),
                                 static_cast<uint32_t>(feature_gradients.size / (sizeof(float) * output_width()))};
   // The unused output binds a harmless stand-in: the kernel never touches it.
   gpu::BufferRange stand_in = levels_.range();
-  recorder.dispatch_indirect(kernel,
+  recorder.dispatch_indirect(encode_backward_kernel(table_gradients.has_value(), position_gradients.has_value()),
                              {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
                               positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
                               feature_gradients.as_texels(table_format(config_.features_per_level)),
@@ -236,9 +243,14 @@ void NeuralField::set_max_active_level(uint32_t level) {
   grid_.set_max_active_level(level);
 }
 
-std::vector<uint32_t> NeuralField::mlp_specialization() const {
-  return {grid_.output_width(), config_.geometry_hidden, config_.geometry_outputs, config_.color_hidden,
-          kMlpForwardSamples,   vec4_count(geometry_parameter_count(config_)), vec4_count(color_parameter_count(config_))};
+std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization() const {
+  return {{SLAIM_MLP_SPEC_INPUTS, grid_.output_width()},
+          {SLAIM_MLP_SPEC_GEOMETRY_HIDDEN, config_.geometry_hidden},
+          {SLAIM_MLP_SPEC_GEOMETRY_OUTPUTS, config_.geometry_outputs},
+          {SLAIM_MLP_SPEC_COLOR_HIDDEN, config_.color_hidden},
+          {SLAIM_MLP_SPEC_SAMPLES, kMlpForwardSamples},
+          {SLAIM_MLP_SPEC_GEOMETRY_VEC4, vec4_count(geometry_parameter_count(config_))},
+          {SLAIM_MLP_SPEC_COLOR_VEC4, vec4_count(color_parameter_count(config_))}};
 }
 
 NeuralField::Workspace NeuralField::make_workspace(uint32_t max_samples) const {
@@ -281,14 +293,9 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
   mark(recorder, "args");
   grid_.record_forward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample), w.features);
   mark(recorder, "encode");
-  const gpu::Kernel& kernel = context_.kernel(
-      {"field_mlp_forward",
-       {B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::Storage, B::Storage, B::StorageTexel, B::StorageTexel,
-        B::StorageTexel},
-       sizeof(shaders::FieldMlpPush),
-       kMlpGroupSize,
-       mlp_specialization()});
-  recorder.dispatch_indirect(kernel,
+  if (!mlp_forward_)
+    mlp_forward_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_forward", kMlpGroupSize, mlp_specialization()});
+  recorder.dispatch_indirect(mlp_forward_,
                              {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
                               count, scalar_texels(w.features), density, rgb, scalar_texels(w.hidden1),
                               scalar_texels(w.geometry_out), scalar_texels(w.hidden2)},
@@ -300,10 +307,9 @@ void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::Buf
                                  gpu::BufferRange density) {
   record_args(recorder, w, count);
   grid_.record_forward(recorder, store_.parameters("hash_grid"), positions, count, args_range(w, kArgsPerSample), w.features);
-  const gpu::Kernel& kernel =
-      context_.kernel({"field_mlp_density", {B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::Storage},
-                       sizeof(shaders::FieldMlpPush), kMlpGroupSize, mlp_specialization()});
-  recorder.dispatch_indirect(kernel,
+  if (!mlp_density_)
+    mlp_density_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_density", kMlpGroupSize, mlp_specialization()});
+  recorder.dispatch_indirect(mlp_density_,
                              {uniform_range(store_.parameters("geometry_mlp")), uniform_range(store_.parameters("color_mlp")),
                               count, scalar_texels(w.features), density},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
@@ -322,15 +328,12 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   // A frozen decoder pair needs no layer gradients (tracking): the kernel then writes only
   // dL/d(features), and the unused outputs bind stand-ins it never touches.
   const bool layer_gradients = train_geometry || train_color;
-  std::vector<uint32_t> specialization = mlp_specialization();
-  specialization.push_back(layer_gradients ? 1u : 0u);
-  const gpu::Kernel& backward = context_.kernel(
-      {"field_mlp_backward",
-       {B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::UniformTexel, B::UniformTexel, B::UniformTexel,
-        B::UniformTexel, B::StorageTexel, B::StorageTexel, B::StorageTexel, B::StorageTexel, B::StorageTexel},
-       sizeof(shaders::FieldMlpPush),
-       kMlpGroupSize,
-       specialization});
+  gpu::KernelRef<shaders::FieldMlpPush>& backward = mlp_backward_[layer_gradients ? 1 : 0];
+  if (!backward) {
+    std::vector<gpu::SpecializationConstant> specialization = mlp_specialization();
+    specialization.push_back({SLAIM_MLP_SPEC_LAYER_GRADIENTS, layer_gradients ? 1u : 0u});
+    backward = context_.kernel<shaders::FieldMlpPush>({"field_mlp_backward", kMlpGroupSize, specialization});
+  }
   auto scalars = [](gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32_SFLOAT); };
   auto vectors = [](gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT); };
   auto layer_output = [&](const gpu::Buffer& buffer, bool vec4s) {
@@ -350,24 +353,23 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
                    ch = config_.color_hidden;
     const uint32_t geometry_count = static_cast<uint32_t>(geometry_parameter_count(config_));
     const uint32_t stride = geometry_count + static_cast<uint32_t>(color_parameter_count(config_));
-    const gpu::Kernel& weight_grad =
-        context_.kernel({"field_weight_grad", {B::Storage, B::UniformTexel, B::UniformTexel, B::Storage},
-                         sizeof(shaders::FieldWeightGradPush), kWeightGradGroupSize});
+    if (!weight_grad_) {
+      weight_grad_ = context_.kernel<shaders::FieldWeightGradPush>({"field_weight_grad", kWeightGradGroupSize});
+      weight_reduce_ = context_.kernel<shaders::FieldWeightReducePush>({"field_weight_grad_reduce", kReduceGroupSize});
+    }
     auto layer = [&](const gpu::Buffer& out_grad, const gpu::Buffer& input, shaders::FieldWeightGradPush push) {
       push.group_stride = stride;
       push.max_samples = w.max_samples();
-      recorder.dispatch_indirect(weight_grad,
+      recorder.dispatch_indirect(weight_grad_,
                                  {count, out_grad.range().as_texels(VK_FORMAT_R32_SFLOAT),
                                   input.range().as_texels(VK_FORMAT_R32_SFLOAT), w.partials},
                                  push, args_range(w, kArgsWeightGrad));
       mark(recorder, "weight grad layer");
     };
-    const gpu::Kernel& reduce = context_.kernel({"field_weight_grad_reduce", {B::Storage, B::Storage, B::Storage},
-                                                 sizeof(shaders::FieldWeightReducePush), kReduceGroupSize});
     if (train_geometry) {
       layer(w.grad_hidden1, w.features, {gh, in, gh, in, 0, 0});
       layer(w.grad_geometry_out, w.hidden1, {go, gh, go, gh, 0, gh * in});
-      recorder.dispatch_items(reduce, {count, w.partials, store_.gradients("geometry_mlp")},
+      recorder.dispatch_items(weight_reduce_, {count, w.partials, store_.gradients("geometry_mlp")},
                               shaders::FieldWeightReducePush{geometry_count, stride, 0, w.max_samples()}, geometry_count);
       mark(recorder, "weight grad reduce");
     }
@@ -375,7 +377,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
       layer(w.grad_hidden2, w.geometry_out, {ch, go - 1, ch, go, 1, geometry_count});
       layer(w.grad_color, w.hidden2, {3, ch, 4, ch, 0, geometry_count + ch * (go - 1)});
       const uint32_t color_count = stride - geometry_count;
-      recorder.dispatch_items(reduce, {count, w.partials, store_.gradients("color_mlp")},
+      recorder.dispatch_items(weight_reduce_, {count, w.partials, store_.gradients("color_mlp")},
                               shaders::FieldWeightReducePush{color_count, stride, geometry_count, w.max_samples()},
                               color_count);
       mark(recorder, "weight grad reduce");

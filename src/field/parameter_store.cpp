@@ -65,7 +65,8 @@ class Reader {
 
 }  // namespace
 
-ParameterStore::ParameterStore(gpu::Context& context) : context_(context) {}
+ParameterStore::ParameterStore(gpu::Context& context)
+    : context_(context), adam_(context.kernel<shaders::AdamPush>({"adam", kAdamGroupSize})) {}
 
 void ParameterStore::add_group(const std::string& name, const std::vector<float>& initial, AdamSettings adam) {
   if (name.empty()) throw std::invalid_argument("parameter group needs a name");
@@ -128,9 +129,6 @@ void ParameterStore::record_zero_gradients(gpu::Recorder& recorder, const std::s
 }
 
 void ParameterStore::record_adam_step(gpu::Recorder& recorder) {
-  using B = gpu::BindingType;
-  const gpu::Kernel& kernel =
-      context_.kernel({"adam", {B::Storage, B::Storage, B::Storage, B::Storage}, sizeof(shaders::AdamPush), kAdamGroupSize});
   for (Group& g : groups_) {
     if (g.frozen) continue;
     ++g.steps;
@@ -144,7 +142,7 @@ void ParameterStore::record_adam_step(gpu::Recorder& recorder) {
     push.bias_correction1 = static_cast<float>(1.0 - std::pow(double(g.adam.beta1), double(g.steps)));
     push.bias_correction2 = static_cast<float>(1.0 - std::pow(double(g.adam.beta2), double(g.steps)));
     push.skip_zero_gradients = g.adam.skip_zero_gradients ? 1u : 0u;
-    recorder.dispatch_items(kernel, {section(g, 0), section(g, 1), section(g, 2), section(g, 3)}, push, g.count);
+    recorder.dispatch_items(adam_, {section(g, 0), section(g, 1), section(g, 2), section(g, 3)}, push, g.count);
   }
 }
 

@@ -12,6 +12,7 @@ Buffer::Buffer(Context& context, VkDeviceSize bytes, std::string name, MemoryUsa
     : context_(&context), name_(std::move(name)), size_(bytes) {
   if (bytes == 0) throw std::invalid_argument("buffer '" + name_ + "' must not be empty");
   const VulkanFunctions& vk = context.vk();
+  const VkDevice device = context.device();
   VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
   info.size = bytes;
   info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT |
@@ -19,10 +20,12 @@ Buffer::Buffer(Context& context, VkDeviceSize bytes, std::string name, MemoryUsa
                VK_BUFFER_USAGE_INDIRECT_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT |
                VK_BUFFER_USAGE_TRANSFER_DST_BIT;
   info.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
-  SLAIM_VK_CHECK(vk.vkCreateBuffer(context.device(), &info, nullptr, &buffer_));
+  VkBuffer buffer = VK_NULL_HANDLE;
+  SLAIM_VK_CHECK(vk.vkCreateBuffer(device, &info, nullptr, &buffer));
+  buffer_ = {device, buffer, vk.vkDestroyBuffer};
 
   VkMemoryRequirements requirements{};
-  vk.vkGetBufferMemoryRequirements(context.device(), buffer_, &requirements);
+  vk.vkGetBufferMemoryRequirements(device, buffer, &requirements);
   VkMemoryPropertyFlags required = 0, preferred = 0;
   switch (usage) {
     case MemoryUsage::Device:
@@ -40,38 +43,33 @@ Buffer::Buffer(Context& context, VkDeviceSize bytes, std::string name, MemoryUsa
   VkMemoryAllocateInfo alloc{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
   alloc.allocationSize = requirements.size;
   alloc.memoryTypeIndex = type;
-  VkResult result = vk.vkAllocateMemory(context.device(), &alloc, nullptr, &memory_);
-  if (result != VK_SUCCESS) {
-    vk.vkDestroyBuffer(context.device(), buffer_, nullptr);
-    buffer_ = VK_NULL_HANDLE;
+  VkDeviceMemory memory = VK_NULL_HANDLE;
+  VkResult result = vk.vkAllocateMemory(device, &alloc, nullptr, &memory);
+  if (result != VK_SUCCESS)
     throw VulkanError(result, "allocating " + std::to_string(requirements.size >> 20) + " MiB for buffer '" + name_ +
                                   "' (" + std::to_string(context.allocated_bytes() >> 20) + " MiB already in use)",
                       std::source_location::current());
+  memory_ = {device, memory, vk.vkFreeMemory};
+  SLAIM_VK_CHECK(vk.vkBindBufferMemory(device, buffer, memory, 0));
+  VkMemoryPropertyFlags flags = context.memory_type_flags(type);
+  if (flags & VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT) {
+    SLAIM_VK_CHECK(vk.vkMapMemory(device, memory, 0, VK_WHOLE_SIZE, 0, &mapped_));
+    coherent_ = flags & VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
   }
   allocation_size_ = requirements.size;
   context.note_allocation(static_cast<int64_t>(allocation_size_));
-  SLAIM_VK_CHECK(vk.vkBindBufferMemory(context.device(), buffer_, memory_, 0));
-  VkMemoryPropertyFlags flags = context.memory_type_flags(type);
-  if (flags & VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT) {
-    SLAIM_VK_CHECK(vk.vkMapMemory(context.device(), memory_, 0, VK_WHOLE_SIZE, 0, &mapped_));
-    coherent_ = flags & VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
-  }
 }
 
 Buffer::~Buffer() { release(); }
 
 void Buffer::release() {
   if (!context_) return;
-  const VulkanFunctions& vk = context_->vk();
-  for (auto& [key, view] : views_) vk.vkDestroyBufferView(context_->device(), view, nullptr);
   views_.clear();
-  if (buffer_) vk.vkDestroyBuffer(context_->device(), buffer_, nullptr);
+  buffer_.reset();
   if (memory_) {
-    vk.vkFreeMemory(context_->device(), memory_, nullptr);
+    memory_.reset();
     context_->note_allocation(-static_cast<int64_t>(allocation_size_));
   }
-  buffer_ = VK_NULL_HANDLE;
-  memory_ = VK_NULL_HANDLE;
   mapped_ = nullptr;
   context_ = nullptr;
 }
@@ -83,8 +81,8 @@ Buffer& Buffer::operator=(Buffer&& other) noexcept {
     release();
     context_ = std::exchange(other.context_, nullptr);
     name_ = std::move(other.name_);
-    buffer_ = std::exchange(other.buffer_, VK_NULL_HANDLE);
-    memory_ = std::exchange(other.memory_, VK_NULL_HANDLE);
+    memory_ = std::move(other.memory_);
+    buffer_ = std::move(other.buffer_);
     size_ = std::exchange(other.size_, 0);
     allocation_size_ = std::exchange(other.allocation_size_, 0);
     mapped_ = std::exchange(other.mapped_, nullptr);
@@ -114,7 +112,7 @@ void Buffer::upload(const void* data, VkDeviceSize bytes, VkDeviceSize offset) {
   std::memcpy(staging.mapped_, data, bytes);
   context_->run_now([&](VkCommandBuffer commands) {
     VkBufferCopy region{0, offset, bytes};
-    context_->vk().vkCmdCopyBuffer(commands, staging.buffer_, buffer_, 1, &region);
+    context_->vk().vkCmdCopyBuffer(commands, staging.handle(), handle(), 1, &region);
   });
 }
 
@@ -129,7 +127,7 @@ void Buffer::download(void* data, VkDeviceSize bytes, VkDeviceSize offset) const
   Buffer staging(*context_, bytes, name_ + " (readback)", MemoryUsage::HostReadback);
   context_->run_now([&](VkCommandBuffer commands) {
     VkBufferCopy region{offset, 0, bytes};
-    context_->vk().vkCmdCopyBuffer(commands, buffer_, staging.buffer_, 1, &region);
+    context_->vk().vkCmdCopyBuffer(commands, handle(), staging.handle(), 1, &region);
   });
   std::memcpy(data, staging.mapped_, bytes);
 }
@@ -137,15 +135,15 @@ void Buffer::download(void* data, VkDeviceSize bytes, VkDeviceSize offset) const
 VkBufferView Buffer::texel_view(VkFormat format, VkDeviceSize offset, VkDeviceSize bytes) const {
   auto key = std::make_tuple(format, offset, bytes);
   auto it = views_.find(key);
-  if (it != views_.end()) return it->second;
+  if (it != views_.end()) return it->second.get();
   VkBufferViewCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
-  info.buffer = buffer_;
+  info.buffer = handle();
   info.format = format;
   info.offset = offset;
   info.range = bytes;
   VkBufferView view = VK_NULL_HANDLE;
   SLAIM_VK_CHECK(context_->vk().vkCreateBufferView(context_->device(), &info, nullptr, &view));
-  views_.emplace(key, view);
+  views_.emplace(key, Owned<VkBufferView>(context_->device(), view, context_->vk().vkDestroyBufferView));
   return view;
 }
 

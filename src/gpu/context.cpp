@@ -231,8 +231,9 @@ uint32_t select_device(const std::vector<PhysicalDeviceSummary>& devices, const 
                          list.str());
 }
 
-Context::Context(const ContextOptions& options) : owns_instance_(true), owns_device_(true) {
+Context::Context(const ContextOptions& options) {
   force_cas_atomics_ = options.force_cas_atomics;
+  on_validation_message_ = options.on_validation_message;
   vk_.load_global();
   create_instance(options);
   create_device(options);
@@ -240,29 +241,25 @@ Context::Context(const ContextOptions& options) : owns_instance_(true), owns_dev
 
 Context::Context(const AdoptedDevice& adopted, const ContextOptions& options) {
   force_cas_atomics_ = options.force_cas_atomics;
+  on_validation_message_ = options.on_validation_message;
   if (!adopted.instance || !adopted.physical_device || !adopted.device || !adopted.queue)
     throw UnsupportedError("adopting a Vulkan device needs the instance, physical device, device and queue");
   if (adopted.get_instance_proc_addr) vk_.load_global(adopted.get_instance_proc_addr);
   else vk_.load_global();
-  instance_ = adopted.instance;
+  instance_ = OwnedRoot<VkInstance>::adopted(adopted.instance);
   physical_device_ = adopted.physical_device;
-  device_ = adopted.device;
+  device_ = OwnedRoot<VkDevice>::adopted(adopted.device);
   queue_ = adopted.queue;
   queue_family_ = adopted.queue_family;
-  vk_.load_instance(instance_);
-  vk_.load_device(device_);
+  vk_.load_instance(instance());
+  vk_.load_device(device());
   auto families = queue_families(vk_, physical_device_);
   if (queue_family_ >= families.size() || !(families[queue_family_].queueFlags & VK_QUEUE_COMPUTE_BIT))
     throw UnsupportedError("the adopted queue family " + std::to_string(queue_family_) + " has no compute support");
   AtomicFloatSupport atomic = atomic_float_support(vk_, physical_device_);
   query_capabilities(adopted.float_atomic_add_enabled && atomic.buffer_add);
   caps_.float_atomic_add_shared = adopted.float_atomic_add_enabled && atomic.shared_add;
-  VkCommandPoolCreateInfo pool{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
-  pool.queueFamilyIndex = queue_family_;
-  pool.flags = VK_COMMAND_POOL_CREATE_TRANSIENT_BIT;
-  SLAIM_VK_CHECK(vk_.vkCreateCommandPool(device_, &pool, nullptr, &one_time_pool_));
-  VkFenceCreateInfo fence{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
-  SLAIM_VK_CHECK(vk_.vkCreateFence(device_, &fence, nullptr, &one_time_fence_));
+  create_one_time_objects();
 }
 
 void Context::create_instance(const ContextOptions& options) {
@@ -305,21 +302,28 @@ void Context::create_instance(const ContextOptions& options) {
   info.enabledExtensionCount = static_cast<uint32_t>(extensions.size());
   info.ppEnabledExtensionNames = extensions.data();
   if (validation_enabled_) info.pNext = &messenger;
-  VkResult result = vk_.vkCreateInstance(&info, nullptr, &instance_);
+  VkInstance instance = VK_NULL_HANDLE;
+  VkResult result = vk_.vkCreateInstance(&info, nullptr, &instance);
   if (result == VK_ERROR_INCOMPATIBLE_DRIVER)
     throw UnsupportedError("no Vulkan 1.1 driver found: install one, e.g. `apt-get install mesa-vulkan-drivers` for lavapipe");
   SLAIM_VK_CHECK(result);
-  vk_.load_instance(instance_);
-  if (validation_enabled_) SLAIM_VK_CHECK(vk_.vkCreateDebugUtilsMessengerEXT(instance_, &messenger, nullptr, &messenger_));
+  // Owned before the entry points are loaded, which throws when one is missing.
+  instance_ = {instance, reinterpret_cast<PFN_vkDestroyInstance>(vk_.vkGetInstanceProcAddr(instance, "vkDestroyInstance"))};
+  vk_.load_instance(instance);
+  if (validation_enabled_) {
+    VkDebugUtilsMessengerEXT handle = VK_NULL_HANDLE;
+    SLAIM_VK_CHECK(vk_.vkCreateDebugUtilsMessengerEXT(instance, &messenger, nullptr, &handle));
+    messenger_ = {instance, handle, vk_.vkDestroyDebugUtilsMessengerEXT};
+  }
 }
 
 void Context::create_device(const ContextOptions& options) {
-  auto devices = summarize_all(vk_, instance_);
+  auto devices = summarize_all(vk_, instance());
   uint32_t index = select_device(devices, options.device);
   uint32_t count = 0;
-  vk_.vkEnumeratePhysicalDevices(instance_, &count, nullptr);
+  vk_.vkEnumeratePhysicalDevices(instance(), &count, nullptr);
   std::vector<VkPhysicalDevice> handles(count);
-  vk_.vkEnumeratePhysicalDevices(instance_, &count, handles.data());
+  vk_.vkEnumeratePhysicalDevices(instance(), &count, handles.data());
   physical_device_ = handles[index];
   if (devices[index].caps.api_version < VK_API_VERSION_1_1)
     throw UnsupportedError("device '" + devices[index].caps.device_name + "' supports only Vulkan " +
@@ -348,18 +352,27 @@ void Context::create_device(const ContextOptions& options) {
   info.pQueueCreateInfos = &queue_info;
   info.enabledExtensionCount = static_cast<uint32_t>(extensions.size());
   info.ppEnabledExtensionNames = extensions.data();
-  SLAIM_VK_CHECK(vk_.vkCreateDevice(physical_device_, &info, nullptr, &device_));
-  vk_.load_device(device_);
-  vk_.vkGetDeviceQueue(device_, queue_family_, 0, &queue_);
+  VkDevice device = VK_NULL_HANDLE;
+  SLAIM_VK_CHECK(vk_.vkCreateDevice(physical_device_, &info, nullptr, &device));
+  device_ = {device, reinterpret_cast<PFN_vkDestroyDevice>(vk_.vkGetDeviceProcAddr(device, "vkDestroyDevice"))};
+  vk_.load_device(device);
+  vk_.vkGetDeviceQueue(device, queue_family_, 0, &queue_);
   query_capabilities(atomic.buffer_add);
   caps_.float_atomic_add_shared = atomic.buffer_add && atomic.shared_add;
+  create_one_time_objects();
+}
 
-  VkCommandPoolCreateInfo pool{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
-  pool.queueFamilyIndex = queue_family_;
-  pool.flags = VK_COMMAND_POOL_CREATE_TRANSIENT_BIT;
-  SLAIM_VK_CHECK(vk_.vkCreateCommandPool(device_, &pool, nullptr, &one_time_pool_));
-  VkFenceCreateInfo fence{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
-  SLAIM_VK_CHECK(vk_.vkCreateFence(device_, &fence, nullptr, &one_time_fence_));
+void Context::create_one_time_objects() {
+  VkCommandPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+  pool_info.queueFamilyIndex = queue_family_;
+  pool_info.flags = VK_COMMAND_POOL_CREATE_TRANSIENT_BIT;
+  VkCommandPool pool = VK_NULL_HANDLE;
+  SLAIM_VK_CHECK(vk_.vkCreateCommandPool(device(), &pool_info, nullptr, &pool));
+  one_time_pool_ = {device(), pool, vk_.vkDestroyCommandPool};
+  VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+  VkFence fence = VK_NULL_HANDLE;
+  SLAIM_VK_CHECK(vk_.vkCreateFence(device(), &fence_info, nullptr, &fence));
+  one_time_fence_ = {device(), fence, vk_.vkDestroyFence};
 }
 
 void Context::query_capabilities(bool float_atomics_enabled) {
@@ -368,29 +381,24 @@ void Context::query_capabilities(bool float_atomics_enabled) {
 }
 
 Context::~Context() {
-  if (device_) vk_.vkDeviceWaitIdle(device_);
-  kernels_.clear();
-  if (one_time_fence_) vk_.vkDestroyFence(device_, one_time_fence_, nullptr);
-  if (one_time_pool_) vk_.vkDestroyCommandPool(device_, one_time_pool_, nullptr);
-  if (owns_device_ && device_) vk_.vkDestroyDevice(device_, nullptr);
-  if (messenger_) vk_.vkDestroyDebugUtilsMessengerEXT(instance_, messenger_, nullptr);
-  if (owns_instance_ && instance_) vk_.vkDestroyInstance(instance_, nullptr);
+  if (device_) vk_.vkDeviceWaitIdle(device());
 }
 
 std::string Context::atomic_variant(const std::string& shader) const {
   return shader + (native_float_atomics() ? "_native" : "_cas");
 }
 
-const Kernel& Context::kernel(const KernelDesc& desc) {
-  std::string key = desc.cache_key();
+const Kernel& Context::cached_kernel(const KernelDesc& desc, uint32_t push_constant_bytes) {
+  std::string key = desc.cache_key() + "|" + std::to_string(push_constant_bytes);
   auto it = kernels_.find(key);
-  if (it == kernels_.end()) it = kernels_.emplace(key, std::make_unique<Kernel>(*this, desc)).first;
+  if (it == kernels_.end()) it = kernels_.emplace(key, std::make_unique<Kernel>(*this, desc, push_constant_bytes)).first;
   return *it->second;
 }
 
 void Context::record_validation_message(VkDebugUtilsMessageSeverityFlagBitsEXT severity, const char* text) {
   std::lock_guard lock(messages_mutex_);
   messages_.push_back({severity, text});
+  if (on_validation_message_) on_validation_message_(messages_.back());
 }
 
 std::vector<ValidationMessage> Context::take_validation_messages() {
@@ -400,11 +408,11 @@ std::vector<ValidationMessage> Context::take_validation_messages() {
 
 void Context::run_now(const std::function<void(VkCommandBuffer)>& record) {
   VkCommandBufferAllocateInfo alloc{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
-  alloc.commandPool = one_time_pool_;
+  alloc.commandPool = one_time_pool_.get();
   alloc.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
   alloc.commandBufferCount = 1;
   VkCommandBuffer commands = VK_NULL_HANDLE;
-  SLAIM_VK_CHECK(vk_.vkAllocateCommandBuffers(device_, &alloc, &commands));
+  SLAIM_VK_CHECK(vk_.vkAllocateCommandBuffers(device(), &alloc, &commands));
   VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
   begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
   SLAIM_VK_CHECK(vk_.vkBeginCommandBuffer(commands, &begin));
@@ -413,10 +421,10 @@ void Context::run_now(const std::function<void(VkCommandBuffer)>& record) {
   VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
   submit.commandBufferCount = 1;
   submit.pCommandBuffers = &commands;
-  SLAIM_VK_CHECK(vk_.vkResetFences(device_, 1, &one_time_fence_));
-  SLAIM_VK_CHECK(vk_.vkQueueSubmit(queue_, 1, &submit, one_time_fence_));
-  SLAIM_VK_CHECK(vk_.vkWaitForFences(device_, 1, &one_time_fence_, VK_TRUE, UINT64_MAX));
-  vk_.vkFreeCommandBuffers(device_, one_time_pool_, 1, &commands);
+  SLAIM_VK_CHECK(vk_.vkResetFences(device(), 1, one_time_fence_.address()));
+  SLAIM_VK_CHECK(vk_.vkQueueSubmit(queue_, 1, &submit, one_time_fence_.get()));
+  SLAIM_VK_CHECK(vk_.vkWaitForFences(device(), 1, one_time_fence_.address(), VK_TRUE, UINT64_MAX));
+  vk_.vkFreeCommandBuffers(device(), one_time_pool_.get(), 1, &commands);
 }
 
 uint32_t Context::find_memory_type(uint32_t type_bits, VkMemoryPropertyFlags required,

@@ -9,8 +9,6 @@
 namespace slaim::gpu {
 namespace {
 
-using B = BindingType;
-
 uint32_t ceil_div(uint32_t a, uint32_t b) { return (a + b - 1) / b; }
 
 std::vector<uint32_t> reduce_pass_sizes(uint32_t count) {
@@ -36,7 +34,14 @@ void require_fit(const BufferRange& range, VkDeviceSize bytes, const char* what)
 
 }  // namespace
 
-Primitives::Primitives(Context& context) : context_(context) {}
+Primitives::Primitives(Context& context)
+    : context_(context),
+      reduce_(context.kernel<shaders::ReduceSumPush>({"reduce_sum", kReduceGroupSize})),
+      scan_blocks_(context.kernel<shaders::ScanPush>({"scan_blocks", kScanGroupSize})),
+      scan_add_(context.kernel<shaders::ScanPush>({"scan_add", kScanGroupSize})),
+      scatter_add_(context.kernel<shaders::ScatterAddPush>({context.atomic_variant("scatter_add"), 64})),
+      dispatch_args_(context.kernel<shaders::DispatchArgsPush>({"dispatch_args", 1})),
+      fill_sequence_(context.kernel<shaders::FillSequencePush>({"fill_sequence", kSequenceGroupSize})) {}
 
 VkDeviceSize Primitives::reduce_scratch_bytes(uint32_t count) {
   VkDeviceSize bytes = kBindingAlignment;
@@ -49,8 +54,6 @@ void Primitives::reduce_sum(Recorder& recorder, BufferRange values, uint32_t cou
   require_fit(values, VkDeviceSize(count) * sizeof(float), "reduce input");
   require_fit(result, sizeof(float), "reduce result");
   require_fit(scratch, reduce_scratch_bytes(count), "reduce scratch");
-  const Kernel& kernel = context_.kernel({"reduce_sum", {B::Storage, B::Storage}, sizeof(shaders::ReduceSumPush),
-                                          kReduceGroupSize});
   BufferRange input = values;
   uint32_t n = count;
   VkDeviceSize offset = 0;
@@ -58,13 +61,13 @@ void Primitives::reduce_sum(Recorder& recorder, BufferRange values, uint32_t cou
     BufferRange output = scratch.buffer->range(scratch.offset + offset, partials * sizeof(float));
     shaders::ReduceSumPush push{n, kReduceItemsPerGroup};
     auto [x, y] = recorder.fold_groups(partials);
-    recorder.dispatch(kernel, {input, output}, push, x, y);
+    recorder.dispatch(reduce_, {input, output}, push, x, y);
     offset += align_binding(partials * sizeof(float));
     input = output;
     n = partials;
   }
   shaders::ReduceSumPush push{n, kReduceItemsPerGroup};
-  recorder.dispatch(kernel, {input, result.buffer->range(result.offset, sizeof(float))}, push, 1);
+  recorder.dispatch(reduce_, {input, result.buffer->range(result.offset, sizeof(float))}, push, 1);
 }
 
 VkDeviceSize Primitives::scan_scratch_bytes(uint32_t count) {
@@ -78,10 +81,6 @@ void Primitives::exclusive_scan(Recorder& recorder, BufferRange input, BufferRan
   require_fit(input, VkDeviceSize(count) * sizeof(uint32_t), "scan input");
   require_fit(output, VkDeviceSize(count) * sizeof(uint32_t), "scan output");
   require_fit(scratch, scan_scratch_bytes(count), "scan scratch");
-  const Kernel& blocks = context_.kernel({"scan_blocks", {B::Storage, B::Storage, B::Storage},
-                                          sizeof(shaders::ScanPush), kScanGroupSize});
-  const Kernel& add = context_.kernel({"scan_add", {B::Storage, B::Storage}, sizeof(shaders::ScanPush), kScanGroupSize});
-
   // Down: scan each level's blocks, the block totals becoming the next level's input.
   struct Level {
     BufferRange in, out, totals;
@@ -108,13 +107,13 @@ void Primitives::exclusive_scan(Recorder& recorder, BufferRange input, BufferRan
   for (const Level& level : levels) {
     shaders::ScanPush push{level.count};
     auto [x, y] = recorder.fold_groups(ceil_div(level.count, kScanBlock));
-    recorder.dispatch(blocks, {level.in, level.out, level.totals}, push, x, y);
+    recorder.dispatch(scan_blocks_, {level.in, level.out, level.totals}, push, x, y);
   }
   // Up: offset each level's blocks by the scanned totals from the level above.
   for (size_t i = levels.size() - 1; i-- > 0;) {
     shaders::ScanPush push{levels[i].count};
     auto [x, y] = recorder.fold_groups(ceil_div(levels[i].count, kScanBlock));
-    recorder.dispatch(add, {levels[i].out, levels[i + 1].out}, push, x, y);
+    recorder.dispatch(scan_add_, {levels[i].out, levels[i + 1].out}, push, x, y);
   }
 }
 
@@ -122,25 +121,20 @@ void Primitives::scatter_add(Recorder& recorder, BufferRange values, BufferRange
                              uint32_t count) {
   require_fit(values, VkDeviceSize(count) * sizeof(float), "scatter values");
   require_fit(targets, VkDeviceSize(count) * sizeof(uint32_t), "scatter targets");
-  const Kernel& kernel = context_.kernel({context_.atomic_variant("scatter_add"), {B::Storage, B::Storage, B::Storage},
-                                          sizeof(shaders::ScatterAddPush), 64});
-  recorder.dispatch_items(kernel, {values, targets, accumulators}, shaders::ScatterAddPush{count}, count);
+  recorder.dispatch_items(scatter_add_, {values, targets, accumulators}, shaders::ScatterAddPush{count}, count);
 }
 
 void Primitives::dispatch_args(Recorder& recorder, BufferRange counts, uint32_t count_index, uint32_t items_per_group,
                                BufferRange args) {
   require_fit(args, 3 * sizeof(uint32_t), "indirect arguments");
-  const Kernel& kernel = context_.kernel({"dispatch_args", {B::Storage, B::Storage}, sizeof(shaders::DispatchArgsPush), 1});
   uint32_t max_x = std::min<uint32_t>(context_.caps().max_workgroup_count[0], 65535);
-  recorder.dispatch(kernel, {counts, args.buffer->range(args.offset, 3 * sizeof(uint32_t))},
+  recorder.dispatch(dispatch_args_, {counts, args.buffer->range(args.offset, 3 * sizeof(uint32_t))},
                     shaders::DispatchArgsPush{count_index, items_per_group, max_x}, 1);
 }
 
 void Primitives::fill_sequence_indirect(Recorder& recorder, BufferRange counts, uint32_t count_index, uint32_t first,
                                         BufferRange sequence, BufferRange args) {
-  const Kernel& kernel = context_.kernel({"fill_sequence", {B::Storage, B::Storage}, sizeof(shaders::FillSequencePush),
-                                          kSequenceGroupSize});
-  recorder.dispatch_indirect(kernel, {counts, sequence}, shaders::FillSequencePush{count_index, first}, args);
+  recorder.dispatch_indirect(fill_sequence_, {counts, sequence}, shaders::FillSequencePush{count_index, first}, args);
 }
 
 }  // namespace slaim::gpu

@@ -9,7 +9,7 @@ namespace slaim::gpu {
 namespace {
 constexpr uint32_t kSetsPerPool = 256;
 
-VkDescriptorPool create_descriptor_pool(Context& context) {
+Owned<VkDescriptorPool> create_descriptor_pool(Context& context) {
   VkDescriptorPoolSize sizes[] = {
       {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, kSetsPerPool * 8},
       {VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER, kSetsPerPool * 2},
@@ -22,51 +22,53 @@ VkDescriptorPool create_descriptor_pool(Context& context) {
   info.pPoolSizes = sizes;
   VkDescriptorPool pool = VK_NULL_HANDLE;
   SLAIM_VK_CHECK(context.vk().vkCreateDescriptorPool(context.device(), &info, nullptr, &pool));
-  return pool;
+  return {context.device(), pool, context.vk().vkDestroyDescriptorPool};
 }
 }  // namespace
 
 Recorder::Recorder(Context& context, uint32_t max_timestamps) : context_(context), max_timestamps_(max_timestamps) {
   const VulkanFunctions& vk = context.vk();
+  const VkDevice device = context.device();
   VkCommandPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
   pool_info.queueFamilyIndex = context.queue_family();
-  SLAIM_VK_CHECK(vk.vkCreateCommandPool(context.device(), &pool_info, nullptr, &pool_));
+  VkCommandPool pool = VK_NULL_HANDLE;
+  SLAIM_VK_CHECK(vk.vkCreateCommandPool(device, &pool_info, nullptr, &pool));
+  pool_ = {device, pool, vk.vkDestroyCommandPool};
   VkCommandBufferAllocateInfo alloc{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
-  alloc.commandPool = pool_;
+  alloc.commandPool = pool;
   alloc.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
   alloc.commandBufferCount = 1;
-  SLAIM_VK_CHECK(vk.vkAllocateCommandBuffers(context.device(), &alloc, &commands_));
+  SLAIM_VK_CHECK(vk.vkAllocateCommandBuffers(device, &alloc, &commands_));
   VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
-  SLAIM_VK_CHECK(vk.vkCreateFence(context.device(), &fence_info, nullptr, &fence_));
+  VkFence fence = VK_NULL_HANDLE;
+  SLAIM_VK_CHECK(vk.vkCreateFence(device, &fence_info, nullptr, &fence));
+  fence_ = {device, fence, vk.vkDestroyFence};
   if (context.caps().timestamps && max_timestamps > 0) {
     VkQueryPoolCreateInfo query_info{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
     query_info.queryType = VK_QUERY_TYPE_TIMESTAMP;
     query_info.queryCount = max_timestamps;
-    SLAIM_VK_CHECK(vk.vkCreateQueryPool(context.device(), &query_info, nullptr, &queries_));
+    VkQueryPool queries = VK_NULL_HANDLE;
+    SLAIM_VK_CHECK(vk.vkCreateQueryPool(device, &query_info, nullptr, &queries));
+    queries_ = {device, queries, vk.vkDestroyQueryPool};
   }
   descriptor_pools_.push_back(create_descriptor_pool(context));
 }
 
 Recorder::~Recorder() {
-  const VulkanFunctions& vk = context_.vk();
   // submit_and_wait() returns only after the fence signals, so nothing is in flight here.
-  if (recording_) vk.vkEndCommandBuffer(commands_);
-  for (VkDescriptorPool pool : descriptor_pools_) vk.vkDestroyDescriptorPool(context_.device(), pool, nullptr);
-  if (queries_) vk.vkDestroyQueryPool(context_.device(), queries_, nullptr);
-  vk.vkDestroyFence(context_.device(), fence_, nullptr);
-  vk.vkDestroyCommandPool(context_.device(), pool_, nullptr);
+  if (recording_) context_.vk().vkEndCommandBuffer(commands_);
 }
 
 void Recorder::begin() {
   const VulkanFunctions& vk = context_.vk();
   if (recording_) SLAIM_VK_CHECK(vk.vkEndCommandBuffer(commands_));
-  SLAIM_VK_CHECK(vk.vkResetCommandPool(context_.device(), pool_, 0));
-  for (VkDescriptorPool pool : descriptor_pools_) SLAIM_VK_CHECK(vk.vkResetDescriptorPool(context_.device(), pool, 0));
+  SLAIM_VK_CHECK(vk.vkResetCommandPool(context_.device(), pool_.get(), 0));
+  for (const auto& pool : descriptor_pools_) SLAIM_VK_CHECK(vk.vkResetDescriptorPool(context_.device(), pool.get(), 0));
   current_pool_ = 0;
   VkCommandBufferBeginInfo begin_info{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
   begin_info.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
   SLAIM_VK_CHECK(vk.vkBeginCommandBuffer(commands_, &begin_info));
-  if (queries_) vk.vkCmdResetQueryPool(commands_, queries_, 0, max_timestamps_);
+  if (queries_) vk.vkCmdResetQueryPool(commands_, queries_.get(), 0, max_timestamps_);
   timestamp_labels_.clear();
   timings_.clear();
   recording_ = true;
@@ -103,7 +105,7 @@ VkDescriptorSet Recorder::allocate_set(VkDescriptorSetLayout layout) {
   const VulkanFunctions& vk = context_.vk();
   while (true) {
     VkDescriptorSetAllocateInfo info{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
-    info.descriptorPool = descriptor_pools_[current_pool_];
+    info.descriptorPool = descriptor_pools_[current_pool_].get();
     info.descriptorSetCount = 1;
     info.pSetLayouts = &layout;
     VkDescriptorSet set = VK_NULL_HANDLE;
@@ -117,11 +119,12 @@ VkDescriptorSet Recorder::allocate_set(VkDescriptorSetLayout layout) {
 void Recorder::bind(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
                     uint32_t push_bytes) {
   const KernelDesc& desc = kernel.desc();
-  if (bindings.size() != desc.bindings.size())
-    throw std::invalid_argument("kernel '" + desc.shader + "' takes " + std::to_string(desc.bindings.size()) +
+  const ShaderInterface& shader = kernel.shader_interface();
+  if (bindings.size() != shader.bindings.size())
+    throw std::invalid_argument("kernel '" + desc.shader + "' takes " + std::to_string(shader.bindings.size()) +
                                 " buffers, got " + std::to_string(bindings.size()));
-  if (push_bytes != desc.push_constant_bytes)
-    throw std::invalid_argument("kernel '" + desc.shader + "' takes " + std::to_string(desc.push_constant_bytes) +
+  if (push_bytes != shader.push_constant_bytes)
+    throw std::invalid_argument("kernel '" + desc.shader + "' takes " + std::to_string(shader.push_constant_bytes) +
                                 " bytes of push constants, got " + std::to_string(push_bytes));
   const Capabilities& caps = context_.caps();
   VkDescriptorSet set = allocate_set(kernel.set_layout());
@@ -137,7 +140,7 @@ void Recorder::bind(const Kernel& kernel, std::initializer_list<BufferRange> bin
     write.dstSet = set;
     write.dstBinding = i;
     write.descriptorCount = 1;
-    BindingType type = desc.bindings[i];
+    BindingType type = shader.bindings[i];
     auto too_large = [&](uint64_t limit, const char* what) {
       throw UnsupportedError("buffer '" + range.buffer->name() + "' binds " + std::to_string(range.size) +
                              " bytes as " + what + " in kernel '" + desc.shader + "'; the device allows " +
@@ -168,8 +171,8 @@ void Recorder::bind(const Kernel& kernel, std::initializer_list<BufferRange> bin
   if (push_bytes) vk.vkCmdPushConstants(commands_, kernel.layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0, push_bytes, push);
 }
 
-void Recorder::dispatch(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
-                        uint32_t push_bytes, uint32_t groups_x, uint32_t groups_y, uint32_t groups_z) {
+void Recorder::record_dispatch(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
+                               uint32_t push_bytes, uint32_t groups_x, uint32_t groups_y, uint32_t groups_z) {
   barrier_before_command();
   bind(kernel, bindings, push, push_bytes);
   const auto& limit = context_.caps().max_workgroup_count;
@@ -178,8 +181,8 @@ void Recorder::dispatch(const Kernel& kernel, std::initializer_list<BufferRange>
   context_.vk().vkCmdDispatch(commands_, groups_x, groups_y, groups_z);
 }
 
-void Recorder::dispatch_indirect(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
-                                 uint32_t push_bytes, BufferRange args) {
+void Recorder::record_dispatch_indirect(const Kernel& kernel, std::initializer_list<BufferRange> bindings,
+                                        const void* push, uint32_t push_bytes, BufferRange args) {
   barrier_before_command();
   bind(kernel, bindings, push, push_bytes);
   if (args.size < 3 * sizeof(uint32_t)) throw std::invalid_argument("indirect dispatch arguments need 12 bytes");
@@ -209,7 +212,7 @@ void Recorder::update(BufferRange destination, const void* data, uint32_t bytes)
 void Recorder::timestamp(std::string label) {
   if (!queries_) return;
   if (timestamp_labels_.size() >= max_timestamps_) throw std::length_error("too many timestamps in one recording");
-  context_.vk().vkCmdWriteTimestamp(commands_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, queries_,
+  context_.vk().vkCmdWriteTimestamp(commands_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, queries_.get(),
                                     static_cast<uint32_t>(timestamp_labels_.size()));
   timestamp_labels_.push_back(std::move(label));
 }
@@ -227,13 +230,13 @@ void Recorder::submit_and_wait() {
   VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
   submit.commandBufferCount = 1;
   submit.pCommandBuffers = &commands_;
-  SLAIM_VK_CHECK(vk.vkResetFences(context_.device(), 1, &fence_));
-  SLAIM_VK_CHECK(vk.vkQueueSubmit(context_.queue(), 1, &submit, fence_));
-  SLAIM_VK_CHECK(vk.vkWaitForFences(context_.device(), 1, &fence_, VK_TRUE, UINT64_MAX));
+  SLAIM_VK_CHECK(vk.vkResetFences(context_.device(), 1, fence_.address()));
+  SLAIM_VK_CHECK(vk.vkQueueSubmit(context_.queue(), 1, &submit, fence_.get()));
+  SLAIM_VK_CHECK(vk.vkWaitForFences(context_.device(), 1, fence_.address(), VK_TRUE, UINT64_MAX));
   timings_.clear();
   if (queries_ && !timestamp_labels_.empty()) {
     std::vector<uint64_t> ticks(timestamp_labels_.size());
-    SLAIM_VK_CHECK(vk.vkGetQueryPoolResults(context_.device(), queries_, 0, static_cast<uint32_t>(ticks.size()),
+    SLAIM_VK_CHECK(vk.vkGetQueryPoolResults(context_.device(), queries_.get(), 0, static_cast<uint32_t>(ticks.size()),
                                             ticks.size() * sizeof(uint64_t), ticks.data(), sizeof(uint64_t),
                                             VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT));
     double period_ms = context_.caps().timestamp_period_ns * 1e-6;

@@ -10,7 +10,6 @@
 
 namespace slaim::render {
 namespace {
-using B = gpu::BindingType;
 constexpr uint32_t kGroup = 64;
 
 size_t words_for(size_t cells) { return (cells + 31) / 32; }
@@ -33,8 +32,12 @@ std::vector<uint32_t> coarse_occupancy(const std::vector<uint32_t>& fine, uint32
 }
 
 OccupancyGrid::OccupancyGrid(gpu::Context& context, uint32_t resolution)
-    : context_(context),
-      primitives_(context),
+    : primitives_(context),
+      seed_(context.kernel<shaders::OccupancyCellPush>({"occupancy_seed", kGroup})),
+      decay_(context.kernel<shaders::OccupancyCellPush>({"occupancy_decay", kGroup})),
+      threshold_(context.kernel<shaders::OccupancyThresholdPush>({"occupancy_threshold", kGroup})),
+      coarse_(context.kernel<shaders::OccupancyCoarsePush>({"occupancy_coarse", kGroup})),
+      scatter_(context.kernel<shaders::OccupancyScatterPush>({"occupancy_scatter", kGroup})),
       resolution_(resolution),
       coarse_block_(resolution % kCoarseBlock == 0 ? kCoarseBlock : 0),
       coarse_words_(coarse_block_ ? words_for(size_t(resolution / kCoarseBlock) * (resolution / kCoarseBlock) *
@@ -162,22 +165,18 @@ void OccupancyGrid::upload() {
 
 void OccupancyGrid::record_refresh(gpu::Recorder& recorder, const OccupancyUpdate& settings) {
   if (seed_pending_) {
-    const auto& seed = context_.kernel({"occupancy_seed", {B::Storage, B::Storage}, sizeof(shaders::OccupancyCellPush), kGroup});
-    recorder.dispatch_items(seed, {thickness_buffer_, newly_seen_buffer_},
+    recorder.dispatch_items(seed_, {thickness_buffer_, newly_seen_buffer_},
                             shaders::OccupancyCellPush{cell_count(), settings.seed}, cell_count());
     std::fill(newly_seen_.begin(), newly_seen_.end(), 0u);
     seed_pending_ = false;
   }
   primitives_.reduce_sum(recorder, thickness_buffer_, cell_count(), sum_buffer_.range(0, 4), reduce_scratch_);
-  const auto& threshold = context_.kernel({"occupancy_threshold", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                           sizeof(shaders::OccupancyThresholdPush), kGroup});
   const uint32_t words = static_cast<uint32_t>(forced_.size());
-  recorder.dispatch_items(threshold, {thickness_buffer_, sum_buffer_, forced_buffer_, seen_buffer_, bits_buffer_},
+  recorder.dispatch_items(threshold_, {thickness_buffer_, sum_buffer_, forced_buffer_, seen_buffer_, bits_buffer_},
                           shaders::OccupancyThresholdPush{words, 1.0f / float(cell_count()), settings.threshold_cap},
                           words);
   if (coarse_block_) {
-    const auto& coarse = context_.kernel({"occupancy_coarse", {B::Storage, B::Storage}, sizeof(shaders::OccupancyCoarsePush), kGroup});
-    recorder.dispatch_items(coarse, {bits_buffer_, coarse_buffer_},
+    recorder.dispatch_items(coarse_, {bits_buffer_, coarse_buffer_},
                             shaders::OccupancyCoarsePush{resolution_, coarse_block_, uint32_t(coarse_words_)},
                             coarse_words_);
   }
@@ -186,13 +185,10 @@ void OccupancyGrid::record_refresh(gpu::Recorder& recorder, const OccupancyUpdat
 void OccupancyGrid::record_update(gpu::Recorder& recorder, gpu::BufferRange samples, gpu::BufferRange density,
                                   gpu::BufferRange sample_dt, gpu::BufferRange sample_count,
                                   const OccupancyUpdate& settings) {
-  const auto& decay = context_.kernel({"occupancy_decay", {B::Storage}, sizeof(shaders::OccupancyCellPush), kGroup});
-  recorder.dispatch_items(decay, {thickness_buffer_}, shaders::OccupancyCellPush{cell_count(), settings.decay},
+  recorder.dispatch_items(decay_, {thickness_buffer_}, shaders::OccupancyCellPush{cell_count(), settings.decay},
                           cell_count());
-  const auto& scatter = context_.kernel({"occupancy_scatter", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                         sizeof(shaders::OccupancyScatterPush), kGroup});
   primitives_.dispatch_args(recorder, sample_count, 0, kGroup, scatter_args_);
-  recorder.dispatch_indirect(scatter, {samples, density, sample_dt, sample_count, thickness_buffer_},
+  recorder.dispatch_indirect(scatter_, {samples, density, sample_dt, sample_count, thickness_buffer_},
                              shaders::OccupancyScatterPush{resolution_}, scatter_args_);
   record_refresh(recorder, settings);
 }

@@ -8,14 +8,34 @@
 
 namespace slaim::render {
 namespace {
-using B = gpu::BindingType;
 constexpr uint32_t kGroup = 64;
+
+uint32_t kl_target_code(loss::TerminationTarget target) {
+  switch (target) {
+    case loss::TerminationTarget::Sech2: return SLAIM_KL_TARGET_SECH2;
+    case loss::TerminationTarget::Gaussian: return SLAIM_KL_TARGET_GAUSSIAN;
+    case loss::TerminationTarget::None: return SLAIM_KL_TARGET_NONE;
+  }
+  return SLAIM_KL_TARGET_NONE;
+}
 }  // namespace
 
 Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const LossOptions& loss, const SceneBox& box,
                    uint32_t max_rays, uint32_t max_slots)
-    : context_(context),
-      primitives_(context),
+    : primitives_(context),
+      pose_compose_(context.kernel<shaders::PoseComposePush>({"pose_compose", kGroup})),
+      render_rays_(context.kernel<shaders::RaysPush>({"render_rays", kGroup})),
+      march_count_(context.kernel<shaders::MarchPush>({"march_count", kGroup})),
+      march_write_(context.kernel<shaders::MarchPush>({"march_write", kGroup})),
+      composite_forward_(context.kernel<shaders::CompositePush>({"composite_forward", kGroup})),
+      share_gather_forward_(context.kernel<shaders::ShareGatherPush>({"share_gather_forward", kGroup})),
+      share_gather_backward_(context.kernel<shaders::ShareGatherPush>({"share_gather_backward", kGroup})),
+      depth_reduce_(context.kernel<shaders::DepthReducePush>({"depth_reduce", kGroup})),
+      patch_loss_(context.kernel<shaders::PatchPush>({"patch_loss", kGroup})),
+      patch_backward_(context.kernel<shaders::PatchPush>({"patch_backward", kGroup})),
+      composite_backward_(context.kernel<shaders::CompositeBackwardPush>({"composite_backward", kGroup})),
+      pose_ray_gradients_(context.kernel<shaders::PoseRayPush>({"pose_ray_gradients", kGroup})),
+      pose_reduce_(context.kernel<shaders::PoseReducePush>({"pose_reduce", kGroup})),
       render_(render),
       loss_(loss),
       box_(box),
@@ -133,31 +153,23 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
                                        const OccupancyGrid& occupancy) {
   if (occupancy.resolution() != render_.grid_resolution)
     throw std::invalid_argument("occupancy grid resolution differs from the renderer's");
-  const auto& compose = context_.kernel({"pose_compose", {B::Storage, B::Storage, B::Storage},
-                                         sizeof(shaders::PoseComposePush), kGroup});
-  recorder.dispatch_items(compose, {base_poses_, pose_offsets, pose_states_}, shaders::PoseComposePush{max_slots_},
+  recorder.dispatch_items(pose_compose_, {base_poses_, pose_offsets, pose_states_}, shaders::PoseComposePush{max_slots_},
                           max_slots_);
-  const auto& rays = context_.kernel({"render_rays", {B::Storage, B::Storage, B::Storage}, sizeof(shaders::RaysPush), kGroup});
   double inverse_side = 1.0 / box_.side();
   shaders::RaysPush ray_push{ray_count_,
                              float(intrinsics_.fx), float(intrinsics_.fy), float(intrinsics_.cx), float(intrinsics_.cy),
                              float(box_.minimum.x()), float(box_.minimum.y()), float(box_.minimum.z()),
                              float(inverse_side), render_.z_near, render_.z_far, render_.depth_band};
-  recorder.dispatch_items(rays, {requests_, pose_states_, rays_}, ray_push, ray_count_);
+  recorder.dispatch_items(render_rays_, {requests_, pose_states_, rays_}, ray_push, ray_count_);
 
   const uint32_t coarse_block = render_.coarse_skip ? occupancy.coarse_block() : 0u;
   shaders::MarchPush march{ray_count_,       render_.max_samples_per_ray, render_.grid_resolution, render_.step,
                            coarse_block,     render_.fine_step,           render_.fine_band};
-  const auto& count = context_.kernel(
-      {"march_count", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage}, sizeof(march), kGroup});
-  const auto& write = context_.kernel({"march_write",
-                                       {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                       sizeof(march), kGroup});
   recorder.fill(counts_.range(0, (ray_count_ + 1) * 4ull), 0u);
-  recorder.dispatch_items(count, {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, counts_}, march,
+  recorder.dispatch_items(march_count_, {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, counts_}, march,
                           ray_count_);
   primitives_.exclusive_scan(recorder, counts_, offsets_, ray_count_ + 1, scan_scratch_);
-  recorder.dispatch_items(write,
+  recorder.dispatch_items(march_write_,
                           {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, offsets_, samples_, sample_dt_},
                           march, ray_count_);
   // The total sits at offsets[ray_count], an offset no kernel may bind; its own buffer can be.
@@ -166,11 +178,7 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
 
 void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
   shaders::CompositePush composite{ray_count_, render_.transmittance_floor};
-  const auto& forward = context_.kernel({"composite_forward",
-                                         {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-                                          B::Storage, B::Storage, B::Storage},
-                                         sizeof(composite), kGroup});
-  recorder.dispatch_items(forward,
+  recorder.dispatch_items(composite_forward_,
                           {offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_, sample_dt_},
                           composite, ray_count_);
 
@@ -180,14 +188,11 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
   const gpu::Buffer& patch_grad_colour = shares_rays_ ? patch_grad_colour_ : grad_colour_;
   const gpu::Buffer& patch_grad_depth = shares_rays_ ? patch_grad_depth_ : grad_depth_;
   if (shares_rays_) {
-    const auto& gather = context_.kernel({"share_gather_forward", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                          sizeof(shaders::ShareGatherPush), kGroup});
-    recorder.dispatch_items(gather, {patch_rays_, ray_colour_, depth_cells_, patch_colour_, patch_cells_},
+    recorder.dispatch_items(share_gather_forward_, {patch_rays_, ray_colour_, depth_cells_, patch_colour_, patch_cells_},
                             shaders::ShareGatherPush{patch_ray_count_}, patch_ray_count_);
   }
 
   // Depth pyramid: level-0 cells -> ... -> one cell per patch.
-  const auto& depth_reduce = context_.kernel({"depth_reduce", {B::Storage, B::Storage}, sizeof(shaders::DepthReducePush), kGroup});
   const gpu::Buffer* input = &patch_cells;
   const gpu::Buffer* outputs[2] = {&reduce_a_, &reduce_b_};
   uint32_t side = side_;
@@ -195,7 +200,7 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
     uint32_t side_out = (side - 5) / 2 + 1;
     const gpu::Buffer* output = outputs[l % 2];
     shaders::DepthReducePush push{patch_count_, side, side_out};
-    recorder.dispatch_items(depth_reduce, {*input, *output}, push, uint64_t(patch_count_) * side_out * side_out);
+    recorder.dispatch_items(depth_reduce_, {*input, *output}, push, uint64_t(patch_count_) * side_out * side_out);
     input = output;
     side = side_out;
   }
@@ -205,33 +210,21 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
                            valid_depth_patches_ ? loss_.lambda_depth / valid_depth_patches_ : 0.0f};
   gpu::BufferRange rgb_losses = patch_losses_.range(0, patch_count_ * 4ull);
   gpu::BufferRange depth_losses = patch_losses_.range(gpu::align_binding(max_rays_ * 4ull), patch_count_ * 4ull);
-  const auto& patch_loss = context_.kernel({"patch_loss",
-                                            {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                            sizeof(patch), kGroup});
-  recorder.dispatch_items(patch_loss,
+  recorder.dispatch_items(patch_loss_,
                           {targets_, reduce_weights_, patch_colour, reduced_depth_final_, rgb_losses, depth_losses, reduced_colour_},
                           patch, patch_count_);
-  const auto& patch_backward = context_.kernel({"patch_backward",
-                                                {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                                sizeof(patch), kGroup});
-  recorder.dispatch_items(patch_backward,
+  recorder.dispatch_items(patch_backward_,
                           {targets_, reduce_weights_, reduced_colour_, reduced_depth_final_, patch_grad_colour, patch_grad_depth},
                           patch, patch_ray_count_);
   if (shares_rays_) {
-    const auto& gather = context_.kernel({"share_gather_backward",
-                                          {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                          sizeof(shaders::ShareGatherPush), kGroup});
-    recorder.dispatch_items(gather,
+    recorder.dispatch_items(share_gather_backward_,
                             {inverse_offsets_, inverse_positions_, patch_grad_colour_, patch_grad_depth_, grad_colour_, grad_depth_},
                             shaders::ShareGatherPush{ray_count_}, ray_count_);
   }
 
-  uint32_t target = loss_.target == loss::TerminationTarget::Sech2 ? 1u
-                    : loss_.target == loss::TerminationTarget::Gaussian ? 2u
-                                                                        : 0u;
   shaders::CompositeBackwardPush backward{ray_count_,
                                           valid_depth_rays_ ? loss_.lambda_kl / valid_depth_rays_ : 0.0f,
-                                          target,
+                                          kl_target_code(loss_.target),
                                           float(loss_.sharpness),
                                           float(loss_.sigma),
                                           float(sech2_.integral_a()),
@@ -239,12 +232,7 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
                                           loss_.log_epsilon,
                                           float(loss::Sech2Target::kSupport),
                                           render_.transmittance_floor};
-  const auto& composite_backward = context_.kernel({"composite_backward",
-                                                    {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-                                                     B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-                                                     B::Storage, B::Storage},
-                                                    sizeof(backward), kGroup});
-  recorder.dispatch_items(composite_backward,
+  recorder.dispatch_items(composite_backward_,
                           {offsets_, density_, rgb_, samples_, weights_, requests_, grad_colour_, grad_depth_,
                            grad_density_, grad_rgb_, kl_loss_, sample_dt_, multiplicity_},
                           backward, ray_count_);
@@ -256,13 +244,9 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
 }
 
 void Renderer::record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients) {
-  const auto& per_ray = context_.kernel({"pose_ray_gradients", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                         sizeof(shaders::PoseRayPush), kGroup});
-  recorder.dispatch_items(per_ray, {rays_, offsets_, samples_, position_grad_, ray_pose_grad_},
+  recorder.dispatch_items(pose_ray_gradients_, {rays_, offsets_, samples_, position_grad_, ray_pose_grad_},
                           shaders::PoseRayPush{ray_count_, float(1.0 / box_.side())}, ray_count_);
-  const auto& reduce = context_.kernel({"pose_reduce", {B::Storage, B::Storage, B::Storage, B::Storage},
-                                        sizeof(shaders::PoseReducePush), kGroup});
-  recorder.dispatch(reduce, {ray_pose_grad_, slot_ranges_, pose_states_, pose_offset_gradients},
+  recorder.dispatch(pose_reduce_, {ray_pose_grad_, slot_ranges_, pose_states_, pose_offset_gradients},
                     shaders::PoseReducePush{slot_count_}, slot_count_);
 }
 

@@ -1,4 +1,5 @@
 #pragma once
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <vector>
@@ -7,6 +8,7 @@
 #include "slaim/gpu/buffer.hpp"
 #include "slaim/gpu/primitives.hpp"
 #include "slaim/gpu/recorder.hpp"
+#include "slaim/shaders/field.h"
 
 namespace slaim::field {
 
@@ -66,9 +68,14 @@ class HashGrid {
                        std::optional<gpu::BufferRange> position_gradients) const;
 
  private:
+  gpu::KernelRef<shaders::FieldEncodePush> encode_backward_kernel(bool table_gradients, bool position_gradients) const;
+
   gpu::Context& context_;
   HashGridConfig config_;
   gpu::Buffer levels_;  // FieldLevel[SLAIM_FIELD_MAX_LEVELS], a uniform buffer
+  // Pipelines are built on first use (a tracker never needs table gradients) and kept.
+  mutable gpu::KernelRef<shaders::FieldEncodePush> encode_;
+  mutable std::array<gpu::KernelRef<shaders::FieldEncodePush>, 4> encode_backward_;  // by the two gradient flags
 };
 
 // Hash grid + geometry MLP + colour MLP; its parameters live in the store as groups
@@ -114,13 +121,19 @@ class NeuralField {
  private:
   void record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count) const;
   gpu::BufferRange args_range(const Workspace& workspace, int which) const;
-  std::vector<uint32_t> mlp_specialization() const;
+  std::vector<gpu::SpecializationConstant> mlp_specialization() const;
 
   gpu::Context& context_;
   FieldConfig config_;
   ParameterStore& store_;
   HashGrid grid_;
   mutable gpu::Primitives primitives_;
+  // Pipelines are built on first use (meshing needs only density, tracking no layer
+  // gradients) and kept.
+  gpu::KernelRef<shaders::FieldMlpPush> mlp_forward_, mlp_density_;
+  std::array<gpu::KernelRef<shaders::FieldMlpPush>, 2> mlp_backward_;  // by whether layer gradients are written
+  gpu::KernelRef<shaders::FieldWeightGradPush> weight_grad_;
+  gpu::KernelRef<shaders::FieldWeightReducePush> weight_reduce_;
 };
 
 }  // namespace slaim::field

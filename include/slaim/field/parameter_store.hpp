@@ -7,6 +7,7 @@
 
 #include "slaim/gpu/buffer.hpp"
 #include "slaim/gpu/recorder.hpp"
+#include "slaim/shaders/field.h"
 
 namespace slaim::gpu {
 class Context;
@@ -79,6 +80,7 @@ class ParameterStore {
   gpu::BufferRange section(const Group& g, int index) const;
 
   gpu::Context& context_;
+  gpu::KernelRef<shaders::AdamPush> adam_;
   std::vector<Group> groups_;
   std::map<std::string, size_t> index_;
 };

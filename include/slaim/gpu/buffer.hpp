@@ -4,8 +4,10 @@
 #include <map>
 #include <span>
 #include <string>
+#include <tuple>
 #include <vector>
 
+#include "slaim/gpu/handle.hpp"
 #include "slaim/gpu/vulkan_api.hpp"
 
 namespace slaim::gpu {
@@ -45,11 +47,11 @@ class Buffer {
   Buffer(const Buffer&) = delete;
   Buffer& operator=(const Buffer&) = delete;
 
-  VkBuffer handle() const { return buffer_; }
+  VkBuffer handle() const { return buffer_.get(); }
   VkDeviceSize size() const { return size_; }
   const std::string& name() const { return name_; }
   bool mapped() const { return mapped_ != nullptr; }
-  explicit operator bool() const { return buffer_ != VK_NULL_HANDLE; }
+  explicit operator bool() const { return static_cast<bool>(buffer_); }
 
   BufferRange range(VkDeviceSize offset = 0, VkDeviceSize bytes = VK_WHOLE_SIZE) const;
   template <class T>
@@ -83,15 +85,16 @@ class Buffer {
  private:
   void release();
 
+  // Destroyed in reverse order: views, buffer, memory.
   Context* context_ = nullptr;
   std::string name_;
-  VkBuffer buffer_ = VK_NULL_HANDLE;
-  VkDeviceMemory memory_ = VK_NULL_HANDLE;
+  Owned<VkDeviceMemory> memory_;
+  Owned<VkBuffer> buffer_;
   VkDeviceSize size_ = 0;
-  VkDeviceSize allocation_size_ = 0;
+  VkDeviceSize allocation_size_ = 0;  // counted in the context's accounting once the buffer is complete
   void* mapped_ = nullptr;
   bool coherent_ = true;
-  mutable std::map<std::tuple<VkFormat, VkDeviceSize, VkDeviceSize>, VkBufferView> views_;
+  mutable std::map<std::tuple<VkFormat, VkDeviceSize, VkDeviceSize>, Owned<VkBufferView>> views_;
 };
 
 }  // namespace slaim::gpu

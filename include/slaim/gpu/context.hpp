@@ -6,8 +6,10 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <type_traits>
 #include <vector>
 
+#include "slaim/gpu/handle.hpp"
 #include "slaim/gpu/kernel.hpp"
 #include "slaim/gpu/vulkan_api.hpp"
 
@@ -56,6 +58,9 @@ struct ContextOptions {
   bool validation = false;
   // Use the compare-and-swap path for float scatter even where native float atomics exist.
   bool force_cas_atomics = false;
+  // Also called with each validation message as it arrives, up to the context's destruction
+  // (where the layer reports objects left undestroyed).
+  std::function<void(const ValidationMessage&)> on_validation_message;
 };
 
 // An application's Vulkan objects, used without taking ownership.
@@ -86,21 +91,28 @@ class Context {
   Context& operator=(const Context&) = delete;
 
   const VulkanFunctions& vk() const { return vk_; }
-  VkInstance instance() const { return instance_; }
+  VkInstance instance() const { return instance_.get(); }
   VkPhysicalDevice physical_device() const { return physical_device_; }
-  VkDevice device() const { return device_; }
+  VkDevice device() const { return device_.get(); }
   VkQueue queue() const { return queue_; }
   uint32_t queue_family() const { return queue_family_; }
   const Capabilities& caps() const { return caps_; }
-  bool owns_device() const { return owns_device_; }
+  bool owns_device() const { return device_.owned(); }
 
   // Whether float scatter uses native atomics; kernels pick their variant by this.
   bool native_float_atomics() const { return caps_.float_atomic_add_buffer && !force_cas_atomics_; }
   // "name_native" or "name_cas", the two variants of a float-scatter shader.
   std::string atomic_variant(const std::string& shader) const;
 
-  // The compute pipeline for a description, built on first use and cached.
-  const Kernel& kernel(const KernelDesc& desc);
+  // The compute pipeline for a description, built on first use and shared by every module
+  // that asks for the same one. Throws std::logic_error when the shader's push-constant block
+  // is not exactly Push.
+  template <class Push>
+  KernelRef<Push> kernel(const KernelDesc& desc) {
+    static_assert(std::is_trivially_copyable_v<Push> && sizeof(Push) % 4 == 0,
+                  "push constants travel as raw 4-byte words");
+    return KernelRef<Push>(cached_kernel(desc, sizeof(Push)));
+  }
 
   // Every validation warning and error since the last call.
   std::vector<ValidationMessage> take_validation_messages();
@@ -124,25 +136,29 @@ class Context {
   void create_instance(const ContextOptions& options);
   void create_device(const ContextOptions& options);
   void query_capabilities(bool float_atomics_enabled);
+  void create_one_time_objects();
+  const Kernel& cached_kernel(const KernelDesc& desc, uint32_t push_constant_bytes);
 
+  // Members are destroyed in reverse order: kernels, the one-time objects, the device, the
+  // messenger (which hears about the device's destruction), the instance; the messages
+  // outlive them all.
   VulkanFunctions vk_;
-  bool owns_instance_ = false;
-  bool owns_device_ = false;
   bool validation_enabled_ = false;
   bool force_cas_atomics_ = false;
-  VkInstance instance_ = VK_NULL_HANDLE;
-  VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;
+  std::mutex messages_mutex_;
+  std::vector<ValidationMessage> messages_;
+  std::function<void(const ValidationMessage&)> on_validation_message_;
+  OwnedRoot<VkInstance> instance_;
+  Owned<VkDebugUtilsMessengerEXT, VkInstance> messenger_;
   VkPhysicalDevice physical_device_ = VK_NULL_HANDLE;
-  VkDevice device_ = VK_NULL_HANDLE;
+  OwnedRoot<VkDevice> device_;
   VkQueue queue_ = VK_NULL_HANDLE;
   uint32_t queue_family_ = 0;
   Capabilities caps_;
   VkPhysicalDeviceMemoryProperties memory_properties_{};
-  VkCommandPool one_time_pool_ = VK_NULL_HANDLE;
-  VkFence one_time_fence_ = VK_NULL_HANDLE;
+  Owned<VkCommandPool> one_time_pool_;
+  Owned<VkFence> one_time_fence_;
   std::map<std::string, std::unique_ptr<Kernel>> kernels_;
-  std::mutex messages_mutex_;
-  std::vector<ValidationMessage> messages_;
   uint64_t allocated_bytes_ = 0;
   uint64_t peak_allocated_bytes_ = 0;
 };

@@ -2,7 +2,9 @@
 #include <cstdint>
 
 #include "slaim/gpu/buffer.hpp"
+#include "slaim/gpu/kernel.hpp"
 #include "slaim/gpu/recorder.hpp"
+#include "slaim/shaders/primitives.h"
 
 namespace slaim::gpu {
 
@@ -49,6 +51,12 @@ class Primitives {
 
  private:
   Context& context_;
+  KernelRef<shaders::ReduceSumPush> reduce_;
+  KernelRef<shaders::ScanPush> scan_blocks_;
+  KernelRef<shaders::ScanPush> scan_add_;
+  KernelRef<shaders::ScatterAddPush> scatter_add_;
+  KernelRef<shaders::DispatchArgsPush> dispatch_args_;
+  KernelRef<shaders::FillSequencePush> fill_sequence_;
 };
 
 }  // namespace slaim::gpu

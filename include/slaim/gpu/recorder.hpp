@@ -2,10 +2,12 @@
 #include <cstdint>
 #include <initializer_list>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
 #include "slaim/gpu/buffer.hpp"
+#include "slaim/gpu/handle.hpp"
 #include "slaim/gpu/kernel.hpp"
 
 namespace slaim::gpu {
@@ -28,31 +30,29 @@ class Recorder {
   void begin();
   bool recording() const { return recording_; }
 
-  void dispatch(const Kernel& kernel, std::initializer_list<BufferRange> bindings,
-                const void* push, uint32_t push_bytes, uint32_t groups_x, uint32_t groups_y = 1,
-                uint32_t groups_z = 1);
+  // `bindings` are bound in binding order, one range per binding the shader declares; the
+  // push struct is the one the kernel was created for.
   template <class Push>
-  void dispatch(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const Push& push,
-                uint32_t groups_x, uint32_t groups_y = 1, uint32_t groups_z = 1) {
-    dispatch(kernel, bindings, &push, sizeof(Push), groups_x, groups_y, groups_z);
+  void dispatch(KernelRef<Push> kernel, std::initializer_list<BufferRange> bindings,
+                const std::type_identity_t<Push>& push, uint32_t groups_x, uint32_t groups_y = 1,
+                uint32_t groups_z = 1) {
+    record_dispatch(*kernel, bindings, &push, sizeof(Push), groups_x, groups_y, groups_z);
   }
 
   // One invocation per item: ceil(items / local_size_x) groups, folded into a 2-D grid when
   // they exceed maxComputeWorkGroupCount[0]. Shaders use slaim_global_index() and bound-check.
   template <class Push>
-  void dispatch_items(const Kernel& kernel, std::initializer_list<BufferRange> bindings,
-                      const Push& push, uint64_t items) {
-    auto [x, y] = fold_groups(ceil_div(items, kernel.local_size_x()));
-    dispatch(kernel, bindings, &push, sizeof(Push), x, y, 1);
+  void dispatch_items(KernelRef<Push> kernel, std::initializer_list<BufferRange> bindings,
+                      const std::type_identity_t<Push>& push, uint64_t items) {
+    auto [x, y] = fold_groups(ceil_div(items, kernel->local_size_x()));
+    record_dispatch(*kernel, bindings, &push, sizeof(Push), x, y, 1);
   }
 
   // Group counts read from `args` (three uint32: x, y, z) on the device.
-  void dispatch_indirect(const Kernel& kernel, std::initializer_list<BufferRange> bindings,
-                         const void* push, uint32_t push_bytes, BufferRange args);
   template <class Push>
-  void dispatch_indirect(const Kernel& kernel, std::initializer_list<BufferRange> bindings,
-                         const Push& push, BufferRange args) {
-    dispatch_indirect(kernel, bindings, &push, sizeof(Push), args);
+  void dispatch_indirect(KernelRef<Push> kernel, std::initializer_list<BufferRange> bindings,
+                         const std::type_identity_t<Push>& push, BufferRange args) {
+    record_dispatch_indirect(*kernel, bindings, &push, sizeof(Push), args);
   }
 
   void copy(BufferRange source, BufferRange destination);
@@ -70,18 +70,22 @@ class Recorder {
   std::pair<uint32_t, uint32_t> fold_groups(uint64_t groups) const;
 
  private:
+  void record_dispatch(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
+                       uint32_t push_bytes, uint32_t groups_x, uint32_t groups_y, uint32_t groups_z);
+  void record_dispatch_indirect(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
+                                uint32_t push_bytes, BufferRange args);
   void barrier_before_command();
   void bind(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
             uint32_t push_bytes);
   VkDescriptorSet allocate_set(VkDescriptorSetLayout layout);
 
   Context& context_;
-  VkCommandPool pool_ = VK_NULL_HANDLE;
-  VkCommandBuffer commands_ = VK_NULL_HANDLE;
-  VkFence fence_ = VK_NULL_HANDLE;
-  VkQueryPool queries_ = VK_NULL_HANDLE;
+  Owned<VkCommandPool> pool_;
+  VkCommandBuffer commands_ = VK_NULL_HANDLE;  // freed with its pool
+  Owned<VkFence> fence_;
+  Owned<VkQueryPool> queries_;
   uint32_t max_timestamps_ = 0;
-  std::vector<VkDescriptorPool> descriptor_pools_;
+  std::vector<Owned<VkDescriptorPool>> descriptor_pools_;
   size_t current_pool_ = 0;
   bool recording_ = false;
   bool needs_barrier_ = false;

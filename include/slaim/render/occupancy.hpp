@@ -14,6 +14,7 @@
 #include "slaim/gpu/buffer.hpp"
 #include "slaim/gpu/primitives.hpp"
 #include "slaim/gpu/recorder.hpp"
+#include "slaim/shaders/render.h"
 #include "slaim/slam/frame.hpp"
 
 namespace slaim::render {
@@ -98,8 +99,11 @@ class OccupancyGrid {
     return (size_t(z) * resolution_ + y) * resolution_ + x;
   }
 
-  gpu::Context& context_;
   gpu::Primitives primitives_;
+  gpu::KernelRef<shaders::OccupancyCellPush> seed_, decay_;
+  gpu::KernelRef<shaders::OccupancyThresholdPush> threshold_;
+  gpu::KernelRef<shaders::OccupancyCoarsePush> coarse_;
+  gpu::KernelRef<shaders::OccupancyScatterPush> scatter_;
   uint32_t resolution_, coarse_block_;
   size_t coarse_words_;
   std::vector<uint32_t> forced_, seen_, newly_seen_;

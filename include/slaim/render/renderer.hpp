@@ -14,6 +14,7 @@
 #include "slaim/loss/pyramid.hpp"
 #include "slaim/loss/termination_target.hpp"
 #include "slaim/render/occupancy.hpp"
+#include "slaim/shaders/render.h"
 #include "slaim/slam/frame.hpp"
 
 namespace slaim::render {
@@ -111,8 +112,17 @@ class Renderer {
   bool shares_rays() const { return shares_rays_; }
 
  private:
-  gpu::Context& context_;
   gpu::Primitives primitives_;
+  gpu::KernelRef<shaders::PoseComposePush> pose_compose_;
+  gpu::KernelRef<shaders::RaysPush> render_rays_;
+  gpu::KernelRef<shaders::MarchPush> march_count_, march_write_;
+  gpu::KernelRef<shaders::CompositePush> composite_forward_;
+  gpu::KernelRef<shaders::ShareGatherPush> share_gather_forward_, share_gather_backward_;
+  gpu::KernelRef<shaders::DepthReducePush> depth_reduce_;
+  gpu::KernelRef<shaders::PatchPush> patch_loss_, patch_backward_;
+  gpu::KernelRef<shaders::CompositeBackwardPush> composite_backward_;
+  gpu::KernelRef<shaders::PoseRayPush> pose_ray_gradients_;
+  gpu::KernelRef<shaders::PoseReducePush> pose_reduce_;
   RenderOptions render_;
   LossOptions loss_;
   SceneBox box_;
