@@ -308,7 +308,8 @@ void Context::create_instance(const ContextOptions& options) {
     throw UnsupportedError("no Vulkan 1.1 driver found: install one, e.g. `apt-get install mesa-vulkan-drivers` for lavapipe");
   SLAIM_VK_CHECK(result);
   // Owned before the entry points are loaded, which throws when one is missing.
-  instance_ = {instance, reinterpret_cast<PFN_vkDestroyInstance>(vk_.vkGetInstanceProcAddr(instance, "vkDestroyInstance"))};
+  instance_ = {instance,
+               reinterpret_cast<PFN_vkDestroyInstance>(vk_.vkGetInstanceProcAddr(instance, "vkDestroyInstance"))};
   vk_.load_instance(instance);
   if (validation_enabled_) {
     VkDebugUtilsMessengerEXT handle = VK_NULL_HANDLE;
@@ -391,7 +392,8 @@ std::string Context::atomic_variant(const std::string& shader) const {
 const Kernel& Context::cached_kernel(const KernelDesc& desc, uint32_t push_constant_bytes) {
   std::string key = desc.cache_key() + "|" + std::to_string(push_constant_bytes);
   auto it = kernels_.find(key);
-  if (it == kernels_.end()) it = kernels_.emplace(key, std::make_unique<Kernel>(*this, desc, push_constant_bytes)).first;
+  if (it == kernels_.end())
+    it = kernels_.emplace(key, std::make_unique<Kernel>(*this, desc, push_constant_bytes)).first;
   return *it->second;
 }
 

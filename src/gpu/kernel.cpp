@@ -46,10 +46,12 @@ namespace spv {
 constexpr uint32_t kMagic = 0x07230203;
 enum Op : uint32_t {
   TypeInt = 21, TypeFloat = 22, TypeVector = 23, TypeMatrix = 24, TypeImage = 25, TypeSampledImage = 27,
-  TypeArray = 28, TypeRuntimeArray = 29, TypeStruct = 30, TypePointer = 32, Constant = 43, Variable = 59,
-  Decorate = 71, MemberDecorate = 72,
+  TypeArray = 28, TypeStruct = 30, TypePointer = 32, Constant = 43, Variable = 59, Decorate = 71,
+  MemberDecorate = 72,
 };
-enum Decoration : uint32_t { SpecId = 1, Block = 2, BufferBlock = 3, ArrayStride = 6, Binding = 33, DescriptorSet = 34, Offset = 35 };
+enum Decoration : uint32_t {
+  SpecId = 1, BufferBlock = 3, ArrayStride = 6, Binding = 33, DescriptorSet = 34, Offset = 35,
+};
 enum StorageClass : uint32_t { UniformConstant = 0, Uniform = 2, PushConstant = 9, StorageBuffer = 12 };
 constexpr uint32_t kDimBuffer = 5;
 }  // namespace spv
@@ -77,7 +79,8 @@ class SpirvModule {
     ShaderInterface result;
     std::map<uint32_t, BindingType> bindings;
     for (const auto& [op, words] : instructions_) {
-      if (op == spv::Decorate && words.size() >= 4 && words[2] == spv::SpecId) result.specialization_ids.push_back(words[3]);
+      if (op == spv::Decorate && words.size() >= 4 && words[2] == spv::SpecId)
+        result.specialization_ids.push_back(words[3]);
       if (op != spv::Variable || words.size() < 4) continue;
       const uint32_t variable = words[2], storage = words[3];
       if (storage != spv::UniformConstant && storage != spv::Uniform && storage != spv::StorageBuffer &&
@@ -95,9 +98,9 @@ class SpirvModule {
       if (!bindings.emplace(*binding, binding_type(storage, pointee, *binding)).second)
         fail("declares binding " + std::to_string(*binding) + " twice");
     }
-    for (const auto& [index, binding_type] : bindings) {
+    for (const auto& [index, kind] : bindings) {
       if (index != result.bindings.size()) fail("leaves binding " + std::to_string(result.bindings.size()) + " unused");
-      result.bindings.push_back(binding_type);
+      result.bindings.push_back(kind);
     }
     std::sort(result.specialization_ids.begin(), result.specialization_ids.end());
     return result;
@@ -133,7 +136,9 @@ class SpirvModule {
   BindingType binding_type(uint32_t storage, uint32_t pointee, uint32_t binding) const {
     const Type& t = type(pointee);
     if (storage == spv::StorageBuffer) return BindingType::Storage;
-    if (storage == spv::Uniform) return decoration(pointee, spv::BufferBlock) ? BindingType::Storage : BindingType::Uniform;
+    // SPIR-V before 1.3 declares storage buffers as Uniform blocks decorated BufferBlock.
+    if (storage == spv::Uniform)
+      return decoration(pointee, spv::BufferBlock) ? BindingType::Storage : BindingType::Uniform;
     const Type& image = t.op == spv::TypeSampledImage ? type(operand(t, 1)) : t;
     if (image.op == spv::TypeImage && image.operands.size() >= 7 && image.operands[2] == spv::kDimBuffer) {
       if (image.operands[6] == 1) return BindingType::UniformTexel;
@@ -181,7 +186,8 @@ class SpirvModule {
         return;
       }
       case spv::TypeStruct:
-        for (uint32_t m = 0; m + 1 < t.operands.size(); ++m) flatten(t.operands[m + 1], base + member_offset(id, m), offsets);
+        for (uint32_t m = 0; m + 1 < t.operands.size(); ++m)
+          flatten(t.operands[m + 1], base + member_offset(id, m), offsets);
         return;
       default: fail("has a push-constant member of unsupported type");
     }
@@ -236,7 +242,8 @@ Kernel::Kernel(Context& context, const KernelDesc& desc, uint32_t push_constant_
   // the host passes before any pipeline is built on it.
   shader_interface_ = reflect_shader(spirv, desc.shader);
   if (push_constant_bytes != shader_interface_.push_constant_bytes)
-    throw std::logic_error("kernel '" + desc.shader + "' reads " + std::to_string(shader_interface_.push_constant_bytes) +
+    throw std::logic_error("kernel '" + desc.shader + "' reads " +
+                           std::to_string(shader_interface_.push_constant_bytes) +
                            " bytes of push constants; the host struct has " + std::to_string(push_constant_bytes));
   if (push_constant_bytes > caps.max_push_constant_bytes)
     throw UnsupportedError("kernel '" + desc.shader + "' needs " + std::to_string(push_constant_bytes) +
