@@ -4,7 +4,6 @@
 #include <stdexcept>
 
 #include "slaim/gpu/context.hpp"
-#include "slaim/shaders/field.h"
 
 namespace slaim::field {
 namespace {
@@ -14,7 +13,10 @@ constexpr uint32_t kAdamGroupSize = 256;
 }  // namespace
 
 Adam::Adam(gpu::Context& context, ParameterStore& store)
-    : context_(context), store_(store), stand_in_(context, sizeof(uint32_t), "adam stand-in") {}
+    : context_(context),
+      store_(store),
+      adam_(context.kernel<shaders::AdamPush>({"adam", kAdamGroupSize})),
+      stand_in_(context, sizeof(uint32_t), "adam stand-in") {}
 
 void Adam::add_group(ParameterGroup handle, const AdamSettings& settings) {
   const std::string name(handle.name());
@@ -65,9 +67,6 @@ void Adam::set_active_blocks(ParameterGroup handle, const std::vector<bool>& act
 }
 
 void Adam::record_group_step(gpu::Recorder& recorder, const Group& g) {
-  using B = gpu::BindingType;
-  const gpu::Kernel& kernel = context_.kernel(
-      {"adam", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage}, sizeof(shaders::AdamPush), kAdamGroupSize});
   const uint64_t steps = store_.optimiser_steps(g.handle) + 1;
   store_.set_optimiser_steps(g.handle, steps);
   const AdamSettings& s = g.settings;
@@ -85,7 +84,7 @@ void Adam::record_group_step(gpu::Recorder& recorder, const Group& g) {
   push.split = s.split;
   push.tail_learning_rate = s.tail_learning_rate;
   const gpu::BufferRange active = s.block > 0 ? g.active_blocks.range() : stand_in_.range();
-  recorder.dispatch_items(kernel,
+  recorder.dispatch_items(adam_,
                           {store_.parameters(g.handle), store_.gradients(g.handle), store_.first_moments(g.handle),
                            store_.second_moments(g.handle), active},
                           push, push.count);

@@ -3,11 +3,9 @@
 #include <stdexcept>
 
 #include "slaim/gpu/context.hpp"
-#include "slaim/shaders/loss.h"
 
 namespace slaim::loss {
 namespace {
-using B = gpu::BindingType;
 constexpr uint32_t kGroup = 64;
 }  // namespace
 
@@ -21,8 +19,10 @@ uint32_t kl_target_code(TerminationTarget target) {
 }
 
 PatchLoss::PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t max_positions)
-    : context_(context),
-      primitives_(context),
+    : primitives_(context),
+      depth_reduce_(context.kernel<shaders::DepthReducePush>({"depth_reduce", kGroup})),
+      patch_loss_(context.kernel<shaders::PatchPush>({"patch_loss", kGroup})),
+      patch_backward_(context.kernel<shaders::PatchPush>({"patch_backward", kGroup})),
       options_(options),
       sech2_(options.sharpness, options.sigma),
       max_positions_(max_positions) {
@@ -72,7 +72,6 @@ KlTerms PatchLoss::kl_terms() const {
 void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::BufferRange depth_cells,
                        gpu::BufferRange grad_colour, gpu::BufferRange grad_depth) {
   // Depth pyramid: level-0 cells -> ... -> one cell per patch.
-  const auto& depth_reduce = context_.kernel({"depth_reduce", {B::Storage, B::Storage}, sizeof(shaders::DepthReducePush), kGroup});
   gpu::BufferRange input = depth_cells;
   const gpu::Buffer* outputs[2] = {&reduce_a_, &reduce_b_};
   uint32_t side = side_;
@@ -80,7 +79,7 @@ void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::Bu
     uint32_t side_out = (side - 5) / 2 + 1;
     gpu::BufferRange output = outputs[l % 2]->range();
     shaders::DepthReducePush push{patch_count_, side, side_out};
-    recorder.dispatch_items(depth_reduce, {input, output}, push, uint64_t(patch_count_) * side_out * side_out);
+    recorder.dispatch_items(depth_reduce_, {input, output}, push, uint64_t(patch_count_) * side_out * side_out);
     input = output;
     side = side_out;
   }
@@ -90,16 +89,10 @@ void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::Bu
                            valid_depth_patches_ ? options_.lambda_depth / valid_depth_patches_ : 0.0f};
   gpu::BufferRange rgb_losses = patch_losses_.range(0, patch_count_ * 4ull);
   gpu::BufferRange depth_losses = patch_losses_.range(gpu::align_binding(max_positions_ * 4ull), patch_count_ * 4ull);
-  const auto& patch_loss = context_.kernel({"patch_loss",
-                                            {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                            sizeof(patch), kGroup});
-  recorder.dispatch_items(patch_loss,
+  recorder.dispatch_items(patch_loss_,
                           {targets_, reduce_weights_, colour, reduced_depth, rgb_losses, depth_losses, reduced_colour_},
                           patch, patch_count_);
-  const auto& patch_backward = context_.kernel({"patch_backward",
-                                                {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                                sizeof(patch), kGroup});
-  recorder.dispatch_items(patch_backward, {targets_, reduce_weights_, reduced_colour_, reduced_depth, grad_colour, grad_depth},
+  recorder.dispatch_items(patch_backward_, {targets_, reduce_weights_, reduced_colour_, reduced_depth, grad_colour, grad_depth},
                           patch, uint64_t(patch_count_) * side_ * side_);
 }
 

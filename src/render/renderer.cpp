@@ -8,14 +8,22 @@
 
 namespace slaim::render {
 namespace {
-using B = gpu::BindingType;
 constexpr uint32_t kGroup = 64;
 }  // namespace
 
 Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const loss::LossOptions& loss,
                    const SceneBox& box, uint32_t max_rays, uint32_t max_slots)
-    : context_(context),
-      primitives_(context),
+    : primitives_(context),
+      pose_compose_(context.kernel<shaders::PoseComposePush>({"pose_compose", kGroup})),
+      render_rays_(context.kernel<shaders::RaysPush>({"render_rays", kGroup})),
+      march_count_(context.kernel<shaders::MarchPush>({"march_count", kGroup})),
+      march_write_(context.kernel<shaders::MarchPush>({"march_write", kGroup})),
+      composite_forward_(context.kernel<shaders::CompositePush>({"composite_forward", kGroup})),
+      share_gather_forward_(context.kernel<shaders::ShareGatherPush>({"share_gather_forward", kGroup})),
+      share_gather_backward_(context.kernel<shaders::ShareGatherPush>({"share_gather_backward", kGroup})),
+      composite_backward_(context.kernel<shaders::CompositeBackwardPush>({"composite_backward", kGroup})),
+      pose_ray_gradients_(context.kernel<shaders::PoseRayPush>({"pose_ray_gradients", kGroup})),
+      pose_reduce_(context.kernel<shaders::PoseReducePush>({"pose_reduce", kGroup})),
       render_(render),
       loss_(context, loss, std::max(max_rays, 1u)),
       box_(box),
@@ -113,31 +121,23 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
                                        const OccupancyGrid& occupancy) {
   if (occupancy.resolution() != render_.grid_resolution)
     throw std::invalid_argument("occupancy grid resolution differs from the renderer's");
-  const auto& compose = context_.kernel({"pose_compose", {B::Storage, B::Storage, B::Storage},
-                                         sizeof(shaders::PoseComposePush), kGroup});
-  recorder.dispatch_items(compose, {base_poses_, pose_offsets, pose_states_}, shaders::PoseComposePush{max_slots_},
+  recorder.dispatch_items(pose_compose_, {base_poses_, pose_offsets, pose_states_}, shaders::PoseComposePush{max_slots_},
                           max_slots_);
-  const auto& rays = context_.kernel({"render_rays", {B::Storage, B::Storage, B::Storage}, sizeof(shaders::RaysPush), kGroup});
   double inverse_side = 1.0 / box_.side();
   shaders::RaysPush ray_push{ray_count_,
                              float(intrinsics_.fx), float(intrinsics_.fy), float(intrinsics_.cx), float(intrinsics_.cy),
                              float(box_.minimum.x()), float(box_.minimum.y()), float(box_.minimum.z()),
                              float(inverse_side), render_.z_near, render_.z_far, render_.depth_band};
-  recorder.dispatch_items(rays, {requests_, pose_states_, rays_}, ray_push, ray_count_);
+  recorder.dispatch_items(render_rays_, {requests_, pose_states_, rays_}, ray_push, ray_count_);
 
   const uint32_t coarse_block = render_.coarse_skip ? occupancy.coarse_block() : 0u;
   shaders::MarchPush march{ray_count_,       render_.max_samples_per_ray, render_.grid_resolution, render_.step,
                            coarse_block,     render_.fine_step,           render_.fine_band};
-  const auto& count = context_.kernel(
-      {"march_count", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage}, sizeof(march), kGroup});
-  const auto& write = context_.kernel({"march_write",
-                                       {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                       sizeof(march), kGroup});
   recorder.fill(counts_.range(0, (ray_count_ + 1) * 4ull), 0u);
-  recorder.dispatch_items(count, {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, counts_}, march,
+  recorder.dispatch_items(march_count_, {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, counts_}, march,
                           ray_count_);
   primitives_.exclusive_scan(recorder, counts_, offsets_, ray_count_ + 1, scan_scratch_);
-  recorder.dispatch_items(write,
+  recorder.dispatch_items(march_write_,
                           {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, offsets_, samples_, sample_dt_},
                           march, ray_count_);
   // The total sits at offsets[ray_count], an offset no kernel may bind; its own buffer can be.
@@ -146,11 +146,7 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
 
 void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
   shaders::CompositePush composite{ray_count_, render_.transmittance_floor};
-  const auto& forward = context_.kernel({"composite_forward",
-                                         {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-                                          B::Storage, B::Storage, B::Storage},
-                                         sizeof(composite), kGroup});
-  recorder.dispatch_items(forward,
+  recorder.dispatch_items(composite_forward_,
                           {offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_, sample_dt_},
                           composite, ray_count_);
 
@@ -160,18 +156,13 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
   const gpu::Buffer& patch_grad_colour = shares_rays_ ? patch_grad_colour_ : grad_colour_;
   const gpu::Buffer& patch_grad_depth = shares_rays_ ? patch_grad_depth_ : grad_depth_;
   if (shares_rays_) {
-    const auto& gather = context_.kernel({"share_gather_forward", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                          sizeof(shaders::ShareGatherPush), kGroup});
-    recorder.dispatch_items(gather, {patch_rays_, ray_colour_, depth_cells_, patch_colour_, patch_cells_},
+    recorder.dispatch_items(share_gather_forward_, {patch_rays_, ray_colour_, depth_cells_, patch_colour_, patch_cells_},
                             shaders::ShareGatherPush{patch_ray_count_}, patch_ray_count_);
   }
 
   loss_.record(recorder, patch_colour, patch_cells, patch_grad_colour, patch_grad_depth);
   if (shares_rays_) {
-    const auto& gather = context_.kernel({"share_gather_backward",
-                                          {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                          sizeof(shaders::ShareGatherPush), kGroup});
-    recorder.dispatch_items(gather,
+    recorder.dispatch_items(share_gather_backward_,
                             {inverse_offsets_, inverse_positions_, patch_grad_colour_, patch_grad_depth_, grad_colour_, grad_depth_},
                             shaders::ShareGatherPush{ray_count_}, ray_count_);
   }
@@ -180,12 +171,7 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
   shaders::CompositeBackwardPush backward{ray_count_,   kl.scale,      kl.target,       kl.sharpness,
                                           kl.sigma,     kl.integral_a, kl.integral_b,   kl.log_epsilon,
                                           kl.support,   render_.transmittance_floor};
-  const auto& composite_backward = context_.kernel({"composite_backward",
-                                                    {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-                                                     B::Storage, B::Storage, B::Storage, B::Storage, B::Storage,
-                                                     B::Storage, B::Storage},
-                                                    sizeof(backward), kGroup});
-  recorder.dispatch_items(composite_backward,
+  recorder.dispatch_items(composite_backward_,
                           {offsets_, density_, rgb_, samples_, weights_, requests_, grad_colour_, grad_depth_,
                            grad_density_, grad_rgb_, kl_loss_, sample_dt_, multiplicity_},
                           backward, ray_count_);
@@ -194,13 +180,9 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
 }
 
 void Renderer::record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients) {
-  const auto& per_ray = context_.kernel({"pose_ray_gradients", {B::Storage, B::Storage, B::Storage, B::Storage, B::Storage},
-                                         sizeof(shaders::PoseRayPush), kGroup});
-  recorder.dispatch_items(per_ray, {rays_, offsets_, samples_, position_grad_, ray_pose_grad_},
+  recorder.dispatch_items(pose_ray_gradients_, {rays_, offsets_, samples_, position_grad_, ray_pose_grad_},
                           shaders::PoseRayPush{ray_count_, float(1.0 / box_.side())}, ray_count_);
-  const auto& reduce = context_.kernel({"pose_reduce", {B::Storage, B::Storage, B::Storage, B::Storage},
-                                        sizeof(shaders::PoseReducePush), kGroup});
-  recorder.dispatch(reduce, {ray_pose_grad_, slot_ranges_, pose_states_, pose_offset_gradients},
+  recorder.dispatch(pose_reduce_, {ray_pose_grad_, slot_ranges_, pose_states_, pose_offset_gradients},
                     shaders::PoseReducePush{slot_count_}, slot_count_);
 }
 }  // namespace slaim::render

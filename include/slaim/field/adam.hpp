@@ -7,7 +7,9 @@
 
 #include "slaim/field/parameter_store.hpp"
 #include "slaim/gpu/buffer.hpp"
+#include "slaim/gpu/kernel.hpp"
 #include "slaim/gpu/recorder.hpp"
+#include "slaim/shaders/field.h"
 
 namespace slaim::field {
 
@@ -62,6 +64,7 @@ class Adam {
 
   gpu::Context& context_;
   ParameterStore& store_;
+  gpu::KernelRef<shaders::AdamPush> adam_;
   std::vector<Group> groups_;
   std::map<std::string, size_t, std::less<>> index_;
   gpu::Buffer stand_in_;  // bound as the active flags of groups without blocks, never read

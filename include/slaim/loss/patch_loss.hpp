@@ -7,10 +7,12 @@
 #include <cstdint>
 
 #include "slaim/gpu/buffer.hpp"
+#include "slaim/gpu/kernel.hpp"
 #include "slaim/gpu/primitives.hpp"
 #include "slaim/gpu/recorder.hpp"
 #include "slaim/loss/pyramid.hpp"
 #include "slaim/loss/termination_target.hpp"
+#include "slaim/shaders/loss.h"
 
 namespace slaim::loss {
 
@@ -61,8 +63,9 @@ class PatchLoss {
   LossValues read_values() const;
 
  private:
-  gpu::Context& context_;
   gpu::Primitives primitives_;
+  gpu::KernelRef<shaders::DepthReducePush> depth_reduce_;
+  gpu::KernelRef<shaders::PatchPush> patch_loss_, patch_backward_;
   LossOptions options_;
   Sech2Target sech2_;
   uint32_t max_positions_;

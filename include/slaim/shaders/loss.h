@@ -4,7 +4,8 @@
 #define SLAIM_SHADERS_LOSS_H
 #include "interface.h"
 
-// Ray-termination targets of the KL term (loss::TerminationTarget on the host).
+// CompositeBackwardPush::target: the ray-termination distribution the KL term pulls towards
+// (loss::TerminationTarget on the host, mapped by loss::kl_target_code).
 #define SLAIM_KL_TARGET_NONE 0u
 #define SLAIM_KL_TARGET_SECH2 1u
 #define SLAIM_KL_TARGET_GAUSSIAN 2u
@@ -19,7 +20,7 @@ struct DepthReducePush {
   uint side_in;
   uint side_out;
 };
-SLAIM_CHECK_PUSH(DepthReducePush)
+SLAIM_CHECK_PUSH(DepthReducePush, (patch_count, side_in, side_out))
 
 // patch_loss.comp: 0 patch targets (vec4 rgb, depth), 1 reduce weights (side^2, patch-local
 // row-major), 2 per-ray colour, 3 reduced depth cells (one per patch), 4 per-patch colour loss,
@@ -32,7 +33,7 @@ struct PatchPush {
   float rgb_scale;    // 1 / patches
   float depth_scale;  // lambda_d / patches with valid depth
 };
-SLAIM_CHECK_PUSH(PatchPush)
+SLAIM_CHECK_PUSH(PatchPush, (patch_count, side, rgb_scale, depth_scale))
 
 SLAIM_SHADER_NAMESPACE_END
 
