@@ -133,9 +133,12 @@ std::string lower(std::string s) {
   return s;
 }
 
+constexpr const char* kNoDriverMessage =
+    "no Vulkan 1.1 driver found: install one, e.g. `apt-get install mesa-vulkan-drivers` for lavapipe";
+
 struct InstanceOnly {
   VulkanFunctions vk;
-  VkInstance instance = VK_NULL_HANDLE;
+  OwnedRoot<VkInstance> instance;
   InstanceOnly() {
     vk.load_global();
     VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
@@ -143,11 +146,13 @@ struct InstanceOnly {
     app.apiVersion = VK_API_VERSION_1_1;
     VkInstanceCreateInfo info{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
     info.pApplicationInfo = &app;
-    SLAIM_VK_CHECK(vk.vkCreateInstance(&info, nullptr, &instance));
-    vk.load_instance(instance);
-  }
-  ~InstanceOnly() {
-    if (instance) vk.vkDestroyInstance(instance, nullptr);
+    VkInstance created = VK_NULL_HANDLE;
+    const VkResult result = vk.vkCreateInstance(&info, nullptr, &created);
+    if (result == VK_ERROR_INCOMPATIBLE_DRIVER) throw UnsupportedError(kNoDriverMessage);
+    SLAIM_VK_CHECK(result);
+    // Owned before the entry points load, which can throw.
+    instance = {created, reinterpret_cast<PFN_vkDestroyInstance>(vk.vkGetInstanceProcAddr(created, "vkDestroyInstance"))};
+    vk.load_instance(created);
   }
 };
 
@@ -187,7 +192,7 @@ std::string Capabilities::api_version_string() const {
 
 std::vector<PhysicalDeviceSummary> list_devices() {
   InstanceOnly instance;
-  return summarize_all(instance.vk, instance.instance);
+  return summarize_all(instance.vk, instance.instance.get());
 }
 
 uint32_t select_device(const std::vector<PhysicalDeviceSummary>& devices, const std::string& requested) {
@@ -305,7 +310,7 @@ void Context::create_instance(const ContextOptions& options) {
   VkInstance instance = VK_NULL_HANDLE;
   VkResult result = vk_.vkCreateInstance(&info, nullptr, &instance);
   if (result == VK_ERROR_INCOMPATIBLE_DRIVER)
-    throw UnsupportedError("no Vulkan 1.1 driver found: install one, e.g. `apt-get install mesa-vulkan-drivers` for lavapipe");
+    throw UnsupportedError(kNoDriverMessage);
   SLAIM_VK_CHECK(result);
   // Owned before the entry points are loaded, which throws when one is missing.
   instance_ = {instance,

@@ -66,6 +66,12 @@ expect_error "not in range 1 to 100000000" "$slaim" eval mesh "$run/mesh.ply" "$
 : > "$work/empty.txt"
 expect_error "$work/empty.txt: no poses" "$slaim" eval ate "$work/empty.txt" "$run/groundtruth.txt"
 expect_error "key 'tracking' is a section" "$slaim" run "$work/tiny.yaml" --out "$work/bad" --set tracking=5
+# Without a driver every device command says what to install.
+for command in devices "run $work/tiny.yaml --out $work/no_driver"; do
+  # shellcheck disable=SC2086
+  expect_error "no Vulkan 1.1 driver found" env VK_DRIVER_FILES=/nonexistent.json VK_ICD_FILENAMES=/nonexistent.json \
+    "$slaim" $command
+done
 mkdir -p "$work/folder.ply"
 expect_error "folder.ply: is a folder" "$slaim" mesh "$run/checkpoint" --out "$work/folder.ply"
 [ -e "$work/folder.ply.tmp" ] && fail "a failed mesh write left folder.ply.tmp behind"
