@@ -21,7 +21,7 @@ layout(binding = 7) uniform samplerBuffer hidden2;       // R32F
 layout(r32f, binding = 8) uniform writeonly imageBuffer grad_hidden1;
 layout(r32f, binding = 9) uniform writeonly imageBuffer grad_geometry_out;
 layout(r32f, binding = 10) uniform writeonly imageBuffer grad_hidden2;
-layout(rgba32f, binding = 11) uniform writeonly imageBuffer grad_color;
+layout(rgba32f, binding = 11) uniform writeonly imageBuffer grad_colour;
 layout(r32f, binding = 12) uniform writeonly imageBuffer grad_features;
 
 void main() {
@@ -30,28 +30,28 @@ void main() {
   if (first >= n) return;
   uint samples = min(SAMPLES, n - first);
 
-  float dh2[SAMPLES][COLOR_HIDDEN];
+  float dh2[SAMPLES][COLOUR_HIDDEN];
   float dout[SAMPLES][GEOMETRY_OUTPUTS];
   for (uint k = 0; k < SAMPLES; ++k) {
     int s = int(min(first + k, n - 1));
-    float h2[COLOR_HIDDEN];
-    for (uint j = 0; j < COLOR_HIDDEN; ++j) h2[j] = texelFetch(hidden2, s * int(COLOR_HIDDEN) + int(j)).x;
+    float h2[COLOUR_HIDDEN];
+    for (uint j = 0; j < COLOUR_HIDDEN; ++j) h2[j] = texelFetch(hidden2, s * int(COLOUR_HIDDEN) + int(j)).x;
     vec3 z = vec3(0.0);
-    for (uint j = 0; j < COLOR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[j];
+    for (uint j = 0; j < COLOUR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[j];
     vec3 c = 1.0 / (1.0 + exp(-z));
     vec3 dz = texelFetch(grad_rgb, s).xyz * c * (vec3(1.0) - c);
-    if (LAYER_GRADIENTS && k < samples) imageStore(grad_color, s, vec4(dz, 0.0));
-    for (uint j = 0; j < COLOR_HIDDEN; ++j) {
+    if (LAYER_GRADIENTS && k < samples) imageStore(grad_colour, s, vec4(dz, 0.0));
+    for (uint j = 0; j < COLOUR_HIDDEN; ++j) {
       float d = dot(vec3(w4(0, j), w4(1, j), w4(2, j)), dz);
       dh2[k][j] = h2[j] > 0.0 ? d : 0.0;
     }
     float o0 = texelFetch(geometry_out, s * int(GEOMETRY_OUTPUTS)).x;
     dout[k][0] = texelFetch(grad_density, s).x * exp(min(o0, FIELD_DENSITY_GRAD_MAX_LOG));
   }
-  for (uint i = 0; i < COLOR_INPUTS; ++i) {
+  for (uint i = 0; i < COLOUR_INPUTS; ++i) {
     float acc[SAMPLES];
     for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
-    for (uint j = 0; j < COLOR_HIDDEN; ++j) {
+    for (uint j = 0; j < COLOUR_HIDDEN; ++j) {
       float w = w3(j, i);
       for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dh2[k][j];
     }
@@ -82,7 +82,7 @@ void main() {
   if (LAYER_GRADIENTS) {
     for (uint k = 0; k < samples; ++k) {
       int s = int(first + k);
-      for (uint j = 0; j < COLOR_HIDDEN; ++j) imageStore(grad_hidden2, s * int(COLOR_HIDDEN) + int(j), vec4(dh2[k][j]));
+      for (uint j = 0; j < COLOUR_HIDDEN; ++j) imageStore(grad_hidden2, s * int(COLOUR_HIDDEN) + int(j), vec4(dh2[k][j]));
       for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m)
         imageStore(grad_geometry_out, s * int(GEOMETRY_OUTPUTS) + int(m), vec4(dout[k][m]));
       for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) imageStore(grad_hidden1, s * int(GEOMETRY_HIDDEN) + int(j), vec4(dh1[k][j]));

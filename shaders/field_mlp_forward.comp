@@ -58,11 +58,11 @@ void main() {
     }
     for (uint k = 0; k < SAMPLES; ++k) o[k][m] = acc[k];
   }
-  float h2[SAMPLES][COLOR_HIDDEN];
-  for (uint j = 0; j < COLOR_HIDDEN; ++j) {
+  float h2[SAMPLES][COLOUR_HIDDEN];
+  for (uint j = 0; j < COLOUR_HIDDEN; ++j) {
     float acc[SAMPLES];
     for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
-    for (uint i = 0; i < COLOR_INPUTS; ++i) {
+    for (uint i = 0; i < COLOUR_INPUTS; ++i) {
       float w = w3(j, i);
       for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * o[k][i + 1];
     }
@@ -72,12 +72,12 @@ void main() {
     uint s = first + k;
     if (s >= n) break;
     vec3 z = vec3(0.0);
-    for (uint j = 0; j < COLOR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[k][j];
+    for (uint j = 0; j < COLOUR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[k][j];
     density[s] = exp(min(o[k][0], FIELD_DENSITY_MAX_LOG));
     rgb[s] = vec4(1.0 / (1.0 + exp(-z)), 0.0);
     for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) imageStore(hidden1, int(s * GEOMETRY_HIDDEN + j), vec4(h1[k][j]));
     for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) imageStore(geometry_out, int(s * GEOMETRY_OUTPUTS + m), vec4(o[k][m]));
-    for (uint j = 0; j < COLOR_HIDDEN; ++j) imageStore(hidden2, int(s * COLOR_HIDDEN + j), vec4(h2[k][j]));
+    for (uint j = 0; j < COLOUR_HIDDEN; ++j) imageStore(hidden2, int(s * COLOUR_HIDDEN + j), vec4(h2[k][j]));
   }
 #endif
 }

@@ -6,8 +6,8 @@
 namespace slaim {
 
 void validate_mesh(const Mesh& mesh) {
-  if (!mesh.colors.empty() && mesh.colors.size() != mesh.vertices.size())
-    throw std::invalid_argument("mesh has " + std::to_string(mesh.colors.size()) + " colours for " +
+  if (!mesh.colours.empty() && mesh.colours.size() != mesh.vertices.size())
+    throw std::invalid_argument("mesh has " + std::to_string(mesh.colours.size()) + " colours for " +
                                 std::to_string(mesh.vertices.size()) + " vertices");
   const int n = static_cast<int>(mesh.vertices.size());
   for (size_t f = 0; f < mesh.faces.size(); ++f)
@@ -18,11 +18,11 @@ void validate_mesh(const Mesh& mesh) {
 }
 
 void append_mesh(Mesh& mesh, const Mesh& part) {
-  const bool keep_colors = (mesh.vertices.empty() || mesh.has_colors()) && part.has_colors();
-  if (!keep_colors) mesh.colors.clear();
+  const bool keep_colours = (mesh.vertices.empty() || mesh.has_colours()) && part.has_colours();
+  if (!keep_colours) mesh.colours.clear();
   const int offset = static_cast<int>(mesh.vertices.size());
   mesh.vertices.insert(mesh.vertices.end(), part.vertices.begin(), part.vertices.end());
-  if (keep_colors) mesh.colors.insert(mesh.colors.end(), part.colors.begin(), part.colors.end());
+  if (keep_colours) mesh.colours.insert(mesh.colours.end(), part.colours.begin(), part.colours.end());
   for (const Eigen::Vector3i& f : part.faces) mesh.faces.push_back(f + Eigen::Vector3i::Constant(offset));
 }
 
@@ -43,7 +43,7 @@ Mesh remove_unreferenced_vertices(const Mesh& mesh) {
       if (index < 0) {
         index = static_cast<int>(out.vertices.size());
         out.vertices.push_back(mesh.vertices[f[k]]);
-        if (mesh.has_colors()) out.colors.push_back(mesh.colors[f[k]]);
+        if (mesh.has_colours()) out.colours.push_back(mesh.colours[f[k]]);
       }
       g[k] = index;
     }

@@ -106,7 +106,7 @@ std::string bench_field_json(gpu::Context& context, uint32_t repetitions) {
                 "\"timing\": \"median wall time of submit_and_wait\"},\n  \"results\": [\n",
                 context.caps().device_name.c_str(), context.caps().driver_name.c_str(), context.caps().driver_info.c_str(),
                 g.levels, g.features_per_level, g.log2_table_size, g.base_resolution, g.finest_resolution,
-                config.geometry_hidden, config.geometry_outputs, config.color_hidden, repetitions);
+                config.geometry_hidden, config.geometry_outputs, config.colour_hidden, repetitions);
   return std::string(head) + rows + "\n  ]\n}\n";
 }
 

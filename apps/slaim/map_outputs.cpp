@@ -24,8 +24,8 @@ Mesh extract_mesh(slam::Map& map, const Intrinsics& intrinsics, double voxel_siz
   cull.occlusion_tolerance = 0.05;
   mesh = eval::cull_mesh(mesh, views, map.keyframes().empty() ? Intrinsics{} : intrinsics, cull);
   if (!mesh.empty())
-    eval::color_vertices(mesh, [&](const std::vector<Eigen::Vector3f>& points, std::vector<Eigen::Vector3f>& colors) {
-      query.color(points, colors);
+    eval::colour_vertices(mesh, [&](const std::vector<Eigen::Vector3f>& points, std::vector<Eigen::Vector3f>& colours) {
+      query.colour(points, colours);
     });
   return mesh;
 }

@@ -8,10 +8,10 @@ namespace slaim {
 
 struct Mesh {
   std::vector<Eigen::Vector3f> vertices;
-  std::vector<Eigen::Vector3f> colors;  // one per vertex in 0..1, or empty
+  std::vector<Eigen::Vector3f> colours;  // one per vertex in 0..1, or empty
   std::vector<Eigen::Vector3i> faces;   // counter-clockwise seen from outside (normal = (b-a) x (c-a))
 
-  bool has_colors() const { return !colors.empty(); }
+  bool has_colours() const { return !colours.empty(); }
   bool empty() const { return faces.empty(); }
 };
 

@@ -62,7 +62,7 @@ Mesh cull_mesh(const Mesh& mesh, const std::vector<CullView>& views, const Intri
   const std::vector<bool> visible = visible_vertices(mesh, views, intrinsics, options);
   Mesh kept;
   kept.vertices = mesh.vertices;
-  kept.colors = mesh.colors;
+  kept.colours = mesh.colours;
   for (const Eigen::Vector3i& f : mesh.faces)
     if (visible[f[0]] && visible[f[1]] && visible[f[2]]) kept.faces.push_back(f);
   return remove_unreferenced_vertices(kept);

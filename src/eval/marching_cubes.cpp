@@ -222,20 +222,20 @@ Mesh marching_cubes(const DensityGrid& grid, float iso) {
   return mesh;
 }
 
-void color_vertices(Mesh& mesh, const ColorFunction& color, size_t batch_size) {
+void colour_vertices(Mesh& mesh, const ColourFunction& colour, size_t batch_size) {
   if (batch_size == 0) throw std::invalid_argument("colour batch size must be positive");
-  mesh.colors.resize(mesh.vertices.size());
-  std::vector<Eigen::Vector3f> points, colors;
+  mesh.colours.resize(mesh.vertices.size());
+  std::vector<Eigen::Vector3f> points, colours;
   for (size_t first = 0; first < mesh.vertices.size(); first += batch_size) {
     const size_t count = std::min(batch_size, mesh.vertices.size() - first);
     points.assign(mesh.vertices.begin() + static_cast<std::ptrdiff_t>(first),
                   mesh.vertices.begin() + static_cast<std::ptrdiff_t>(first + count));
-    colors.assign(count, Eigen::Vector3f::Zero());
-    color(points, colors);
-    if (colors.size() != count)
-      throw std::runtime_error("colour callback returned " + std::to_string(colors.size()) + " colours for " +
+    colours.assign(count, Eigen::Vector3f::Zero());
+    colour(points, colours);
+    if (colours.size() != count)
+      throw std::runtime_error("colour callback returned " + std::to_string(colours.size()) + " colours for " +
                                std::to_string(count) + " points");
-    std::copy(colors.begin(), colors.end(), mesh.colors.begin() + static_cast<std::ptrdiff_t>(first));
+    std::copy(colours.begin(), colours.end(), mesh.colours.begin() + static_cast<std::ptrdiff_t>(first));
   }
 }
 

@@ -145,10 +145,10 @@ TrajectoryPlotLayout plot_trajectory_top_down(const Trajectory& estimate, const 
     if (pixels.size() == 1) pixels.push_back(pixels[0]);
     cv::polylines(image, pixels, false, colour, thickness, cv::LINE_8);
   };
-  if (has_truth) polyline(truth_points, bgr(options.ground_truth_color), 1);
-  polyline(estimate_points, bgr(options.estimate_color), 2);
-  for (size_t k : options.keyframes) cv::circle(image, pixel_of(layout, estimate_points[k]), 5, bgr(options.keyframe_color), 2);
-  cv::circle(image, pixel_of(layout, estimate_points.front()), 6, bgr(options.start_color), cv::FILLED);
+  if (has_truth) polyline(truth_points, bgr(options.ground_truth_colour), 1);
+  polyline(estimate_points, bgr(options.estimate_colour), 2);
+  for (size_t k : options.keyframes) cv::circle(image, pixel_of(layout, estimate_points[k]), 5, bgr(options.keyframe_colour), 2);
+  cv::circle(image, pixel_of(layout, estimate_points.front()), 6, bgr(options.start_colour), cv::FILLED);
 
   put_text(image, options.title, {kMarginLeft, 24}, 0.6);
   struct Entry {
@@ -157,10 +157,10 @@ TrajectoryPlotLayout plot_trajectory_top_down(const Trajectory& estimate, const 
     int kind;  // 0 line, 1 ring, 2 dot
   };
   std::vector<Entry> legend;
-  if (has_truth) legend.push_back({"ground truth", bgr(options.ground_truth_color), 0});
-  legend.push_back({estimate_label, bgr(options.estimate_color), 0});
-  if (!options.keyframes.empty()) legend.push_back({"keyframes", bgr(options.keyframe_color), 1});
-  legend.push_back({"start", bgr(options.start_color), 2});
+  if (has_truth) legend.push_back({"ground truth", bgr(options.ground_truth_colour), 0});
+  legend.push_back({estimate_label, bgr(options.estimate_colour), 0});
+  if (!options.keyframes.empty()) legend.push_back({"keyframes", bgr(options.keyframe_colour), 1});
+  legend.push_back({"start", bgr(options.start_colour), 2});
   int x = kMarginLeft;
   const int y = 50;
   for (const Entry& entry : legend) {

@@ -102,7 +102,7 @@ void validate(const FieldConfig& c) {
   validate(c.grid);
   require(c.geometry_hidden >= 1 && c.geometry_hidden <= 128, "field geometry_hidden must be 1..128");
   require(c.geometry_outputs >= 2 && c.geometry_outputs <= 64, "field geometry_outputs must be 2..64");
-  require(c.color_hidden >= 1 && c.color_hidden <= 128, "field color_hidden must be 1..128");
+  require(c.colour_hidden >= 1 && c.colour_hidden <= 128, "field color_hidden must be 1..128");
 }
 
 std::vector<GridLevel> grid_levels(const HashGridConfig& config) {
@@ -134,8 +134,8 @@ size_t hash_grid_parameter_count(const HashGridConfig& config) {
 size_t geometry_parameter_count(const FieldConfig& c) {
   return size_t(c.geometry_hidden) * c.grid.levels * c.grid.features_per_level + size_t(c.geometry_outputs) * c.geometry_hidden;
 }
-size_t color_parameter_count(const FieldConfig& c) {
-  return size_t(c.color_hidden) * (c.geometry_outputs - 1) + 3 * size_t(c.color_hidden);
+size_t colour_parameter_count(const FieldConfig& c) {
+  return size_t(c.colour_hidden) * (c.geometry_outputs - 1) + 3 * size_t(c.colour_hidden);
 }
 std::vector<float> initial_hash_grid(const HashGridConfig& config) {
   return uniform_values(hash_grid_parameter_count(config), 1e-4f, config.seed);
@@ -144,8 +144,8 @@ std::vector<float> initial_geometry_mlp(const FieldConfig& c) {
   return xavier_layers({{c.geometry_hidden, c.grid.levels * c.grid.features_per_level}, {c.geometry_outputs, c.geometry_hidden}},
                        c.grid.seed + 1);
 }
-std::vector<float> initial_color_mlp(const FieldConfig& c) {
-  return xavier_layers({{c.color_hidden, c.geometry_outputs - 1}, {3, c.color_hidden}}, c.grid.seed + 2);
+std::vector<float> initial_colour_mlp(const FieldConfig& c) {
+  return xavier_layers({{c.colour_hidden, c.geometry_outputs - 1}, {3, c.colour_hidden}}, c.grid.seed + 2);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -218,7 +218,7 @@ NeuralField::NeuralField(gpu::Context& context, const FieldConfig& config, Param
   validate(config);
   const std::pair<ParameterGroup, size_t> groups[] = {{kHashGrid, hash_grid_parameter_count(config.grid)},
                                                       {kGeometryMlp, geometry_parameter_count(config)},
-                                                      {kColorMlp, color_parameter_count(config)}};
+                                                      {kColourMlp, colour_parameter_count(config)}};
   for (auto [group, size] : groups) {
     if (store.has_group(group)) {
       if (store.count(group) != size)
@@ -228,9 +228,9 @@ NeuralField::NeuralField(gpu::Context& context, const FieldConfig& config, Param
     }
     store.add_group(group, group == kHashGrid      ? initial_hash_grid(config.grid)
                            : group == kGeometryMlp ? initial_geometry_mlp(config)
-                                                   : initial_color_mlp(config));
+                                                   : initial_colour_mlp(config));
   }
-  for (size_t bytes : {geometry_parameter_count(config) * 4, color_parameter_count(config) * 4})
+  for (size_t bytes : {geometry_parameter_count(config) * 4, colour_parameter_count(config) * 4})
     if (vec4_count(bytes / 4) * 16 > context.caps().max_uniform_buffer_range)
       throw gpu::UnsupportedError("decoder weights of " + std::to_string(bytes) + " bytes exceed the device's uniform buffer range");
 }
@@ -253,10 +253,10 @@ std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization() const
   return {{SLAIM_MLP_SPEC_INPUTS, grid_.output_width()},
           {SLAIM_MLP_SPEC_GEOMETRY_HIDDEN, config_.geometry_hidden},
           {SLAIM_MLP_SPEC_GEOMETRY_OUTPUTS, config_.geometry_outputs},
-          {SLAIM_MLP_SPEC_COLOR_HIDDEN, config_.color_hidden},
+          {SLAIM_MLP_SPEC_COLOUR_HIDDEN, config_.colour_hidden},
           {SLAIM_MLP_SPEC_SAMPLES, kMlpForwardSamples},
           {SLAIM_MLP_SPEC_GEOMETRY_VEC4, vec4_count(geometry_parameter_count(config_))},
-          {SLAIM_MLP_SPEC_COLOR_VEC4, vec4_count(color_parameter_count(config_))}};
+          {SLAIM_MLP_SPEC_COLOUR_VEC4, vec4_count(colour_parameter_count(config_))}};
 }
 
 NeuralField::Workspace NeuralField::make_workspace(uint32_t max_samples) const {
@@ -264,21 +264,21 @@ NeuralField::Workspace NeuralField::make_workspace(uint32_t max_samples) const {
   Workspace w;
   w.max_samples_ = max_samples;
   const VkDeviceSize n = max_samples;
-  const uint32_t widest = std::max({grid_.output_width(), config_.geometry_hidden, config_.color_hidden});
+  const uint32_t widest = std::max({grid_.output_width(), config_.geometry_hidden, config_.colour_hidden});
   if (uint64_t(n) * widest > context_.caps().max_texel_buffer_elements)
     throw gpu::UnsupportedError("field workspace of " + std::to_string(n) + " samples exceeds the device's texel-buffer elements");
   auto make = [&](VkDeviceSize floats, const char* name) { return gpu::Buffer(context_, floats * 4, name); };
   w.features = make(n * grid_.output_width(), "field features");
   w.hidden1 = make(n * config_.geometry_hidden, "field hidden1");
   w.geometry_out = make(n * config_.geometry_outputs, "field geometry out");
-  w.hidden2 = make(n * config_.color_hidden, "field hidden2");
+  w.hidden2 = make(n * config_.colour_hidden, "field hidden2");
   w.grad_hidden1 = make(n * config_.geometry_hidden, "field grad hidden1");
   w.grad_geometry_out = make(n * config_.geometry_outputs, "field grad geometry out");
-  w.grad_hidden2 = make(n * config_.color_hidden, "field grad hidden2");
-  w.grad_color = make(n * 4, "field grad color");
+  w.grad_hidden2 = make(n * config_.colour_hidden, "field grad hidden2");
+  w.grad_colour = make(n * 4, "field grad color");
   w.grad_features = make(n * grid_.output_width(), "field grad features");
   VkDeviceSize chunks = (n + SLAIM_FIELD_WEIGHT_GRAD_CHUNK - 1) / SLAIM_FIELD_WEIGHT_GRAD_CHUNK;
-  w.partials = make(chunks * (geometry_parameter_count(config_) + color_parameter_count(config_)), "field weight partials");
+  w.partials = make(chunks * (geometry_parameter_count(config_) + colour_parameter_count(config_)), "field weight partials");
   w.args = gpu::Buffer(context_, kArgsSlots * gpu::kBindingAlignment, "field indirect args");
   return w;
 }
@@ -302,7 +302,7 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
   if (!mlp_forward_)
     mlp_forward_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_forward", kMlpGroupSize, mlp_specialization()});
   recorder.dispatch_indirect(mlp_forward_,
-                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColorMlp)),
+                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
                               count, scalar_texels(w.features), density, rgb, scalar_texels(w.hidden1),
                               scalar_texels(w.geometry_out), scalar_texels(w.hidden2)},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
@@ -316,7 +316,7 @@ void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::Buf
   if (!mlp_density_)
     mlp_density_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_density", kMlpGroupSize, mlp_specialization()});
   recorder.dispatch_indirect(mlp_density_,
-                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColorMlp)),
+                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
                               count, scalar_texels(w.features), density},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
 }
@@ -342,22 +342,22 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   auto scalars = [](gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32_SFLOAT); };
   auto vectors = [](gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT); };
   auto layer_output = [&](const gpu::Buffer& buffer, bool vec4s) {
-    gpu::BufferRange range = layer_gradients ? buffer.range() : w.grad_color.range(0, 16);
+    gpu::BufferRange range = layer_gradients ? buffer.range() : w.grad_colour.range(0, 16);
     return vec4s ? vectors(range) : scalars(range);
   };
   recorder.dispatch_indirect(backward,
-                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColorMlp)),
+                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
                               count, scalars(grad_density), vectors(grad_rgb), scalars(w.hidden1), scalars(w.geometry_out),
                               scalars(w.hidden2), layer_output(w.grad_hidden1, false), layer_output(w.grad_geometry_out, false),
-                              layer_output(w.grad_hidden2, false), layer_output(w.grad_color, true), scalars(w.grad_features)},
+                              layer_output(w.grad_hidden2, false), layer_output(w.grad_colour, true), scalars(w.grad_features)},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   mark(recorder, "mlp backward");
 
   if (train) {
     const uint32_t in = grid_.output_width(), gh = config_.geometry_hidden, go = config_.geometry_outputs,
-                   ch = config_.color_hidden;
+                   ch = config_.colour_hidden;
     const uint32_t geometry_count = static_cast<uint32_t>(geometry_parameter_count(config_));
-    const uint32_t stride = geometry_count + static_cast<uint32_t>(color_parameter_count(config_));
+    const uint32_t stride = geometry_count + static_cast<uint32_t>(colour_parameter_count(config_));
     if (!weight_grad_) {
       weight_grad_ = context_.kernel<shaders::FieldWeightGradPush>({"field_weight_grad", kWeightGradGroupSize});
       weight_reduce_ = context_.kernel<shaders::FieldWeightReducePush>({"field_weight_grad_reduce", kReduceGroupSize});
@@ -377,11 +377,11 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
                             shaders::FieldWeightReducePush{geometry_count, stride, 0, w.max_samples()}, geometry_count);
     mark(recorder, "weight grad reduce");
     layer(w.grad_hidden2, w.geometry_out, {ch, go - 1, ch, go, 1, geometry_count});
-    layer(w.grad_color, w.hidden2, {3, ch, 4, ch, 0, geometry_count + ch * (go - 1)});
-    const uint32_t color_count = stride - geometry_count;
-    recorder.dispatch_items(weight_reduce_, {count, w.partials, store_.gradients(kColorMlp)},
-                            shaders::FieldWeightReducePush{color_count, stride, geometry_count, w.max_samples()},
-                            color_count);
+    layer(w.grad_colour, w.hidden2, {3, ch, 4, ch, 0, geometry_count + ch * (go - 1)});
+    const uint32_t colour_count = stride - geometry_count;
+    recorder.dispatch_items(weight_reduce_, {count, w.partials, store_.gradients(kColourMlp)},
+                            shaders::FieldWeightReducePush{colour_count, stride, geometry_count, w.max_samples()},
+                            colour_count);
     mark(recorder, "weight grad reduce");
   }
 

@@ -52,7 +52,7 @@ size_t scalar_size(ScalarType type) {
 bool is_integer(ScalarType type) { return type != ScalarType::Float32 && type != ScalarType::Float64; }
 
 // What an integer colour channel of this type means by "full intensity".
-double color_scale(ScalarType type) {
+double colour_scale(ScalarType type) {
   switch (type) {
     case ScalarType::Int8: return 127.0;
     case ScalarType::Uint8: return 255.0;
@@ -256,7 +256,7 @@ Mesh read_ply(const std::filesystem::path& file) {
       saw_vertices = true;
       if (element.count > static_cast<uint64_t>(std::numeric_limits<int>::max()))
         throw std::runtime_error(path + ": too many vertices (" + std::to_string(element.count) + ")");
-      int axis_of[3] = {-1, -1, -1}, color_of[3] = {-1, -1, -1};
+      int axis_of[3] = {-1, -1, -1}, colour_of[3] = {-1, -1, -1};
       for (size_t i = 0; i < element.properties.size(); ++i) {
         const Property& p = element.properties[i];
         const std::string& n = p.name;
@@ -264,18 +264,18 @@ Mesh read_ply(const std::filesystem::path& file) {
         if (n == "x") slot = &axis_of[0];
         else if (n == "y") slot = &axis_of[1];
         else if (n == "z") slot = &axis_of[2];
-        else if (n == "red" || n == "r" || n == "diffuse_red") slot = &color_of[0];
-        else if (n == "green" || n == "g" || n == "diffuse_green") slot = &color_of[1];
-        else if (n == "blue" || n == "b" || n == "diffuse_blue") slot = &color_of[2];
+        else if (n == "red" || n == "r" || n == "diffuse_red") slot = &colour_of[0];
+        else if (n == "green" || n == "g" || n == "diffuse_green") slot = &colour_of[1];
+        else if (n == "blue" || n == "b" || n == "diffuse_blue") slot = &colour_of[2];
         if (slot && p.is_list) throw std::runtime_error(path + ": vertex property '" + n + "' is a list");
         if (slot) *slot = static_cast<int>(i);
       }
       if (axis_of[0] < 0 || axis_of[1] < 0 || axis_of[2] < 0)
         throw std::runtime_error(path + ": vertex element lacks one of the properties x, y, z");
-      const bool colored = color_of[0] >= 0 && color_of[1] >= 0 && color_of[2] >= 0;
+      const bool coloured = colour_of[0] >= 0 && colour_of[1] >= 0 && colour_of[2] >= 0;
       vertex_count = element.count;
       mesh.vertices.resize(element.count);
-      if (colored) mesh.colors.resize(element.count);
+      if (coloured) mesh.colours.resize(element.count);
       std::vector<double> values(element.properties.size());
       for (uint64_t v = 0; v < element.count; ++v) {
         cursor.locate("vertex", v);
@@ -292,12 +292,12 @@ Mesh read_ply(const std::filesystem::path& file) {
         Eigen::Vector3d position(values[axis_of[0]], values[axis_of[1]], values[axis_of[2]]);
         if (!position.allFinite()) cursor.fail("coordinates are not finite");
         mesh.vertices[v] = position.cast<float>();
-        if (colored) {
-          Eigen::Vector3d color;
+        if (coloured) {
+          Eigen::Vector3d colour;
           for (int c = 0; c < 3; ++c)
-            color[c] = values[color_of[c]] / color_scale(element.properties[color_of[c]].type);
-          if (!color.allFinite()) cursor.fail("colour is not finite");
-          mesh.colors[v] = color.cast<float>();
+            colour[c] = values[colour_of[c]] / colour_scale(element.properties[colour_of[c]].type);
+          if (!colour.allFinite()) cursor.fail("colour is not finite");
+          mesh.colours[v] = colour.cast<float>();
         }
       }
     } else if (element.name == "face") {
@@ -353,13 +353,13 @@ Mesh read_ply(const std::filesystem::path& file) {
 
 void write_ply(const std::filesystem::path& path, const Mesh& mesh, PlyFormat format) {
   validate_mesh(mesh);
-  const bool colored = mesh.has_colors();
+  const bool coloured = mesh.has_colours();
   std::ostringstream out;
   out << "ply\nformat " << (format == PlyFormat::Ascii ? "ascii" : "binary_little_endian") << " 1.0\n"
       << "comment written by slaim\n"
       << "element vertex " << mesh.vertices.size() << "\n"
       << "property float x\nproperty float y\nproperty float z\n";
-  if (colored) out << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+  if (coloured) out << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
   out << "element face " << mesh.faces.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
 
   auto to_byte = [](float c) {
@@ -372,21 +372,21 @@ void write_ply(const std::filesystem::path& path, const Mesh& mesh, PlyFormat fo
     for (size_t v = 0; v < mesh.vertices.size(); ++v) {
       const Eigen::Vector3f& p = mesh.vertices[v];
       text << p.x() << ' ' << p.y() << ' ' << p.z();
-      if (colored)
-        for (int c = 0; c < 3; ++c) text << ' ' << int(to_byte(mesh.colors[v][c]));
+      if (coloured)
+        for (int c = 0; c < 3; ++c) text << ' ' << int(to_byte(mesh.colours[v][c]));
       text << '\n';
     }
     for (const Eigen::Vector3i& f : mesh.faces) text << "3 " << f[0] << ' ' << f[1] << ' ' << f[2] << '\n';
     body = text.str();
   } else {
-    const size_t vertex_bytes = 12 + (colored ? 3 : 0);
+    const size_t vertex_bytes = 12 + (coloured ? 3 : 0);
     body.resize(mesh.vertices.size() * vertex_bytes + mesh.faces.size() * 13);
     char* cursor = body.data();
     for (size_t v = 0; v < mesh.vertices.size(); ++v) {
       std::memcpy(cursor, mesh.vertices[v].data(), 12);
       cursor += 12;
-      if (colored)
-        for (int c = 0; c < 3; ++c) *cursor++ = static_cast<char>(to_byte(mesh.colors[v][c]));
+      if (coloured)
+        for (int c = 0; c < 3; ++c) *cursor++ = static_cast<char>(to_byte(mesh.colours[v][c]));
     }
     for (const Eigen::Vector3i& f : mesh.faces) {
       *cursor++ = 3;

@@ -61,7 +61,7 @@ void read_slam_options(ConfigReader& reader, slam::SlamOptions& o) {
   reader.read("field.base_resolution", grid.base_resolution, Range{2, 4096});
   reader.read("field.seed", grid.seed);
   reader.read("field.geometry_hidden", o.field.geometry_hidden, Range{1, 256});
-  reader.read("field.color_hidden", o.field.color_hidden, Range{1, 256});
+  reader.read("field.color_hidden", o.field.colour_hidden, Range{1, 256});
 
   reader.read("render.step", o.render.step, Range::positive());
   reader.read("render.max_samples_per_ray", o.render.max_samples_per_ray, Range{1, 4096});

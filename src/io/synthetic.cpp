@@ -129,8 +129,8 @@ Vector3d albedo(const Material& m, const Vector3d& p, const Vector3d& normal, do
   }
   // Every surface carries detail at a few centimetres too, so tracking has texture at all scales.
   shade += 0.3 * fractal_noise(p, 0.24, 0.015, m.seed + 101, footprint);
-  const Vector3d color = (1 - mix) * m.first + mix * m.second;
-  return (color * (1.0 + shade)).cwiseMax(0.0).cwiseMin(1.0);
+  const Vector3d colour = (1 - mix) * m.first + mix * m.second;
+  return (colour * (1.0 + shade)).cwiseMax(0.0).cwiseMin(1.0);
 }
 
 // ---------------------------------------------------------------- geometry
@@ -567,7 +567,7 @@ struct SyntheticScene::Impl {
           break;
         case Shape::Cylinder: add_cylinder(part, p.half.x(), p.half.z(), 16, 0.1, face_of_vertex); break;
       }
-      part.colors.resize(part.vertices.size());
+      part.colours.resize(part.vertices.size());
       for (size_t v = 0; v < part.vertices.size(); ++v) {
         const Vector3d point = part.vertices[v].cast<double>();
         const int face = face_of_vertex[v];
@@ -575,7 +575,7 @@ struct SyntheticScene::Impl {
         if (p.shape == Shape::Sphere) normal = point.normalized();
         else if (p.shape == Shape::Cylinder) normal = face ? Vector3d(0, 0, point.z() > 0 ? 1 : -1) : Vector3d(point.x(), point.y(), 0).normalized();
         else normal[face / 2] = 1;
-        part.colors[v] = surface_albedo(p, face, point, normal, 0).cast<float>();
+        part.colours[v] = surface_albedo(p, face, point, normal, 0).cast<float>();
       }
       Eigen::Isometry3f to_world = Eigen::Isometry3f::Identity();
       to_world.linear() = p.rotation.cast<float>();

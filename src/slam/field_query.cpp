@@ -48,8 +48,8 @@ void FieldQuery::density(const std::vector<Eigen::Vector3f>& world_points, std::
   }
 }
 
-void FieldQuery::color(const std::vector<Eigen::Vector3f>& world_points, std::vector<Eigen::Vector3f>& colors) {
-  colors.resize(world_points.size());
+void FieldQuery::colour(const std::vector<Eigen::Vector3f>& world_points, std::vector<Eigen::Vector3f>& colours) {
+  colours.resize(world_points.size());
   auto& recorder = map_.recorder();
   for (size_t first = 0; first < world_points.size(); first += batch_size_) {
     const size_t count = std::min<size_t>(batch_size_, world_points.size() - first);
@@ -58,7 +58,7 @@ void FieldQuery::color(const std::vector<Eigen::Vector3f>& world_points, std::ve
     map_.field().record_forward(recorder, workspace_, positions_, count_, density_, rgb_);
     recorder.submit_and_wait();
     const std::vector<float> c = rgb_.download<float>(0, count * 4);
-    for (size_t i = 0; i < count; ++i) colors[first + i] = Eigen::Vector3f(c[4 * i], c[4 * i + 1], c[4 * i + 2]);
+    for (size_t i = 0; i < count; ++i) colours[first + i] = Eigen::Vector3f(c[4 * i], c[4 * i + 1], c[4 * i + 2]);
   }
 }
 

@@ -125,19 +125,19 @@ TEST(MarchingCubes, CallbacksSeeBatchesNoLargerThanAsked) {
   EXPECT_FLOAT_EQ(grid.values[grid.index(10, 11, 12)], 0.3f - std::sqrt(0.75f));
 
   Mesh mesh = marching_cubes(grid, 0.0f);
-  size_t color_calls = 0;
-  color_vertices(
+  size_t colour_calls = 0;
+  colour_vertices(
       mesh,
-      [&](const std::vector<Eigen::Vector3f>& points, std::vector<Eigen::Vector3f>& colors) {
-        ++color_calls;
+      [&](const std::vector<Eigen::Vector3f>& points, std::vector<Eigen::Vector3f>& colours) {
+        ++colour_calls;
         ASSERT_LE(points.size(), 50u);
-        for (size_t i = 0; i < points.size(); ++i) colors[i] = (points[i] + Eigen::Vector3f::Constant(0.5f));
+        for (size_t i = 0; i < points.size(); ++i) colours[i] = (points[i] + Eigen::Vector3f::Constant(0.5f));
       },
       50);
-  ASSERT_EQ(mesh.colors.size(), mesh.vertices.size());
-  EXPECT_EQ(color_calls, (mesh.vertices.size() + 49) / 50);
+  ASSERT_EQ(mesh.colours.size(), mesh.vertices.size());
+  EXPECT_EQ(colour_calls, (mesh.vertices.size() + 49) / 50);
   for (size_t v = 0; v < mesh.vertices.size(); ++v)
-    EXPECT_TRUE(mesh.colors[v].isApprox(mesh.vertices[v] + Eigen::Vector3f::Constant(0.5f)));
+    EXPECT_TRUE(mesh.colours[v].isApprox(mesh.vertices[v] + Eigen::Vector3f::Constant(0.5f)));
 }
 
 TEST(MarchingCubes, RejectsBadGrids) {

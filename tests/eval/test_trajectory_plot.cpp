@@ -64,7 +64,7 @@ TEST(TrajectoryPlot, CircleLandsOnItsProjectionAtOneScale) {
   EXPECT_EQ(image.cols, 700);
   EXPECT_EQ(image.rows, 500);
 
-  const ColourPixels drawn = pixels_of(image, options.estimate_color, layout.plot_area);
+  const ColourPixels drawn = pixels_of(image, options.estimate_colour, layout.plot_area);
   ASSERT_GT(drawn.pixels.size(), 500u);
   // Where the layout puts the circle's centre and radius, computed from the layout's scale.
   const Eigen::Vector2d c = layout.to_pixel(centre);
@@ -78,9 +78,9 @@ TEST(TrajectoryPlot, CircleLandsOnItsProjectionAtOneScale) {
   // The start marker sits on the first pose.
   const Eigen::Vector2d start = layout.to_pixel(estimate.front().camera_to_world.translation());
   const cv::Vec3b s = image.at<cv::Vec3b>(int(std::lround(start.y())), int(std::lround(start.x())));
-  EXPECT_EQ(s, cv::Vec3b(options.start_color[0], options.start_color[1], options.start_color[2]));
+  EXPECT_EQ(s, cv::Vec3b(options.start_colour[0], options.start_colour[1], options.start_colour[2]));
   // Keyframe rings.
-  EXPECT_FALSE(pixels_of(image, options.keyframe_color, layout.plot_area).pixels.empty());
+  EXPECT_FALSE(pixels_of(image, options.keyframe_colour, layout.plot_area).pixels.empty());
 }
 
 TEST(TrajectoryPlot, EstimateIsAlignedOntoTheGroundTruth) {
@@ -101,7 +101,7 @@ TEST(TrajectoryPlot, EstimateIsAlignedOntoTheGroundTruth) {
   const cv::Mat image = cv::imread((dir / "aligned.png").string(), cv::IMREAD_COLOR);
   ASSERT_EQ(image.cols, options.width);
   ASSERT_EQ(image.rows, options.height);
-  const ColourPixels drawn = pixels_of(image, options.estimate_color, layout.plot_area);
+  const ColourPixels drawn = pixels_of(image, options.estimate_colour, layout.plot_area);
   ASSERT_GT(drawn.pixels.size(), 500u);
   const Eigen::Vector2d c = layout.to_pixel(centre);
   const double r = radius * layout.pixels_per_metre;

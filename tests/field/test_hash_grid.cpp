@@ -55,7 +55,7 @@ GridRun run_grid(gpu::Context& context, const HashGridConfig& grid_config, const
 }
 
 FieldReference reference_for(const FieldConfig& config, const std::vector<float>& table) {
-  return FieldReference(config, table, initial_geometry_mlp(config), initial_color_mlp(config));
+  return FieldReference(config, table, initial_geometry_mlp(config), initial_colour_mlp(config));
 }
 
 std::vector<float> random_feature_grads(size_t count, uint32_t seed) {

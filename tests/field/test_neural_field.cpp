@@ -22,7 +22,7 @@ struct TestField {
     store.upload(kHashGrid, table);
   }
   FieldReference reference() const {
-    return FieldReference(config, store.download(kHashGrid), store.download(kGeometryMlp), store.download(kColorMlp));
+    return FieldReference(config, store.download(kHashGrid), store.download(kGeometryMlp), store.download(kColourMlp));
   }
 };
 
@@ -126,7 +126,7 @@ void check_backward(gpu::Context& context) {
   }
   expect_close(t.store.download_gradients(kHashGrid), grads.hash_grid, 1e-5, "hash grid gradients");
   expect_close(t.store.download_gradients(kGeometryMlp), grads.geometry_mlp, 1e-5, "geometry gradients");
-  expect_close(t.store.download_gradients(kColorMlp), grads.color_mlp, 1e-5, "color gradients");
+  expect_close(t.store.download_gradients(kColourMlp), grads.colour_mlp, 1e-5, "color gradients");
   expect_close(device_dx, reference_dx, 1e-5, "position gradients");
 
   // The reference backward against central differences of the reference forward, restricted
@@ -157,7 +157,7 @@ void check_backward(gpu::Context& context) {
   };
   check_group(&FieldReference::hash_grid, sg.hash_grid, "hash grid");
   check_group(&FieldReference::geometry_mlp, sg.geometry_mlp, "geometry mlp");
-  check_group(&FieldReference::color_mlp, sg.color_mlp, "color mlp");
+  check_group(&FieldReference::colour_mlp, sg.colour_mlp, "color mlp");
   for (size_t k = 0; k < sp.size(); ++k) {
     auto one = ref.zero_gradients();
     ref.backward(sp[k], su.grad_density[k], {su.grad_rgb[k * 4], su.grad_rgb[k * 4 + 1], su.grad_rgb[k * 4 + 2]}, one);

@@ -75,7 +75,7 @@ TEST_F(GpuTest, KernelRejectsAPushStructOfAnotherSize) {
     EXPECT_NE(text.find("reduce_sum"), std::string::npos) << text;
     EXPECT_NE(text.find(std::to_string(sizeof(shaders::ReduceSumPush))), std::string::npos) << text;
   }
-  EXPECT_THROW(ctx().kernel<shaders::ReduceSumPush>({"reduce_sum", 64, {{SLAIM_MLP_SPEC_COLOR_VEC4, 1}}}),
+  EXPECT_THROW(ctx().kernel<shaders::ReduceSumPush>({"reduce_sum", 64, {{SLAIM_MLP_SPEC_COLOUR_VEC4, 1}}}),
                std::logic_error);
   EXPECT_THROW(ctx().kernel<shaders::ReduceSumPush>({"no_such_shader", 64}), std::invalid_argument);
 }
@@ -124,7 +124,7 @@ TEST(OwnedHandles, AKernelThatThrowsHalfWayLeavesNoObjectBehind) {
     Context context(recording_options(messages));
     // The shader module exists when the push-constant size is found wrong.
     EXPECT_THROW(context.kernel<shaders::ScanPush>({"reduce_sum", Primitives::kReduceGroupSize}), std::logic_error);
-    EXPECT_THROW(context.kernel<shaders::ReduceSumPush>({"reduce_sum", 64, {{SLAIM_MLP_SPEC_COLOR_VEC4, 1}}}),
+    EXPECT_THROW(context.kernel<shaders::ReduceSumPush>({"reduce_sum", 64, {{SLAIM_MLP_SPEC_COLOUR_VEC4, 1}}}),
                  std::logic_error);
     Buffer buffer(context, 256, "texels");
     buffer.texel_view(VK_FORMAT_R32_SFLOAT, 0, 256);

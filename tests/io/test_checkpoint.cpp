@@ -170,8 +170,8 @@ TEST_P(CheckpointTest, RestoredMapMatchesTheSavedOne) {
   for (float d : a) nonzero += d != 0.0f;
   EXPECT_GT(nonzero, points.size() / 2) << "the comparison must see densities, not only zeros";
   std::vector<Eigen::Vector3f> ca, cb;
-  original_query.color(points, ca);
-  restored_query.color(points, cb);
+  original_query.colour(points, ca);
+  restored_query.colour(points, cb);
   ASSERT_EQ(ca.size(), cb.size());
   for (size_t i = 0; i < ca.size(); ++i) ASSERT_EQ(ca[i], cb[i]) << "colour at point " << i;
   EXPECT_EQ(loaded.config.resolved_yaml().empty(), false);

@@ -24,11 +24,11 @@ void write_bytes(const std::filesystem::path& path, const std::string& bytes) {
   std::ofstream(path, std::ios::binary) << bytes;
 }
 
-Mesh tetrahedron(bool colored) {
+Mesh tetrahedron(bool coloured) {
   Mesh mesh;
   mesh.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1.5f}};
   mesh.faces = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
-  if (colored) mesh.colors = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {0.2f, 0.4f, 0.6f}};
+  if (coloured) mesh.colours = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {0.2f, 0.4f, 0.6f}};
   return mesh;
 }
 
@@ -43,18 +43,18 @@ std::string error_of(const std::filesystem::path& path) {
 
 TEST(Ply, BinaryAndAsciiRoundTrip) {
   for (PlyFormat format : {PlyFormat::BinaryLittleEndian, PlyFormat::Ascii})
-    for (bool colored : {false, true}) {
-      const Mesh mesh = tetrahedron(colored);
+    for (bool coloured : {false, true}) {
+      const Mesh mesh = tetrahedron(coloured);
       const auto path = temp_path("roundtrip.ply");
       write_ply(path, mesh, format);
       EXPECT_FALSE(std::filesystem::exists(path.string() + ".tmp"));
       const Mesh loaded = read_ply(path);
       ASSERT_EQ(loaded.vertices.size(), 4u);
       ASSERT_EQ(loaded.faces.size(), 4u);
-      ASSERT_EQ(loaded.has_colors(), colored);
+      ASSERT_EQ(loaded.has_colours(), coloured);
       for (size_t v = 0; v < 4; ++v) {
         EXPECT_TRUE(loaded.vertices[v].isApprox(mesh.vertices[v])) << v;
-        if (colored) EXPECT_LT((loaded.colors[v] - mesh.colors[v]).norm(), 1.0f / 255.0f) << v;
+        if (coloured) EXPECT_LT((loaded.colours[v] - mesh.colours[v]).norm(), 1.0f / 255.0f) << v;
       }
       for (size_t f = 0; f < 4; ++f) EXPECT_EQ(loaded.faces[f], mesh.faces[f]);
     }
@@ -76,8 +76,8 @@ TEST(Ply, ReadsAsciiWithDoublesQuadsAndExtraElements) {
   ASSERT_EQ(mesh.faces.size(), 2u);
   EXPECT_EQ(mesh.faces[0], Eigen::Vector3i(0, 1, 2));
   EXPECT_EQ(mesh.faces[1], Eigen::Vector3i(0, 2, 3));
-  ASSERT_TRUE(mesh.has_colors());
-  EXPECT_TRUE(mesh.colors[0].isApprox(Eigen::Vector3f(0.5f, 0.25f, 1.0f)));
+  ASSERT_TRUE(mesh.has_colours());
+  EXPECT_TRUE(mesh.colours[0].isApprox(Eigen::Vector3f(0.5f, 0.25f, 1.0f)));
 }
 
 TEST(Ply, ReadsBigEndianBinary) {

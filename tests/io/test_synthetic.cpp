@@ -56,7 +56,7 @@ TEST(SyntheticScene, RaysHitTheRoomAndObjectsWhereTheyAre) {
 TEST(SyntheticScene, RayTracedDepthMatchesTheMeshItWrites) {
   const SyntheticScene scene(small_options());
   const Mesh mesh = scene.mesh();
-  ASSERT_EQ(mesh.colors.size(), mesh.vertices.size());
+  ASSERT_EQ(mesh.colours.size(), mesh.vertices.size());
   for (uint32_t index : {0u, 10u, 19u}) {
     const Frame frame = scene.render(index);
     const std::vector<float> rendered = eval::render_depth(mesh, scene.intrinsics(), scene.pose(index));
@@ -230,7 +230,7 @@ TEST(SyntheticScene, WritesATumSequenceWithMeshAndCamera) {
 
   const Mesh mesh = read_ply(dir / "mesh.ply");
   EXPECT_EQ(mesh.faces.size(), scene.mesh().faces.size());
-  EXPECT_TRUE(mesh.has_colors());
+  EXPECT_TRUE(mesh.has_colours());
 
   const CameraFile camera = read_camera_file(dir / "camera.yaml");
   EXPECT_EQ(camera.intrinsics.width, 160u);

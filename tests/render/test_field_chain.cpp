@@ -127,7 +127,7 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
     for (uint32_t k = ray_offsets[r]; k < ray_offsets[r + 1]; ++k) chain.depths.back().push_back(samples[4 * k + 3]);
   }
   field::FieldReference reference(config, store.download(field::kHashGrid), store.download(field::kGeometryMlp),
-                                  store.download(field::kColorMlp));
+                                  store.download(field::kColourMlp));
   auto base_eval = chain.evaluate(reference, offset);
   EXPECT_NEAR(renderer.read_losses().total(), base_eval.loss, 1e-3 * std::abs(base_eval.loss));
 
@@ -155,7 +155,7 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
     std::vector<double> field::FieldReference::*values;
   };
   for (Group group : {Group{field::kGeometryMlp, &host.geometry_mlp, &field::FieldReference::geometry_mlp},
-                      Group{field::kColorMlp, &host.color_mlp, &field::FieldReference::color_mlp},
+                      Group{field::kColourMlp, &host.colour_mlp, &field::FieldReference::colour_mlp},
                       Group{field::kHashGrid, &host.hash_grid, &field::FieldReference::hash_grid}}) {
     auto device = store.download_gradients(group.group);
     const std::string_view name = group.group.name();

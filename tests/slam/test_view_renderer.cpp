@@ -180,7 +180,7 @@ TEST_F(GpuTest, PixelsMatchAHostMarchWithTheFieldReference) {
   const loss::ImageLevel view = views.render(keyframe.pose, k);
   const auto& store = map.store();
   const field::FieldReference field(map.field().config(), store.download(field::kHashGrid),
-                                    store.download(field::kGeometryMlp), store.download(field::kColorMlp));
+                                    store.download(field::kGeometryMlp), store.download(field::kColourMlp));
   uint32_t compared = 0, opaque = 0;
   for (uint32_t v = 1; v < k.height; v += 7)
     for (uint32_t u = 2; u < k.width; u += 9) {

@@ -34,12 +34,12 @@ std::vector<double> to_double(const std::vector<float>& v) { return {v.begin(), 
 }  // namespace
 
 FieldReference::FieldReference(const FieldConfig& c, const std::vector<float>& grid, const std::vector<float>& geometry,
-                               const std::vector<float>& color)
-    : config(c), hash_grid(to_double(grid)), geometry_mlp(to_double(geometry)), color_mlp(to_double(color)),
+                               const std::vector<float>& colour)
+    : config(c), hash_grid(to_double(grid)), geometry_mlp(to_double(geometry)), colour_mlp(to_double(colour)),
       levels_(grid_levels(c.grid)) {
   validate(c);
   if (grid.size() != hash_grid_parameter_count(c.grid) || geometry.size() != geometry_parameter_count(c) ||
-      color.size() != color_parameter_count(c))
+      colour.size() != colour_parameter_count(c))
     throw std::invalid_argument("field reference parameters do not match the configuration's sizes");
 }
 
@@ -62,7 +62,7 @@ std::vector<double> FieldReference::encode(const std::array<double, 3>& x) const
 
 FieldReference::Sample FieldReference::forward(const std::array<double, 3>& x) const {
   const uint32_t in = config.grid.levels * config.grid.features_per_level, gh = config.geometry_hidden,
-                 go = config.geometry_outputs, ch = config.color_hidden, ci = go - 1;
+                 go = config.geometry_outputs, ch = config.colour_hidden, ci = go - 1;
   Sample s;
   s.features = encode(x);
   s.min_preactivation = std::numeric_limits<double>::infinity();
@@ -80,11 +80,11 @@ FieldReference::Sample FieldReference::forward(const std::array<double, 3>& x) c
   s.hidden2.assign(ch, 0.0);
   for (uint32_t j = 0; j < ch; ++j) {
     double acc = 0;
-    for (uint32_t i = 0; i < ci; ++i) acc += color_mlp[j * ci + i] * s.geometry_out[i + 1];
+    for (uint32_t i = 0; i < ci; ++i) acc += colour_mlp[j * ci + i] * s.geometry_out[i + 1];
     s.min_preactivation = std::min(s.min_preactivation, std::abs(acc));
     s.hidden2[j] = std::max(acc, 0.0);
   }
-  const double* w4 = color_mlp.data() + size_t(ch) * ci;
+  const double* w4 = colour_mlp.data() + size_t(ch) * ci;
   for (int c = 0; c < 3; ++c) {
     double z = 0;
     for (uint32_t j = 0; j < ch; ++j) z += w4[c * ch + j] * s.hidden2[j];
@@ -98,19 +98,19 @@ FieldReference::Gradients FieldReference::zero_gradients() const {
   Gradients g;
   g.hash_grid.assign(hash_grid.size(), 0.0);
   g.geometry_mlp.assign(geometry_mlp.size(), 0.0);
-  g.color_mlp.assign(color_mlp.size(), 0.0);
+  g.colour_mlp.assign(colour_mlp.size(), 0.0);
   return g;
 }
 
 void FieldReference::backward(const std::array<double, 3>& x, double grad_density, const std::array<double, 3>& grad_rgb,
                               Gradients& out) const {
   const uint32_t in = config.grid.levels * config.grid.features_per_level, gh = config.geometry_hidden,
-                 go = config.geometry_outputs, ch = config.color_hidden, ci = go - 1;
+                 go = config.geometry_outputs, ch = config.colour_hidden, ci = go - 1;
   Sample s = forward(x);
   const double* w2 = geometry_mlp.data() + size_t(gh) * in;
-  const double* w4 = color_mlp.data() + size_t(ch) * ci;
+  const double* w4 = colour_mlp.data() + size_t(ch) * ci;
   double* g_w2 = out.geometry_mlp.data() + size_t(gh) * in;
-  double* g_w4 = out.color_mlp.data() + size_t(ch) * ci;
+  double* g_w4 = out.colour_mlp.data() + size_t(ch) * ci;
 
   double dz[3];
   for (int c = 0; c < 3; ++c) dz[c] = grad_rgb[c] * s.rgb[c] * (1.0 - s.rgb[c]);
@@ -127,8 +127,8 @@ void FieldReference::backward(const std::array<double, 3>& x, double grad_densit
   dout[0] = grad_density * std::exp(std::min(s.geometry_out[0], kDensityGradMaxLog));
   for (uint32_t i = 0; i < ci; ++i)
     for (uint32_t j = 0; j < ch; ++j) {
-      dout[i + 1] += color_mlp[j * ci + i] * dh2[j];
-      out.color_mlp[j * ci + i] += dh2[j] * s.geometry_out[i + 1];
+      dout[i + 1] += colour_mlp[j * ci + i] * dh2[j];
+      out.colour_mlp[j * ci + i] += dh2[j] * s.geometry_out[i + 1];
     }
   std::vector<double> dh1(gh, 0.0);
   for (uint32_t j = 0; j < gh; ++j) {

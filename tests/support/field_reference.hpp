@@ -10,10 +10,10 @@ namespace slaim::field {
 // device kernels, for tests (this module's and others'). Level scales are the device's floats.
 struct FieldReference {
   FieldConfig config;
-  std::vector<double> hash_grid, geometry_mlp, color_mlp;
+  std::vector<double> hash_grid, geometry_mlp, colour_mlp;
 
   FieldReference(const FieldConfig& config, const std::vector<float>& hash_grid,
-                 const std::vector<float>& geometry_mlp, const std::vector<float>& color_mlp);
+                 const std::vector<float>& geometry_mlp, const std::vector<float>& colour_mlp);
 
   struct Sample {
     std::vector<double> features;      // L*F
@@ -30,7 +30,7 @@ struct FieldReference {
   Sample forward(const std::array<double, 3>& x) const;
 
   struct Gradients {
-    std::vector<double> hash_grid, geometry_mlp, color_mlp;
+    std::vector<double> hash_grid, geometry_mlp, colour_mlp;
     std::array<double, 3> position{};
   };
   // Adds the gradients of L = grad_density * density + grad_rgb . rgb at x into `out`

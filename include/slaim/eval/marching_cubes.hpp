@@ -12,9 +12,9 @@ namespace slaim::eval {
 
 // Fills values[i] for every points[i]; `values` arrives sized to match.
 using DensityFunction = std::function<void(const std::vector<Eigen::Vector3f>& points, std::vector<float>& values)>;
-// Fills colors[i] (0..1) for every points[i]; `colors` arrives sized to match.
-using ColorFunction =
-    std::function<void(const std::vector<Eigen::Vector3f>& points, std::vector<Eigen::Vector3f>& colors)>;
+// Fills colours[i] (0..1) for every points[i]; `colours` arrives sized to match.
+using ColourFunction =
+    std::function<void(const std::vector<Eigen::Vector3f>& points, std::vector<Eigen::Vector3f>& colours)>;
 
 // Samples on the corners of a regular lattice: resolution[a] samples along axis a from
 // bounds.min() to bounds.max() inclusive, x fastest.
@@ -54,8 +54,8 @@ DensityGrid sample_density_grid(const Eigen::AlignedBox3f& bounds, float voxel_s
 // share the face, so the surface has no cracks.
 Mesh marching_cubes(const DensityGrid& grid, float iso);
 
-// Sets mesh.colors from `color`, evaluated at most `batch_size` vertices at a time.
-void color_vertices(Mesh& mesh, const ColorFunction& color, size_t batch_size = 1 << 16);
+// Sets mesh.colours from `colour`, evaluated at most `batch_size` vertices at a time.
+void colour_vertices(Mesh& mesh, const ColourFunction& colour, size_t batch_size = 1 << 16);
 
 // The triangulation of each of the 256 corner configurations (bit c of the index: corner c,
 // at offset (c & 1, c >> 1 & 1, c >> 2 & 1), is inside): triples of cube edge numbers, edge e

@@ -21,8 +21,8 @@ struct TrajectoryPlotOptions {
   AlignmentKind alignment = AlignmentKind::se3;
   double max_time_difference = 0.02;    // seconds, for pairing estimate and ground truth
   // Colours as 8-bit blue, green, red.
-  std::array<int, 3> estimate_color{{200, 90, 0}}, ground_truth_color{{40, 40, 40}}, keyframe_color{{0, 140, 255}},
-      start_color{{40, 170, 40}};
+  std::array<int, 3> estimate_colour{{200, 90, 0}}, ground_truth_colour{{40, 40, 40}}, keyframe_colour{{0, 140, 255}},
+      start_colour{{40, 170, 40}};
 };
 
 // Where world positions land in the picture.

@@ -22,7 +22,7 @@ struct HashGridConfig {
 
 struct FieldConfig {
   HashGridConfig grid;
-  uint32_t geometry_hidden = 32, geometry_outputs = 16, color_hidden = 32;
+  uint32_t geometry_hidden = 32, geometry_outputs = 16, colour_hidden = 32;
 };
 
 // One level of the grid as both the device and the reference use it (instant-ngp layout:
@@ -42,10 +42,10 @@ void validate(const FieldConfig& config);
 // The three parameter groups of a field, with their sizes and seeded initial values.
 size_t hash_grid_parameter_count(const HashGridConfig& config);
 size_t geometry_parameter_count(const FieldConfig& config);
-size_t color_parameter_count(const FieldConfig& config);
+size_t colour_parameter_count(const FieldConfig& config);
 std::vector<float> initial_hash_grid(const HashGridConfig& config);  // uniform in [-1e-4, 1e-4]
 std::vector<float> initial_geometry_mlp(const FieldConfig& config);  // Xavier uniform
-std::vector<float> initial_color_mlp(const FieldConfig& config);
+std::vector<float> initial_colour_mlp(const FieldConfig& config);
 
 // The multiresolution hash-grid encoding on the device.
 class HashGrid {
@@ -82,8 +82,8 @@ class HashGrid {
 // The field's parameter groups.
 inline constexpr ParameterGroup kHashGrid{"hash_grid"};
 inline constexpr ParameterGroup kGeometryMlp{"geometry_mlp"};
-inline constexpr ParameterGroup kColorMlp{"color_mlp"};
-inline constexpr ParameterGroup kFieldGroups[] = {kHashGrid, kGeometryMlp, kColorMlp};
+inline constexpr ParameterGroup kColourMlp{"color_mlp"};
+inline constexpr ParameterGroup kFieldGroups[] = {kHashGrid, kGeometryMlp, kColourMlp};
 
 // Adds the field groups to an optimiser with instant-ngp's settings (sparse hash-table steps).
 void add_field_groups(Adam& adam, float learning_rate);
@@ -113,7 +113,7 @@ class NeuralField {
     friend class NeuralField;
     uint32_t max_samples_ = 0;
     gpu::Buffer features, hidden1, geometry_out, hidden2;
-    gpu::Buffer grad_hidden1, grad_geometry_out, grad_hidden2, grad_color, grad_features;
+    gpu::Buffer grad_hidden1, grad_geometry_out, grad_hidden2, grad_colour, grad_features;
     gpu::Buffer partials, args;
   };
   Workspace make_workspace(uint32_t max_samples) const;

@@ -13,7 +13,7 @@ class FieldQuery {
   // Density sigma (per unit-cube length) at every point; points outside the box get 0.
   void density(const std::vector<Eigen::Vector3f>& world_points, std::vector<float>& values);
   // Colour (0..1) at every point.
-  void color(const std::vector<Eigen::Vector3f>& world_points, std::vector<Eigen::Vector3f>& colors);
+  void colour(const std::vector<Eigen::Vector3f>& world_points, std::vector<Eigen::Vector3f>& colours);
   // The density whose per-step opacity is one half: the surface level for marching cubes.
   float surface_density() const;
 
