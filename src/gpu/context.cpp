@@ -289,6 +289,13 @@ void Context::create_instance(const ContextOptions& options) {
       throw UnsupportedError("validation was requested but the loader lacks VK_EXT_debug_utils");
     layers.push_back(kValidationLayer);
     extensions.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
+    vk_.vkEnumerateInstanceExtensionProperties(kValidationLayer, &count, nullptr);
+    std::vector<VkExtensionProperties> layer_extensions(count);
+    vk_.vkEnumerateInstanceExtensionProperties(kValidationLayer, &count, layer_extensions.data());
+    if (!has_extension(layer_extensions, VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME))
+      throw UnsupportedError(std::string("validation was requested but ") + kValidationLayer +
+                             " lacks VK_EXT_validation_features, needed for synchronization validation");
+    extensions.push_back(VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME);
     validation_enabled_ = true;
   }
   VkInstanceCreateInfo info{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
@@ -306,7 +313,12 @@ void Context::create_instance(const ContextOptions& options) {
   info.ppEnabledLayerNames = layers.data();
   info.enabledExtensionCount = static_cast<uint32_t>(extensions.size());
   info.ppEnabledExtensionNames = extensions.data();
-  if (validation_enabled_) info.pNext = &messenger;
+  const VkValidationFeatureEnableEXT enabled_features[] = {VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT};
+  VkValidationFeaturesEXT features{VK_STRUCTURE_TYPE_VALIDATION_FEATURES_EXT};
+  features.enabledValidationFeatureCount = 1;
+  features.pEnabledValidationFeatures = enabled_features;
+  features.pNext = &messenger;
+  if (validation_enabled_) info.pNext = &features;
   VkInstance instance = VK_NULL_HANDLE;
   VkResult result = vk_.vkCreateInstance(&info, nullptr, &instance);
   if (result == VK_ERROR_INCOMPATIBLE_DRIVER)

@@ -36,6 +36,19 @@ TEST_F(GpuTest, ValidationMessagesAreRecorded) {
   EXPECT_NE(messages.front().text.find("size"), std::string::npos) << messages.front().text;
 }
 
+TEST_F(GpuTest, SynchronizationValidationReportsAMissingBarrier) {
+  // Two writes to one buffer with no barrier between them: lavapipe runs them in order, so
+  // only synchronization validation can show the race a GPU would have.
+  gpu::Buffer buffer(ctx(), 256, "hazard");
+  ctx().run_now([&](VkCommandBuffer commands) {
+    ctx().vk().vkCmdFillBuffer(commands, buffer.handle(), 0, 256, 1u);
+    ctx().vk().vkCmdFillBuffer(commands, buffer.handle(), 0, 256, 2u);
+  });
+  auto messages = ctx().take_validation_messages();
+  ASSERT_FALSE(messages.empty()) << "synchronization validation is off";
+  EXPECT_NE(messages.front().text.find("SYNC-HAZARD-WRITE"), std::string::npos) << messages.front().text;
+}
+
 TEST_F(GpuTest, DeviceSelectionByIndexAndName) {
   auto devices = list_devices();
   ASSERT_FALSE(devices.empty());

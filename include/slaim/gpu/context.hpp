@@ -54,7 +54,9 @@ struct ContextOptions {
   // Device index ("1") or case-insensitive name substring ("llvmpipe"). Empty: the
   // SLAIM_DEVICE environment variable, else the first discrete, integrated, virtual, CPU device.
   std::string device;
-  // Enables VK_LAYER_KHRONOS_validation and records every warning and error it prints.
+  // Enables VK_LAYER_KHRONOS_validation and records every warning and error it prints,
+  // with its synchronization validation, which reports hazards between commands (a missing
+  // barrier) that a device running dispatches in order, as lavapipe does, would hide.
   bool validation = false;
   // Use the compare-and-swap path for float scatter even where native float atomics exist.
   bool force_cas_atomics = false;
