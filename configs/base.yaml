@@ -5,6 +5,7 @@ coarse_to_fine: pyramid      # pyramid (SLAIM) | max_grid (MG ablation) | none
 max_grid_level_step: 4       # MG: hash-grid levels dropped per schedule level
 scene:
   margin: 1.0                # metres around the first frame's points when no box is given
+  max_box_side: 30.0         # metres; a larger box from the first frame's depth is an error
   cell_size: 0.02            # metres per finest hash-grid cell
 field:
   levels: 16

@@ -353,9 +353,10 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   }
   std::fprintf(stderr, "\n");
   if (!error.empty()) {
-    std::fprintf(stderr, "slaim: error: %s\n", error.c_str());
-    std::fprintf(stderr, "writing what was computed for %zu frames%s\n", totals.frames,
-                 map_broken ? " (the map is not finite: no checkpoint, mesh or views)" : "");
+    std::fprintf(stderr,
+                 "stopped by an error (named once the outputs are written): writing what was computed for %zu "
+                 "frames%s\n",
+                 totals.frames, map_broken ? " (the map is not finite: no checkpoint, mesh or views)" : "");
   } else if (interrupt.interrupted()) {
     std::fprintf(stderr, "interrupted: writing what was computed for %zu frames (Ctrl-C again aborts)\n", totals.frames);
   }

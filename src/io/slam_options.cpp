@@ -52,6 +52,7 @@ void read_slam_options(ConfigReader& reader, slam::SlamOptions& o) {
   read_vector3(reader, "scene.box_min", o.scene.box_min);
   read_vector3(reader, "scene.box_max", o.scene.box_max);
   reader.read("scene.margin", o.scene.margin, Range::non_negative());
+  reader.read("scene.max_box_side", o.scene.max_box_side, Range::positive());
   reader.read("scene.cell_size", o.scene.cell_size, Range::positive());
 
   auto& grid = o.field.grid;

@@ -1,6 +1,8 @@
 #include "slaim/slam/system.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <stdexcept>
 
 namespace slaim::slam {
@@ -14,6 +16,26 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 uint32_t pyramid_levels_needed(const SlamOptions& options) {
   if (options.coarse_to_fine != CoarseToFine::pyramid) return 0;
   return std::max(options.tracking.pyramid_level, options.mapping.pyramid_level);
+}
+
+// The scene box from the first frame's depth, or an error saying which setting is likely off.
+render::SceneBox first_frame_box(const Frame& frame, const Eigen::Isometry3d& pose, const SceneOptions& scene) {
+  const size_t valid = static_cast<size_t>(std::count_if(frame.depth.begin(), frame.depth.end(), [](float d) { return d > 0; }));
+  const std::string where = frame.depth_path.empty() ? "the first frame" : frame.depth_path;
+  if (valid == 0)
+    throw std::runtime_error(where + ": no valid depth; the map starts from the first frame's depth (check the depth "
+                             "images and dataset.depth_scale, or give scene.box_min and scene.box_max)");
+  const render::SceneBox box = scene_box_from_depth(frame, pose, scene.margin);
+  if (box.side() > scene.max_box_side) {
+    char message[512];
+    std::snprintf(message, sizeof(message),
+                  ": the scene box from its depth is %.1f m across, more than scene.max_box_side (%.1f m): is "
+                  "dataset.depth_scale right (a scale 10 times too small makes depth 10 times too large)? Else lower "
+                  "scene.margin (%.2f m), give scene.box_min and scene.box_max, or raise scene.max_box_side",
+                  box.side(), scene.max_box_side, scene.margin);
+    throw std::runtime_error(where + message);
+  }
+  return box;
 }
 
 }  // namespace
@@ -43,7 +65,7 @@ FrameResult System::process(const Frame& frame) {
       box.minimum = *options_.scene.box_min;
       box.maximum = *options_.scene.box_max;
     } else {
-      box = scene_box_from_depth(frame, pose, options_.scene.margin);
+      box = first_frame_box(frame, pose, options_.scene);
     }
     map_ = std::make_unique<Map>(context_, options_, box);
     tracker_ = std::make_unique<Tracker>(*map_, options_.tracking);

@@ -112,6 +112,11 @@ grep -q '"error": "frame 3' "$broken/metrics.json" || fail "metrics.json does no
 [ "$(grep -vc '^#' "$broken/trajectory.txt")" = 3 ] || fail "trajectory.txt should keep the 3 frames before the damaged one"
 for f in checkpoint/map.yaml mesh.ply keyframes.txt; do expect_file "$broken/$f"; done
 
+# ---- depth read at a tenth of its scale: named before a map is built ----
+sed 's/^scene: .*/scene: {cell_size: 0.05}/' "$work/tiny.yaml" > "$work/box_from_depth.yaml"
+expect_error "dataset.depth_scale" "$slaim" run "$work/box_from_depth.yaml" --out "$work/far" --set dataset.type=folder \
+  --set "dataset.path=\"$sequence\"" --set dataset.max_frames=3 --set dataset.depth_scale=500
+
 # ---- Ctrl-C: the first one finishes the frame and writes everything; a second one aborts ----
 sed 's/frames: 4/frames: 40/' "$work/tiny.yaml" > "$work/long.yaml"
 poses_in() { if [ -s "$1" ]; then grep -vc '^#' "$1"; else echo 0; fi; }

@@ -47,6 +47,9 @@ struct SceneOptions {
   // Box in metres; absent: from the first frame's back-projected depth plus `margin`.
   std::optional<Eigen::Vector3d> box_min, box_max;
   double margin = 1.0;       // metres on every side of the first frame's points
+  // The largest side a box from the first frame's depth may have: indoor RGB-D sees a few
+  // metres, so a larger box means depth read at the wrong scale (or a margin far too wide).
+  double max_box_side = 30.0;
   double cell_size = 0.02;   // metres per finest hash-grid cell (2 cm TUM, 1 cm Replica, 4 cm ScanNet)
 };
 
