@@ -209,7 +209,10 @@ double write_views(slam::System& system, const io::Dataset& dataset, const Outpu
     cv::hconcat(colour_map(scaled_depth), colour_map(rendered_depth), bottom);
     cv::vconcat(top, bottom, grid);
     io::write_png_atomically(folder / ("view_" + std::to_string(keyframe.frame_index) + ".png"), grid);
+    std::fprintf(stderr, "\rviews %zu/%zu", i + 1, count);
+    std::fflush(stderr);
   }
+  std::fprintf(stderr, "\n");
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
