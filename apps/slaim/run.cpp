@@ -49,7 +49,8 @@ extern "C" void on_interrupt(int) {
 // Keeps on_interrupt installed for the whole run, outputs included.
 class InterruptHandler {
  public:
-  InterruptHandler() : previous_(std::signal(SIGINT, on_interrupt)) { g_interrupts = 0; }
+  // The count is cleared before the handler can see a signal of this run.
+  InterruptHandler() : previous_((g_interrupts = 0, std::signal(SIGINT, on_interrupt))) {}
   ~InterruptHandler() { std::signal(SIGINT, previous_); }
   InterruptHandler(const InterruptHandler&) = delete;
   InterruptHandler& operator=(const InterruptHandler&) = delete;

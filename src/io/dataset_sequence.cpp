@@ -215,20 +215,24 @@ uint32_t big_endian(const std::string& bytes, size_t at, size_t count) {
   return value;
 }
 
-// The frame size from a JPEG's start-of-frame segment, scanning the segments before it.
-std::optional<ImageSize> jpeg_size(const std::string& head) {
-  size_t at = 2;
-  while (at + 9 < head.size()) {
-    if (static_cast<unsigned char>(head[at]) != 0xff) return std::nullopt;
-    const unsigned marker = static_cast<unsigned char>(head[at + 1]);
+// The frame size from a JPEG's start-of-frame segment, seeking from segment header to segment
+// header (4 bytes each) so that large EXIF blocks before it are never read.
+std::optional<ImageSize> jpeg_size(std::ifstream& in, uintmax_t bytes) {
+  uintmax_t at = 2;
+  std::string header(9, '\0');
+  while (at + 9 <= bytes) {
+    in.seekg(static_cast<std::streamoff>(at));
+    if (!in.read(header.data(), 9)) return std::nullopt;
+    if (static_cast<unsigned char>(header[0]) != 0xff) return std::nullopt;
+    const unsigned marker = static_cast<unsigned char>(header[1]);
     if (marker == 0xff) {  // fill byte
       ++at;
       continue;
     }
-    const uint32_t length = big_endian(head, at + 2, 2);
     const bool start_of_frame = marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
     if (start_of_frame)
-      return ImageSize{static_cast<int>(big_endian(head, at + 7, 2)), static_cast<int>(big_endian(head, at + 5, 2))};
+      return ImageSize{static_cast<int>(big_endian(header, 7, 2)), static_cast<int>(big_endian(header, 5, 2))};
+    const uint32_t length = big_endian(header, 2, 2);
     if (length < 2) return std::nullopt;
     at += 2 + length;
   }
@@ -246,9 +250,8 @@ ImageSize check_image_file(const fs::path& path) {
   if (bytes == 0) throw std::runtime_error(path.string() + ": image file is empty");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path.string() + ": cannot open image file");
-  // Enough for a PNG's header chunk and for the segments a JPEG has before its frame header
-  // (EXIF thumbnails included, up to 64 KiB each).
-  std::string head(static_cast<size_t>(std::min<uintmax_t>(1 << 18, bytes)), '\0');
+  // The signature and, for a PNG, its header chunk with the size.
+  std::string head(static_cast<size_t>(std::min<uintmax_t>(24, bytes)), '\0');
   in.read(head.data(), static_cast<std::streamsize>(head.size()));
   // Encoders may pad after the end marker, so look for it near the end rather than at it.
   const uintmax_t tail_bytes = std::min<uintmax_t>(64, bytes);
@@ -269,7 +272,7 @@ ImageSize check_image_file(const fs::path& path) {
   if (head.compare(0, 3, jpeg_start) == 0) {
     if (!tail_contains(tail, jpeg_end))
       throw std::runtime_error(path.string() + ": truncated JPEG (no end-of-image marker)");
-    const std::optional<ImageSize> size = jpeg_size(head);
+    const std::optional<ImageSize> size = jpeg_size(in, bytes);
     if (!size) throw std::runtime_error(path.string() + ": damaged JPEG (no frame header)");
     return *size;
   }

@@ -32,7 +32,8 @@ PatchLoss::PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t
   reduce_weights_ = make(max_positions * 4ull, "pyramid weights");
   reduce_a_ = make(max_positions * 16ull, "depth reduce a");
   reduce_b_ = make(max_positions * 16ull, "depth reduce b");
-  patch_losses_ = make(2 * gpu::align_binding(max_positions * 4ull), "patch losses");
+  rgb_losses_ = make(max_positions * 4ull, "patch colour losses");
+  depth_losses_ = make(max_positions * 4ull, "patch depth losses");
   reduced_colour_ = make(max_positions * 16ull, "reduced colour");
   loss_sums_ = make(3 * gpu::kBindingAlignment, "loss sums");
   reduce_scratch_ = make(gpu::Primitives::reduce_scratch_bytes(max_positions), "loss reduce scratch");
@@ -87,10 +88,8 @@ void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::Bu
 
   shaders::PatchPush patch{patch_count_, side_, 1.0f / patch_count_,
                            valid_depth_patches_ ? options_.lambda_depth / valid_depth_patches_ : 0.0f};
-  gpu::BufferRange rgb_losses = patch_losses_.range(0, patch_count_ * 4ull);
-  gpu::BufferRange depth_losses = patch_losses_.range(gpu::align_binding(max_positions_ * 4ull), patch_count_ * 4ull);
   recorder.dispatch_items(patch_loss_,
-                          {targets_, reduce_weights_, colour, reduced_depth, rgb_losses, depth_losses, reduced_colour_},
+                          {targets_, reduce_weights_, colour, reduced_depth, rgb_losses_, depth_losses_, reduced_colour_},
                           patch, patch_count_);
   recorder.dispatch_items(patch_backward_, {targets_, reduce_weights_, reduced_colour_, reduced_depth, grad_colour, grad_depth},
                           patch, uint64_t(patch_count_) * side_ * side_);
@@ -98,10 +97,8 @@ void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::Bu
 
 void PatchLoss::record_sums(gpu::Recorder& recorder, gpu::BufferRange kl_per_ray, uint32_t ray_count) {
   const VkDeviceSize a = gpu::kBindingAlignment;
-  gpu::BufferRange rgb_losses = patch_losses_.range(0, patch_count_ * 4ull);
-  gpu::BufferRange depth_losses = patch_losses_.range(gpu::align_binding(max_positions_ * 4ull), patch_count_ * 4ull);
-  primitives_.reduce_sum(recorder, rgb_losses, patch_count_, loss_sums_.range(0, 4), reduce_scratch_);
-  primitives_.reduce_sum(recorder, depth_losses, patch_count_, loss_sums_.range(a, 4), reduce_scratch_);
+  primitives_.reduce_sum(recorder, rgb_losses_, patch_count_, loss_sums_.range(0, 4), reduce_scratch_);
+  primitives_.reduce_sum(recorder, depth_losses_, patch_count_, loss_sums_.range(a, 4), reduce_scratch_);
   primitives_.reduce_sum(recorder, kl_per_ray, ray_count, loss_sums_.range(2 * a, 4), reduce_scratch_);
 }
 

@@ -70,7 +70,7 @@ class PatchLoss {
   Sech2Target sech2_;
   uint32_t max_positions_;
   uint32_t patch_count_ = 0, side_ = 1, level_ = 0, valid_depth_patches_ = 0, valid_depth_rays_ = 0;
-  gpu::Buffer targets_, reduce_weights_, reduce_a_, reduce_b_, patch_losses_, reduced_colour_;
+  gpu::Buffer targets_, reduce_weights_, reduce_a_, reduce_b_, rgb_losses_, depth_losses_, reduced_colour_;
   gpu::Buffer loss_sums_, reduce_scratch_;
 };
 
