@@ -14,13 +14,17 @@ layout(binding = 1) uniform samplerBuffer table;  // one texel of FEATURES float
 layout(std430, binding = 2) readonly buffer Count { uint count; };
 // Texel buffers rather than storage buffers: llvmpipe vectorises their accesses.
 layout(binding = 3) uniform samplerBuffer positions;                // one vec4 texel per sample
-layout(r32f, binding = 4) uniform writeonly imageBuffer features;  // R32F
+layout(rgba32f, binding = 4) uniform writeonly imageBuffer features;  // 4 features a texel
+
+// Features stay in registers until they are stored four at a time: one vec4 store instead of
+// four scalar ones (LEVELS * FEATURES is a multiple of 4, checked on the host).
+const uint WIDTH = LEVELS * FEATURES;
 
 void main() {
   uint s = slaim_global_index();
   if (s >= min(count, p.max_samples)) return;
   vec3 x = texelFetch(positions, int(s)).xyz;
-  uint out_base = s * p.feature_stride;
+  float out_features[WIDTH];
   for (uint l = 0; l < LEVELS; ++l) {
     vec4 value = vec4(0.0);
     if (l < p.max_active_level) {
@@ -35,6 +39,10 @@ void main() {
         value += w * texelFetch(table, int(field_entry(level, base + corner_bits)));
       }
     }
-    for (uint i = 0; i < FEATURES; ++i) imageStore(features, int(out_base + l * FEATURES + i), vec4(value[i]));
+    for (uint i = 0; i < FEATURES; ++i) out_features[l * FEATURES + i] = value[i];
   }
+  uint out_base = s * (p.feature_stride / 4);
+  for (uint i = 0; i < WIDTH / 4; ++i)
+    imageStore(features, int(out_base + i),
+               vec4(out_features[4 * i], out_features[4 * i + 1], out_features[4 * i + 2], out_features[4 * i + 3]));
 }

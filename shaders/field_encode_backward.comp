@@ -8,8 +8,9 @@
 // Hash-grid backward: from dL/d(features) float[n][LEVELS*FEATURES], scatter-adds
 // dL/d(table) (TABLE_GRADIENTS) and writes dL/d(position) vec4[n] (POSITION_GRADIENTS).
 // Each invocation walks SAMPLES consecutive samples. Samples along a ray often fall into the
-// same cell of a level, so their table contributions are summed in registers while the cell
-// stays the same and scattered once when it changes: the atomics dominate this kernel.
+// same cell of a level, or into the neighbour across one face, so their table contributions
+// are summed in registers per corner and scattered once a corner is left behind: the atomics
+// dominate this kernel.
 #include "common.glsl"
 #include "atomic_float.glsl"
 #include "field.h"
@@ -32,12 +33,40 @@ layout(std430, binding = 6) writeonly buffer PositionGradients { vec4 position_g
 
 vec3 corner_weights(vec3 f, uint c) { return mix(vec3(1.0) - f, f, bvec3(uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u))); }
 
-void scatter(FieldLevel level, uvec3 base, vec4 sums[8]) {
-  for (uint c = 0; c < 8; ++c) {
-    uint entry = field_entry(level, base + uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u));
-    for (uint i = 0; i < FEATURES; ++i)
-      if (sums[c][i] != 0.0) slaim_atomic_add(table_gradients[entry * FEATURES + i], sums[c][i]);
+uvec3 corner_offset(uint c) { return uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u); }
+
+void scatter_corner(FieldLevel level, uvec3 base, uint c, vec4 sum) {
+  uint entry = field_entry(level, base + corner_offset(c));
+  for (uint i = 0; i < FEATURES; ++i)
+    if (sum[i] != 0.0) slaim_atomic_add(table_gradients[entry * FEATURES + i], sum[i]);
+}
+
+// The walk moves from `cell` to `next`. Where it steps to a neighbour across one face (as a
+// ray does at fine levels), the four corners of that face belong to both cells: their sums
+// carry over and only the other four are scattered, which halves the atomics there.
+void move_to_cell(FieldLevel level, uvec3 cell, uvec3 next, inout vec4 sums[8]) {
+  ivec3 d = ivec3(next) - ivec3(cell);
+  if (abs(d.x) + abs(d.y) + abs(d.z) != 1) {
+    for (uint c = 0; c < 8; ++c) {
+      scatter_corner(level, cell, c, sums[c]);
+      sums[c] = vec4(0.0);
+    }
+    return;
   }
+  uint bit = d.x != 0 ? 1u : d.y != 0 ? 2u : 4u;
+  bool forward = d.x + d.y + d.z > 0;
+  vec4 carried[8];
+  for (uint c = 0; c < 8; ++c) {
+    // Corner c of the old cell lies on the shared face when it sits on the side moved towards.
+    bool on_shared_face = ((c & bit) != 0) == forward;
+    if (!on_shared_face) scatter_corner(level, cell, c, sums[c]);
+    // Corner c of the new cell lies on the shared face when it sits on the side moved from;
+    // there it is the old cell's corner c ^ bit.
+    bool new_on_shared_face = ((c & bit) != 0) != forward;
+    carried[c] = vec4(0.0);
+    if (new_on_shared_face) carried[c] = bit == 1u ? sums[c ^ 1u] : bit == 2u ? sums[c ^ 2u] : sums[c ^ 4u];
+  }
+  sums = carried;
 }
 
 void main() {
@@ -65,10 +94,7 @@ void main() {
       vec3 f;
       field_cell(x[k], level, base, f);
       if (TABLE_GRADIENTS) {
-        if (pending && base != cell) {
-          scatter(level, cell, sums);
-          for (uint c = 0; c < 8; ++c) sums[c] = vec4(0.0);
-        }
+        if (pending && base != cell) move_to_cell(level, cell, base, sums);
         cell = base;
         pending = true;
         for (uint c = 0; c < 8; ++c) {
@@ -87,7 +113,8 @@ void main() {
         }
       }
     }
-    if (TABLE_GRADIENTS && pending) scatter(level, cell, sums);
+    if (TABLE_GRADIENTS && pending)
+      for (uint c = 0; c < 8; ++c) scatter_corner(level, cell, c, sums[c]);
   }
   if (POSITION_GRADIENTS)
     for (uint k = 0; k < samples; ++k) position_gradients[first + k] = vec4(dx[k], 0.0);

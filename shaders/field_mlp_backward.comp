@@ -4,7 +4,7 @@
 // invocation so that every weight read feeds SAMPLES multiply-adds. Writes dL/d(features) and,
 // with LAYER_GRADIENTS, the gradients at every layer's output for the weight-gradient
 // reduction (a frozen decoder pair needs none of them). Activations are read and results
-// written through texel buffers, which llvmpipe vectorises; storage buffers it does not.
+// written through texel buffers four floats a texel, as in field_mlp_forward.comp.
 #include "common.glsl"
 #include "field.h"
 #include "field_mlp.glsl"
@@ -15,14 +15,14 @@ layout(push_constant) uniform Push { FieldMlpPush p; };
 layout(std430, binding = 2) readonly buffer Count { uint count; };
 layout(binding = 3) uniform samplerBuffer grad_density;  // R32F
 layout(binding = 4) uniform samplerBuffer grad_rgb;      // RGBA32F
-layout(binding = 5) uniform samplerBuffer hidden1;       // R32F
-layout(binding = 6) uniform samplerBuffer geometry_out;  // R32F
-layout(binding = 7) uniform samplerBuffer hidden2;       // R32F
-layout(r32f, binding = 8) uniform writeonly imageBuffer grad_hidden1;
-layout(r32f, binding = 9) uniform writeonly imageBuffer grad_geometry_out;
-layout(r32f, binding = 10) uniform writeonly imageBuffer grad_hidden2;
+layout(binding = 5) uniform samplerBuffer hidden1;       // RGBA32F
+layout(binding = 6) uniform samplerBuffer geometry_out;  // RGBA32F
+layout(binding = 7) uniform samplerBuffer hidden2;       // RGBA32F
+layout(rgba32f, binding = 8) uniform writeonly imageBuffer grad_hidden1;
+layout(rgba32f, binding = 9) uniform writeonly imageBuffer grad_geometry_out;
+layout(rgba32f, binding = 10) uniform writeonly imageBuffer grad_hidden2;
 layout(rgba32f, binding = 11) uniform writeonly imageBuffer grad_colour;
-layout(r32f, binding = 12) uniform writeonly imageBuffer grad_features;
+layout(rgba32f, binding = 12) uniform writeonly imageBuffer grad_features;
 
 void main() {
   uint n = min(count, p.max_samples);
@@ -35,7 +35,10 @@ void main() {
   for (uint k = 0; k < SAMPLES; ++k) {
     int s = int(min(first + k, n - 1));
     float h2[COLOUR_HIDDEN];
-    for (uint j = 0; j < COLOUR_HIDDEN; ++j) h2[j] = texelFetch(hidden2, s * int(COLOUR_HIDDEN) + int(j)).x;
+    for (uint j = 0; j < COLOUR_HIDDEN / 4; ++j) {
+      vec4 v = texelFetch(hidden2, s * int(COLOUR_HIDDEN / 4) + int(j));
+      for (uint c = 0; c < 4; ++c) h2[4 * j + c] = v[c];
+    }
     vec3 z = vec3(0.0);
     for (uint j = 0; j < COLOUR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[j];
     vec3 c = 1.0 / (1.0 + exp(-z));
@@ -45,7 +48,7 @@ void main() {
       float d = dot(vec3(w4(0, j), w4(1, j), w4(2, j)), dz);
       dh2[k][j] = h2[j] > 0.0 ? d : 0.0;
     }
-    float o0 = texelFetch(geometry_out, s * int(GEOMETRY_OUTPUTS)).x;
+    float o0 = texelFetch(geometry_out, s * int(GEOMETRY_OUTPUTS / 4)).x;
     dout[k][0] = texelFetch(grad_density, s).x * exp(min(o0, FIELD_DENSITY_GRAD_MAX_LOG));
   }
   for (uint i = 0; i < COLOUR_INPUTS; ++i) {
@@ -58,34 +61,41 @@ void main() {
     for (uint k = 0; k < SAMPLES; ++k) dout[k][i + 1] = acc[k];
   }
   float dh1[SAMPLES][GEOMETRY_HIDDEN];
-  for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) {
-    float acc[SAMPLES];
-    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
-    for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) {
-      float w = w2(m, j);
-      for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dout[k][m];
-    }
-    for (uint k = 0; k < SAMPLES; ++k) {
-      int s = int(min(first + k, n - 1));
-      dh1[k][j] = texelFetch(hidden1, s * int(GEOMETRY_HIDDEN) + int(j)).x > 0.0 ? acc[k] : 0.0;
+  for (uint j4 = 0; j4 < GEOMETRY_HIDDEN / 4; ++j4) {
+    vec4 h1[SAMPLES];
+    for (uint k = 0; k < SAMPLES; ++k) h1[k] = texelFetch(hidden1, int(min(first + k, n - 1) * (GEOMETRY_HIDDEN / 4) + j4));
+    for (uint c = 0; c < 4; ++c) {
+      uint j = 4 * j4 + c;
+      float acc[SAMPLES];
+      for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
+      for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) {
+        float w = w2(m, j);
+        for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dout[k][m];
+      }
+      for (uint k = 0; k < SAMPLES; ++k) dh1[k][j] = h1[k][c] > 0.0 ? acc[k] : 0.0;
     }
   }
-  for (uint i = 0; i < INPUTS; ++i) {
-    float acc[SAMPLES];
-    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
+  for (uint i4 = 0; i4 < INPUTS / 4; ++i4) {
+    vec4 acc[SAMPLES];
+    for (uint k = 0; k < SAMPLES; ++k) acc[k] = vec4(0.0);
     for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) {
-      float w = w1(j, i);
+      vec4 w = vec4(w1(j, 4 * i4), w1(j, 4 * i4 + 1), w1(j, 4 * i4 + 2), w1(j, 4 * i4 + 3));
       for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dh1[k][j];
     }
-    for (uint k = 0; k < samples; ++k) imageStore(grad_features, int((first + k) * INPUTS + i), vec4(acc[k]));
+    for (uint k = 0; k < samples; ++k) imageStore(grad_features, int((first + k) * (INPUTS / 4) + i4), acc[k]);
   }
   if (LAYER_GRADIENTS) {
     for (uint k = 0; k < samples; ++k) {
       int s = int(first + k);
-      for (uint j = 0; j < COLOUR_HIDDEN; ++j) imageStore(grad_hidden2, s * int(COLOUR_HIDDEN) + int(j), vec4(dh2[k][j]));
-      for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m)
-        imageStore(grad_geometry_out, s * int(GEOMETRY_OUTPUTS) + int(m), vec4(dout[k][m]));
-      for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) imageStore(grad_hidden1, s * int(GEOMETRY_HIDDEN) + int(j), vec4(dh1[k][j]));
+      for (uint j = 0; j < COLOUR_HIDDEN / 4; ++j)
+        imageStore(grad_hidden2, s * int(COLOUR_HIDDEN / 4) + int(j),
+                   vec4(dh2[k][4 * j], dh2[k][4 * j + 1], dh2[k][4 * j + 2], dh2[k][4 * j + 3]));
+      for (uint m = 0; m < GEOMETRY_OUTPUTS / 4; ++m)
+        imageStore(grad_geometry_out, s * int(GEOMETRY_OUTPUTS / 4) + int(m),
+                   vec4(dout[k][4 * m], dout[k][4 * m + 1], dout[k][4 * m + 2], dout[k][4 * m + 3]));
+      for (uint j = 0; j < GEOMETRY_HIDDEN / 4; ++j)
+        imageStore(grad_hidden1, s * int(GEOMETRY_HIDDEN / 4) + int(j),
+                   vec4(dh1[k][4 * j], dh1[k][4 * j + 1], dh1[k][4 * j + 2], dh1[k][4 * j + 3]));
     }
   }
 }

@@ -9,15 +9,16 @@
 
 layout(push_constant) uniform Push { FieldMlpPush p; };
 layout(std430, binding = 2) readonly buffer Count { uint count; };
-// Features are read and activations written through texel buffers, which llvmpipe
-// vectorises; storage buffers it accesses lane by lane.
-layout(binding = 3) uniform samplerBuffer features;  // R32F
+// Features are read and activations written through texel buffers, four floats a texel
+// (every width is a multiple of 4): llvmpipe vectorises texel accesses, and a GPU moves 16
+// bytes a transaction.
+layout(binding = 3) uniform samplerBuffer features;  // RGBA32F
 layout(std430, binding = 4) writeonly buffer Density { float density[]; };
 #ifndef FIELD_DENSITY_ONLY
 layout(std430, binding = 5) writeonly buffer Rgb { vec4 rgb[]; };
-layout(r32f, binding = 6) uniform writeonly imageBuffer hidden1;
-layout(r32f, binding = 7) uniform writeonly imageBuffer geometry_out;
-layout(r32f, binding = 8) uniform writeonly imageBuffer hidden2;
+layout(rgba32f, binding = 6) uniform writeonly imageBuffer hidden1;
+layout(rgba32f, binding = 7) uniform writeonly imageBuffer geometry_out;
+layout(rgba32f, binding = 8) uniform writeonly imageBuffer hidden2;
 #endif
 
 void main() {
@@ -29,7 +30,10 @@ void main() {
   float x[SAMPLES][INPUTS];
   for (uint k = 0; k < SAMPLES; ++k) {
     uint s = min(first + k, last);
-    for (uint i = 0; i < INPUTS; ++i) x[k][i] = texelFetch(features, int(s * INPUTS + i)).x;
+    for (uint i = 0; i < INPUTS / 4; ++i) {
+      vec4 v = texelFetch(features, int(s * (INPUTS / 4) + i));
+      for (uint c = 0; c < 4; ++c) x[k][4 * i + c] = v[c];
+    }
   }
   float h1[SAMPLES][GEOMETRY_HIDDEN];
   for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) {
@@ -75,9 +79,15 @@ void main() {
     for (uint j = 0; j < COLOUR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[k][j];
     density[s] = exp(min(o[k][0], FIELD_DENSITY_MAX_LOG));
     rgb[s] = vec4(1.0 / (1.0 + exp(-z)), 0.0);
-    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) imageStore(hidden1, int(s * GEOMETRY_HIDDEN + j), vec4(h1[k][j]));
-    for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) imageStore(geometry_out, int(s * GEOMETRY_OUTPUTS + m), vec4(o[k][m]));
-    for (uint j = 0; j < COLOUR_HIDDEN; ++j) imageStore(hidden2, int(s * COLOUR_HIDDEN + j), vec4(h2[k][j]));
+    for (uint j = 0; j < GEOMETRY_HIDDEN / 4; ++j)
+      imageStore(hidden1, int(s * (GEOMETRY_HIDDEN / 4) + j),
+                 vec4(h1[k][4 * j], h1[k][4 * j + 1], h1[k][4 * j + 2], h1[k][4 * j + 3]));
+    for (uint m = 0; m < GEOMETRY_OUTPUTS / 4; ++m)
+      imageStore(geometry_out, int(s * (GEOMETRY_OUTPUTS / 4) + m),
+                 vec4(o[k][4 * m], o[k][4 * m + 1], o[k][4 * m + 2], o[k][4 * m + 3]));
+    for (uint j = 0; j < COLOUR_HIDDEN / 4; ++j)
+      imageStore(hidden2, int(s * (COLOUR_HIDDEN / 4) + j),
+                 vec4(h2[k][4 * j], h2[k][4 * j + 1], h2[k][4 * j + 2], h2[k][4 * j + 3]));
   }
 #endif
 }

@@ -9,8 +9,10 @@
 
 layout(push_constant) uniform Push { FieldWeightGradPush p; };
 layout(std430, binding = 0) readonly buffer Count { uint count; };
-layout(binding = 1) uniform samplerBuffer out_grad;  // R32F
-layout(binding = 2) uniform samplerBuffer inputs;    // R32F
+// Four floats a texel: every stride is a multiple of 4, so a tile's rows are one aligned texel
+// and its columns one or two (input_offset shifts them).
+layout(binding = 1) uniform samplerBuffer out_grad;  // RGBA32F
+layout(binding = 2) uniform samplerBuffer inputs;    // RGBA32F
 layout(std430, binding = 3) writeonly buffer Partials { float partials[]; };
 
 const uint TILE = 4;
@@ -35,17 +37,17 @@ void main() {
     for (uint a = 0; a < TILE; ++a)
       for (uint b = 0; b < TILE; ++b) acc[a][b] = 0.0;
     if (working) {
-      int r_index[TILE], c_index[TILE];
-      for (uint a = 0; a < TILE; ++a) {
-        r_index[a] = int(min(r0 + a, p.rows - 1));
-        c_index[a] = int(p.input_offset + min(c0 + a, p.cols - 1));
-      }
+      // Columns beyond cols (and rows beyond rows) accumulate values that are never written.
+      const uint shift = p.input_offset % 4;
       for (uint s = chunk_begin + slice; s < chunk_end; s += slices) {
-        int out_base = int(s * p.out_stride), in_base = int(s * p.input_stride);
-        float g[TILE], v[TILE];
-        for (uint a = 0; a < TILE; ++a) {
-          g[a] = texelFetch(out_grad, out_base + r_index[a]).x;
-          v[a] = texelFetch(inputs, in_base + c_index[a]).x;
+        vec4 g = texelFetch(out_grad, int((s * p.out_stride + r0) / 4));
+        uint first_input = s * p.input_stride + p.input_offset + c0;
+        uint last_texel = (s + 1) * (p.input_stride / 4) - 1;
+        vec4 low = texelFetch(inputs, int(first_input / 4));
+        vec4 v = low;
+        if (shift != 0) {
+          vec4 high = texelFetch(inputs, int(min(first_input / 4 + 1, last_texel)));
+          v = shift == 1 ? vec4(low.yzw, high.x) : shift == 2 ? vec4(low.zw, high.xy) : vec4(low.w, high.xyz);
         }
         for (uint a = 0; a < TILE; ++a)
           for (uint b = 0; b < TILE; ++b) acc[a][b] += g[a] * v[b];

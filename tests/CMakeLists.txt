@@ -64,6 +64,15 @@ if(SLAIM_TEST_ICD)
     ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
 endif()
 
+# slaim bench render --profile: per-kernel device times, phase counts, first-use compile times.
+add_test(NAME cli.bench_profile
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_bench.sh $<TARGET_FILE:slaim> ${CMAKE_CURRENT_BINARY_DIR}/bench_work)
+set_tests_properties(cli.bench_profile PROPERTIES LABELS "cli" TIMEOUT 600)
+if(SLAIM_TEST_ICD)
+  set_tests_properties(cli.bench_profile PROPERTIES
+    ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
+endif()
+
 # Headers and sources include only their own layer and the layers below it.
 add_test(NAME layering.includes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.sh ${CMAKE_SOURCE_DIR})
 set_tests_properties(layering.includes PROPERTIES LABELS "layering" TIMEOUT 60)

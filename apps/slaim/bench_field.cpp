@@ -121,8 +121,10 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
   CLI::App* command = app.add_subcommand("bench", "measure a module's throughput and print JSON");
   static std::string target;
   static uint32_t repetitions = 5;
+  static bool profile = false;
   command->add_option("target", target, "what to measure: field, render")->required();
   command->add_option("--repetitions", repetitions, "timed runs after one warm-up")->check(positive_number());
+  command->add_flag("--profile", profile, "render: per-kernel device times (GPU timestamps) for each iteration kind");
   command->callback([&global] {
     gpu::Context context(global.context_options());
     if (target == "field") {
@@ -130,7 +132,7 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
       return;
     }
     if (target == "render") {
-      std::fputs(bench_render_json(context, repetitions).c_str(), stdout);
+      std::fputs(bench_render_json(context, repetitions, profile).c_str(), stdout);
       return;
     }
     throw std::invalid_argument("unknown bench target '" + target + "'; expected: field or render");

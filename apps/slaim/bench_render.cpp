@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <random>
@@ -8,15 +9,94 @@
 #include "slaim/io/synthetic.hpp"
 #include "slaim/render/field_iteration.hpp"
 #include "slaim/slam/map.hpp"
+#include "slaim/slam/mapper.hpp"
+#include "slaim/slam/tracker.hpp"
 
 namespace slaim::app {
 
 // Whole iterations as the tracker and mapper run them, on frame 0 of the synthetic room at
 // 320x240 with the occupancy of its depth: rays, marching, field forward and backward,
 // losses, pose gradients and Adam, one submission each.
-std::string bench_render_json(gpu::Context& context, uint32_t repetitions) {
+namespace {
+
+// Per-kernel device times summed over several submissions.
+struct KernelTotals {
+  std::vector<gpu::Recorder::KernelTime> kernels;
+  void add(const std::vector<gpu::Recorder::KernelTime>& profile) {
+    for (const auto& k : profile) {
+      auto it = std::find_if(kernels.begin(), kernels.end(), [&](const auto& t) { return t.kernel == k.kernel; });
+      if (it == kernels.end()) it = kernels.insert(kernels.end(), {k.kernel, 0.0, 0});
+      it->ms += k.ms;
+      it->dispatches += k.dispatches;
+    }
+  }
+  double ms(const std::string& kernel) const {
+    for (const auto& k : kernels)
+      if (k.kernel == kernel) return k.ms;
+    return 0.0;
+  }
+};
+
+std::string profile_json(KernelTotals totals, uint32_t submissions) {
+  std::sort(totals.kernels.begin(), totals.kernels.end(), [](const auto& a, const auto& b) { return a.ms > b.ms; });
+  std::string out = "[";
+  for (const auto& k : totals.kernels) {
+    char entry[256];
+    std::snprintf(entry, sizeof(entry), "%s{\"kernel\": \"%s\", \"ms\": %.3f, \"dispatches\": %.1f}", out.size() > 1 ? ", " : "",
+                  k.kernel.c_str(), k.ms / submissions, double(k.dispatches) / submissions);
+    out += entry;
+  }
+  return out + "]";
+}
+
+void print_profile(const char* row, KernelTotals totals, uint32_t submissions) {
+  std::sort(totals.kernels.begin(), totals.kernels.end(), [](const auto& a, const auto& b) { return a.ms > b.ms; });
+  double sum = 0.0;
+  for (const auto& k : totals.kernels) sum += k.ms;
+  std::fprintf(stderr, "%s: %.2f ms of device time per iteration\n", row, sum / submissions);
+  for (const auto& k : totals.kernels)
+    std::fprintf(stderr, "  %-32s %9.3f ms %5.1f %%  x%.0f\n", k.kernel.c_str(), k.ms / submissions, 100.0 * k.ms / sum,
+                 double(k.dispatches) / submissions);
+}
+
+// Queue submissions and host waits of one tracking phase and one mapping step (local and
+// global BA) on frame 1 of the synthetic room at the paper's default settings, after a short
+// initial mapping of frame 0: the work a real GPU would be left waiting on the host for.
+std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& scene) {
+  slam::SlamOptions options;
+  options.mapping.first_frame_iterations = 2;  // only the counts are reported
+  const uint32_t levels = std::max(options.tracking.pyramid_level, options.mapping.pyramid_level);
+  Frame first = scene.render(0), second = scene.render(1);
+  slam::Map map(context, options, slam::scene_box_from_depth(first, scene.pose(0), options.scene.margin));
+  map.add_keyframe(first, scene.pose(0), loss::build_pyramid(first, levels));
+  slam::Mapper mapper(map, options.mapping);
+  slam::Tracker tracker(map, options.tracking);
+  mapper.initialise(first.intrinsics);
+  gpu::Recorder& recorder = map.recorder();
+  auto counts = [&](const char* phase, uint32_t iterations, auto&& run) {
+    const uint64_t submissions = recorder.submissions(), waits = recorder.host_waits();
+    run();
+    char text[256];
+    std::snprintf(text, sizeof(text), "{\"phase\": \"%s\", \"iterations\": %u, \"submissions\": %llu, \"host_waits\": %llu}",
+                  phase, iterations, static_cast<unsigned long long>(recorder.submissions() - submissions),
+                  static_cast<unsigned long long>(recorder.host_waits() - waits));
+    return std::string(text);
+  };
+  const auto pyramid = loss::build_pyramid(second, levels);
+  Eigen::Isometry3d pose = scene.pose(0);
+  std::string tracking = counts("tracking", options.tracking.iterations,
+                                [&] { pose = tracker.track(pyramid, second.intrinsics, pose).pose; });
+  std::string mapping = counts("mapping step (local + global BA)",
+                               options.mapping.local_iterations + options.mapping.global_iterations,
+                               [&] { mapper.step(second.intrinsics, &pyramid, &pose); });
+  return "[" + tracking + ", " + mapping + "]";
+}
+
+}  // namespace
+
+std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool profile) {
   io::SyntheticSceneOptions scene_options;
-  scene_options.frames = 1;
+  scene_options.frames = 2;
   io::SyntheticScene scene(scene_options);
   Frame frame = scene.render(0);
   auto pyramid = loss::build_pyramid(frame, 2);
@@ -62,21 +142,32 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions) {
     bool mapping;
   };
   std::string rows;
+  // The warm-up of every row is profiled: a kernel's first dispatch there includes the
+  // driver's pipeline compile where the driver compiles lazily (lavapipe does).
+  std::string slowest_first_use_kernel;
+  double slowest_first_use_ms = 0.0;
+  std::vector<std::string> seen_kernels;
   // Each repetition samples one batch and runs it twice: with overlapping patches sharing rays
   // (as the tracker and mapper run) and with the same patches duplicated (every patch-major
   // position its own ray), so both timings see the same patches.
   for (Row row : {Row{"tracking_gpl0", 2048, 0, false}, Row{"tracking_gpl2_level2", 2048, 2, false},
-                  Row{"mapping", 4096, 0, true}, Row{"mapping_level2", 4096, 2, true}}) {
+                  Row{"mapping", 4096, 0, true}, Row{"mapping_level2", 4096, 2, true},
+                  // The fixed cost of an iteration: what does not shrink with the rays.
+                  Row{"tracking_64_rays", 64, 0, false}, Row{"mapping_64_rays", 64, 0, true}}) {
     parameter_gradients = row.mapping ? field::ParameterGradients::compute : field::ParameterGradients::skip;
     for (field::ParameterGroup g : field::kFieldGroups) adam.set_frozen(g, !row.mapping);
     uint32_t side = loss::receptive_field_side(row.level);
     std::vector<double> device_ms, host_ms, samples_per_ray, duplicated_ms, shared_fraction, unique_rays;
+    KernelTotals kernel_totals, warm_up;
     for (uint32_t r = 0; r < repetitions + 1; ++r) {  // the first run warms up (pipeline compile)
+      recorder.set_profiling(r == 0 || profile);
       auto host_start = std::chrono::steady_clock::now();
       auto batch = loss::sample_patches({&pyramid}, row.level, {row.rays / (side * side)}, rng);
       renderer.set_batch(batch, frame.intrinsics);
       auto start = std::chrono::steady_clock::now();
       const double ms = run_iteration();
+      if (r == 0) warm_up.add(recorder.kernel_profile());
+      if (r != 0 && profile) kernel_totals.add(recorder.kernel_profile());
       if (r != 0) {
         device_ms.push_back(ms);
         host_ms.push_back(std::chrono::duration<double, std::milli>(start - host_start).count());
@@ -89,29 +180,58 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions) {
       const double duplicated = run_iteration();
       if (r != 0) duplicated_ms.push_back(duplicated);
     }
-    char text[768];
-    std::snprintf(text, sizeof(text),
+    KernelTotals steady = kernel_totals;
+    uint32_t steady_runs = repetitions;
+    if (!profile) {  // one more, untimed and profiled, as the reference for the compile times
+      recorder.set_profiling(true);
+      run_iteration();
+      steady.add(recorder.kernel_profile());
+      steady_runs = 1;
+    }
+    recorder.set_profiling(false);
+    for (const auto& k : warm_up.kernels) {
+      if (std::find(seen_kernels.begin(), seen_kernels.end(), k.kernel) != seen_kernels.end()) continue;
+      seen_kernels.push_back(k.kernel);
+      double first_use = k.ms - steady.ms(k.kernel) / steady_runs;
+      if (first_use > slowest_first_use_ms) {
+        slowest_first_use_ms = first_use;
+        slowest_first_use_kernel = k.kernel;
+      }
+    }
+    std::string profile_field;
+    if (profile) {
+      profile_field = ", \"profile\": " + profile_json(kernel_totals, repetitions);
+      print_profile(row.name, kernel_totals, repetitions);
+    }
+    std::vector<char> text(1024 + profile_field.size());
+    std::snprintf(text.data(), text.size(),
                   "%s    {\"iteration\": \"%s\", \"rays\": %u, \"pyramid_level\": %u, \"network_frozen\": %s, "
                   "\"ms\": %.2f, \"host_batch_ms\": %.2f, \"samples_per_ray\": %.1f, \"shared_fraction\": %.4f, "
-                  "\"unique_rays\": %.0f, \"ms_without_sharing\": %.2f}",
+                  "\"unique_rays\": %.0f, \"ms_without_sharing\": %.2f%s}",
                   rows.empty() ? "" : ",\n", row.name, (row.rays / (side * side)) * side * side, row.level,
                   row.mapping ? "false" : "true", median(device_ms), median(host_ms), median(samples_per_ray),
-                  median(shared_fraction), median(unique_rays), median(duplicated_ms));
-    rows += text;
+                  median(shared_fraction), median(unique_rays), median(duplicated_ms), profile_field.c_str());
+    rows += text.data();
   }
-  char head[1024];
-  std::snprintf(head, sizeof(head),
+  const std::string phases = phase_counts_json(context, scene);
+  std::vector<char> head(2048 + phases.size());
+  std::snprintf(head.data(), head.size(),
                 "{\n  \"target\": \"render\",\n  \"device\": \"%s\",\n  \"driver\": \"%s %s\",\n"
                 "  \"config\": {\"image\": \"synthetic room 320x240, frame 0\", \"max_samples_per_ray\": %u, "
                 "\"depth_band_m\": %.2f, \"fine_step\": %.6f, \"fine_band_m\": %.2f, \"coarse_skip\": %s, \"grid_resolution\": %u, \"finest_resolution\": %u, \"repetitions\": %u, "
                 "\"timing\": \"median wall time of submit_and_wait; host_batch_ms is patch sampling and upload; "
                 "shared_fraction is 1 - unique rays / patch rays; ms_without_sharing runs the same patches duplicated\"},\n"
-                "  \"peak_device_memory_mib\": %.1f,\n  \"results\": [\n",
+                "  \"peak_device_memory_mib\": %.1f,\n"
+                "  \"slowest_first_use\": {\"kernel\": \"%s\", \"ms\": %.1f, \"note\": \"first dispatch minus a later one: "
+                "the pipeline compile where the driver compiles on first use; near 0 with a warm shader cache\"},\n"
+                "  \"phases\": %s,\n"
+                "  \"results\": [\n",
                 context.caps().device_name.c_str(), context.caps().driver_name.c_str(), context.caps().driver_info.c_str(),
                 render_options.max_samples_per_ray, render_options.depth_band, render_options.fine_step,
                 render_options.fine_band, render_options.coarse_skip ? "true" : "false", render_options.grid_resolution,
-                field_config.grid.finest_resolution, repetitions, context.peak_allocated_bytes() / double(1 << 20));
-  return std::string(head) + rows + "\n  ]\n}\n";
+                field_config.grid.finest_resolution, repetitions, context.peak_allocated_bytes() / double(1 << 20),
+                slowest_first_use_kernel.c_str(), slowest_first_use_ms, phases.c_str());
+  return std::string(head.data()) + rows + "\n  ]\n}\n";
 }
 
 }  // namespace slaim::app

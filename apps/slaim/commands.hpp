@@ -41,7 +41,9 @@ void add_render_command(CLI::App& app, const GlobalOptions& global);
 // Median of timings; the benchmarks' statistic.
 double median(std::vector<double> values);
 // `slaim bench render`: JSON of tracking and mapping iterations on the synthetic room.
-std::string bench_render_json(gpu::Context& context, uint32_t repetitions);
+// With `profile`, every timed iteration carries a timestamp per command and each row lists its
+// kernels' summed device time per iteration.
+std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool profile);
 
 // The `eval` group that several evaluations join; created by whichever registers first.
 CLI::App* eval_command(CLI::App& app);

@@ -73,7 +73,9 @@ float split_high_bits(float value) {
   return high;
 }
 
-gpu::BufferRange scalar_texels(const gpu::Buffer& buffer) { return buffer.range().as_texels(VK_FORMAT_R32_SFLOAT); }
+// Per-sample activations and their gradients, four floats a texel (every width is a multiple of 4).
+gpu::BufferRange vec4_texels(gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT); }
+gpu::BufferRange vec4_texels(const gpu::Buffer& buffer) { return vec4_texels(buffer.range()); }
 
 uint32_t vec4_count(size_t floats) { return static_cast<uint32_t>((floats + 3) / 4); }
 
@@ -93,6 +95,9 @@ void validate(const HashGridConfig& c) {
   require(c.log2_table_size >= 3 && c.log2_table_size <= 24,
           "hash grid log2_table_size must be 3..24, got " + std::to_string(c.log2_table_size));
   require(c.base_resolution >= 2, "hash grid base_resolution must be at least 2, got " + std::to_string(c.base_resolution));
+  require(c.levels * c.features_per_level % 4 == 0,
+          "hash grid levels x features_per_level must be a multiple of 4 (the field's kernels move features four at a "
+          "time), got " + std::to_string(c.levels) + " x " + std::to_string(c.features_per_level));
   require(c.finest_resolution >= c.base_resolution,
           "hash grid finest_resolution (" + std::to_string(c.finest_resolution) + ") must be at least base_resolution (" +
               std::to_string(c.base_resolution) + ")");
@@ -100,9 +105,14 @@ void validate(const HashGridConfig& c) {
 
 void validate(const FieldConfig& c) {
   validate(c.grid);
-  require(c.geometry_hidden >= 1 && c.geometry_hidden <= 128, "field geometry_hidden must be 1..128");
-  require(c.geometry_outputs >= 2 && c.geometry_outputs <= 64, "field geometry_outputs must be 2..64");
-  require(c.colour_hidden >= 1 && c.colour_hidden <= 128, "field color_hidden must be 1..128");
+  // The kernels move activations four floats at a time.
+  auto width = [](uint32_t value, uint32_t low, uint32_t high) { return value >= low && value <= high && value % 4 == 0; };
+  require(width(c.geometry_hidden, 4, 128), "field geometry_hidden must be a multiple of 4 in 4..128, got " +
+                                                std::to_string(c.geometry_hidden));
+  require(width(c.geometry_outputs, 4, 64), "field geometry_outputs must be a multiple of 4 in 4..64, got " +
+                                                std::to_string(c.geometry_outputs));
+  require(width(c.colour_hidden, 4, 128), "field color_hidden must be a multiple of 4 in 4..128, got " +
+                                              std::to_string(c.colour_hidden));
 }
 
 std::vector<GridLevel> grid_levels(const HashGridConfig& config) {
@@ -174,8 +184,7 @@ void HashGrid::record_forward(gpu::Recorder& recorder, gpu::BufferRange table, g
   shaders::FieldEncodePush push{config_.max_active_level, output_width(),
                                 static_cast<uint32_t>(features.size / (sizeof(float) * output_width()))};
   recorder.dispatch_indirect(encode_, {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
-                                       positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
-                                       features.as_texels(VK_FORMAT_R32_SFLOAT)},
+                                       positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT), vec4_texels(features)},
                              push, args);
 }
 
@@ -303,8 +312,8 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
     mlp_forward_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_forward", kMlpGroupSize, mlp_specialization()});
   recorder.dispatch_indirect(mlp_forward_,
                              {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
-                              count, scalar_texels(w.features), density, rgb, scalar_texels(w.hidden1),
-                              scalar_texels(w.geometry_out), scalar_texels(w.hidden2)},
+                              count, vec4_texels(w.features), density, rgb, vec4_texels(w.hidden1),
+                              vec4_texels(w.geometry_out), vec4_texels(w.hidden2)},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   mark(recorder, "mlp forward");
 }
@@ -317,7 +326,7 @@ void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::Buf
     mlp_density_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_density", kMlpGroupSize, mlp_specialization()});
   recorder.dispatch_indirect(mlp_density_,
                              {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
-                              count, scalar_texels(w.features), density},
+                              count, vec4_texels(w.features), density},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
 }
 
@@ -339,17 +348,15 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     specialization.push_back({SLAIM_MLP_SPEC_LAYER_GRADIENTS, layer_gradients ? 1u : 0u});
     backward = context_.kernel<shaders::FieldMlpPush>({"field_mlp_backward", kMlpGroupSize, specialization});
   }
-  auto scalars = [](gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32_SFLOAT); };
-  auto vectors = [](gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT); };
-  auto layer_output = [&](const gpu::Buffer& buffer, bool vec4s) {
-    gpu::BufferRange range = layer_gradients ? buffer.range() : w.grad_colour.range(0, 16);
-    return vec4s ? vectors(range) : scalars(range);
+  auto layer_output = [&](const gpu::Buffer& buffer) {
+    return vec4_texels(layer_gradients ? buffer.range() : w.grad_colour.range(0, 16));
   };
   recorder.dispatch_indirect(backward,
                              {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
-                              count, scalars(grad_density), vectors(grad_rgb), scalars(w.hidden1), scalars(w.geometry_out),
-                              scalars(w.hidden2), layer_output(w.grad_hidden1, false), layer_output(w.grad_geometry_out, false),
-                              layer_output(w.grad_hidden2, false), layer_output(w.grad_colour, true), scalars(w.grad_features)},
+                              count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
+                              vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
+                              layer_output(w.grad_hidden1), layer_output(w.grad_geometry_out), layer_output(w.grad_hidden2),
+                              layer_output(w.grad_colour), vec4_texels(w.grad_features)},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   mark(recorder, "mlp backward");
 
@@ -366,8 +373,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
       push.group_stride = stride;
       push.max_samples = w.max_samples();
       recorder.dispatch_indirect(weight_grad_,
-                                 {count, out_grad.range().as_texels(VK_FORMAT_R32_SFLOAT),
-                                  input.range().as_texels(VK_FORMAT_R32_SFLOAT), w.partials},
+                                 {count, vec4_texels(out_grad), vec4_texels(input), w.partials},
                                  push, args_range(w, kArgsWeightGrad));
       mark(recorder, "weight grad layer");
     };

@@ -1,5 +1,6 @@
 #include "slaim/gpu/recorder.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "slaim/gpu/context.hpp"
@@ -8,6 +9,8 @@
 namespace slaim::gpu {
 namespace {
 constexpr uint32_t kSetsPerPool = 256;
+// Room for the timestamps of a profiled recording: one per command.
+constexpr uint32_t kProfilingTimestamps = 8192;
 
 Owned<VkDescriptorPool> create_descriptor_pool(Context& context) {
   VkDescriptorPoolSize sizes[] = {
@@ -43,15 +46,26 @@ Recorder::Recorder(Context& context, uint32_t max_timestamps) : context_(context
   VkFence fence = VK_NULL_HANDLE;
   SLAIM_VK_CHECK(vk.vkCreateFence(device, &fence_info, nullptr, &fence));
   fence_ = {device, fence, vk.vkDestroyFence};
-  if (context.caps().timestamps && max_timestamps > 0) {
-    VkQueryPoolCreateInfo query_info{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
-    query_info.queryType = VK_QUERY_TYPE_TIMESTAMP;
-    query_info.queryCount = max_timestamps;
-    VkQueryPool queries = VK_NULL_HANDLE;
-    SLAIM_VK_CHECK(vk.vkCreateQueryPool(device, &query_info, nullptr, &queries));
-    queries_ = {device, queries, vk.vkDestroyQueryPool};
-  }
+  max_timestamps_ = 0;
+  ensure_query_capacity(max_timestamps);
   descriptor_pools_.push_back(create_descriptor_pool(context));
+}
+
+void Recorder::ensure_query_capacity(uint32_t timestamps) {
+  if (!context_.caps().timestamps || timestamps <= max_timestamps_) return;
+  if (recording_) throw std::logic_error("the timestamp capacity changes only between recordings");
+  VkQueryPoolCreateInfo query_info{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
+  query_info.queryType = VK_QUERY_TYPE_TIMESTAMP;
+  query_info.queryCount = timestamps;
+  VkQueryPool queries = VK_NULL_HANDLE;
+  SLAIM_VK_CHECK(context_.vk().vkCreateQueryPool(context_.device(), &query_info, nullptr, &queries));
+  queries_ = {context_.device(), queries, context_.vk().vkDestroyQueryPool};
+  max_timestamps_ = timestamps;
+}
+
+void Recorder::set_profiling(bool enabled) {
+  if (enabled) ensure_query_capacity(kProfilingTimestamps);
+  profiling_ = enabled;
 }
 
 Recorder::~Recorder() {
@@ -70,9 +84,29 @@ void Recorder::begin() {
   SLAIM_VK_CHECK(vk.vkBeginCommandBuffer(commands_, &begin_info));
   if (queries_) vk.vkCmdResetQueryPool(commands_, queries_.get(), 0, max_timestamps_);
   timestamp_labels_.clear();
+  profiled_label_.clear();
   timings_.clear();
   recording_ = true;
   needs_barrier_ = false;
+  if (profiling_) profile_after_command("begin");
+}
+
+void Recorder::profile_after_command(const std::string& label) {
+  if (!profiling_) return;
+  timestamp(label);
+  profiled_label_.back() = true;
+}
+
+std::vector<Recorder::KernelTime> Recorder::kernel_profile() const {
+  std::vector<KernelTime> kernels;
+  for (size_t i = 1; i < timings_.size(); ++i) {
+    if (!profiled_label_[i]) continue;
+    auto it = std::find_if(kernels.begin(), kernels.end(), [&](const KernelTime& k) { return k.kernel == timings_[i].first; });
+    if (it == kernels.end()) it = kernels.insert(kernels.end(), KernelTime{timings_[i].first});
+    it->ms += timings_[i].second - timings_[i - 1].second;
+    ++it->dispatches;
+  }
+  return kernels;
 }
 
 std::pair<uint32_t, uint32_t> Recorder::fold_groups(uint64_t groups) const {
@@ -179,6 +213,7 @@ void Recorder::record_dispatch(const Kernel& kernel, std::initializer_list<Buffe
   if (groups_x > limit[0] || groups_y > limit[1] || groups_z > limit[2])
     throw std::length_error("dispatch of kernel '" + kernel.desc().shader + "' exceeds the device's workgroup count");
   context_.vk().vkCmdDispatch(commands_, groups_x, groups_y, groups_z);
+  profile_after_command(kernel.desc().shader);
 }
 
 void Recorder::record_dispatch_indirect(const Kernel& kernel, std::initializer_list<BufferRange> bindings,
@@ -187,6 +222,7 @@ void Recorder::record_dispatch_indirect(const Kernel& kernel, std::initializer_l
   bind(kernel, bindings, push, push_bytes);
   if (args.size < 3 * sizeof(uint32_t)) throw std::invalid_argument("indirect dispatch arguments need 12 bytes");
   context_.vk().vkCmdDispatchIndirect(commands_, args.buffer->handle(), args.offset);
+  profile_after_command(kernel.desc().shader);
 }
 
 void Recorder::copy(BufferRange source, BufferRange destination) {
@@ -195,18 +231,21 @@ void Recorder::copy(BufferRange source, BufferRange destination) {
     throw std::invalid_argument("copy from '" + source.buffer->name() + "' does not fit '" + destination.buffer->name() + "'");
   VkBufferCopy region{source.offset, destination.offset, source.size};
   context_.vk().vkCmdCopyBuffer(commands_, source.buffer->handle(), destination.buffer->handle(), 1, &region);
+  profile_after_command("copy");
 }
 
 void Recorder::fill(BufferRange destination, uint32_t value) {
   barrier_before_command();
   context_.vk().vkCmdFillBuffer(commands_, destination.buffer->handle(), destination.offset, destination.size & ~VkDeviceSize(3),
                                 value);
+  profile_after_command("fill");
 }
 
 void Recorder::update(BufferRange destination, const void* data, uint32_t bytes) {
   barrier_before_command();
   if (bytes > 65536 || bytes % 4 != 0) throw std::invalid_argument("update takes at most 65536 bytes, a multiple of 4");
   context_.vk().vkCmdUpdateBuffer(commands_, destination.buffer->handle(), destination.offset, bytes, data);
+  profile_after_command("update");
 }
 
 void Recorder::timestamp(std::string label) {
@@ -215,6 +254,7 @@ void Recorder::timestamp(std::string label) {
   context_.vk().vkCmdWriteTimestamp(commands_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, queries_.get(),
                                     static_cast<uint32_t>(timestamp_labels_.size()));
   timestamp_labels_.push_back(std::move(label));
+  profiled_label_.push_back(false);
 }
 
 void Recorder::submit_and_wait() {
@@ -232,7 +272,9 @@ void Recorder::submit_and_wait() {
   submit.pCommandBuffers = &commands_;
   SLAIM_VK_CHECK(vk.vkResetFences(context_.device(), 1, fence_.address()));
   SLAIM_VK_CHECK(vk.vkQueueSubmit(context_.queue(), 1, &submit, fence_.get()));
+  ++submissions_;
   SLAIM_VK_CHECK(vk.vkWaitForFences(context_.device(), 1, fence_.address(), VK_TRUE, UINT64_MAX));
+  ++host_waits_;
   timings_.clear();
   if (queries_ && !timestamp_labels_.empty()) {
     std::vector<uint64_t> ticks(timestamp_labels_.size());

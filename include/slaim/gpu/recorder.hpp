@@ -63,8 +63,26 @@ class Recorder {
   // Ends the recording, submits it, waits for the fence and reads the timestamps.
   void submit_and_wait();
 
+  // Queue submissions and host waits for their completion since construction.
+  uint64_t submissions() const { return submissions_; }
+  uint64_t host_waits() const { return host_waits_; }
+
   // (label, milliseconds since the first timestamp) from the last submission.
   const std::vector<std::pair<std::string, double>>& timestamps_ms() const { return timings_; }
+
+  // Profiling: from the next begin(), a timestamp follows every command, labelled with its
+  // kernel's shader name ("copy", "fill" and "update" for transfers). Labelled timestamps
+  // of the caller's own still work alongside.
+  void set_profiling(bool enabled);
+  bool profiling() const { return profiling_; }
+  struct KernelTime {
+    std::string kernel;
+    double ms = 0.0;  // summed over the kernel's dispatches in the submission
+    uint32_t dispatches = 0;
+  };
+  // Per kernel, in order of first dispatch, from the last profiled submission: the time from
+  // the previous timestamp to the one after each of its commands.
+  std::vector<KernelTime> kernel_profile() const;
 
   uint64_t ceil_div(uint64_t a, uint64_t b) const { return (a + b - 1) / b; }
   std::pair<uint32_t, uint32_t> fold_groups(uint64_t groups) const;
@@ -75,6 +93,8 @@ class Recorder {
   void record_dispatch_indirect(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
                                 uint32_t push_bytes, BufferRange args);
   void barrier_before_command();
+  void profile_after_command(const std::string& label);
+  void ensure_query_capacity(uint32_t timestamps);
   void bind(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
             uint32_t push_bytes);
   VkDescriptorSet allocate_set(VkDescriptorSetLayout layout);
@@ -89,6 +109,9 @@ class Recorder {
   size_t current_pool_ = 0;
   bool recording_ = false;
   bool needs_barrier_ = false;
+  bool profiling_ = false;
+  uint64_t submissions_ = 0, host_waits_ = 0;
+  std::vector<bool> profiled_label_;  // per timestamp: written by profiling, not by the caller
   std::vector<std::string> timestamp_labels_;
   std::vector<std::pair<std::string, double>> timings_;
 };

@@ -1,0 +1,35 @@
+#!/bin/bash
+# `slaim bench render --profile` under the validation layer: every iteration kind lists its
+# kernels' device times, the times add up to about the iteration, and the phase counts and the
+# slowest first use are reported. Usage: check_bench.sh SLAIM_BINARY WORK_DIR
+set -u
+slaim=$1
+work=$2
+rm -rf "$work" && mkdir -p "$work"
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+
+"$slaim" --validation bench render --repetitions 1 --profile > "$work/bench.json" 2> "$work/bench.txt" ||
+  fail "slaim bench render --profile: $(tail -3 "$work/bench.txt")"
+grep -qi "validation" "$work/bench.txt" && fail "validation messages: $(grep -i validation "$work/bench.txt" | head -3)"
+for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 tracking_64_rays mapping_64_rays; do
+  line=$(grep "\"iteration\": \"$row\"" "$work/bench.json")
+  [ -n "$line" ] || { fail "no row $row"; continue; }
+  for kernel in field_encode field_mlp_forward composite_forward patch_loss adam; do
+    grep -q "{\"kernel\": \"$kernel\", \"ms\": [0-9.]*, \"dispatches\": [1-9]" <<< "$line" || fail "$row: no profile entry for $kernel"
+  done
+  # The stderr table's total device time is within the iteration's wall time and at least half of it.
+  device=$(grep "^$row: " "$work/bench.txt" | sed 's/.*: \([0-9.]*\) ms.*/\1/')
+  wall=$(sed 's/.*"ms": \([0-9.]*\), "host_batch_ms".*/\1/' <<< "$line")
+  awk -v d="$device" -v w="$wall" 'BEGIN { exit !(d > 0 && d <= 1.05 * w && d >= 0.5 * w) }' ||
+    fail "$row: device time $device ms against wall time $wall ms"
+done
+grep -q "\"phase\": \"tracking\", \"iterations\": [0-9]*, \"submissions\": [1-9]" "$work/bench.json" || fail "no tracking phase counts"
+grep -q "\"phase\": \"mapping step (local + global BA)\"" "$work/bench.json" || fail "no mapping phase counts"
+grep -q "\"slowest_first_use\": {\"kernel\": \"[a-z_]*\", \"ms\": [0-9.]*" "$work/bench.json" || fail "no slowest first use"
+
+if [ "$failures" -ne 0 ]; then
+  echo "$failures check(s) failed"
+  exit 1
+fi
+echo "all bench checks passed"
