@@ -39,7 +39,9 @@ target_include_directories(slaim_core PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_include_directories(slaim_core PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/shaders)
 target_link_libraries(slaim_core PUBLIC Vulkan::Headers Eigen3::Eigen PRIVATE Threads::Threads ${CMAKE_DL_LIBS})
-target_compile_definitions(slaim_core PUBLIC VK_NO_PROTOTYPES)
+# slaim calls Vulkan only through the entry points it loads; an application that links the
+# loader keeps its prototypes.
+target_compile_definitions(slaim_core PRIVATE VK_NO_PROTOTYPES)
 target_compile_options(slaim_core PRIVATE -Wall -Wextra -Wno-missing-field-initializers)
 add_dependencies(slaim_core slaim_shaders)
 set_target_properties(slaim_core PROPERTIES OUTPUT_NAME slaim_core EXPORT_NAME core)
@@ -54,8 +56,12 @@ if(SLAIM_IO_SOURCES)
   find_package(nlohmann_json 3 REQUIRED)
   add_library(slaim_io ${SLAIM_IO_SOURCES})
   add_library(slaim::io ALIAS slaim_io)
-  target_link_libraries(slaim_io PUBLIC slaim_core PRIVATE ${OpenCV_LIBS} yaml-cpp nlohmann_json::nlohmann_json)
-  target_include_directories(slaim_io PRIVATE ${OpenCV_INCLUDE_DIRS} /usr/include/stb)
+  # io/png.hpp hands out cv::Mat, so OpenCV's core is part of the interface. Its imported
+  # targets carry no include directories: slaimConfig.cmake adds them for an installed slaim.
+  target_link_libraries(slaim_io PUBLIC slaim_core opencv_core PRIVATE ${OpenCV_LIBS} yaml-cpp nlohmann_json::nlohmann_json)
+  target_include_directories(slaim_io SYSTEM PUBLIC $<BUILD_INTERFACE:${OpenCV_INCLUDE_DIRS}>)
+  target_include_directories(slaim_io PRIVATE /usr/include/stb)
+  target_compile_definitions(slaim_io PRIVATE VK_NO_PROTOTYPES)
   target_compile_options(slaim_io PRIVATE -Wall -Wextra -Wno-missing-field-initializers)
   set_target_properties(slaim_io PROPERTIES EXPORT_NAME io)
 endif()
@@ -71,7 +77,13 @@ endif()
 
 # ---- install + package config so that find_package(slaim) works ----
 include(CMakePackageConfigHelpers)
-install(TARGETS slaim_core EXPORT slaimTargets
+set(SLAIM_INSTALLED_TARGETS slaim_core)
+set(SLAIM_WITH_IO OFF)
+if(TARGET slaim_io)
+  list(APPEND SLAIM_INSTALLED_TARGETS slaim_io)
+  set(SLAIM_WITH_IO ON)
+endif()
+install(TARGETS ${SLAIM_INSTALLED_TARGETS} EXPORT slaimTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

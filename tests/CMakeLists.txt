@@ -43,6 +43,20 @@ foreach(source IN LISTS SLAIM_TEST_SOURCES)
     PROPERTIES LABELS ${label} TIMEOUT 900)
 endforeach()
 
+# The embedding tests play a graphics application: it links the Vulkan loader and makes its
+# own device, and runs the README's embedding example (compiled by the install test's
+# consumer too) on it.
+target_sources(gpu_test_embedding PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/install/consumer/embedding_example.cpp)
+target_link_libraries(gpu_test_embedding PRIVATE Vulkan::Vulkan)
+
+# The README's embedding example is that file, word for word.
+add_test(NAME docs.readme_example
+  COMMAND ${CMAKE_COMMAND} -DREADME=${CMAKE_SOURCE_DIR}/README.md
+    -DEXAMPLE=${CMAKE_CURRENT_SOURCE_DIR}/install/consumer/embedding_example.cpp
+    -DEXAMPLE_NAME=tests/install/consumer/embedding_example.cpp
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check_readme_example.cmake)
+set_tests_properties(docs.readme_example PROPERTIES LABELS "docs" TIMEOUT 60)
+
 # The installed tree must be usable from another CMake project.
 add_test(NAME install.find_package
   COMMAND ${CMAKE_COMMAND}

@@ -256,6 +256,7 @@ Context::Context(const AdoptedDevice& adopted, const ContextOptions& options) {
   device_ = OwnedRoot<VkDevice>::adopted(adopted.device);
   queue_ = adopted.queue;
   queue_family_ = adopted.queue_family;
+  queue_lock_ = adopted.queue_lock;
   vk_.load_instance(instance());
   vk_.load_device(device());
   auto families = queue_families(vk_, physical_device_);
@@ -399,7 +400,17 @@ void Context::query_capabilities(bool float_atomics_enabled) {
 }
 
 Context::~Context() {
-  if (device_) vk_.vkDeviceWaitIdle(device());
+  // The application's device runs the application's work too, which may wait on things that
+  // happen only after this returns.
+  if (device_ && device_.owned()) vk_.vkDeviceWaitIdle(device());
+}
+
+Context::QueueGuard::QueueGuard(const std::function<void(bool)>& lock) : lock_(lock) {
+  if (lock_) lock_(true);
+}
+
+Context::QueueGuard::~QueueGuard() {
+  if (lock_) lock_(false);
 }
 
 std::string Context::atomic_variant(const std::string& shader) const {
@@ -441,7 +452,10 @@ void Context::run_now(const std::function<void(VkCommandBuffer)>& record) {
   submit.commandBufferCount = 1;
   submit.pCommandBuffers = &commands;
   SLAIM_VK_CHECK(vk_.vkResetFences(device(), 1, one_time_fence_.address()));
-  SLAIM_VK_CHECK(vk_.vkQueueSubmit(queue_, 1, &submit, one_time_fence_.get()));
+  {
+    QueueGuard guard = lock_queue();
+    SLAIM_VK_CHECK(vk_.vkQueueSubmit(queue_, 1, &submit, one_time_fence_.get()));
+  }
   SLAIM_VK_CHECK(vk_.vkWaitForFences(device(), 1, one_time_fence_.address(), VK_TRUE, UINT64_MAX));
   vk_.vkFreeCommandBuffers(device(), one_time_pool_.get(), 1, &commands);
 }

@@ -38,7 +38,7 @@ Recorder::Recorder(Context& context, uint32_t max_timestamps) : context_(context
   alloc.commandPool = pool;
   alloc.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
   alloc.commandBufferCount = 1;
-  SLAIM_VK_CHECK(vk.vkAllocateCommandBuffers(device, &alloc, &commands_));
+  SLAIM_VK_CHECK(vk.vkAllocateCommandBuffers(device, &alloc, &own_commands_));
   VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
   VkFence fence = VK_NULL_HANDLE;
   SLAIM_VK_CHECK(vk.vkCreateFence(device, &fence_info, nullptr, &fence));
@@ -55,24 +55,49 @@ Recorder::Recorder(Context& context, uint32_t max_timestamps) : context_(context
 }
 
 Recorder::~Recorder() {
-  // submit_and_wait() returns only after the fence signals, so nothing is in flight here.
-  if (recording_) context_.vk().vkEndCommandBuffer(commands_);
+  const VulkanFunctions& vk = context_.vk();
+  // The command pool, fence and descriptor pools go with the recorder: its own submission
+  // must have finished (an application's is the application's to wait for).
+  if (state_ == State::submitted) vk.vkWaitForFences(context_.device(), 1, fence_.address(), VK_TRUE, UINT64_MAX);
+  if (state_ == State::recording && !application_commands_) vk.vkEndCommandBuffer(own_commands_);
+}
+
+void Recorder::forget_previous_recording() {
+  for (const auto& pool : descriptor_pools_)
+    SLAIM_VK_CHECK(context_.vk().vkResetDescriptorPool(context_.device(), pool.get(), 0));
+  current_pool_ = 0;
+  timestamp_labels_.clear();
+  timings_.clear();
 }
 
 void Recorder::begin() {
   const VulkanFunctions& vk = context_.vk();
-  if (recording_) SLAIM_VK_CHECK(vk.vkEndCommandBuffer(commands_));
+  if (state_ == State::submitted) wait();
+  if (state_ == State::recording && !application_commands_) SLAIM_VK_CHECK(vk.vkEndCommandBuffer(own_commands_));
   SLAIM_VK_CHECK(vk.vkResetCommandPool(context_.device(), pool_.get(), 0));
-  for (const auto& pool : descriptor_pools_) SLAIM_VK_CHECK(vk.vkResetDescriptorPool(context_.device(), pool.get(), 0));
-  current_pool_ = 0;
+  forget_previous_recording();
+  commands_ = own_commands_;
+  application_commands_ = false;
   VkCommandBufferBeginInfo begin_info{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
   begin_info.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
   SLAIM_VK_CHECK(vk.vkBeginCommandBuffer(commands_, &begin_info));
   if (queries_) vk.vkCmdResetQueryPool(commands_, queries_.get(), 0, max_timestamps_);
-  timestamp_labels_.clear();
-  timings_.clear();
-  recording_ = true;
+  state_ = State::recording;
   needs_barrier_ = false;
+}
+
+void Recorder::begin(VkCommandBuffer commands) {
+  if (!commands) throw std::invalid_argument("Recorder::begin(commands) needs the application's command buffer");
+  if (state_ == State::submitted) wait();
+  if (state_ == State::recording && !application_commands_)
+    SLAIM_VK_CHECK(context_.vk().vkEndCommandBuffer(own_commands_));
+  forget_previous_recording();
+  commands_ = commands;
+  application_commands_ = true;
+  state_ = State::recording;
+  // The application's commands before may have written what slaim reads (from compute and
+  // transfer; writes of other stages need the application's own barrier).
+  needs_barrier_ = true;
 }
 
 std::pair<uint32_t, uint32_t> Recorder::fold_groups(uint64_t groups) const {
@@ -85,7 +110,7 @@ std::pair<uint32_t, uint32_t> Recorder::fold_groups(uint64_t groups) const {
 }
 
 void Recorder::barrier_before_command() {
-  if (!recording_) throw std::logic_error("Recorder used before begin()");
+  if (state_ != State::recording) throw std::logic_error("Recorder used before begin()");
   if (!needs_barrier_) {
     needs_barrier_ = true;
     return;
@@ -210,29 +235,78 @@ void Recorder::update(BufferRange destination, const void* data, uint32_t bytes)
 }
 
 void Recorder::timestamp(std::string label) {
-  if (!queries_) return;
+  // An application's command buffer gives no point at which the results could be read.
+  if (!queries_ || application_commands_) return;
   if (timestamp_labels_.size() >= max_timestamps_) throw std::length_error("too many timestamps in one recording");
   context_.vk().vkCmdWriteTimestamp(commands_, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, queries_.get(),
                                     static_cast<uint32_t>(timestamp_labels_.size()));
   timestamp_labels_.push_back(std::move(label));
 }
 
-void Recorder::submit_and_wait() {
-  if (!recording_) throw std::logic_error("submit_and_wait() without begin()");
+void Recorder::end() {
+  if (state_ != State::recording) throw std::logic_error("Recorder::end() without begin()");
   const VulkanFunctions& vk = context_.vk();
   VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
   barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
-  barrier.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
+  barrier.dstAccessMask = VK_ACCESS_MEMORY_READ_BIT | VK_ACCESS_MEMORY_WRITE_BIT | VK_ACCESS_HOST_READ_BIT;
   vk.vkCmdPipelineBarrier(commands_, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
-                          VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &barrier, 0, nullptr, 0, nullptr);
+                          VK_PIPELINE_STAGE_ALL_COMMANDS_BIT | VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &barrier, 0, nullptr,
+                          0, nullptr);
+  if (application_commands_) {
+    commands_ = VK_NULL_HANDLE;
+    state_ = State::idle;
+    return;
+  }
   SLAIM_VK_CHECK(vk.vkEndCommandBuffer(commands_));
-  recording_ = false;
+  state_ = State::ended;
+}
+
+void Recorder::submit(const SubmitInfo& info) {
+  if (state_ != State::ended)
+    throw std::logic_error(state_ == State::recording ? "Recorder::submit() before end()"
+                           : application_commands_   ? "Recorder::submit() of a recording into the application's "
+                                                       "command buffer: the application submits it"
+                                                     : "Recorder::submit() without a new recording");
+  const VulkanFunctions& vk = context_.vk();
+  std::vector<VkSemaphore> wait_semaphores;
+  std::vector<VkPipelineStageFlags> wait_stages;
+  for (const SemaphoreWait& wait : info.wait) {
+    if (!wait.semaphore) throw std::invalid_argument("Recorder::submit(): a wait without a semaphore");
+    wait_semaphores.push_back(wait.semaphore);
+    wait_stages.push_back(wait.stages);
+  }
   VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+  submit.waitSemaphoreCount = static_cast<uint32_t>(wait_semaphores.size());
+  submit.pWaitSemaphores = wait_semaphores.data();
+  submit.pWaitDstStageMask = wait_stages.data();
   submit.commandBufferCount = 1;
-  submit.pCommandBuffers = &commands_;
+  submit.pCommandBuffers = &own_commands_;
+  submit.signalSemaphoreCount = static_cast<uint32_t>(info.signal.size());
+  submit.pSignalSemaphores = info.signal.data();
   SLAIM_VK_CHECK(vk.vkResetFences(context_.device(), 1, fence_.address()));
-  SLAIM_VK_CHECK(vk.vkQueueSubmit(context_.queue(), 1, &submit, fence_.get()));
+  {
+    Context::QueueGuard guard = context_.lock_queue();
+    SLAIM_VK_CHECK(vk.vkQueueSubmit(context_.queue(), 1, &submit, info.fence ? info.fence : fence_.get()));
+    // A fence submitted without work signals once everything submitted before it has finished.
+    if (info.fence) SLAIM_VK_CHECK(vk.vkQueueSubmit(context_.queue(), 0, nullptr, fence_.get()));
+  }
+  state_ = State::submitted;
+}
+
+void Recorder::submit_and_wait() {
+  if (state_ != State::recording) throw std::logic_error("submit_and_wait() without begin()");
+  if (application_commands_)
+    throw std::logic_error("submit_and_wait() on a recording into the application's command buffer: the application submits it");
+  end();
+  submit();
+  wait();
+}
+
+void Recorder::wait() {
+  if (state_ != State::submitted) throw std::logic_error("Recorder::wait() without submit()");
+  const VulkanFunctions& vk = context_.vk();
   SLAIM_VK_CHECK(vk.vkWaitForFences(context_.device(), 1, fence_.address(), VK_TRUE, UINT64_MAX));
+  state_ = State::idle;
   timings_.clear();
   if (queries_ && !timestamp_labels_.empty()) {
     std::vector<uint64_t> ticks(timestamp_labels_.size());

@@ -120,6 +120,16 @@ FrameResult System::process(const Frame& frame) {
   return result;
 }
 
+void System::reset() {
+  // The tracker and the mapper refer to the map.
+  mapper_.reset();
+  tracker_.reset();
+  map_.reset();
+  frames_.clear();
+  intrinsics_ = Intrinsics{};
+  previous_ = before_previous_ = Eigen::Isometry3d::Identity();
+}
+
 std::vector<TrajectoryPose> System::trajectory() const {
   std::vector<TrajectoryPose> poses;
   if (!map_) return poses;

@@ -1,5 +1,6 @@
 # Installs the build into a scratch prefix, then configures, builds and runs a tiny
-# project that finds slaim with find_package and creates a Vulkan context.
+# project that finds slaim with find_package, links slaim::core and slaim::io, creates a Vulkan
+# context and compiles the README's embedding example.
 file(REMOVE_RECURSE ${WORK_DIR})
 execute_process(COMMAND ${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${WORK_DIR}/prefix
   RESULT_VARIABLE rc)
@@ -15,7 +16,8 @@ execute_process(COMMAND ${CMAKE_COMMAND} --build ${WORK_DIR}/build RESULT_VARIAB
 if(rc)
   message(FATAL_ERROR "building the consumer failed")
 endif()
-execute_process(COMMAND ${WORK_DIR}/build/consumer RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+execute_process(COMMAND ${WORK_DIR}/build/consumer WORKING_DIRECTORY ${WORK_DIR}
+  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 message(STATUS "consumer: ${out}${err}")
 if(rc)
   message(FATAL_ERROR "the consumer failed to run")

@@ -57,6 +57,40 @@ TEST_F(GpuTest, TinySyntheticSequenceTracksWithinACentimetre) {
   EXPECT_FALSE(eval::marching_cubes(grid, query.surface_density()).empty());
 }
 
+TEST_F(GpuTest, AfterResetTheSystemStartsANewMapAsAFreshOneWould) {
+  const SlamOptions options = test::read_options(io::Config::load(test::configs_folder() / "ci.yaml"));
+  io::SyntheticSceneOptions scene_options;
+  scene_options.width = 80;
+  scene_options.height = 60;
+  scene_options.frames = 6;
+  const io::SyntheticScene scene(scene_options);
+  System reused(ctx(), options);
+  for (uint32_t i = 0; i < 3; ++i) reused.process(scene.render(i));
+  reused.reset();
+  EXPECT_EQ(reused.frames_processed(), 0u);
+  EXPECT_EQ(reused.map(), nullptr);
+  EXPECT_TRUE(reused.trajectory().empty());
+
+  // The second half of the sequence, once after the reset and once on a system of its own.
+  System fresh(ctx(), options);
+  for (uint32_t i = 3; i < scene_options.frames; ++i) {
+    const FrameResult after_reset = reused.process(scene.render(i));
+    const FrameResult alone = fresh.process(scene.render(i));
+    EXPECT_EQ(after_reset.index, alone.index);
+    EXPECT_EQ(after_reset.keyframe, alone.keyframe);
+  }
+  ASSERT_NE(reused.map(), nullptr);
+  EXPECT_TRUE(reused.map()->box().minimum.isApprox(fresh.map()->box().minimum));
+  EXPECT_TRUE(reused.map()->box().maximum.isApprox(fresh.map()->box().maximum));
+  EXPECT_EQ(reused.map()->keyframes().size(), fresh.map()->keyframes().size());
+  const auto poses = reused.trajectory(), expected = fresh.trajectory();
+  ASSERT_EQ(poses.size(), expected.size());
+  EXPECT_TRUE(poses[0].pose.isApprox(scene.pose(3), 1e-9)) << "the new map's world is its first frame's";
+  // Float atomics may add in another order from run to run: the two runs agree to a tenth of a millimetre.
+  for (size_t i = 0; i < poses.size(); ++i)
+    EXPECT_LT((poses[i].pose.translation() - expected[i].pose.translation()).norm(), 1e-4) << "frame " << i;
+}
+
 TEST_F(GpuTest, FirstThirtyTumFramesTrackWithinTheBound) {
   const std::filesystem::path folder = slaim::test::shared_dataset_or_skip("tum_fr1_xyz_150", "rgb.txt");
   if (folder.empty()) return;

@@ -14,13 +14,9 @@ bool validation_wanted() {
   return !(off && std::string(off) == "1");
 }
 
-// Before any Vulkan call: the driver the build chose for tests, unless the caller chose one.
+// Before any Vulkan call of the tests that use the shared contexts.
 const bool kDriverSelected = [] {
-  const std::string icd = SLAIM_TEST_ICD;
-  if (!icd.empty() && !std::getenv("VK_DRIVER_FILES") && !std::getenv("VK_ICD_FILENAMES")) {
-    setenv("VK_DRIVER_FILES", icd.c_str(), 0);
-    setenv("VK_ICD_FILENAMES", icd.c_str(), 0);
-  }
+  select_test_driver();
   return true;
 }();
 
@@ -30,6 +26,14 @@ std::unique_ptr<gpu::Context>& cas_slot() {
 }
 
 }  // namespace
+
+void select_test_driver() {
+  const std::string icd = SLAIM_TEST_ICD;
+  if (!icd.empty() && !std::getenv("VK_DRIVER_FILES") && !std::getenv("VK_ICD_FILENAMES")) {
+    setenv("VK_DRIVER_FILES", icd.c_str(), 0);
+    setenv("VK_ICD_FILENAMES", icd.c_str(), 0);
+  }
+}
 
 gpu::Context& context() {
   static gpu::Context shared([] {

@@ -8,6 +8,10 @@
 
 namespace slaim::test {
 
+// Before the first Vulkan call of a test that makes its own instance, as an application would:
+// the driver the build chose for tests (lavapipe), unless the environment chose one.
+void select_test_driver();
+
 // The context every GPU test shares: lavapipe (set by CTest), validation on. Creating a
 // device per test would cost more than most tests.
 gpu::Context& context();

@@ -65,7 +65,8 @@ struct ContextOptions {
   std::function<void(const ValidationMessage&)> on_validation_message;
 };
 
-// An application's Vulkan objects, used without taking ownership.
+// An application's Vulkan objects, used without taking ownership. The application keeps them
+// alive until the Context and everything made from it are destroyed, and destroys them itself.
 struct AdoptedDevice {
   PFN_vkGetInstanceProcAddr get_instance_proc_addr = nullptr;  // null: the system loader
   VkInstance instance = VK_NULL_HANDLE;
@@ -75,6 +76,11 @@ struct AdoptedDevice {
   uint32_t queue_family = 0;
   // Whether the application enabled shaderBufferFloat32AtomicAdd on its device.
   bool float_atomic_add_enabled = false;
+  // For a queue the application also submits to from other threads (Vulkan requires a queue's
+  // submissions to be externally synchronized): called with true before every vkQueueSubmit
+  // slaim makes on `queue` and with false after it, from the thread that submits. Empty: slaim
+  // takes no lock.
+  std::function<void(bool lock)> queue_lock;
 };
 
 struct PhysicalDeviceSummary {
@@ -84,6 +90,9 @@ struct PhysicalDeviceSummary {
 };
 
 // The device and everything built on it. Not movable: buffers and kernels refer to it.
+// Destroying a context that owns its device waits for the device to go idle; one that adopted
+// an application's device waits for nothing: slaim's own submissions are waited for by the
+// recorder that made them, and the application's work is the application's.
 class Context {
  public:
   explicit Context(const ContextOptions& options = {});
@@ -123,6 +132,20 @@ class Context {
   // Records into a one-time command buffer, submits and waits.
   void run_now(const std::function<void(VkCommandBuffer)>& record);
 
+  // Holds the application's queue lock (AdoptedDevice::queue_lock) while alive; every
+  // submission slaim makes to queue() happens under one.
+  class QueueGuard {
+   public:
+    explicit QueueGuard(const std::function<void(bool)>& lock);
+    ~QueueGuard();
+    QueueGuard(const QueueGuard&) = delete;
+    QueueGuard& operator=(const QueueGuard&) = delete;
+
+   private:
+    const std::function<void(bool)>& lock_;
+  };
+  [[nodiscard]] QueueGuard lock_queue() const { return QueueGuard(queue_lock_); }
+
   uint32_t find_memory_type(uint32_t type_bits, VkMemoryPropertyFlags required,
                             VkMemoryPropertyFlags preferred) const;
   VkMemoryPropertyFlags memory_type_flags(uint32_t type) const;
@@ -156,6 +179,7 @@ class Context {
   OwnedRoot<VkDevice> device_;
   VkQueue queue_ = VK_NULL_HANDLE;
   uint32_t queue_family_ = 0;
+  std::function<void(bool)> queue_lock_;
   Capabilities caps_;
   VkPhysicalDeviceMemoryProperties memory_properties_{};
   Owned<VkCommandPool> one_time_pool_;

@@ -14,9 +14,34 @@ namespace slaim::gpu {
 
 class Context;
 
-// Records dispatches, copies and timestamps into one command buffer, submitted at once.
-// Every command is separated from the next by a memory barrier, so recorded work runs in
-// order; modules record into a caller's recorder and never submit on their own.
+// A semaphore a submission waits for, and the stages that wait for it.
+struct SemaphoreWait {
+  VkSemaphore semaphore = VK_NULL_HANDLE;
+  VkPipelineStageFlags stages = VK_PIPELINE_STAGE_ALL_COMMANDS_BIT;
+};
+
+// How a recording in the recorder's own command buffer joins an application's work on the
+// queue. The recorder's own fence is signalled either way, so wait() works with or without
+// `fence`.
+struct SubmitInfo {
+  std::vector<SemaphoreWait> wait;
+  std::vector<VkSemaphore> signal;
+  VkFence fence = VK_NULL_HANDLE;  // signalled too when the work has finished; must be unsignalled
+};
+
+// Records dispatches, copies and timestamps into one command buffer. Every command is
+// separated from the next by a memory barrier, so recorded work runs in order; modules record
+// into a caller's recorder and never submit on their own.
+//
+// Two ways to use it:
+// - slaim's own command buffer: begin(), record, then submit_and_wait(), or end(),
+//   submit(info) and wait() to wait for and signal an application's semaphores.
+// - the application's command buffer: begin(commands) on a buffer the application has begun,
+//   record, end() (a barrier that makes the work visible to whatever follows, the host
+//   included); the application ends, submits and waits for it. The descriptor sets the
+//   recording uses live in this recorder: the next begin() and the recorder's destruction
+//   (and the buffers' and the context's) may come only after that work has finished, say after
+//   the application's fence has signalled. Timestamps are not taken in such a recording.
 class Recorder {
  public:
   explicit Recorder(Context& context, uint32_t max_timestamps = 64);
@@ -26,9 +51,14 @@ class Recorder {
 
   Context& context() const { return context_; }
 
-  // Starts a new recording; the previous one must have been submitted (or is discarded).
+  // Starts a new recording into the recorder's own command buffer, after waiting for its
+  // previous submission; a recording that was not submitted is discarded.
   void begin();
-  bool recording() const { return recording_; }
+  // Starts a new recording into `commands`, the application's command buffer, which is in the
+  // recording state (the application began it) on a queue of the context's queue family.
+  void begin(VkCommandBuffer commands);
+  bool recording() const { return state_ == State::recording; }
+  bool records_into_application_buffer() const { return application_commands_; }
 
   // `bindings` are bound in binding order, one range per binding the shader declares; the
   // push struct is the one the kernel was created for.
@@ -60,7 +90,14 @@ class Recorder {
   void update(BufferRange destination, const void* data, uint32_t bytes);
   void timestamp(std::string label);
 
-  // Ends the recording, submits it, waits for the fence and reads the timestamps.
+  // Ends the recording with a barrier that makes its writes visible to later commands and to
+  // the host; in slaim's own command buffer it also ends the buffer.
+  void end();
+  // Submits the ended recording of slaim's own command buffer to the context's queue.
+  void submit(const SubmitInfo& info = {});
+  // Waits for the submitted recording and reads its timestamps.
+  void wait();
+  // end(), submit() and wait().
   void submit_and_wait();
 
   // (label, milliseconds since the first timestamp) from the last submission.
@@ -79,15 +116,21 @@ class Recorder {
             uint32_t push_bytes);
   VkDescriptorSet allocate_set(VkDescriptorSetLayout layout);
 
+  void forget_previous_recording();
+
+  enum class State { idle, recording, ended, submitted };
+
   Context& context_;
   Owned<VkCommandPool> pool_;
-  VkCommandBuffer commands_ = VK_NULL_HANDLE;  // freed with its pool
+  VkCommandBuffer own_commands_ = VK_NULL_HANDLE;  // freed with its pool
+  VkCommandBuffer commands_ = VK_NULL_HANDLE;      // the one being recorded: own_commands_ or the application's
+  bool application_commands_ = false;
   Owned<VkFence> fence_;
   Owned<VkQueryPool> queries_;
   uint32_t max_timestamps_ = 0;
   std::vector<Owned<VkDescriptorPool>> descriptor_pools_;
   size_t current_pool_ = 0;
-  bool recording_ = false;
+  State state_ = State::idle;
   bool needs_barrier_ = false;
   std::vector<std::string> timestamp_labels_;
   std::vector<std::pair<std::string, double>> timings_;

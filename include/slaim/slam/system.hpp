@@ -37,6 +37,10 @@ class System {
   // comes from the options or from its depth.
   FrameResult process(const Frame& frame);
 
+  // Drops the map and the trajectory: the next frame starts a new map as the first frame did
+  // (its world, its scene box). The context and the pipelines it compiled are kept.
+  void reset();
+
   size_t frames_processed() const { return frames_.size(); }
   // Every processed frame's pose, non-keyframes re-expressed relative to their reference
   // keyframe after BA (pose = keyframe pose * relative pose at the time it was mapped).

@@ -1,0 +1,21 @@
+# The code block that follows the line `<!-- EXAMPLE_NAME -->` in README must be the file
+# EXAMPLE, which the tests compile and run, byte for byte.
+file(READ ${README} readme)
+file(READ ${EXAMPLE} example)
+set(marker "<!-- ${EXAMPLE_NAME} -->\n```cpp\n")
+string(FIND "${readme}" "${marker}" start)
+if(start EQUAL -1)
+  message(FATAL_ERROR "${README} has no ```cpp block after the line <!-- ${EXAMPLE_NAME} -->")
+endif()
+string(LENGTH "${marker}" marker_length)
+math(EXPR start "${start} + ${marker_length}")
+string(SUBSTRING "${readme}" ${start} -1 rest)
+string(FIND "${rest}" "```" end)
+if(end EQUAL -1)
+  message(FATAL_ERROR "the README's block after <!-- ${EXAMPLE_NAME} --> is not closed")
+endif()
+string(SUBSTRING "${rest}" 0 ${end} snippet)
+if(NOT snippet STREQUAL example)
+  message(FATAL_ERROR "the README's embedding example differs from ${EXAMPLE}, which the tests compile: "
+                      "make them the same")
+endif()
