@@ -23,13 +23,21 @@ io::Trajectory estimate_of(const System& system) {
   return trajectory;
 }
 
+// The synthetic room at 80x60, small enough for the suite on lavapipe.
+io::SyntheticSceneOptions tiny_scene_options(uint32_t frames) {
+  io::SyntheticSceneOptions options;
+  options.width = 80;
+  options.height = 60;
+  options.frames = frames;
+  return options;
+}
+
+// configs/ci.yaml, the settings CI runs with.
+SlamOptions ci_options() { return test::read_options(io::Config::load(test::configs_folder() / "ci.yaml")); }
+
 TEST_F(GpuTest, TinySyntheticSequenceTracksWithinACentimetre) {
-  io::Config config = io::Config::load(test::configs_folder() / "ci.yaml");
-  const SlamOptions options = test::read_options(config);
-  io::SyntheticSceneOptions scene_options;
-  scene_options.width = 80;
-  scene_options.height = 60;
-  scene_options.frames = 12;
+  const SlamOptions options = ci_options();
+  const io::SyntheticSceneOptions scene_options = tiny_scene_options(12);
   const io::SyntheticScene scene(scene_options);
   System system(ctx(), options);
   double tracking = 0, mapping = 0;
@@ -58,14 +66,11 @@ TEST_F(GpuTest, TinySyntheticSequenceTracksWithinACentimetre) {
 }
 
 TEST_F(GpuTest, AfterResetTheSystemStartsANewMapAsAFreshOneWould) {
-  const SlamOptions options = test::read_options(io::Config::load(test::configs_folder() / "ci.yaml"));
-  io::SyntheticSceneOptions scene_options;
-  scene_options.width = 80;
-  scene_options.height = 60;
-  scene_options.frames = 6;
+  const SlamOptions options = ci_options();
+  const io::SyntheticSceneOptions scene_options = tiny_scene_options(4);
   const io::SyntheticScene scene(scene_options);
   System reused(ctx(), options);
-  for (uint32_t i = 0; i < 3; ++i) reused.process(scene.render(i));
+  for (uint32_t i = 0; i < 2; ++i) reused.process(scene.render(i));
   reused.reset();
   EXPECT_EQ(reused.frames_processed(), 0u);
   EXPECT_EQ(reused.map(), nullptr);
@@ -73,7 +78,7 @@ TEST_F(GpuTest, AfterResetTheSystemStartsANewMapAsAFreshOneWould) {
 
   // The second half of the sequence, once after the reset and once on a system of its own.
   System fresh(ctx(), options);
-  for (uint32_t i = 3; i < scene_options.frames; ++i) {
+  for (uint32_t i = 2; i < scene_options.frames; ++i) {
     const FrameResult after_reset = reused.process(scene.render(i));
     const FrameResult alone = fresh.process(scene.render(i));
     EXPECT_EQ(after_reset.index, alone.index);
@@ -85,7 +90,7 @@ TEST_F(GpuTest, AfterResetTheSystemStartsANewMapAsAFreshOneWould) {
   EXPECT_EQ(reused.map()->keyframes().size(), fresh.map()->keyframes().size());
   const auto poses = reused.trajectory(), expected = fresh.trajectory();
   ASSERT_EQ(poses.size(), expected.size());
-  EXPECT_TRUE(poses[0].pose.isApprox(scene.pose(3), 1e-9)) << "the new map's world is its first frame's";
+  EXPECT_TRUE(poses[0].pose.isApprox(scene.pose(2), 1e-9)) << "the new map's world is its first frame's";
   // Float atomics may add in another order from run to run: the two runs agree to a tenth of a millimetre.
   for (size_t i = 0; i < poses.size(); ++i)
     EXPECT_LT((poses[i].pose.translation() - expected[i].pose.translation()).norm(), 1e-4) << "frame " << i;

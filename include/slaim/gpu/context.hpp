@@ -78,8 +78,9 @@ struct AdoptedDevice {
   bool float_atomic_add_enabled = false;
   // For a queue the application also submits to from other threads (Vulkan requires a queue's
   // submissions to be externally synchronized): called with true before every vkQueueSubmit
-  // slaim makes on `queue` and with false after it, from the thread that submits. Empty: slaim
-  // takes no lock.
+  // slaim makes on `queue` and with false after it, from the thread that submits, inside
+  // slaim's calls (so the application must not hold the lock when it calls slaim). Empty:
+  // slaim takes no lock.
   std::function<void(bool lock)> queue_lock;
 };
 
