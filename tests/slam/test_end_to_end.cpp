@@ -66,7 +66,9 @@ TEST_F(GpuTest, TinySyntheticSequenceTracksWithinACentimetre) {
 }
 
 TEST_F(GpuTest, AfterResetTheSystemStartsANewMapAsAFreshOneWould) {
-  const SlamOptions options = ci_options();
+  SlamOptions options = ci_options();
+  // Three maps start here; what a reset must get right does not depend on how well they fit.
+  options.mapping.first_frame_iterations = 10;
   const io::SyntheticSceneOptions scene_options = tiny_scene_options(4);
   const io::SyntheticScene scene(scene_options);
   System reused(ctx(), options);
