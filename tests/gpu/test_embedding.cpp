@@ -409,6 +409,10 @@ TEST(Embedding, OwnSubmissionsWaitForAndSignalTheApplicationsSemaphoresAndFence)
     adopted.queue_lock = queue_lock.callback();
     Context context(adopted);
     Buffer a(context, 64, "a"), b(context, 64, "b");
+    const int locks_before = queue_lock.locks;
+    context.run_now([&](VkCommandBuffer commands) { vkCmdFillBuffer(commands, b.handle(), 0, 64, 5u); });
+    EXPECT_EQ(queue_lock.locks - locks_before, 1) << "run_now() submits under the lock";
+    EXPECT_EQ(b.download<uint32_t>()[0], 5u);
     Recorder first(context), second(context);
     first.begin();
     first.fill(a, 0x01020304u);
