@@ -23,13 +23,21 @@ io::Trajectory estimate_of(const System& system) {
   return trajectory;
 }
 
+// The synthetic room at 80x60, small enough for the suite on lavapipe.
+io::SyntheticSceneOptions tiny_scene_options(uint32_t frames) {
+  io::SyntheticSceneOptions options;
+  options.width = 80;
+  options.height = 60;
+  options.frames = frames;
+  return options;
+}
+
+// configs/ci.yaml, the settings CI runs with.
+SlamOptions ci_options() { return test::read_options(io::Config::load(test::configs_folder() / "ci.yaml")); }
+
 TEST_F(GpuTest, TinySyntheticSequenceTracksWithinACentimetre) {
-  io::Config config = io::Config::load(test::configs_folder() / "ci.yaml");
-  const SlamOptions options = test::read_options(config);
-  io::SyntheticSceneOptions scene_options;
-  scene_options.width = 80;
-  scene_options.height = 60;
-  scene_options.frames = 12;
+  const SlamOptions options = ci_options();
+  const io::SyntheticSceneOptions scene_options = tiny_scene_options(12);
   const io::SyntheticScene scene(scene_options);
   System system(ctx(), options);
   double tracking = 0, mapping = 0;
@@ -55,6 +63,39 @@ TEST_F(GpuTest, TinySyntheticSequenceTracksWithinACentimetre) {
       Eigen::AlignedBox3f(box.minimum.cast<float>(), box.maximum.cast<float>()), 0.1f,
       [&](const std::vector<Eigen::Vector3f>& points, std::vector<float>& values) { query.density(points, values); });
   EXPECT_FALSE(eval::marching_cubes(grid, query.surface_density()).empty());
+}
+
+TEST_F(GpuTest, AfterResetTheSystemStartsANewMapAsAFreshOneWould) {
+  SlamOptions options = ci_options();
+  // Three maps start here; what a reset must get right does not depend on how well they fit.
+  options.mapping.first_frame_iterations = 10;
+  const io::SyntheticSceneOptions scene_options = tiny_scene_options(4);
+  const io::SyntheticScene scene(scene_options);
+  System reused(ctx(), options);
+  for (uint32_t i = 0; i < 2; ++i) reused.process(scene.render(i));
+  reused.reset();
+  EXPECT_EQ(reused.frames_processed(), 0u);
+  EXPECT_EQ(reused.map(), nullptr);
+  EXPECT_TRUE(reused.trajectory().empty());
+
+  // The second half of the sequence, once after the reset and once on a system of its own.
+  System fresh(ctx(), options);
+  for (uint32_t i = 2; i < scene_options.frames; ++i) {
+    const FrameResult after_reset = reused.process(scene.render(i));
+    const FrameResult alone = fresh.process(scene.render(i));
+    EXPECT_EQ(after_reset.index, alone.index);
+    EXPECT_EQ(after_reset.keyframe, alone.keyframe);
+  }
+  ASSERT_NE(reused.map(), nullptr);
+  EXPECT_TRUE(reused.map()->box().minimum.isApprox(fresh.map()->box().minimum));
+  EXPECT_TRUE(reused.map()->box().maximum.isApprox(fresh.map()->box().maximum));
+  EXPECT_EQ(reused.map()->keyframes().size(), fresh.map()->keyframes().size());
+  const auto poses = reused.trajectory(), expected = fresh.trajectory();
+  ASSERT_EQ(poses.size(), expected.size());
+  EXPECT_TRUE(poses[0].pose.isApprox(scene.pose(2), 1e-9)) << "the new map's world is its first frame's";
+  // Float atomics may add in another order from run to run: the two runs agree to a tenth of a millimetre.
+  for (size_t i = 0; i < poses.size(); ++i)
+    EXPECT_LT((poses[i].pose.translation() - expected[i].pose.translation()).norm(), 1e-4) << "frame " << i;
 }
 
 TEST_F(GpuTest, FirstThirtyTumFramesTrackWithinTheBound) {
