@@ -18,6 +18,9 @@ target_include_directories(slaim_test_support SYSTEM PUBLIC ${OpenCV_INCLUDE_DIR
 target_include_directories(slaim_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(slaim_test_support PRIVATE SLAIM_TEST_ICD="${SLAIM_TEST_ICD}"
   SLAIM_TEST_SHARED_DATA="${SLAIM_TEST_SHARED_DATA}")
+# The source tree's configs/ for the tests that read them: __FILE__ is relative under ccache's
+# base_dir, so it cannot be relied on.
+target_compile_definitions(slaim_test_support PUBLIC SLAIM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 # tests/<area>/test_<name>.cpp becomes one executable labelled <area>; one whose name ends in
 # _slow is labelled slow instead, so CI can include or exclude it on purpose. (One label each:

@@ -8,7 +8,7 @@
 namespace slaim::slam::test {
 
 inline std::filesystem::path configs_folder() {
-  return std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() / "configs";
+  return std::filesystem::path(SLAIM_SOURCE_DIR) / "configs";
 }
 
 // Reads every section a run reads, so unknown keys are caught as `slaim run` would.
