@@ -8,11 +8,11 @@ scene:
   max_box_side: 30.0         # metres; a larger box from the first frame's depth is an error
   cell_size: 0.02            # metres per finest hash-grid cell
 field:
-  levels: 16
+  levels: 16                 # levels x features_per_level: a multiple of 4
   features_per_level: 2
   log2_table_size: 16
   base_resolution: 16
-  geometry_hidden: 32
+  geometry_hidden: 32        # widths are multiples of 4: the kernels move four floats at a time
   color_hidden: 32
   seed: 1
 render:
