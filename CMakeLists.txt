@@ -11,6 +11,17 @@ endif()
 
 option(SLAIM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SLAIM_BUILD_APPS "Build the slaim command line" ON)
+# libFuzzer targets for the file parsers (tests/fuzz/, run by tools/fuzz.sh); clang only. The
+# libraries are built with coverage instrumentation and AddressSanitizer/UBSan for them.
+option(SLAIM_FUZZ "Build the parser fuzz targets with libFuzzer (clang)" OFF)
+if(SLAIM_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "SLAIM_FUZZ needs clang (libFuzzer), not ${CMAKE_CXX_COMPILER_ID}: configure with "
+                        "-DCMAKE_CXX_COMPILER=clang++, as tools/fuzz.sh does")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 include(GNUInstallDirs)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/tools/cmake)
@@ -67,6 +78,8 @@ endif()
 if(SLAIM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+elseif(SLAIM_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 # ---- install + package config so that find_package(slaim) works ----

@@ -43,6 +43,10 @@ tracking:
   rotation_learning_rate: 0.001
   translation_learning_rate: 0.001
   constant_velocity: true
+  # A frame after the first is lost when its depth is valid on fewer than this share of its
+  # pixels (it is then neither tracked nor mapped), or when tracking does not lower its loss.
+  min_depth_fraction: 0.01
+  max_lost_frames: 10          # that many lost frames in a row stop the run (0: never stop)
 mapping:
   keyframe_interval: 5
   interval: 1

@@ -67,3 +67,6 @@ endif()
 # Headers and sources include only their own layer and the layers below it.
 add_test(NAME layering.includes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.sh ${CMAKE_SOURCE_DIR})
 set_tests_properties(layering.includes PROPERTIES LABELS "layering" TIMEOUT 60)
+
+# The parser fuzz targets' corpora replayed (tests/fuzz/; tools/fuzz.sh runs the fuzzers).
+add_subdirectory(fuzz)

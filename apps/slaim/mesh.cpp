@@ -25,7 +25,8 @@ void mesh(const GlobalOptions& global, const MeshArguments& args) {
     io::ConfigReader reader(checkpoint.config);
     reader.read("output.mesh_voxel_size", voxel_size, io::Range::positive());
   }
-  const Mesh mesh = extract_mesh(*checkpoint.map, checkpoint.intrinsics, voxel_size);
+  ProgressLine progress;
+  const Mesh mesh = extract_mesh(*checkpoint.map, checkpoint.intrinsics, voxel_size, progress);
   if (mesh.empty())
     throw std::runtime_error("the field of checkpoint '" + args.checkpoint + "' holds no surface inside its keyframes' views");
   io::write_ply(args.out, mesh);

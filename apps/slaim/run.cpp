@@ -16,6 +16,7 @@
 
 #include "commands.hpp"
 #include "map_outputs.hpp"
+#include "progress.hpp"
 #include "slaim/eval/ate.hpp"
 #include "slaim/eval/trajectory_plot.hpp"
 #include "slaim/io/checkpoint.hpp"
@@ -162,6 +163,7 @@ double write_views(slam::System& system, const io::Dataset& dataset, const Outpu
   if (count == 0) return 0;
   fs::create_directories(folder);
   slam::ViewRenderer renderer(map);
+  ProgressLine progress;
   for (size_t i = 0; i < count; ++i) {
     const size_t chosen = count == 1 ? keyframes.size() / 2 : (i * (keyframes.size() - 1) + (count - 1) / 2) / (count - 1);
     const slam::Keyframe& keyframe = keyframes[chosen];
@@ -210,10 +212,9 @@ double write_views(slam::System& system, const io::Dataset& dataset, const Outpu
     cv::hconcat(colour_map(scaled_depth), colour_map(rendered_depth), bottom);
     cv::vconcat(top, bottom, grid);
     io::write_png_atomically(folder / ("view_" + std::to_string(keyframe.frame_index) + ".png"), grid);
-    std::fprintf(stderr, "\rviews %zu/%zu", i + 1, count);
-    std::fflush(stderr);
+    progress.show("views " + std::to_string(i + 1) + "/" + std::to_string(count));
   }
-  std::fprintf(stderr, "\n");
+  progress.finish();
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
@@ -265,6 +266,10 @@ std::string metrics_json(const Totals& totals, const std::optional<eval::AteResu
   if (system.map())
     for (field::ParameterGroup g : field::kFieldGroups) parameters += system.map()->store().count(g);
   j << "  \"parameter_count\": " << parameters << ",\n";
+  // Lost frames (slam::TrackingState::lost): too little depth, or a loss tracking did not lower.
+  j << "  \"tracking_lost\": {\"count\": " << system.lost_frames().size() << ", \"frames\": [";
+  for (size_t i = 0; i < system.lost_frames().size(); ++i) j << (i ? ", " : "") << system.lost_frames()[i];
+  j << "]},\n";
   j << "  \"keyframe_host_bytes\": " << (system.map() ? system.map()->keyframe_bytes() : 0) << ",\n";
   j << "  \"mesh_faces\": " << mesh_faces << "\n}\n";
   return j.str();
@@ -315,6 +320,7 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   std::vector<slam::TrajectoryPose> poses;
   std::string error;
   bool map_broken = false;
+  ProgressLine progress;
   for (size_t i = 0; i < n && !interrupt.interrupted(); ++i) {
     slam::FrameResult result;
     try {
@@ -350,12 +356,17 @@ void run(const GlobalOptions& global, const RunArguments& args) {
       ate = running_ate(to_trajectory(poses), truth);
     }
     const double fps = totals.frames / std::max(1e-9, totals.wall);
-    std::fprintf(stderr, "\rframe %zu/%zu  %.2f fps  ETA %s", i + 1, n, fps, format_duration((n - i - 1) / fps).c_str());
-    if (ate) std::fprintf(stderr, "  ATE %.2f cm", ate->translation.rmse * 100);
-    std::fprintf(stderr, "   ");
-    std::fflush(stderr);
+    char line[256];
+    int length = std::snprintf(line, sizeof(line), "frame %zu/%zu  %.2f fps  ETA %s", i + 1, n, fps,
+                               format_duration((n - i - 1) / fps).c_str());
+    if (ate) length += std::snprintf(line + length, sizeof(line) - length, "  ATE %.2f cm", ate->translation.rmse * 100);
+    if (!system.lost_frames().empty())
+      length += std::snprintf(line + length, sizeof(line) - length, "  lost %zu", system.lost_frames().size());
+    if (result.state == slam::TrackingState::lost)
+      std::snprintf(line + length, sizeof(line) - length, "  tracking lost (%s)", slam::to_string(result.lost_reason));
+    progress.show(line);
   }
-  std::fprintf(stderr, "\n");
+  progress.finish();
   if (!error.empty()) {
     std::fprintf(stderr,
                  "stopped by an error (named once the outputs are written): writing what was computed for %zu "
@@ -394,8 +405,8 @@ void run(const GlobalOptions& global, const RunArguments& args) {
       eval::plot_trajectory_top_down(to_trajectory(poses), truth, out / "trajectory.png", plot);
     });
     attempt("mesh.ply", [&] {
-      std::fprintf(stderr, "extracting the mesh (voxel %.3g m)\n", output.mesh_voxel_size);
-      const Mesh mesh = extract_mesh(*system.map(), system.intrinsics(), output.mesh_voxel_size);
+      ProgressLine progress;
+      const Mesh mesh = extract_mesh(*system.map(), system.intrinsics(), output.mesh_voxel_size, progress);
       faces = mesh.faces.size();
       if (!mesh.empty()) io::write_ply(out / "mesh.ply", mesh);
     });

@@ -158,8 +158,7 @@ DensityGrid sample_density_grid(const Eigen::AlignedBox3f& bounds, const Eigen::
   return grid;
 }
 
-DensityGrid sample_density_grid(const Eigen::AlignedBox3f& bounds, float voxel_size, const DensityFunction& density,
-                                size_t batch_size) {
+Eigen::Vector3i density_grid_resolution(const Eigen::AlignedBox3f& bounds, float voxel_size) {
   if (!(voxel_size > 0)) throw std::invalid_argument("density grid voxel size must be positive");
   Eigen::Vector3i resolution;
   double total = 1;
@@ -178,7 +177,12 @@ DensityGrid sample_density_grid(const Eigen::AlignedBox3f& bounds, float voxel_s
                   double(kMaxDensityGridSamples));
     throw std::invalid_argument(message);
   }
-  return sample_density_grid(bounds, resolution, density, batch_size);
+  return resolution;
+}
+
+DensityGrid sample_density_grid(const Eigen::AlignedBox3f& bounds, float voxel_size, const DensityFunction& density,
+                                size_t batch_size) {
+  return sample_density_grid(bounds, density_grid_resolution(bounds, voxel_size), density, batch_size);
 }
 
 Mesh marching_cubes(const DensityGrid& grid, float iso) {

@@ -9,6 +9,7 @@
 
 #include "slaim/gpu/context.hpp"
 #include "slaim/gpu/error.hpp"
+#include "slaim/gpu/limits.hpp"
 #include "slaim/shaders/field.h"
 
 namespace slaim::field {
@@ -265,8 +266,9 @@ NeuralField::Workspace NeuralField::make_workspace(uint32_t max_samples) const {
   w.max_samples_ = max_samples;
   const VkDeviceSize n = max_samples;
   const uint32_t widest = std::max({grid_.output_width(), config_.geometry_hidden, config_.colour_hidden});
-  if (uint64_t(n) * widest > context_.caps().max_texel_buffer_elements)
-    throw gpu::UnsupportedError("field workspace of " + std::to_string(n) + " samples exceeds the device's texel-buffer elements");
+  gpu::check_device_demands(context_.caps(), {{"the field's workspace for " + std::to_string(n) + " samples x " +
+                                                    std::to_string(widest) + " values",
+                                                uint64_t(n) * widest * 4, uint64_t(n) * widest, 8}});
   auto make = [&](VkDeviceSize floats, const char* name) { return gpu::Buffer(context_, floats * 4, name); };
   w.features = make(n * grid_.output_width(), "field features");
   w.hidden1 = make(n * config_.geometry_hidden, "field hidden1");

@@ -48,7 +48,7 @@ Buffer::Buffer(Context& context, VkDeviceSize bytes, std::string name, MemoryUsa
   if (result != VK_SUCCESS)
     throw VulkanError(result, "allocating " + std::to_string(requirements.size >> 20) + " MiB for buffer '" + name_ +
                                   "' (" + std::to_string(context.allocated_bytes() >> 20) + " MiB already in use)",
-                      std::source_location::current());
+                      SourceLocation::current());
   memory_ = {device, memory, vk.vkFreeMemory};
   SLAIM_VK_CHECK(vk.vkBindBufferMemory(device, buffer, memory, 0));
   VkMemoryPropertyFlags flags = context.memory_type_flags(type);

@@ -34,7 +34,7 @@ const char* to_string(VkResult result) {
 }
 
 namespace {
-std::string describe(VkResult result, const std::string& what_failed, std::source_location where) {
+std::string describe(VkResult result, const std::string& what_failed, SourceLocation where) {
   std::string text = what_failed + " failed with " + to_string(result) + " (" +
                      std::filesystem::path(where.file_name()).filename().string() + ":" +
                      std::to_string(where.line()) + ")";
@@ -45,7 +45,7 @@ std::string describe(VkResult result, const std::string& what_failed, std::sourc
 }
 }  // namespace
 
-VulkanError::VulkanError(VkResult result, const std::string& what_failed, std::source_location where)
+VulkanError::VulkanError(VkResult result, const std::string& what_failed, SourceLocation where)
     : std::runtime_error(describe(result, what_failed, where)), result_(result) {}
 
 }  // namespace slaim::gpu

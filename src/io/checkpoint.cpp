@@ -13,6 +13,7 @@
 #include "slaim/io/file.hpp"
 #include "slaim/io/slam_options.hpp"
 #include "slaim/slam/system.hpp"
+#include "checkpoint_files.hpp"
 #include "yaml_file.hpp"
 
 namespace slaim::io {
@@ -88,16 +89,21 @@ std::string keyframes_text(const std::vector<slam::Keyframe>& keyframes) {
   return text.str();
 }
 
+slam::SlamOptions options_of(const Config& config) {
+  ConfigReader reader(config);
+  slam::SlamOptions options;
+  read_slam_options(reader, options);
+  options.validate();
+  return options;
+}
+
+}  // namespace
+
 // --- reading ---
 
-struct MapFile {
-  render::SceneBox box;
-  Intrinsics intrinsics;
-  uint32_t grid_resolution = 0;
-  size_t keyframes = 0;
-};
+namespace detail {
 
-MapFile read_map_file(const fs::path& path) {
+CheckpointMapFile read_checkpoint_map(const fs::path& path) {
   const std::string name = path.string();
   if (!fs::exists(path)) throw std::runtime_error(name + ": missing (expected the checkpoint's map.yaml)");
   const YAML::Node root = load_yaml_file(path, "the checkpoint's map.yaml");
@@ -135,7 +141,7 @@ MapFile read_map_file(const fs::path& path) {
   if (version != static_cast<uint32_t>(kCheckpointFormatVersion))
     throw std::runtime_error(name + ": checkpoint format version " + std::to_string(version) + "; this build reads version " +
                              std::to_string(kCheckpointFormatVersion));
-  MapFile file;
+  CheckpointMapFile file;
   file.box.minimum = vector3("box_min");
   file.box.maximum = vector3("box_max");
   if (!(file.box.maximum.array() > file.box.minimum.array()).all())
@@ -155,18 +161,8 @@ MapFile read_map_file(const fs::path& path) {
   return file;
 }
 
-slam::SlamOptions options_of(const Config& config) {
-  ConfigReader reader(config);
-  slam::SlamOptions options;
-  read_slam_options(reader, options);
-  options.validate();
-  return options;
-}
-
-void restore_occupancy(slam::Map& map, const fs::path& path) {
-  render::OccupancyGrid& grid = map.occupancy();
-  const std::string name = path.string();
-  const std::string bytes = read_file(path, "the checkpoint's occupancy grid");
+OccupancyFile parse_occupancy_file(const std::string& bytes, const std::string& name, uint32_t expected_resolution,
+                                   size_t expected_words, size_t expected_cells) {
   const size_t header = sizeof(kOccupancyMagic) + 2 * sizeof(uint32_t) + sizeof(uint64_t);
   if (bytes.size() < header + sizeof(uint64_t) || std::memcmp(bytes.data(), kOccupancyMagic, sizeof(kOccupancyMagic)) != 0)
     throw std::runtime_error(name + ": not a slaim occupancy file (bad magic)");
@@ -178,12 +174,12 @@ void restore_occupancy(slam::Map& map, const fs::path& path) {
   if (version != kOccupancyVersion)
     throw std::runtime_error(name + ": occupancy format version " + std::to_string(version) + "; this build reads version " +
                              std::to_string(kOccupancyVersion));
-  if (resolution != grid.resolution())
+  if (resolution != expected_resolution)
     throw std::runtime_error(name + ": occupancy grid of resolution " + std::to_string(resolution) +
-                             "; the configuration's render.grid_resolution is " + std::to_string(grid.resolution()));
-  const size_t cells = grid.cell_count();
-  if (word_count != grid.word_count() || bytes.size() != header + 2 * word_count * 4 + cells * 4 + sizeof(uint64_t))
-    throw std::runtime_error(name + ": damaged (expected " + std::to_string(grid.word_count()) +
+                             "; the configuration's render.grid_resolution is " + std::to_string(expected_resolution));
+  const size_t cells = expected_cells;
+  if (word_count != expected_words || bytes.size() != header + 2 * word_count * 4 + cells * 4 + sizeof(uint64_t))
+    throw std::runtime_error(name + ": damaged (expected " + std::to_string(expected_words) +
                              " words of forced and of seen bits and " + std::to_string(cells) +
                              " thickness values for resolution " + std::to_string(resolution) + ")");
   const size_t payload = bytes.size() - sizeof(uint64_t);
@@ -191,14 +187,28 @@ void restore_occupancy(slam::Map& map, const fs::path& path) {
   if (stored_checksum != fnv1a(reinterpret_cast<const uint8_t*>(bytes.data()), payload))
     throw std::runtime_error(name + ": damaged (checksum mismatch)");
 
-  std::vector<uint32_t> forced(word_count), seen(word_count);
-  std::vector<float> thickness(cells);
-  std::memcpy(forced.data(), bytes.data() + header, word_count * 4);
-  std::memcpy(seen.data(), bytes.data() + header + word_count * 4, word_count * 4);
-  std::memcpy(thickness.data(), bytes.data() + header + 2 * word_count * 4, cells * 4);
-  grid.restore_host_bits(forced, seen);
+  OccupancyFile file;
+  file.forced.resize(word_count);
+  file.seen.resize(word_count);
+  file.thickness.resize(cells);
+  std::memcpy(file.forced.data(), bytes.data() + header, word_count * 4);
+  std::memcpy(file.seen.data(), bytes.data() + header + word_count * 4, word_count * 4);
+  std::memcpy(file.thickness.data(), bytes.data() + header + 2 * word_count * 4, cells * 4);
+  return file;
+}
+
+}  // namespace detail
+
+namespace {
+
+void restore_occupancy(slam::Map& map, const fs::path& path) {
+  render::OccupancyGrid& grid = map.occupancy();
+  const detail::OccupancyFile file =
+      detail::parse_occupancy_file(read_file(path, "the checkpoint's occupancy grid"), path.string(), grid.resolution(),
+                                   grid.word_count(), grid.cell_count());
+  grid.restore_host_bits(file.forced, file.seen);
   grid.upload();
-  grid.upload_thickness(thickness);
+  grid.upload_thickness(file.thickness);
   if (map.density_driven_occupancy()) {
     // The marcher's bits combine thickness, seen and forced cells; rebuild them as mapping left them.
     map.recorder().begin();
@@ -207,7 +217,11 @@ void restore_occupancy(slam::Map& map, const fs::path& path) {
   }
 }
 
-std::vector<slam::Keyframe> read_keyframes(const fs::path& path) {
+}  // namespace
+
+namespace detail {
+
+std::vector<slam::Keyframe> read_checkpoint_keyframes(const fs::path& path) {
   if (!fs::exists(path)) throw std::runtime_error(path.string() + ": missing (expected the checkpoint's keyframe list)");
   std::vector<slam::Keyframe> keyframes;
   for_each_data_line(path, [&](std::istringstream& fields, size_t line) {
@@ -230,7 +244,7 @@ std::vector<slam::Keyframe> read_keyframes(const fs::path& path) {
   return keyframes;
 }
 
-}  // namespace
+}  // namespace detail
 
 void save_checkpoint(const fs::path& dir, const slam::System& system, const Config& config) {
   const slam::Map* map = system.map();
@@ -251,7 +265,7 @@ void save_checkpoint(const fs::path& dir, const slam::System& system, const Conf
 
 LoadedCheckpoint load_checkpoint(gpu::Context& context, const fs::path& dir) {
   if (!fs::is_directory(dir)) throw std::runtime_error(dir.string() + ": not a folder (expected a checkpoint folder)");
-  const MapFile file = read_map_file(dir / "map.yaml");
+  const detail::CheckpointMapFile file = detail::read_checkpoint_map(dir / "map.yaml");
 
   const fs::path config_path = dir / "config.yaml";
   if (!fs::exists(config_path)) throw std::runtime_error(config_path.string() + ": missing (expected the run's configuration)");
@@ -279,7 +293,7 @@ LoadedCheckpoint load_checkpoint(gpu::Context& context, const fs::path& dir) {
     throw std::runtime_error(map_name + ": " + std::to_string(file.keyframes) + " keyframes exceed mapping.max_keyframes (" +
                              std::to_string(options.mapping.max_keyframes) + ") of " + config_path.string());
 
-  std::vector<slam::Keyframe> keyframes = read_keyframes(dir / "keyframes.txt");
+  std::vector<slam::Keyframe> keyframes = detail::read_checkpoint_keyframes(dir / "keyframes.txt");
   if (keyframes.size() != file.keyframes)
     throw std::runtime_error((dir / "keyframes.txt").string() + ": " + std::to_string(keyframes.size()) +
                              " keyframes; map.yaml expects " + std::to_string(file.keyframes));

@@ -43,15 +43,9 @@ bool parse_seconds(const std::string& text, double& value) {
   return end != text.c_str() && *end == '\0' && std::isfinite(value);
 }
 
-struct FolderCamera {
-  Intrinsics intrinsics;
-  Distortion distortion;
-  double depth_scale = 0;
-  double fps = 30.0;
-  bool timestamps_from_names = false;
-};
+}  // namespace
 
-FolderCamera read_camera(const fs::path& file) {
+FolderCamera read_folder_camera(const fs::path& file) {
   if (!fs::exists(file)) throw std::runtime_error(file.string() + ": camera file does not exist");
   Config config = Config::load(file);
   ConfigReader reader(config);
@@ -76,6 +70,8 @@ FolderCamera read_camera(const fs::path& file) {
   return camera;
 }
 
+namespace {
+
 std::string first_names(const std::vector<std::string>& names) {
   std::string text;
   for (size_t i = 0; i < std::min(names.size(), kNamesInMessage); ++i) text += (i ? ", " : "") + names[i];
@@ -92,7 +88,7 @@ SequenceDescription describe_folder(const DatasetOptions& options) {
   const fs::path depth_folder = root / "depth";
   if (!fs::is_directory(colour_folder)) throw std::runtime_error(colour_folder.string() + ": folder does not exist");
   if (!fs::is_directory(depth_folder)) throw std::runtime_error(depth_folder.string() + ": folder does not exist");
-  const FolderCamera camera = read_camera(root / "camera.yaml");
+  const FolderCamera camera = read_folder_camera(root / "camera.yaml");
 
   const auto colour = images_by_stem(colour_folder, {".png", ".jpg", ".jpeg"});
   const auto depth = images_by_stem(depth_folder, {".png"});

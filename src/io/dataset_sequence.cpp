@@ -13,6 +13,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "slaim/gpu/limits.hpp"
+
 namespace slaim::io::detail {
 
 namespace fs = std::filesystem;
@@ -37,6 +39,20 @@ cv::Mat read_image(const fs::path& path, int flags) {
 
 // Median depth of a first frame that any indoor RGB-D sequence falls inside.
 constexpr double kMedianDepthRange[2] = {0.05, 100.0};
+// RGB-D sensors measure a few metres (about 10 m at most); more than this share of a first
+// frame's valid pixels beyond this depth means the depth is read at the wrong scale.
+constexpr double kPlausibleDepth = 50.0;
+constexpr double kBeyondPlausibleFraction = 0.05;
+// A sensor that clips its range writes its largest code (65535 for 16 bits, or a maximum of its
+// own) for everything beyond: such a pile-up of valid pixels on the frame's largest value, above
+// a spread of smaller values, is a saturated reading, not a scene. (A frame of one value only is
+// not a pile-up: synthetic and test images are flat.)
+constexpr double kRawMaximum = 65535.0;
+constexpr double kRawMaximumFraction = 0.05;
+constexpr double kPileUpFraction = 0.5;
+// Host bytes per pixel of a frame and its keyframe pyramid, and headroom for a few of them.
+constexpr uint64_t kHostBytesPerPixel = 64;
+constexpr double kBelowPileUpFraction = 0.1;
 
 class SequenceDataset final : public Dataset {
  public:
@@ -77,6 +93,11 @@ class SequenceDataset final : public Dataset {
                                  size_text(colour_expected.width, colour_expected.height) + ", got " +
                                  size_text(colour.width, colour.height));
     }
+    // A frame holds its decoded images (about 12 bytes a pixel), a keyframe its pyramid too
+    // (about 22 more): a header giving an enormous size must not reach the decoder.
+    gpu::check_host_demand(uint64_t(raw.width) * raw.height * kHostBytesPerPixel,
+                           description_.frames[selected_[0]].depth.string() + ": a frame of " +
+                               size_text(static_cast<int>(raw.width), static_cast<int>(raw.height)));
     if (2 * crop_ >= raw.width || 2 * crop_ >= raw.height)
       throw std::runtime_error("dataset.crop " + std::to_string(crop_) + " leaves nothing of " +
                                size_text(static_cast<int>(raw.width), static_cast<int>(raw.height)) + " images");
@@ -95,27 +116,60 @@ class SequenceDataset final : public Dataset {
     intrinsics_.cx -= crop_;
     intrinsics_.cy -= crop_;
     // Decodes, so a wrong size or format is reported before the run starts.
-    check_depth_scale(frame(0));
+    check_first_frame_depth(frame(0));
     for (const std::string& warning : description_.warnings) std::fprintf(stderr, "slaim: warning: %s\n", warning.c_str());
   }
 
   size_t size() const override { return selected_.size(); }
 
   // A depth scale off by a power of ten (millimetres read as TUM's fifths of a millimetre,
-  // say) puts the scene kilometres or millimetres away; the median depth shows it.
-  void check_depth_scale(const Frame& first) const {
+  // say) puts the scene kilometres or millimetres away; the median depth shows it. Depth far
+  // beyond what a sensor measures, or piled up on the largest value a sensor writes when it
+  // saturates, shows a wrong scale or a reading that cannot be mapped.
+  void check_first_frame_depth(const Frame& first) const {
     std::vector<float> valid;
     for (float d : first.depth)
       if (d > 0) valid.push_back(d);
     if (valid.empty()) return;
+    const double scale = description_.depth_scale;
+    auto fail = [&](const std::string& problem) {
+      std::ostringstream message;
+      message << first.depth_path << ": depth scale " << scale << " (raw units per metre) gives " << problem
+              << ": check dataset.depth_scale";
+      throw std::runtime_error(message.str());
+    };
+    auto percent = [](double fraction) {
+      std::ostringstream text;
+      text << std::lround(100 * fraction) << " %";
+      return text.str();
+    };
     std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
     const double median = valid[valid.size() / 2];
     if (median < kMedianDepthRange[0] || median > kMedianDepthRange[1]) {
-      std::ostringstream message;
-      message << first.depth_path << ": depth scale " << description_.depth_scale << " (raw units per metre) gives a "
-              << "median depth of " << median << " m, expected " << kMedianDepthRange[0] << " to "
-              << kMedianDepthRange[1] << " m: check dataset.depth_scale";
-      throw std::runtime_error(message.str());
+      std::ostringstream problem;
+      problem << "a median depth of " << median << " m, expected " << kMedianDepthRange[0] << " to "
+              << kMedianDepthRange[1] << " m";
+      fail(problem.str());
+    }
+    const double count = double(valid.size());
+    const double beyond = double(std::count_if(valid.begin(), valid.end(), [](float d) { return d > kPlausibleDepth; }));
+    if (beyond / count > kBeyondPlausibleFraction) {
+      std::ostringstream problem;
+      problem << percent(beyond / count) << " of the valid pixels beyond " << kPlausibleDepth
+              << " m, farther than an RGB-D sensor measures";
+      fail(problem.str());
+    }
+    const float largest = *std::max_element(valid.begin(), valid.end());
+    const double at_largest = double(std::count(valid.begin(), valid.end(), largest));
+    const long raw_largest = std::lround(largest * scale);
+    const bool raw_saturated = raw_largest >= kRawMaximum && at_largest / count > kRawMaximumFraction;
+    const bool piled_up = at_largest / count > kPileUpFraction && (count - at_largest) / count > kBelowPileUpFraction;
+    if (raw_saturated || piled_up) {
+      std::ostringstream problem;
+      problem << percent(at_largest / count) << " of the valid pixels at the frame's largest value, " << largest << " m (raw "
+              << raw_largest << "): the sensor saturates there or depth is stored at another scale; mask such pixels "
+              << "to 0 (no depth)";
+      fail(problem.str());
     }
   }
   Intrinsics intrinsics() const override { return intrinsics_; }

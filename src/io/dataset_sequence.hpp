@@ -39,6 +39,27 @@ SequenceDescription describe_replica(const DatasetOptions& options);
 SequenceDescription describe_scannet(const DatasetOptions& options);
 SequenceDescription describe_folder(const DatasetOptions& options);
 
+// One line of a TUM list (rgb.txt, depth.txt): a timestamp and an image path, relative to the
+// list's folder in the file and joined to it here.
+struct ListedFile {
+  double timestamp;
+  std::filesystem::path path;
+};
+// The entries of a TUM list sorted by timestamp; throws naming the file and line of a bad one,
+// or the file when it lists nothing.
+std::vector<ListedFile> read_tum_file_list(const std::filesystem::path& list);
+
+// camera.yaml of a folder dataset (README, Datasets).
+struct FolderCamera {
+  Intrinsics intrinsics;
+  Distortion distortion;
+  double depth_scale = 0;
+  double fps = 30.0;
+  bool timestamps_from_names = false;
+};
+// Throws naming the file and the key that is missing, unknown or out of range.
+FolderCamera read_folder_camera(const std::filesystem::path& file);
+
 struct ImageSize {
   int width = 0, height = 0;
 };

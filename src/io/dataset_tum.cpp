@@ -20,12 +20,9 @@ namespace {
 
 constexpr double kTumDepthScale = 5000.0;
 
-struct ListedFile {
-  double timestamp;
-  fs::path path;
-};
+}  // namespace
 
-std::vector<ListedFile> read_file_list(const fs::path& list) {
+std::vector<ListedFile> read_tum_file_list(const fs::path& list) {
   std::vector<ListedFile> files;
   for_each_data_line(list, [&](std::istringstream& fields, size_t line_number) {
     double timestamp = 0;
@@ -39,6 +36,8 @@ std::vector<ListedFile> read_file_list(const fs::path& list) {
                    [](const ListedFile& a, const ListedFile& b) { return a.timestamp < b.timestamp; });
   return files;
 }
+
+namespace {
 
 std::string detect_camera(const fs::path& folder) {
   std::string name = fs::absolute(folder).lexically_normal().filename().string();
@@ -74,8 +73,8 @@ std::string seconds_text(double seconds) {
 
 SequenceDescription describe_tum(const DatasetOptions& options) {
   const fs::path& root = options.path;
-  const std::vector<ListedFile> colour = read_file_list(root / "rgb.txt");
-  const std::vector<ListedFile> depth = read_file_list(root / "depth.txt");
+  const std::vector<ListedFile> colour = read_tum_file_list(root / "rgb.txt");
+  const std::vector<ListedFile> depth = read_tum_file_list(root / "depth.txt");
 
   Trajectory ground_truth;
   if (fs::exists(root / "groundtruth.txt")) {

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "slaim/gpu/context.hpp"
+#include "slaim/gpu/limits.hpp"
 #include "slaim/shaders/render.h"
 
 namespace slaim::render {
@@ -33,11 +34,10 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const los
   if (render.fine_step < 0 || render.fine_band < 0)
     throw std::invalid_argument("render.fine_step and render.fine_band must not be negative");
   uint64_t samples = uint64_t(max_rays) * render.max_samples_per_ray;
-  uint64_t largest = samples * 16;
-  if (largest > context.caps().max_storage_buffer_range)
-    throw std::invalid_argument("a batch of " + std::to_string(max_rays) + " rays x " +
-                                std::to_string(render.max_samples_per_ray) +
-                                " samples exceeds the device's storage-buffer range; lower max_samples_per_ray");
+  gpu::check_device_demands(context.caps(), {{"the renderer's samples (" + std::to_string(max_rays) + " rays x " +
+                                                   std::to_string(render.max_samples_per_ray) +
+                                                   " render.max_samples_per_ray)",
+                                               samples * 16, 0, 5}});
   auto make = [&](uint64_t bytes, const char* name) { return gpu::Buffer(context, std::max<uint64_t>(bytes, 16), name); };
   base_poses_ = make(max_slots * 48ull, "base poses");
   pose_states_ = make(max_slots * 96ull, "pose states");

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
+
+#include "slaim/gpu/limits.hpp"
 
 namespace slaim::slam {
 
@@ -33,6 +36,35 @@ field::FieldConfig field_config_for_box(field::FieldConfig config, const render:
   return config;
 }
 
+// The buffers the options size, checked against the device before the members allocate them.
+const SlamOptions& checked_against_device(const gpu::Context& context, const SlamOptions& options,
+                                          const render::SceneBox& box) {
+  const field::FieldConfig field = field_config_for_box(options.field, box, options.scene.cell_size);
+  const uint64_t table = field::hash_grid_parameter_count(field.grid);
+  const uint64_t rays = std::max(options.tracking.rays, options.mapping.rays);
+  const uint64_t samples = rays * options.render.max_samples_per_ray;
+  const uint64_t widest = std::max({uint64_t(field.grid.levels) * field.grid.features_per_level,
+                                    uint64_t(field.geometry_hidden), uint64_t(field.colour_hidden)});
+  const uint64_t cells = uint64_t(options.render.grid_resolution) * options.render.grid_resolution *
+                         options.render.grid_resolution;
+  const std::string samples_source = "render.max_samples_per_ray (" + std::to_string(options.render.max_samples_per_ray) +
+                                     ") x rays (" + std::to_string(rays) + ", the larger of tracking.rays and mapping.rays)";
+  gpu::check_device_demands(
+      context.caps(),
+      {// Parameters, gradients and two Adam moments.
+       {"the hash grid (field.log2_table_size " + std::to_string(field.grid.log2_table_size) + ", field.levels " +
+            std::to_string(field.grid.levels) + ")",
+        table * 4, table / std::max(1u, field.grid.features_per_level), 4},
+       // Positions, colours and their gradients per sample, 16 bytes each; densities and weights 4.
+       {"the renderer's samples, " + samples_source, samples * 16, 0, 5},
+       // Features, hidden layers and their gradients per sample.
+       {"the field's workspace for the samples, " + samples_source + " x the widest layer (" + std::to_string(widest) + ")",
+        samples * widest * 4, samples * widest, 8},
+       {"the occupancy grid (render.grid_resolution " + std::to_string(options.render.grid_resolution) + ")", cells * 4,
+        0, 1}});
+  return options;
+}
+
 field::AdamSettings pose_adam_settings(double rotation_learning_rate, double translation_learning_rate) {
   field::AdamSettings settings;
   settings.learning_rate = static_cast<float>(rotation_learning_rate);
@@ -48,7 +80,7 @@ field::AdamSettings pose_adam_settings(double rotation_learning_rate, double tra
 
 Map::Map(gpu::Context& context, const SlamOptions& options, const render::SceneBox& box)
     : context_(context),
-      options_(options),
+      options_(checked_against_device(context, options, box)),
       box_(box),
       max_slots_(options.mapping.max_keyframes + 1),
       store_(context),

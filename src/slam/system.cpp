@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <stdexcept>
+#include <string>
 
 namespace slaim::slam {
 
@@ -38,7 +39,41 @@ render::SceneBox first_frame_box(const Frame& frame, const Eigen::Isometry3d& po
   return box;
 }
 
+double valid_depth_fraction(const Frame& frame) {
+  if (frame.depth.empty()) return 0;
+  const size_t valid = static_cast<size_t>(std::count_if(frame.depth.begin(), frame.depth.end(), [](float d) { return d > 0; }));
+  return double(valid) / double(frame.depth.size());
+}
+
+std::string lost_streak_message(const FrameResult& last, const Frame& frame, const TrackingOptions& options) {
+  char message[768];
+  const std::string where = frame.depth_path.empty() ? "" : " (" + frame.depth_path + ")";
+  if (last.lost_reason == LostReason::too_little_depth)
+    std::snprintf(message, sizeof(message),
+                  "tracking lost for %u frames in a row (tracking.max_lost_frames): the last%s has valid depth on "
+                  "%.2f %% of its pixels, under tracking.min_depth_fraction (%.2f %%): check the depth images and "
+                  "dataset.depth_scale, or raise tracking.max_lost_frames (0: never stop)",
+                  options.max_lost_frames, where.c_str(), 100 * last.valid_depth_fraction, 100 * options.min_depth_fraction);
+  else
+    std::snprintf(message, sizeof(message),
+                  "tracking lost for %u frames in a row (tracking.max_lost_frames): on the last%s tracking did not "
+                  "lower the loss (%.6g on the finest level's first rays, %.6g on the same rays at its last iteration): the camera moves faster than "
+                  "tracking follows or the view shows too little (more tracking.iterations, a higher "
+                  "tracking.pyramid_level), or raise tracking.max_lost_frames (0: never stop)",
+                  options.max_lost_frames, where.c_str(), last.same_rays_loss_before, last.same_rays_loss_after);
+  return message;
+}
+
 }  // namespace
+
+const char* to_string(LostReason reason) {
+  switch (reason) {
+    case LostReason::none: return "tracking";
+    case LostReason::too_little_depth: return "too little depth";
+    case LostReason::loss_did_not_fall: return "loss did not fall";
+  }
+  return "?";
+}
 
 System::System(gpu::Context& context, const SlamOptions& options) : context_(context), options_(options) {
   options_.validate();
@@ -55,6 +90,7 @@ FrameResult System::process(const Frame& frame) {
   result.index = static_cast<uint32_t>(frames_.size());
   result.timestamp = frame.timestamp;
   const Intrinsics& intrinsics = frame.intrinsics;
+  result.valid_depth_fraction = valid_depth_fraction(frame);
   std::vector<loss::ImageLevel> pyramid = loss::build_pyramid(frame, pyramid_levels_needed(options_));
 
   if (!map_) {
@@ -83,15 +119,31 @@ FrameResult System::process(const Frame& frame) {
 
   const Eigen::Isometry3d initial =
       options_.tracking.constant_velocity && frames_.size() >= 2 ? constant_velocity(previous_, before_previous_) : previous_;
+  Eigen::Isometry3d pose = initial;
   auto start = std::chrono::steady_clock::now();
-  Tracker::Result tracked = tracker_->track(pyramid, intrinsics, initial);
-  result.tracking_seconds = seconds_since(start);
-  result.tracking = tracked.losses;
-  Eigen::Isometry3d pose = tracked.pose;
+  if (result.valid_depth_fraction < options_.tracking.min_depth_fraction) {
+    // Nothing to track against, and a keyframe without depth would only thin the map out.
+    result.state = TrackingState::lost;
+    result.lost_reason = LostReason::too_little_depth;
+  } else {
+    Tracker::Result tracked = tracker_->track(pyramid, intrinsics, initial);
+    result.tracking_seconds = seconds_since(start);
+    result.tracking = tracked.losses;
+    if (tracked.same_rays) {
+      result.same_rays_loss_before = tracked.same_rays->first.total();
+      result.same_rays_loss_after = tracked.same_rays->second.total();
+    }
+    pose = tracked.pose;
+    if (!tracked.loss_fell()) {
+      result.state = TrackingState::lost;
+      result.lost_reason = LostReason::loss_did_not_fall;
+    }
+  }
 
   const auto& mapping = options_.mapping;
-  result.keyframe = result.index % mapping.keyframe_interval == 0;
-  result.mapped = result.keyframe || result.index % mapping.interval == 0;
+  const bool usable = result.lost_reason != LostReason::too_little_depth;
+  result.keyframe = usable && result.index % mapping.keyframe_interval == 0;
+  result.mapped = usable && (result.keyframe || result.index % mapping.interval == 0);
   FrameRecord record{result.index, frame.timestamp, std::nullopt, 0, Eigen::Isometry3d::Identity()};
   start = std::chrono::steady_clock::now();
   if (result.keyframe) {
@@ -117,6 +169,14 @@ FrameResult System::process(const Frame& frame) {
   before_previous_ = previous_;
   previous_ = pose;
   result.pose = pose;
+  if (result.state == TrackingState::lost) {
+    lost_frames_.push_back(result.index);
+    ++lost_in_a_row_;
+  } else {
+    lost_in_a_row_ = 0;
+  }
+  if (options_.tracking.max_lost_frames && lost_in_a_row_ >= options_.tracking.max_lost_frames)
+    throw TrackingLost(lost_streak_message(result, frame, options_.tracking));
   return result;
 }
 

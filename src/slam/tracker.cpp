@@ -17,13 +17,29 @@ Tracker::Result Tracker::track(const std::vector<loss::ImageLevel>& pyramid, con
   adam.reset(kTrackingPose);
   const uint32_t top = map_.options().coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level;
   Result result;
-  for (uint32_t i = 0; i < options_.iterations; ++i) {
-    const uint32_t schedule = Map::schedule_level(i, options_.iterations, top);
+  const uint32_t n = options_.iterations;
+  // The first iteration of the finest schedule level, whose rays the last iteration reuses.
+  uint32_t finest_first = n;
+  for (uint32_t i = 0; i < n; ++i)
+    if (Map::schedule_level(i, n, top) == 0) {
+      finest_first = i;
+      break;
+    }
+  const bool compare = finest_first + 1 < n;
+  loss::PatchBatch finest_batch;
+  for (uint32_t i = 0; i < n; ++i) {
+    const uint32_t schedule = Map::schedule_level(i, n, top);
     map_.apply_schedule_level(schedule);
     const uint32_t level = map_.loss_level(schedule);
     const uint32_t side = loss::receptive_field_side(level);
     const uint32_t patches = std::max(1u, options_.rays / (side * side));
-    renderer.set_batch(loss::sample_patches({&pyramid}, level, {patches}, map_.rng()), intrinsics);
+    if (compare && i + 1 == n) {
+      renderer.set_batch(finest_batch, intrinsics);
+    } else {
+      loss::PatchBatch batch = loss::sample_patches({&pyramid}, level, {patches}, map_.rng());
+      renderer.set_batch(batch, intrinsics);
+      if (compare && i == finest_first) finest_batch = std::move(batch);
+    }
     recorder.begin();
     store.record_zero_gradients(recorder, kTrackingPose);
     // The network stays fixed: no parameter gradients, no field step.
@@ -34,6 +50,8 @@ Tracker::Result Tracker::track(const std::vector<loss::ImageLevel>& pyramid, con
     const loss::LossValues losses = renderer.read_losses();
     if (i == 0) result.losses.first = losses;
     result.losses.last = losses;
+    if (compare && i == finest_first) result.same_rays.emplace(losses, losses);
+    if (compare && i + 1 == n) result.same_rays->second = losses;
     ++result.losses.iterations;
   }
   map_.apply_schedule_level(0);

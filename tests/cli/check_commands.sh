@@ -37,9 +37,12 @@ for f in trajectory.txt keyframes.txt config.yaml metrics.json mesh.ply trajecto
 done
 [ "$(grep -vc '^#' "$run/trajectory.txt")" = 4 ] || fail "trajectory.txt should hold 4 poses"
 grep -q '"rmse_m"' "$run/metrics.json" || fail "metrics.json has no ATE"
+grep -q '"tracking_lost": {"count": 0, "frames": \[\]}' "$run/metrics.json" || fail "metrics.json of a tracked run lists lost frames"
+grep -q 'mesh (voxel 0.08 m, .*faces' "$work/run.txt" || fail "slaim run showed no mesh progress: $(tail -3 "$work/run.txt")"
 
 "$slaim" mesh "$run/checkpoint" --out "$work/restored.ply" > "$work/mesh.txt" 2>&1 || fail "slaim mesh: $(cat "$work/mesh.txt")"
 expect_file "$work/restored.ply"
+grep -q 'mesh (voxel .* density 100 %' "$work/mesh.txt" || fail "slaim mesh showed no progress: $(cat "$work/mesh.txt")"
 
 "$slaim" render "$run/checkpoint" --out "$work/render" --width 24 > "$work/render.txt" 2>&1 ||
   fail "slaim render: $(cat "$work/render.txt")"
@@ -116,6 +119,38 @@ for f in checkpoint/map.yaml mesh.ply keyframes.txt; do expect_file "$broken/$f"
 sed 's/^scene: .*/scene: {cell_size: 0.05}/' "$work/tiny.yaml" > "$work/box_from_depth.yaml"
 expect_error "dataset.depth_scale" "$slaim" run "$work/box_from_depth.yaml" --out "$work/far" --set dataset.type=folder \
   --set "dataset.path=\"$sequence\"" --set dataset.max_frames=3 --set dataset.depth_scale=500
+
+# ---- depth gone after frame 0: frames are lost, and max_lost_frames in a row stop the run ----
+lost_sequence="$work/lost_sequence"
+"$slaim" synth --out "$lost_sequence" --width 48 --height 36 --frames 6 > /dev/null 2>&1 || fail "slaim synth"
+mv "$lost_sequence/rgb" "$lost_sequence/colour"
+# A view of nothing (from far behind the room, looking away from it) has no depth anywhere.
+"$slaim" render "$run/checkpoint" --out "$work/nothing_seen" --width 48 --pose "0 0 -100 0 1 0 0" > /dev/null 2>&1 ||
+  fail "slaim render of an empty view"
+for depth in $(ls "$lost_sequence"/depth/*.png | tail -n +2); do cp "$work/nothing_seen/depth_pose.png" "$depth"; done
+lost="$work/lost"
+expect_error "tracking lost for 3 frames in a row (tracking.max_lost_frames)" "$slaim" run "$work/tiny.yaml" --out "$lost" \
+  --set dataset.type=folder --set "dataset.path=\"$lost_sequence\"" --set tracking.max_lost_frames=3
+grep -q "tracking.min_depth_fraction" "$work/err.txt" || fail "the lost-tracking error does not name tracking.min_depth_fraction"
+grep -q "tracking lost (too little depth)" "$work/err.txt" || fail "the progress line did not say tracking was lost"
+grep -q '"tracking_lost": {"count": 3, "frames": \[1, 2, 3\]}' "$lost/metrics.json" ||
+  fail "metrics.json does not list lost frames 1-3: $(grep tracking_lost "$lost/metrics.json")"
+grep -q '"error": "frame 3: tracking lost' "$lost/metrics.json" || fail "metrics.json names no lost-tracking error"
+[ "$(grep -vc '^#' "$lost/trajectory.txt")" = 3 ] || fail "trajectory.txt should keep the 3 frames before the stop"
+expect_file "$lost/checkpoint/map.yaml"
+"$slaim" run "$work/tiny.yaml" --out "$work/lost_never_stops" --set dataset.type=folder \
+  --set "dataset.path=\"$lost_sequence\"" --set tracking.max_lost_frames=0 > "$work/never.txt" 2>&1 ||
+  fail "tracking.max_lost_frames=0 stopped the run: $(tail -2 "$work/never.txt")"
+grep -q '"tracking_lost": {"count": 5, "frames": \[1, 2, 3, 4, 5\]}' "$work/lost_never_stops/metrics.json" ||
+  fail "metrics.json of a run that never stops does not list lost frames 1-5"
+
+# ---- sizes beyond the device's limits name the setting and the limit ----
+expect_error "field.log2_table_size 24" "$slaim" run "$work/tiny.yaml" --out "$work/huge_table" \
+  --set field.log2_table_size=24 --set scene.cell_size=0.002
+grep -q "maxStorageBufferRange\|maxTexelBufferElements\|device-local memory" "$work/err.txt" ||
+  fail "a hash grid too large does not name the device limit: $(cat "$work/err.txt")"
+expect_error "render.max_samples_per_ray (4096)" "$slaim" run "$work/tiny.yaml" --out "$work/huge_samples" \
+  --set render.max_samples_per_ray=4096 --set mapping.rays=1048576
 
 # ---- Ctrl-C: the first one finishes the frame and writes everything; a second one aborts ----
 sed 's/frames: 4/frames: 40/' "$work/tiny.yaml" > "$work/long.yaml"

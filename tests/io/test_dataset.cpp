@@ -194,6 +194,44 @@ TEST_F(TumFixture, DepthScaleOverrideAndCameraChoice) {
   expect_error([&] { open_dataset(o); }, {"median depth of 0.001 m"});
 }
 
+// The first frame's depth: a pile-up on the largest value (a sensor that saturates, at 65535
+// or at a maximum of its own) or depth farther than a sensor measures names dataset.depth_scale.
+TEST_F(TumFixture, RejectsSaturatedOrImplausibleFirstFrameDepth) {
+  fs::path folder = root_ / "rgbd_dataset_freiburg3_fixture";
+  write_tum(folder);
+  const fs::path first_depth = folder / "depth" / (fixed(t0 + 0.006) + ".png");
+  // Columns left of `split` ramp from `low` to `high` raw units, the rest hold `rest` (or ramp
+  // on from `rest` when `rest_ramps`).
+  auto write_depth = [&](double split, int low, int high, int rest, bool rest_ramps) {
+    cv::Mat depth(kHeight, kWidth, CV_16UC1);
+    const int edge = static_cast<int>(split * kWidth);
+    for (int x = 0; x < kWidth; ++x) {
+      const int value = x < edge ? low + (high - low) * x / edge
+                                 : (rest_ramps ? rest + (x - edge) * 10 : rest);
+      depth.col(x).setTo(static_cast<uint16_t>(value));
+    }
+    write_image(first_depth, depth);
+  };
+  DatasetOptions o = options(folder);
+  write_depth(0.4, 5000, 10000, 65535, false);  // 60 % at the 16-bit maximum
+  expect_error([&] { open_dataset(o); },
+               {first_depth.string(), "60 % of the valid pixels at the frame's largest value", "raw 65535",
+                "dataset.depth_scale"});
+  write_depth(0.3, 5000, 10000, 20000, false);  // 70 % piled up at 4 m, a sensor's own maximum
+  expect_error([&] { open_dataset(o); }, {"70 % of the valid pixels at the frame's largest value, 4 m", "dataset.depth_scale"});
+  write_depth(0.9, 5000, 10000, 65535, false);  // 10 % at 65535: saturated far pixels
+  expect_error([&] { open_dataset(o); }, {"raw 65535", "dataset.depth_scale"});
+  o.depth_scale = 1000;  // 20 % at 55-56 m
+  write_depth(0.8, 1000, 5000, 55000, true);
+  expect_error([&] { open_dataset(o); }, {first_depth.string(), "20 % of the valid pixels beyond 50 m", "dataset.depth_scale"});
+  // A spread of depths with no pile-up and nothing implausibly far opens.
+  write_depth(0.8, 1000, 5000, 6000, true);
+  EXPECT_NO_THROW(open_dataset(o));
+  o.depth_scale.reset();
+  write_depth(0.97, 5000, 10000, 65535, false);  // 3 % at the maximum: a few saturated pixels are no reason to stop
+  EXPECT_NO_THROW(open_dataset(o));
+}
+
 TEST_F(TumFixture, RejectsCorruptCopies) {
   fs::path folder = root_ / "rgbd_dataset_freiburg3_fixture";
   write_tum(folder);

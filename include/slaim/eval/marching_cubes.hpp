@@ -42,8 +42,11 @@ DensityGrid sample_density_grid(const Eigen::AlignedBox3f& bounds, const Eigen::
 // The largest lattice sample_density_grid builds from a voxel size: 2^30 samples, 4 GiB of
 // values.
 inline constexpr double kMaxDensityGridSamples = 1073741824.0;
-// A lattice whose spacing is at most `voxel_size` along every axis; throws naming the voxel
-// size when the lattice would exceed kMaxDensityGridSamples.
+// The samples per axis of a lattice whose spacing is at most `voxel_size` along every axis;
+// throws std::invalid_argument naming the voxel size when the lattice would exceed
+// kMaxDensityGridSamples.
+Eigen::Vector3i density_grid_resolution(const Eigen::AlignedBox3f& bounds, float voxel_size);
+// The lattice of density_grid_resolution(bounds, voxel_size).
 DensityGrid sample_density_grid(const Eigen::AlignedBox3f& bounds, float voxel_size, const DensityFunction& density,
                                 size_t batch_size = 1 << 16);
 

@@ -23,6 +23,12 @@ struct TrackingOptions {
   double rotation_learning_rate = 1e-3;     // radians per Adam step (about)
   double translation_learning_rate = 1e-3;  // metres per Adam step (about)
   bool constant_velocity = true;  // P_t = P_{t-1} P_{t-2}^-1 P_{t-1}; otherwise P_t = P_{t-1}
+  // A frame with valid depth on fewer than this share of its pixels is lost: it is not tracked
+  // (it keeps the predicted pose) nor mapped.
+  double min_depth_fraction = 0.01;
+  // That many lost frames in a row stop the system (System::process throws TrackingLost);
+  // 0: never stop.
+  uint32_t max_lost_frames = 10;
 };
 
 struct MappingOptions {

@@ -3,12 +3,28 @@
 // (`process(frame) -> pose`) that a dataset loop or a live camera drives.
 #include <memory>
 #include <optional>
+#include <stdexcept>
 #include <vector>
 
 #include "slaim/slam/mapper.hpp"
 #include "slaim/slam/tracker.hpp"
 
 namespace slaim::slam {
+
+// Whether a frame was tracked. A frame after the first is lost when its depth is valid on too
+// few pixels to track against (TrackingOptions::min_depth_fraction; such a frame is neither
+// tracked nor mapped), or when tracking did not lower the loss (Tracker::Result::same_rays: the
+// same rays at its last iteration are no better than at the finest level's first).
+enum class TrackingState { tracking, lost };
+enum class LostReason { none, too_little_depth, loss_did_not_fall };
+const char* to_string(LostReason reason);
+
+// Thrown by System::process when TrackingOptions::max_lost_frames frames in a row are lost; the
+// frame that reached the limit has been processed (it is in the trajectory).
+class TrackingLost : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
 
 struct FrameResult {
   uint32_t index = 0;  // position in the stream
@@ -18,6 +34,12 @@ struct FrameResult {
   bool mapped = false;
   double tracking_seconds = 0, mapping_seconds = 0;
   PhaseLosses tracking, local_ba, global_ba;
+  TrackingState state = TrackingState::tracking;
+  LostReason lost_reason = LostReason::none;
+  double valid_depth_fraction = 0;  // of the frame's pixels
+  // Tracking's loss on the same rays at the pose it started from and at its end (see
+  // Tracker::Result::same_rays); 0 when not compared.
+  double same_rays_loss_before = 0, same_rays_loss_after = 0;
 };
 
 struct TrajectoryPose {
@@ -47,6 +69,9 @@ class System {
   const SlamOptions& options() const { return options_; }
   // The camera of the stream (the first frame's).
   const Intrinsics& intrinsics() const { return intrinsics_; }
+  // Stream indices of the lost frames, in order, and how many of the latest frames in a row were lost.
+  const std::vector<uint32_t>& lost_frames() const { return lost_frames_; }
+  uint32_t lost_in_a_row() const { return lost_in_a_row_; }
 
  private:
   struct FrameRecord {
@@ -64,6 +89,8 @@ class System {
   std::vector<FrameRecord> frames_;
   Intrinsics intrinsics_;
   Eigen::Isometry3d previous_ = Eigen::Isometry3d::Identity(), before_previous_ = Eigen::Isometry3d::Identity();
+  std::vector<uint32_t> lost_frames_;
+  uint32_t lost_in_a_row_ = 0;
 };
 
 }  // namespace slaim::slam

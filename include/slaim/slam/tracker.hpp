@@ -1,6 +1,9 @@
 #pragma once
 // Per-frame camera tracking (paper Sec. 3.3): Adam on the 6-vector pose offset with the network
 // frozen, the iterations split evenly over the levels of the coarse-to-fine schedule.
+#include <optional>
+#include <utility>
+
 #include "slaim/slam/map.hpp"
 
 namespace slaim::slam {
@@ -12,6 +15,16 @@ class Tracker {
   struct Result {
     Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
     PhaseLosses losses;
+    // The loss of the finest level's first rays at the pose that level started from and again at
+    // the last iteration, when that level has two iterations or more: the same rays at two
+    // poses, so unlike the losses of different batches or levels they show whether the pose
+    // improved. (The last iteration reuses the first one's rays for it.)
+    std::optional<std::pair<loss::LossValues, loss::LossValues>> same_rays;
+    // A fall within the rounding of the device's sums (their order varies) is none.
+    static constexpr double kSmallestFall = 1e-5;
+    bool loss_fell() const {
+      return !same_rays || same_rays->second.total() < same_rays->first.total() * (1 - kSmallestFall);
+    }
   };
   // Refines `initial` (camera-to-world) against the frame's pyramid.
   Result track(const std::vector<loss::ImageLevel>& pyramid, const Intrinsics& intrinsics,

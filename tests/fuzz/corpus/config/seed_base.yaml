@@ -1,0 +1,66 @@
+# Every setting of `slaim run` with the paper's defaults (Sec. 3.5 and the supplement); dataset
+# configs inherit from this file and override what differs.
+seed: 1
+coarse_to_fine: pyramid      # pyramid (SLAIM) | max_grid (MG ablation) | none
+max_grid_level_step: 4       # MG: hash-grid levels dropped per schedule level
+scene:
+  margin: 1.0                # metres around the first frame's points when no box is given
+  max_box_side: 30.0         # metres; a larger box from the first frame's depth is an error
+  cell_size: 0.02            # metres per finest hash-grid cell
+field:
+  levels: 16
+  features_per_level: 2
+  log2_table_size: 16
+  base_resolution: 16
+  geometry_hidden: 32
+  color_hidden: 32
+  seed: 1
+render:
+  step: 0.0016914558         # sqrt(3) / 1024 in unit-cube lengths
+  max_samples_per_ray: 128
+  grid_resolution: 128
+  transmittance_floor: 0.0001
+  z_near: 0.05
+  z_far: 12.0
+  fine_step: 0.0             # unit-cube step within fine_band of the measured depth; 0 = off
+  fine_band: 0.05            # metres either side of the measured depth (authors: 0.05, ScanNet 0.1)
+  coarse_skip: true          # cross empty coarse cells (8^3 fine cells) in one jump; same samples
+  occupancy_update_interval: 0  # mapping iterations per density update of the grid; 0 = keyframe-forced cells only
+  occupancy_decay: 0.95      # v = max(decay * v, sigma * dt)
+  occupancy_threshold: 0.01  # occupied when v > min(threshold, mean v)
+  occupancy_seed: 0.02       # v of a cell when a keyframe's frustum first covers it
+loss:
+  lambda_depth: 1.0
+  lambda_kl: 10.0
+  target: sech2              # sech2 (SLAIM) | gaussian (DS-NeRF) | none
+  sharpness: 10000.0
+  sigma: 0.02
+  log_epsilon: 0.00001
+tracking:
+  iterations: 12
+  rays: 1024
+  pyramid_level: 2
+  rotation_learning_rate: 0.001
+  translation_learning_rate: 0.001
+  constant_velocity: true
+mapping:
+  keyframe_interval: 5
+  interval: 1
+  first_frame_iterations: 200
+  local_iterations: 15
+  global_iterations: 15
+  local_window: 5
+  rays: 2048
+  pyramid_level: 2
+  pose_update_interval: 5
+  rotation_learning_rate: 0.0005
+  translation_learning_rate: 0.0005
+  network_learning_rate: 0.01
+  max_keyframes: 256
+  keyframe_memory_mb: 2048
+  occupancy_dilation: 2
+output:
+  mesh_voxel_size: 0.02      # metres between marching-cubes samples
+  checkpoint: true
+  views: 4                   # keyframes rendered into views/ at the end (0 = none)
+  view_width: 320            # pixels; never above the input width

@@ -1,0 +1,127 @@
+// Frames after the first that cannot be tracked (too little depth, or tracking that does not
+// lower the loss) are reported lost; too many in a row stop the system, naming the settings.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <string>
+
+#include "slaim/io/synthetic.hpp"
+#include "slaim/slam/system.hpp"
+#include "support/gpu_test.hpp"
+
+namespace slaim::slam {
+namespace {
+
+using test::GpuTest;
+
+io::SyntheticScene tiny_scene() {
+  io::SyntheticSceneOptions options;
+  options.width = 32;
+  options.height = 24;
+  options.frames = 8;
+  return io::SyntheticScene(options);
+}
+
+SlamOptions tiny_options() {
+  SlamOptions options;
+  options.scene.box_min = Eigen::Vector3d(-2.1, -1.6, -0.1);
+  options.scene.box_max = Eigen::Vector3d(2.1, 1.6, 2.7);
+  options.scene.cell_size = 0.05;
+  options.field.grid.log2_table_size = 12;
+  options.render.grid_resolution = 32;
+  options.tracking.iterations = 4;
+  options.tracking.rays = 128;
+  options.tracking.pyramid_level = 0;
+  options.mapping.rays = 256;
+  options.mapping.pyramid_level = 0;
+  options.mapping.keyframe_interval = 2;
+  options.mapping.first_frame_iterations = 20;
+  options.mapping.local_iterations = 2;
+  options.mapping.global_iterations = 2;
+  return options;
+}
+
+Frame without_depth(Frame frame) {
+  std::fill(frame.depth.begin(), frame.depth.end(), 0.0f);
+  return frame;
+}
+
+TEST_F(GpuTest, FramesWithoutDepthAreLostAndStopTheSystemAfterTheLimit) {
+  const io::SyntheticScene scene = tiny_scene();
+  SlamOptions options = tiny_options();
+  options.tracking.max_lost_frames = 3;
+  System system(ctx(), options);
+  EXPECT_EQ(system.process(scene.render(0)).state, TrackingState::tracking);
+  for (uint32_t i = 1; i < 3; ++i) {
+    const FrameResult result = system.process(without_depth(scene.render(i)));
+    EXPECT_EQ(result.state, TrackingState::lost);
+    EXPECT_EQ(result.lost_reason, LostReason::too_little_depth);
+    EXPECT_EQ(result.valid_depth_fraction, 0.0);
+    EXPECT_FALSE(result.keyframe) << "a frame without depth must not become a keyframe";
+    EXPECT_FALSE(result.mapped);
+    EXPECT_EQ(system.lost_in_a_row(), i);
+  }
+  try {
+    system.process(without_depth(scene.render(3)));
+    ADD_FAILURE() << "the third lost frame in a row did not stop the system";
+  } catch (const TrackingLost& e) {
+    const std::string message = e.what();
+    for (const char* part : {"3 frames in a row", "tracking.max_lost_frames", "tracking.min_depth_fraction", "0.00 %"})
+      EXPECT_NE(message.find(part), std::string::npos) << part << " not in: " << message;
+  }
+  EXPECT_EQ(system.lost_frames(), (std::vector<uint32_t>{1, 2, 3}));
+  EXPECT_EQ(system.trajectory().size(), 4u);  // the frame that reached the limit was processed
+  EXPECT_EQ(system.map()->keyframes().size(), 1u);
+}
+
+TEST_F(GpuTest, TrackingRecoversWhenDepthReturnsAndZeroNeverStops) {
+  const io::SyntheticScene scene = tiny_scene();
+  SlamOptions options = tiny_options();
+  options.tracking.max_lost_frames = 0;
+  System system(ctx(), options);
+  system.process(scene.render(0));
+  for (uint32_t i = 1; i <= 4; ++i) EXPECT_EQ(system.process(without_depth(scene.render(i))).state, TrackingState::lost);
+  const FrameResult back = system.process(scene.render(5));
+  EXPECT_EQ(back.state, TrackingState::tracking) << "loss " << back.same_rays_loss_before << " -> " << back.same_rays_loss_after;
+  EXPECT_EQ(system.lost_in_a_row(), 0u);
+  EXPECT_EQ(system.lost_frames(), (std::vector<uint32_t>{1, 2, 3, 4}));
+}
+
+TEST_F(GpuTest, TrackingThatDoesNotLowerTheLossIsLost) {
+  const io::SyntheticScene scene = tiny_scene();
+  SlamOptions options = tiny_options();
+  // Tracking that cannot move the pose cannot lower the loss: the same rays at the same pose.
+  options.tracking.rotation_learning_rate = 0.0;
+  options.tracking.translation_learning_rate = 0.0;
+  options.tracking.max_lost_frames = 2;
+  System system(ctx(), options);
+  system.process(scene.render(0));
+  const FrameResult lost = system.process(scene.render(1));
+  EXPECT_EQ(lost.state, TrackingState::lost);
+  EXPECT_EQ(lost.lost_reason, LostReason::loss_did_not_fall);
+  EXPECT_GT(lost.same_rays_loss_before, 0.0);
+  EXPECT_NEAR(lost.same_rays_loss_after, lost.same_rays_loss_before, 1e-6 * lost.same_rays_loss_before);
+  EXPECT_TRUE(lost.mapped) << "a frame whose loss did not fall still has depth to map";
+  try {
+    system.process(scene.render(2));
+    ADD_FAILURE() << "the second lost frame did not stop the system";
+  } catch (const TrackingLost& e) {
+    EXPECT_NE(std::string(e.what()).find("did not lower the loss"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(GpuTest, AnEasySequenceLosesNoFrame) {
+  const io::SyntheticScene scene = tiny_scene();
+  System system(ctx(), tiny_options());
+  for (uint32_t i = 0; i < 6; ++i) {
+    const FrameResult result = system.process(scene.render(i));
+    EXPECT_EQ(result.state, TrackingState::tracking)
+        << "frame " << i << ": " << to_string(result.lost_reason) << ", loss " << result.same_rays_loss_before << " -> "
+        << result.same_rays_loss_after;
+    if (i > 0) EXPECT_LT(result.same_rays_loss_after, result.same_rays_loss_before);
+  }
+  EXPECT_TRUE(system.lost_frames().empty());
+}
+
+}  // namespace
+}  // namespace slaim::slam
