@@ -1,5 +1,6 @@
 #include "slaim/io/file.hpp"
 
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -28,6 +29,28 @@ std::string read_file(const std::filesystem::path& path, const std::string& what
   contents << in.rdbuf();
   if (in.bad()) throw std::runtime_error(path.string() + ": read failed");
   return contents.str();
+}
+
+std::string one_line(std::string_view message) {
+  std::string text;
+  text.reserve(message.size());
+  for (const char c : message) {
+    const unsigned char byte = static_cast<unsigned char>(c);
+    if (c == '\n') {
+      text += "\\n";
+    } else if (c == '\r') {
+      text += "\\r";
+    } else if (c == '\t') {
+      text += "\\t";
+    } else if (byte < 0x20 || byte == 0x7f) {
+      char escaped[8];
+      std::snprintf(escaped, sizeof(escaped), "\\x%02x", byte);
+      text += escaped;
+    } else {
+      text += c;
+    }
+  }
+  return text;
 }
 
 void write_file_atomically(const std::filesystem::path& path, const std::string& contents) {

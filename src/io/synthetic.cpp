@@ -679,9 +679,11 @@ CameraFile read_camera_file(const std::filesystem::path& path) {
   if (!root.IsMap()) throw std::runtime_error(name + ": expected a map of fx fy cx cy width height depth_scale");
   static const char* const keys[] = {"fx", "fy", "cx", "cy", "width", "height", "depth_scale"};
   for (const auto& entry : root) {
-    const std::string key = entry.first.as<std::string>();
+    const std::string key = entry.first.IsScalar() ? entry.first.Scalar()
+                            : entry.first.IsMap()  ? "(a map)"
+                                                   : "(a sequence)";
     if (std::find_if(std::begin(keys), std::end(keys), [&](const char* k) { return key == k; }) == std::end(keys))
-      throw std::runtime_error(name + ": unknown key '" + key + "' (expected fx fy cx cy width height depth_scale)");
+      throw std::runtime_error(name + ": unknown key '" + one_line(key) + "' (expected fx fy cx cy width height depth_scale)");
   }
   auto number = [&](const char* key, bool required) -> double {
     if (!root[key]) {

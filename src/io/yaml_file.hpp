@@ -15,7 +15,7 @@ inline YAML::Node load_yaml_file(const std::filesystem::path& path, const std::s
   try {
     return YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    throw std::runtime_error(path.string() + ": not valid YAML (" + e.msg + ")");
+    throw std::runtime_error(path.string() + ": not valid YAML (" + one_line(e.msg) + ")");
   }
 }
 

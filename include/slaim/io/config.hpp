@@ -7,7 +7,8 @@
 //   ...every option struct reads its keys...
 //   reader.reject_unknown_keys();   // "configs/x.yaml: unknown key 'tracking.iters'"
 //
-// yaml-cpp stays an implementation detail, so this header needs only the standard library.
+// yaml-cpp stays an implementation detail, so this header needs only the standard library (and
+// io/file.hpp).
 #include <cstdint>
 #include <filesystem>
 #include <limits>
@@ -21,12 +22,15 @@
 #include <utility>
 #include <vector>
 
+#include "slaim/io/file.hpp"
+
 namespace slaim::io {
 
-// Thrown for every configuration problem; what() names the file and the key.
+// Thrown for every configuration problem; what() names the file and the key, on one line (the
+// file's own characters it quotes escaped, see one_line).
 class ConfigError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit ConfigError(std::string_view message) : std::runtime_error(one_line(message)) {}
 };
 
 // A merged configuration: a tree of maps whose leaves are scalars or sequences.

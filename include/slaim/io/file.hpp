@@ -4,6 +4,7 @@
 #include <functional>
 #include <sstream>
 #include <string>
+#include <string_view>
 
 namespace slaim::io {
 
@@ -15,6 +16,10 @@ void for_each_data_line(const std::filesystem::path& path,
 // The whole file as bytes; throws std::runtime_error "<path>: cannot open <what>" when it
 // cannot be opened and "<path>: read failed" when reading fails.
 std::string read_file(const std::filesystem::path& path, const std::string& what);
+
+// `message` with its control characters written as \n, \r, \t or \xNN, so that an error quoting
+// bytes of a damaged file stays one line.
+std::string one_line(std::string_view message);
 
 // Writes `contents` to `path` atomically (temporary file in the same folder, then rename).
 void write_file_atomically(const std::filesystem::path& path, const std::string& contents);
