@@ -152,6 +152,39 @@ grep -q "maxStorageBufferRange\|maxTexelBufferElements\|device-local memory" "$w
 expect_error "render.max_samples_per_ray (4096)" "$slaim" run "$work/tiny.yaml" --out "$work/huge_samples" \
   --set render.max_samples_per_ray=4096 --set mapping.rays=1048576
 
+# ---- bad input, one case per parser: a one-line error naming the file and what was expected ----
+# Runs a command that must fail with one line on stderr naming `text`.
+expect_one_line_error() {
+  expect_error "$@"
+  [ "$(wc -l < "$work/err.txt")" = 1 ] || fail "'${*:2}' printed more than one line: $(cat "$work/err.txt")"
+}
+bad="$work/bad_input"
+mkdir -p "$bad"
+printf 'dataset: {type: synthetic, path: "a\\\x01b"}\n' > "$bad/escape.yaml"  # a control character after a backslash
+expect_one_line_error "$bad/escape.yaml:1: invalid YAML" "$slaim" run "$bad/escape.yaml" --out "$work/bad"
+grep -qF 'character: \x01' "$work/err.txt" || fail "the control character of a bad config was not escaped: $(cat "$work/err.txt")"
+printf 'ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n' \
+  > "$bad/truncated.ply"
+expect_one_line_error "$bad/truncated.ply" "$slaim" eval mesh "$bad/truncated.ply" "$run/mesh.ply"
+printf '1.0 2 3\n' > "$bad/short.txt"
+expect_one_line_error "$bad/short.txt:1: expected 'timestamp tx ty tz qx qy qz qw'" "$slaim" eval ate "$bad/short.txt" \
+  "$run/groundtruth.txt"
+printf 'fx: 1\nfy: 1\ncx: 1\ncy: 1\nwidth: 4\nheight: 4\ndepth_scale: 1\nlens: wide\n' > "$bad/camera.yaml"
+expect_one_line_error "$bad/camera.yaml: unknown key 'lens'" "$slaim" eval mesh "$run/mesh.ply" "$run/mesh.ply" \
+  --poses "$run/groundtruth.txt" --camera "$bad/camera.yaml"
+cp -r "$run/checkpoint" "$bad/checkpoint"
+sed -i 's/^grid_resolution: .*/grid_resolution: many/' "$bad/checkpoint/map.yaml"
+expect_one_line_error "map.yaml: key 'grid_resolution' is not a number" "$slaim" mesh "$bad/checkpoint" --out "$work/bad.ply"
+cp -r "$run/checkpoint" "$bad/checkpoint_keyframes"
+echo "0 0 1 0 0" >> "$bad/checkpoint_keyframes/keyframes.txt"
+expect_one_line_error "keyframes.txt:" "$slaim" mesh "$bad/checkpoint_keyframes" --out "$work/bad.ply"
+tum="$work/tum_bad_list"
+"$slaim" synth --out "$tum" --width 48 --height 36 --frames 3 > /dev/null 2>&1 || fail "slaim synth"
+echo "not-a-time rgb/missing.png" >> "$tum/rgb.txt"
+expect_one_line_error "rgb.txt:7: expected 'timestamp filename'" "$slaim" run "$work/tiny.yaml" --out "$work/bad_list_out" \
+  --set dataset.type=tum --set "dataset.path=\"$tum\"" --set dataset.camera=fr1
+[ -e "$work/bad_list_out" ] && fail "a run stopped by a bad dataset list wrote its output folder"
+
 # ---- Ctrl-C: the first one finishes the frame and writes everything; a second one aborts ----
 sed 's/frames: 4/frames: 40/' "$work/tiny.yaml" > "$work/long.yaml"
 poses_in() { if [ -s "$1" ]; then grep -vc '^#' "$1"; else echo 0; fi; }
