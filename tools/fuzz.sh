@@ -28,7 +28,7 @@ for target in "${targets[@]}"; do
   found="$build/corpus/$target"
   mkdir -p "$found"
   echo "== fuzz_$target for $seconds s"
-  if ! (cd "$build" && "$build/tests/fuzz/fuzz_$target" "$found" "$corpus" -max_total_time="$seconds" -timeout=60 \
+  if ! (cd "$build" && "$build/tests/fuzz/fuzz_$target" "$found" "$corpus" -max_total_time="$seconds" -timeout=60 -report_slow_units=60 \
         -rss_limit_mb=2048 -max_len=65536 -artifact_prefix="$corpus/" -print_final_stats=1); then
     failed+=("$target")
   fi

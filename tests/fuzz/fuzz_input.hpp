@@ -17,13 +17,22 @@
 
 namespace slaim::fuzz {
 
-// A file of this process's own, rewritten for every input; its name ends in `name`
-// ("rgb.txt", "map.yaml") for parsers that care.
-inline std::filesystem::path write_input(const uint8_t* data, size_t size, const std::string& name) {
-  const std::filesystem::path folder =
+// The folder of this process's input files, removed when the process ends normally.
+struct InputFolder {
+  std::filesystem::path path =
       std::filesystem::temp_directory_path() / ("slaim_fuzz_" + std::to_string(static_cast<long>(getpid())));
-  std::filesystem::create_directories(folder);
-  const std::filesystem::path path = folder / name;
+  ~InputFolder() {
+    std::error_code ignored;
+    std::filesystem::remove_all(path, ignored);
+  }
+};
+inline const InputFolder input_folder;
+
+// A file of this process's own, rewritten for every input; its name is `name` ("rgb.txt",
+// "map.yaml") for parsers that care.
+inline std::filesystem::path write_input(const uint8_t* data, size_t size, const std::string& name) {
+  std::filesystem::create_directories(input_folder.path);
+  const std::filesystem::path path = input_folder.path / name;
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
   if (!out.flush()) {
