@@ -12,12 +12,13 @@ set(SLAIM_TEST_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data")
 
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 # The double-precision references the kernels are tested against are test oracles, not library code.
-add_library(slaim_test_support STATIC support/gpu_test.cpp support/field_reference.cpp support/render_reference.cpp)
+add_library(slaim_test_support STATIC support/gpu_test.cpp support/field_reference.cpp support/render_reference.cpp
+  support/source_tree.cpp)
 target_link_libraries(slaim_test_support PUBLIC slaim_core GTest::gtest ${OpenCV_LIBS})
 target_include_directories(slaim_test_support SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_include_directories(slaim_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(slaim_test_support PRIVATE SLAIM_TEST_ICD="${SLAIM_TEST_ICD}"
-  SLAIM_TEST_SHARED_DATA="${SLAIM_TEST_SHARED_DATA}")
+  SLAIM_TEST_SHARED_DATA="${SLAIM_TEST_SHARED_DATA}" SLAIM_SOURCE_TREE="${CMAKE_SOURCE_DIR}")
 
 # tests/<area>/test_<name>.cpp becomes one executable labelled <area>; one whose name ends in
 # _slow is labelled slow instead, so CI can include or exclude it on purpose. (One label each:

@@ -4,12 +4,11 @@
 #include "slaim/io/config.hpp"
 #include "slaim/io/dataset.hpp"
 #include "slaim/io/slam_options.hpp"
+#include "support/source_tree.hpp"
 
 namespace slaim::slam::test {
 
-inline std::filesystem::path configs_folder() {
-  return std::filesystem::path(__FILE__).parent_path().parent_path().parent_path() / "configs";
-}
+inline std::filesystem::path configs_folder() { return slaim::test::source_tree() / "configs"; }
 
 // Reads every section a run reads, so unknown keys are caught as `slaim run` would.
 // Configs meant to be inherited from name no dataset path; a placeholder stands in.
