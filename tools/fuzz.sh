@@ -28,8 +28,11 @@ for target in "${targets[@]}"; do
   found="$build/corpus/$target"
   mkdir -p "$found"
   echo "== fuzz_$target for $seconds s"
-  if ! (cd "$build" && "$build/tests/fuzz/fuzz_$target" "$found" "$corpus" -max_total_time="$seconds" -timeout=60 -report_slow_units=60 \
-        -rss_limit_mb=2048 -max_len=65536 -artifact_prefix="$corpus/" -print_final_stats=1); then
+  # An input gets 60 s (and is reported slow only past that): on a loaded machine an ordinary one
+  # can be starved for seconds.
+  if ! (cd "$build" && "$build/tests/fuzz/fuzz_$target" "$found" "$corpus" -max_total_time="$seconds" \
+        -timeout=60 -report_slow_units=60 -rss_limit_mb=2048 -max_len=65536 -artifact_prefix="$corpus/" \
+        -print_final_stats=1); then
     failed+=("$target")
   fi
 done
