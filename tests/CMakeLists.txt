@@ -12,15 +12,13 @@ set(SLAIM_TEST_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data")
 
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 # The double-precision references the kernels are tested against are test oracles, not library code.
-add_library(slaim_test_support STATIC support/gpu_test.cpp support/field_reference.cpp support/render_reference.cpp)
+add_library(slaim_test_support STATIC support/gpu_test.cpp support/field_reference.cpp support/render_reference.cpp
+  support/source_tree.cpp)
 target_link_libraries(slaim_test_support PUBLIC slaim_core GTest::gtest ${OpenCV_LIBS})
 target_include_directories(slaim_test_support SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_include_directories(slaim_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(slaim_test_support PRIVATE SLAIM_TEST_ICD="${SLAIM_TEST_ICD}"
-  SLAIM_TEST_SHARED_DATA="${SLAIM_TEST_SHARED_DATA}")
-# The source tree's configs/ for the tests that read them: __FILE__ is relative under ccache's
-# base_dir, so it cannot be relied on.
-target_compile_definitions(slaim_test_support PUBLIC SLAIM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  SLAIM_TEST_SHARED_DATA="${SLAIM_TEST_SHARED_DATA}" SLAIM_SOURCE_TREE="${CMAKE_SOURCE_DIR}")
 
 # tests/<area>/test_<name>.cpp becomes one executable labelled <area>; one whose name ends in
 # _slow is labelled slow instead, so CI can include or exclude it on purpose. (One label each:
@@ -93,3 +91,6 @@ endif()
 # Headers and sources include only their own layer and the layers below it.
 add_test(NAME layering.includes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.sh ${CMAKE_SOURCE_DIR})
 set_tests_properties(layering.includes PROPERTIES LABELS "layering" TIMEOUT 60)
+
+# The parser fuzz targets' corpora replayed (tests/fuzz/; tools/fuzz.sh runs the fuzzers).
+add_subdirectory(fuzz)
