@@ -84,10 +84,11 @@ void prepare_output_folder(const fs::path& out, bool overwrite) {
   fs::create_directories(out);
 }
 
-// Which phase of a frame produced a non-finite loss or pose, or nullptr when all are finite.
+// Which phase of a frame produced a non-finite loss, pose or map parameter, or nullptr when
+// all are finite.
 const char* non_finite_phase(const slam::FrameResult& result) {
   auto finite = [](const slam::PhaseLosses& losses) {
-    return std::isfinite(losses.first.total()) && std::isfinite(losses.last.total());
+    return std::isfinite(losses.first.total()) && std::isfinite(losses.last.total()) && losses.parameters_finite;
   };
   if (!finite(result.tracking)) return "tracking";
   if (!finite(result.local_ba)) return "local bundle adjustment";
@@ -332,7 +333,7 @@ void run(const GlobalOptions& global, const RunArguments& args) {
     }
     if (const char* phase = non_finite_phase(result)) {
       error = "frame " + std::to_string(i) + ": " + phase +
-              " produced a non-finite loss or pose: the optimisation diverged (a learning rate too high? "
+              " produced a non-finite loss, pose or map parameter: the optimisation diverged (a learning rate too high? "
               "tracking.rotation_learning_rate, tracking.translation_learning_rate, mapping.network_learning_rate)";
       map_broken = true;
       break;

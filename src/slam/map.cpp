@@ -1,6 +1,7 @@
 #include "slaim/slam/map.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -8,6 +9,12 @@
 #include "slaim/gpu/limits.hpp"
 
 namespace slaim::slam {
+namespace {
+// Every group the optimisation changes.
+std::array<field::ParameterGroup, 5> checked_groups() {
+  return {field::kHashGrid, field::kGeometryMlp, field::kColourMlp, kPoseOffsets, kTrackingPose};
+}
+}  // namespace
 
 size_t pyramid_bytes(const std::vector<loss::ImageLevel>& pyramid) {
   size_t bytes = 0;
@@ -91,6 +98,7 @@ Map::Map(gpu::Context& context, const SlamOptions& options, const render::SceneB
       iteration_(renderer_, field_),
       occupancy_(context, options.render.grid_resolution),
       recorder_(context),
+      primitives_(context),
       rng_(static_cast<uint32_t>(options.seed)) {
   field::add_field_groups(adam_, options.mapping.network_learning_rate);
   store_.add_group(kPoseOffsets, std::vector<float>(6 * max_slots_, 0.0f));
@@ -100,6 +108,25 @@ Map::Map(gpu::Context& context, const SlamOptions& options, const render::SceneB
   adam_.add_group(kTrackingPose,
                   pose_adam_settings(options.tracking.rotation_learning_rate, options.tracking.translation_learning_rate));
   occupancy_.clear();
+  size_t largest = 0;
+  for (field::ParameterGroup group : checked_groups()) largest = std::max(largest, store_.count(group));
+  parameter_sums_ = gpu::Buffer(context, std::size(checked_groups()) * gpu::kBindingAlignment, "parameter sums");
+  parameter_sum_scratch_ =
+      gpu::Buffer(context, gpu::Primitives::reduce_scratch_bytes(static_cast<uint32_t>(largest)), "parameter sum scratch");
+}
+
+void Map::record_parameter_check(gpu::Recorder& recorder) {
+  const auto groups = checked_groups();
+  for (size_t g = 0; g < std::size(groups); ++g)
+    primitives_.reduce_sum(recorder, store_.parameters(groups[g]), static_cast<uint32_t>(store_.count(groups[g])),
+                           parameter_sums_.range(g * gpu::kBindingAlignment, sizeof(float)), parameter_sum_scratch_);
+}
+
+bool Map::parameters_finite() const {
+  const std::vector<float> sums = parameter_sums_.download<float>();
+  for (size_t g = 0; g < std::size(checked_groups()); ++g)
+    if (!std::isfinite(sums[g * gpu::kBindingAlignment / sizeof(float)])) return false;
+  return true;
 }
 
 uint32_t Map::occupancy_dilation() const {

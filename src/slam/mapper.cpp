@@ -88,7 +88,10 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
     // Poses step from the gradients accumulated since their last step.
     const bool step_poses = optimise_poses && ((i + 1) % options_.pose_update_interval == 0 || i + 1 == iterations);
     if (step_poses) adam.record_step(recorder, kPoseOffsets);
+    const bool last = i + 1 == iterations;
+    if (last) map_.record_parameter_check(recorder);
     recorder.submit_and_wait();
+    if (last) result.parameters_finite = map_.parameters_finite();
     const loss::LossValues losses = renderer.read_losses();
     if (i == 0) result.first = losses;
     result.last = losses;

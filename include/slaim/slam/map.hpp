@@ -11,6 +11,7 @@
 #include "slaim/field/neural_field.hpp"
 #include "slaim/field/parameter_store.hpp"
 #include "slaim/gpu/context.hpp"
+#include "slaim/gpu/primitives.hpp"
 #include "slaim/gpu/recorder.hpp"
 #include "slaim/loss/pyramid.hpp"
 #include "slaim/render/field_iteration.hpp"
@@ -49,6 +50,8 @@ field::AdamSettings pose_adam_settings(double rotation_learning_rate, double tra
 struct PhaseLosses {
   loss::LossValues first, last;
   uint32_t iterations = 0;
+  // Whether every parameter of the map (field and poses) was finite at the end of the phase.
+  bool parameters_finite = true;
 };
 
 class Map {
@@ -86,6 +89,12 @@ class Map {
   size_t keyframe_bytes() const;
   uint32_t occupancy_dilation() const;
 
+  // Numerical health: records the sum of each parameter group (a NaN or an infinity anywhere
+  // makes its sum non-finite) into the recording, so that it is read back with the phase's
+  // losses; parameters_finite() reads the sums of the last such recording once it finished.
+  void record_parameter_check(gpu::Recorder& recorder);
+  bool parameters_finite() const;
+
   // The iteration's schedule level (pyramid level of the loss, or hash-grid cap for MG).
   uint32_t loss_level(uint32_t schedule_level) const;
   void apply_schedule_level(uint32_t schedule_level);
@@ -104,6 +113,8 @@ class Map {
   render::FieldIteration iteration_;
   render::OccupancyGrid occupancy_;
   gpu::Recorder recorder_;
+  gpu::Primitives primitives_;
+  gpu::Buffer parameter_sums_, parameter_sum_scratch_;  // one sum per group, binding-aligned
   std::mt19937 rng_;
   std::vector<Keyframe> keyframes_;
 };
