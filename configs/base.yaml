@@ -64,3 +64,4 @@ output:
   checkpoint: true
   views: 4                   # keyframes rendered into views/ at the end (0 = none)
   view_width: 320            # pixels; never above the input width
+  quality_views: 8           # non-keyframes rendered at input resolution against their input for metrics.json's view_quality (0 = off)

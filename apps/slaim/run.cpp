@@ -18,6 +18,7 @@
 #include "map_outputs.hpp"
 #include "slaim/eval/ate.hpp"
 #include "slaim/eval/trajectory_plot.hpp"
+#include "slaim/eval/view_metrics.hpp"
 #include "slaim/io/checkpoint.hpp"
 #include "slaim/io/config.hpp"
 #include "slaim/io/dataset.hpp"
@@ -118,6 +119,7 @@ struct OutputOptions {
   bool checkpoint = true;
   uint32_t views = 4;         // keyframes rendered into views/, evenly spaced; 0 = none
   uint32_t view_width = 320;  // pixels; views are never rendered larger than the input
+  uint32_t quality_views = 8; // frames that were not keyframes measured against their input; 0 = none
 };
 
 struct RunArguments {
@@ -151,6 +153,16 @@ std::string format_duration(double seconds) {
   return text;
 }
 
+// `count` (at most `size`) positions of 0..size-1 evenly spaced, first and last included; one
+// alone is the middle one.
+std::vector<size_t> evenly_spaced(size_t count, size_t size) {
+  count = std::min(count, size);
+  std::vector<size_t> chosen;
+  for (size_t i = 0; i < count; ++i)
+    chosen.push_back(count == 1 ? size / 2 : (i * (size - 1) + (count - 1) / 2) / (count - 1));
+  return chosen;
+}
+
 // For `views` keyframes evenly spaced over the run (first and last included), writes
 // views/view_<frame index>.png: input colour | rendered colour over input depth | rendered
 // depth, both depths colour-mapped over the input depth's range. Returns the seconds spent.
@@ -158,13 +170,13 @@ double write_views(slam::System& system, const io::Dataset& dataset, const Outpu
   const auto start = std::chrono::steady_clock::now();
   slam::Map& map = *system.map();
   const auto& keyframes = map.keyframes();
-  const size_t count = std::min<size_t>(output.views, keyframes.size());
+  const std::vector<size_t> chosen = evenly_spaced(output.views, keyframes.size());
+  const size_t count = chosen.size();
   if (count == 0) return 0;
   fs::create_directories(folder);
   slam::ViewRenderer renderer(map);
   for (size_t i = 0; i < count; ++i) {
-    const size_t chosen = count == 1 ? keyframes.size() / 2 : (i * (keyframes.size() - 1) + (count - 1) / 2) / (count - 1);
-    const slam::Keyframe& keyframe = keyframes[chosen];
+    const slam::Keyframe& keyframe = keyframes[chosen[i]];
     const Frame input = dataset.frame(keyframe.frame_index);
     const Intrinsics k = slam::scale_intrinsics(
         input.intrinsics, std::min(1.0, double(output.view_width) / input.intrinsics.width));
@@ -217,6 +229,70 @@ double write_views(slam::System& system, const io::Dataset& dataset, const Outpu
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
+struct ViewQuality {
+  std::vector<uint32_t> frames;  // stream indices
+  std::vector<eval::ViewErrors> errors;
+  double seconds = 0;
+};
+
+// Rendering quality away from what the map keeps training on: `count` frames that were not
+// keyframes, evenly spaced over the run, each rendered from the final map at its estimated pose
+// and at the input resolution, against the input frame. A frame without valid input depth is
+// left out.
+ViewQuality measure_view_quality(slam::System& system, const io::Dataset& dataset,
+                                 const std::vector<slam::TrajectoryPose>& poses, size_t count) {
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<const slam::TrajectoryPose*> candidates;
+  for (const auto& p : poses)
+    if (!p.keyframe) candidates.push_back(&p);
+  const std::vector<size_t> chosen = evenly_spaced(count, candidates.size());
+  ViewQuality quality;
+  if (chosen.empty()) return quality;
+  slam::ViewRenderer renderer(*system.map());
+  for (size_t i = 0; i < chosen.size(); ++i) {
+    const slam::TrajectoryPose& pose = *candidates[chosen[i]];
+    const Frame input = dataset.frame(pose.index);
+    const loss::ImageLevel view = renderer.render(pose.pose, input.intrinsics);
+    const std::optional<eval::ViewErrors> errors = eval::view_errors(input.rgb, input.depth, view.rgb, view.depth);
+    if (errors) {
+      if (!std::isfinite(errors->colour_psnr_db) || (errors->depth_l1_m && !std::isfinite(*errors->depth_l1_m)))
+        throw std::runtime_error("the rendering of frame " + std::to_string(pose.index) + " is not finite");
+      quality.frames.push_back(pose.index);
+      quality.errors.push_back(*errors);
+    }
+    std::fprintf(stderr, "\rview quality %zu/%zu", i + 1, chosen.size());
+    std::fflush(stderr);
+  }
+  std::fprintf(stderr, "\n");
+  quality.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return quality;
+}
+
+// Means over the measured frames; the depth error over those where the rendering has depth.
+struct ViewQualityMeans {
+  double colour_psnr_db = 0, depth_missing_fraction = 0;
+  std::optional<double> depth_l1_m;
+};
+
+std::optional<ViewQualityMeans> view_quality_means(const ViewQuality& quality) {
+  if (quality.errors.empty()) return std::nullopt;
+  ViewQualityMeans means;
+  double depth_sum = 0;
+  size_t depth_frames = 0;
+  for (const eval::ViewErrors& e : quality.errors) {
+    means.colour_psnr_db += e.colour_psnr_db;
+    means.depth_missing_fraction += e.depth_missing_fraction;
+    if (e.depth_l1_m) {
+      depth_sum += *e.depth_l1_m;
+      ++depth_frames;
+    }
+  }
+  means.colour_psnr_db /= double(quality.errors.size());
+  means.depth_missing_fraction /= double(quality.errors.size());
+  if (depth_frames) means.depth_l1_m = depth_sum / double(depth_frames);
+  return means;
+}
+
 struct Totals {
   double tracking = 0, mapping = 0, wall = 0;
   size_t frames = 0, keyframes = 0;
@@ -240,8 +316,40 @@ std::string json_string(const std::string& text) {
   return quoted + "\"";
 }
 
+std::string json_number(const std::optional<double>& value) {
+  if (!value) return "null";
+  std::ostringstream text;
+  text.precision(9);
+  text << *value;
+  return text.str();
+}
+
+std::string view_quality_json(const std::optional<ViewQuality>& quality) {
+  if (!quality) return "null";
+  std::ostringstream j;
+  j << "{\"frames\": [";
+  for (size_t i = 0; i < quality->frames.size(); ++i) j << (i ? ", " : "") << quality->frames[i];
+  j << "]";
+  if (const std::optional<ViewQualityMeans> means = view_quality_means(*quality)) {
+    j << ", \"colour_psnr_db\": " << json_number(means->colour_psnr_db)
+      << ", \"depth_l1_m\": " << json_number(means->depth_l1_m)
+      << ", \"depth_missing_fraction\": " << json_number(means->depth_missing_fraction) << ", \"per_frame\": [";
+    for (size_t i = 0; i < quality->errors.size(); ++i) {
+      const eval::ViewErrors& e = quality->errors[i];
+      j << (i ? ",\n    " : "\n    ") << "{\"frame\": " << quality->frames[i]
+        << ", \"colour_psnr_db\": " << json_number(e.colour_psnr_db) << ", \"depth_l1_m\": " << json_number(e.depth_l1_m)
+        << ", \"depth_missing_fraction\": " << json_number(e.depth_missing_fraction) << ", \"pixels\": " << e.pixels
+        << "}";
+    }
+    j << "], \"seconds\": " << json_number(quality->seconds);
+  }
+  j << "}";
+  return j.str();
+}
+
 std::string metrics_json(const Totals& totals, const std::optional<eval::AteResult>& ate, const slam::System& system,
-                         const gpu::Context& context, bool interrupted, const std::string& error, size_t mesh_faces) {
+                         const gpu::Context& context, bool interrupted, const std::string& error, size_t mesh_faces,
+                         const std::optional<ViewQuality>& view_quality) {
   std::ostringstream j;
   j.precision(9);
   j << "{\n";
@@ -266,7 +374,8 @@ std::string metrics_json(const Totals& totals, const std::optional<eval::AteResu
     for (field::ParameterGroup g : field::kFieldGroups) parameters += system.map()->store().count(g);
   j << "  \"parameter_count\": " << parameters << ",\n";
   j << "  \"keyframe_host_bytes\": " << (system.map() ? system.map()->keyframe_bytes() : 0) << ",\n";
-  j << "  \"mesh_faces\": " << mesh_faces << "\n}\n";
+  j << "  \"mesh_faces\": " << mesh_faces << ",\n";
+  j << "  \"view_quality\": " << view_quality_json(view_quality) << "\n}\n";
   return j.str();
 }
 
@@ -290,6 +399,7 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   reader.read("output.checkpoint", output.checkpoint);
   reader.read("output.views", output.views, io::Range{0, 100000});
   reader.read("output.view_width", output.view_width, io::Range{1, 16384});
+  reader.read("output.quality_views", output.quality_views, io::Range{0, 100000});
   reader.reject_unknown_keys();
 
   // Nothing is written before the configuration and the dataset have been checked.
@@ -369,9 +479,10 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   write_keyframes(out / "keyframes.txt", poses);
   ate = running_ate(to_trajectory(poses), truth);
   size_t faces = 0;
+  std::optional<ViewQuality> view_quality;
   auto write_metrics = [&] {
-    io::write_file_atomically(out / "metrics.json",
-                              metrics_json(totals, ate, system, context, interrupt.interrupted(), error, faces));
+    io::write_file_atomically(out / "metrics.json", metrics_json(totals, ate, system, context, interrupt.interrupted(),
+                                                                 error, faces, view_quality));
   };
   // Written before the slower outputs, so that a failure or an abort among them keeps it.
   write_metrics();
@@ -403,12 +514,23 @@ void run(const GlobalOptions& global, const RunArguments& args) {
       if (const size_t views = std::min<size_t>(output.views, system.map()->keyframes().size()))
         std::fprintf(stderr, "%zu views in %.2f s\n", views, write_views(system, *dataset, output, out / "views"));
     });
+    if (output.quality_views > 0)
+      attempt("the view quality", [&] {
+        view_quality = measure_view_quality(system, *dataset, poses, output.quality_views);
+        std::fprintf(stderr, "view quality of %zu frames in %.2f s\n", view_quality->frames.size(),
+                     view_quality->seconds);
+      });
     write_metrics();
   }
   std::printf("%zu frames (%zu keyframes) in %.1f s (%.2f fps; tracking %.3f s, mapping %.3f s per frame)", totals.frames,
               totals.keyframes, totals.wall, totals.frames / std::max(1e-9, totals.wall),
               totals.tracking / std::max<size_t>(1, totals.frames), totals.mapping / std::max<size_t>(1, totals.frames));
   if (ate) std::printf("; ATE RMSE %.2f cm", ate->translation.rmse * 100);
+  if (const std::optional<ViewQualityMeans> means = view_quality ? view_quality_means(*view_quality) : std::nullopt) {
+    std::printf("; non-keyframe views: PSNR %.2f dB", means->colour_psnr_db);
+    if (means->depth_l1_m) std::printf(", depth L1 %.2f cm", *means->depth_l1_m * 100);
+    std::printf(", %.1f%% depth missing", means->depth_missing_fraction * 100);
+  }
   std::printf("; outputs in %s\n", out.string().c_str());
   if (!error.empty()) throw std::runtime_error(error + " (what was computed before it is in " + out.string() + ")");
   if (interrupt.interrupted()) throw Interrupted("interrupted after " + std::to_string(totals.frames) + " frames");

@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "slaim/eval/mesh_render.hpp"
+#include "slaim/eval/view_metrics.hpp"
 
 namespace slaim::eval {
 namespace {
@@ -77,27 +78,16 @@ DepthL1 depth_l1(const Mesh& reconstruction, const Mesh& ground_truth, const std
                 const Intrinsics& intrinsics) {
   validate_mesh(reconstruction);
   validate_mesh(ground_truth);
-  double sum = 0, covered_sum = 0;
-  size_t count = 0, covered = 0;
-  for (const Eigen::Isometry3d& view : views) {
-    const std::vector<float> gt = render_depth(ground_truth, intrinsics, view);
-    const std::vector<float> rec = render_depth(reconstruction, intrinsics, view);
-    for (size_t i = 0; i < gt.size(); ++i) {
-      if (!(gt[i] > 0)) continue;
-      const double error = std::abs(static_cast<double>(rec[i]) - gt[i]);
-      sum += error;
-      ++count;
-      if (rec[i] > 0) {
-        covered_sum += error;
-        ++covered;
-      }
-    }
-  }
-  if (count == 0) throw std::invalid_argument("depth L1: the ground-truth mesh is not seen from any of the views");
+  DepthErrorSums sums;
+  for (const Eigen::Isometry3d& view : views)
+    sums.add(render_depth(ground_truth, intrinsics, view), render_depth(reconstruction, intrinsics, view));
+  if (sums.reference_pixels == 0)
+    throw std::invalid_argument("depth L1: the ground-truth mesh is not seen from any of the views");
+  const double count = static_cast<double>(sums.reference_pixels);
   DepthL1 result;
-  result.all = sum / static_cast<double>(count);
-  result.covered = covered ? covered_sum / static_cast<double>(covered) : 0.0;
-  result.missing_fraction = static_cast<double>(count - covered) / static_cast<double>(count);
+  result.all = sums.all / count;
+  result.covered = sums.covered_pixels ? sums.covered / static_cast<double>(sums.covered_pixels) : 0.0;
+  result.missing_fraction = static_cast<double>(sums.reference_pixels - sums.covered_pixels) / count;
   return result;
 }
 

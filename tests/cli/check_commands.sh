@@ -10,6 +10,20 @@ failures=0
 fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
 expect_file() { [ -s "$1" ] || fail "missing or empty: $1"; }
 # Runs a command that must fail; its stderr must contain the given text.
+# The number after "KEY": in a file's "view_quality" object (the mean comes before the per-frame values).
+view_quality_value() { grep -o '"view_quality": {.*' "$1" | grep -o "\"$2\": [-0-9.e+]*" | head -1 | cut -d' ' -f2; }
+# Fails unless the view quality of metrics.json $1 lists frames $2, with a colour PSNR above
+# $3 dB and a depth error below $4 m.
+expect_view_quality() {
+  grep -qF "\"view_quality\": {\"frames\": [$2]" "$1" || fail "$1: view_quality should list frames [$2]: $(grep view_quality "$1")"
+  local psnr depth
+  psnr=$(view_quality_value "$1" colour_psnr_db)
+  depth=$(view_quality_value "$1" depth_l1_m)
+  awk -v p="$psnr" -v floor="$3" 'BEGIN { exit !(p != "" && p + 0 > floor) }' ||
+    fail "$1: view colour PSNR '$psnr' dB is not above $3"
+  awk -v d="$depth" -v ceiling="$4" 'BEGIN { exit !(d != "" && d + 0 < ceiling) }' ||
+    fail "$1: view depth L1 '$depth' m is not below $4"
+}
 expect_error() {
   local text=$1; shift
   if "$@" > "$work/out.txt" 2> "$work/err.txt"; then fail "succeeded but should not: $*"; return; fi
@@ -30,13 +44,21 @@ output: {mesh_voxel_size: 0.08, views: 2, view_width: 24}
 YAML
 
 run="$work/run"
-"$slaim" run "$work/tiny.yaml" --out "$run" > "$work/run.txt" 2>&1 || fail "slaim run: $(tail -3 "$work/run.txt")"
+# More first-frame iterations than the other runs: at 40 the tiny map renders about one flat
+# colour, as far from the input as black is; at 150 its views are measurably better than that.
+"$slaim" run "$work/tiny.yaml" --out "$run" --set mapping.first_frame_iterations=150 > "$work/run.txt" 2>&1 ||
+  fail "slaim run: $(tail -3 "$work/run.txt")"
 for f in trajectory.txt keyframes.txt config.yaml metrics.json mesh.ply trajectory.png camera.yaml groundtruth.txt \
          checkpoint/map.yaml checkpoint/parameters.bin checkpoint/occupancy.bin views/view_0.png views/view_2.png; do
   expect_file "$run/$f"
 done
 [ "$(grep -vc '^#' "$run/trajectory.txt")" = 4 ] || fail "trajectory.txt should hold 4 poses"
 grep -q '"rmse_m"' "$run/metrics.json" || fail "metrics.json has no ATE"
+# Frames 1 and 3 were not keyframes (every second frame is). Measured: 13.6 dB and 0.65 m (the
+# view renderer's depth stops short at density in front of the surfaces); an all-black or
+# all-white rendering scores 5.1-5.6 dB, one without depth has no depth error at all.
+expect_view_quality "$run/metrics.json" "1, 3" 10 1.0
+grep -q "non-keyframe views: PSNR" "$work/run.txt" || fail "slaim run printed no view quality"
 
 "$slaim" mesh "$run/checkpoint" --out "$work/restored.ply" > "$work/mesh.txt" 2>&1 || fail "slaim mesh: $(cat "$work/mesh.txt")"
 expect_file "$work/restored.ply"
@@ -82,12 +104,18 @@ expect_error "output folder is not empty" "$slaim" run "$work/tiny.yaml" --out "
 expect_error "tracking.iteratons" "$slaim" run "$work/tiny.yaml" --out "$run" --overwrite --set tracking.iteratons=3
 [ "$(cksum < "$run/config.yaml")" = "$config_sum" ] || fail "a run that failed at start-up rewrote config.yaml"
 touch "$run/views/view_999.png" "$run/notes.txt"
-"$slaim" run "$work/tiny.yaml" --out "$run" --overwrite --set output.views=0 > "$work/overwrite.txt" 2>&1 ||
+"$slaim" run "$work/tiny.yaml" --out "$run" --overwrite --set output.views=0 --set output.quality_views=0 \
+  > "$work/overwrite.txt" 2>&1 ||
   fail "slaim run --overwrite: $(tail -3 "$work/overwrite.txt")"
 [ -e "$run/views" ] && fail "--overwrite kept the earlier run's views/"
 [ -e "$run/notes.txt" ] || fail "--overwrite removed a file slaim does not write"
 expect_file "$run/metrics.json"
 expect_file "$run/mesh.ply"
+grep -q '"view_quality": null' "$run/metrics.json" || fail "output.quality_views=0 still measured the view quality"
+"$slaim" run "$work/tiny.yaml" --out "$work/one_frame" --max-frames 1 --set output.views=0 > "$work/one_frame.txt" 2>&1 ||
+  fail "slaim run --max-frames 1: $(tail -3 "$work/one_frame.txt")"
+grep -q '"view_quality": {"frames": \[\]}' "$work/one_frame/metrics.json" ||
+  fail "a run without non-keyframes should list no view-quality frames and no numbers: $(grep view_quality "$work/one_frame/metrics.json")"
 
 # ---- a diverging run stops with an error and keeps only finite numbers ----
 diverged="$work/diverged"
@@ -96,6 +124,7 @@ expect_error "non-finite" "$slaim" run "$work/tiny.yaml" --out "$diverged" --set
 grep -qi "nan\|inf" "$diverged/trajectory.txt" && fail "a diverging run wrote non-finite poses"
 grep -q '"error": "frame' "$diverged/metrics.json" || fail "metrics.json of a diverging run names no error"
 [ -e "$diverged/mesh.ply" ] && fail "a diverging run wrote a mesh of a non-finite map"
+grep -q '"view_quality": null' "$diverged/metrics.json" || fail "a diverging run measured the view quality of a non-finite map"
 
 # ---- a frame that cannot be decoded mid-run: an error, and everything before it kept ----
 sequence="$work/sequence"
@@ -111,6 +140,8 @@ expect_error "$(basename "$damaged")" "$slaim" run "$work/tiny.yaml" --out "$bro
 grep -q '"error": "frame 3' "$broken/metrics.json" || fail "metrics.json does not name the frame that failed"
 [ "$(grep -vc '^#' "$broken/trajectory.txt")" = 3 ] || fail "trajectory.txt should keep the 3 frames before the damaged one"
 for f in checkpoint/map.yaml mesh.ply keyframes.txt; do expect_file "$broken/$f"; done
+grep -q '"view_quality": {"frames": \[1\], "colour_psnr_db"' "$broken/metrics.json" ||
+  fail "a run stopped by an error did not measure the view quality of frame 1"
 
 # ---- depth read at a tenth of its scale: named before a map is built ----
 sed 's/^scene: .*/scene: {cell_size: 0.05}/' "$work/tiny.yaml" > "$work/box_from_depth.yaml"
@@ -132,6 +163,7 @@ status=$?
 [ $status = 130 ] || fail "an interrupted run exited with $status, expected 130: $(tail -2 "$work/interrupted.log")"
 grep -q '"interrupted": true' "$work/interrupted/metrics.json" || fail "metrics.json of an interrupted run says it was not"
 for f in checkpoint/map.yaml mesh.ply trajectory.png; do expect_file "$work/interrupted/$f"; done
+grep -q '"colour_psnr_db"' "$work/interrupted/metrics.json" || fail "an interrupted run did not measure the view quality"
 interrupt_run "$work/aborted" 2
 status=$?
 [ $status = 130 ] || fail "an aborted run exited with $status, expected 130"
