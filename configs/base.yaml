@@ -64,4 +64,5 @@ output:
   checkpoint: true
   views: 4                   # keyframes rendered into views/ at the end (0 = none)
   view_width: 320            # pixels; never above the input width
-  quality_views: 8           # non-keyframes rendered at input resolution against their input for metrics.json's view_quality (0 = off)
+  quality_views: 8           # non-keyframes rendered against their input for metrics.json's view_quality (0 = off);
+                             # at the input resolution, (width / view_width)^2 times a view's cost each

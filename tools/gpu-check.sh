@@ -74,7 +74,8 @@ run_tum() {  # name driver... -> metrics.json in $out/tum-name
   local name=$1; shift
   rm -rf "$out/tum-$name"
   timeout "$1" "${@:2}" "$root/build/slaim" run "$root/configs/tum/fr1_xyz.yaml" --set dataset.path="$tum" \
-    --set dataset.max_frames=$tum_frames --set output.views=0 --out "$out/tum-$name" > "$out/tum-$name.log" 2>&1
+    --set dataset.max_frames=$tum_frames --set output.views=0 --set output.quality_views=0 --out "$out/tum-$name" \
+    > "$out/tum-$name.log" 2>&1
 }
 metric() { grep -o "\"$2\": [0-9.eE+-]*" "$1" 2>/dev/null | head -1 | sed 's/.*: //'; }
 if [ -f "$tum/rgb.txt" ]; then
