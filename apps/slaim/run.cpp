@@ -470,7 +470,7 @@ void run(const GlobalOptions& global, const RunArguments& args) {
     std::fprintf(stderr,
                  "stopped by an error (named once the outputs are written): writing what was computed for %zu "
                  "frames%s\n",
-                 totals.frames, map_broken ? " (the map is not finite: no checkpoint, mesh or views)" : "");
+                 totals.frames, map_broken ? " (the map is not finite: no checkpoint, mesh, views or view quality)" : "");
   } else if (interrupt.interrupted()) {
     std::fprintf(stderr, "interrupted: writing what was computed for %zu frames (Ctrl-C again aborts)\n", totals.frames);
   }
