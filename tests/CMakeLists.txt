@@ -70,23 +70,21 @@ if(SLAIM_TEST_ICD)
     ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
 endif()
 
-# The slaim binary end to end: run, mesh and render from its checkpoint, eval, bad input.
-add_test(NAME cli.commands
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_commands.sh $<TARGET_FILE:slaim> ${CMAKE_CURRENT_BINARY_DIR}/cli_work)
-set_tests_properties(cli.commands PROPERTIES LABELS "cli" TIMEOUT 600)
-if(SLAIM_TEST_ICD)
-  set_tests_properties(cli.commands PROPERTIES
-    ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
-endif()
+# A script that drives the slaim binary: SCRIPT SLAIM_BINARY WORK_DIR, on the test driver.
+function(add_cli_test name script work)
+  add_test(NAME ${name}
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/${script} $<TARGET_FILE:slaim> ${CMAKE_CURRENT_BINARY_DIR}/${work})
+  set_tests_properties(${name} PROPERTIES LABELS "cli" TIMEOUT 600)
+  if(SLAIM_TEST_ICD)
+    set_tests_properties(${name} PROPERTIES
+      ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
+  endif()
+endfunction()
 
+# The slaim binary end to end: run, mesh and render from its checkpoint, eval, bad input.
+add_cli_test(cli.commands check_commands.sh cli_work)
 # slaim bench render --profile: per-kernel device times, phase counts, first-use compile times.
-add_test(NAME cli.bench_profile
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/check_bench.sh $<TARGET_FILE:slaim> ${CMAKE_CURRENT_BINARY_DIR}/bench_work)
-set_tests_properties(cli.bench_profile PROPERTIES LABELS "cli" TIMEOUT 600)
-if(SLAIM_TEST_ICD)
-  set_tests_properties(cli.bench_profile PROPERTIES
-    ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
-endif()
+add_cli_test(cli.bench_profile check_bench.sh bench_work)
 
 # Headers and sources include only their own layer and the layers below it.
 add_test(NAME layering.includes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.sh ${CMAKE_SOURCE_DIR})

@@ -2,12 +2,7 @@
 # `slaim bench render --profile` under the validation layer: every iteration kind lists its
 # kernels' device times, the times add up to about the iteration, and the phase counts and the
 # slowest first use are reported. Usage: check_bench.sh SLAIM_BINARY WORK_DIR
-set -u
-slaim=$1
-work=$2
-rm -rf "$work" && mkdir -p "$work"
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+source "$(dirname "$0")/cli_support.sh" "$@"
 
 "$slaim" --validation bench render --repetitions 1 --profile > "$work/bench.json" 2> "$work/bench.txt" ||
   fail "slaim bench render --profile: $(tail -3 "$work/bench.txt")"
@@ -28,8 +23,4 @@ grep -q "\"phase\": \"tracking\", \"iterations\": [0-9]*, \"submissions\": [1-9]
 grep -q "\"phase\": \"mapping step (local + global BA)\"" "$work/bench.json" || fail "no mapping phase counts"
 grep -q "\"slowest_first_use\": {\"kernel\": \"[a-z_]*\", \"ms\": [0-9.]*" "$work/bench.json" || fail "no slowest first use"
 
-if [ "$failures" -ne 0 ]; then
-  echo "$failures check(s) failed"
-  exit 1
-fi
-echo "all bench checks passed"
+finish "all bench checks passed"

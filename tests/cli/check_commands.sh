@@ -2,12 +2,7 @@
 # The slaim binary end to end on a tiny synthetic run: run writes every output, mesh and render
 # work from its checkpoint, eval mesh reads what run wrote, and bad input fails with a message
 # that names it. Usage: check_commands.sh SLAIM_BINARY WORK_DIR
-set -u
-slaim=$1
-work=$2
-rm -rf "$work" && mkdir -p "$work"
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+source "$(dirname "$0")/cli_support.sh" "$@"
 expect_file() { [ -s "$1" ] || fail "missing or empty: $1"; }
 # Runs a command that must fail; its stderr must contain the given text.
 # The number after "KEY": in a file's "view_quality" object (the mean comes before the per-frame values).
@@ -237,5 +232,4 @@ status=$?
 [ $status = 130 ] || fail "an aborted run exited with $status, expected 130"
 grep -q "second interrupt" "$work/aborted.log" || fail "a second Ctrl-C did not say it aborts"
 
-if [ "$failures" -ne 0 ]; then echo "$failures failure(s)"; exit 1; fi
-echo "all command checks passed"
+finish "all command checks passed"
