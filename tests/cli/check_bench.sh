@@ -1,6 +1,6 @@
 #!/bin/bash
 # `slaim bench render --profile` under the validation layer: every iteration kind lists its
-# kernels' device times, the times add up to about the iteration, and the phase counts and the
+# kernels' device times, the times fit inside the iteration, and the phase counts and the
 # slowest first use are reported. Usage: check_bench.sh SLAIM_BINARY WORK_DIR
 source "$(dirname "$0")/cli_support.sh" "$@"
 
@@ -13,10 +13,11 @@ for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 tracking_64
   for kernel in field_encode field_mlp_forward composite_forward patch_loss adam; do
     grep -q "{\"kernel\": \"$kernel\", \"ms\": [0-9.]*, \"dispatches\": [1-9]" <<< "$line" || fail "$row: no profile entry for $kernel"
   done
-  # The stderr table's total device time is within the iteration's wall time and at least half of it.
+  # The stderr table's total device time is positive and fits inside the iteration's wall time
+  # (the wall time around it is not bounded: host overhead varies, under sanitizers most).
   device=$(grep "^$row: " "$work/bench.txt" | sed 's/.*: \([0-9.]*\) ms.*/\1/')
   wall=$(sed 's/.*"ms": \([0-9.]*\), "host_batch_ms".*/\1/' <<< "$line")
-  awk -v d="$device" -v w="$wall" 'BEGIN { exit !(d > 0 && d <= 1.05 * w && d >= 0.5 * w) }' ||
+  awk -v d="$device" -v w="$wall" 'BEGIN { exit !(d > 0 && d <= 1.05 * w + 0.5) }' ||
     fail "$row: device time $device ms against wall time $wall ms"
 done
 grep -q "\"phase\": \"tracking\", \"iterations\": [0-9]*, \"submissions\": [1-9]" "$work/bench.json" || fail "no tracking phase counts"
