@@ -31,9 +31,9 @@ layout(binding = 4) uniform samplerBuffer feature_gradients;  // one texel of FE
 layout(std430, binding = 5) buffer TableGradients { SLAIM_ATOMIC_FLOAT table_gradients[]; };
 layout(std430, binding = 6) writeonly buffer PositionGradients { vec4 position_gradients[]; };
 
-vec3 corner_weights(vec3 f, uint c) { return mix(vec3(1.0) - f, f, bvec3(uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u))); }
-
 uvec3 corner_offset(uint c) { return uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u); }
+
+vec3 corner_weights(vec3 f, uint c) { return mix(vec3(1.0) - f, f, bvec3(corner_offset(c))); }
 
 void scatter_corner(FieldLevel level, uvec3 base, uint c, vec4 sum) {
   uint entry = field_entry(level, base + corner_offset(c));
@@ -104,7 +104,7 @@ void main() {
       }
       if (POSITION_GRADIENTS) {
         for (uint c = 0; c < 8; ++c) {
-          uvec3 corner_bits = uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u);
+          uvec3 corner_bits = corner_offset(c);
           vec3 w3 = corner_weights(f, c);
           float dot_grad = dot(texelFetch(table, int(field_entry(level, base + corner_bits))), grad);
           // d w / d f_d: the other two weights, signed by which side of the cell the corner is on.

@@ -14,9 +14,6 @@
 
 namespace slaim::app {
 
-// Whole iterations as the tracker and mapper run them, on frame 0 of the synthetic room at
-// 320x240 with the occupancy of its depth: rays, marching, field forward and backward,
-// losses, pose gradients and Adam, one submission each.
 namespace {
 
 // Per-kernel device times summed over several submissions.
@@ -94,6 +91,9 @@ std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& s
 
 }  // namespace
 
+// Whole iterations as the tracker and mapper run them, on frame 0 of the synthetic room at
+// 320x240 with the occupancy of its depth: rays, marching, field forward and backward,
+// losses, pose gradients and Adam, one submission each.
 std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool profile) {
   io::SyntheticSceneOptions scene_options;
   scene_options.frames = 2;
