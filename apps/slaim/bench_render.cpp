@@ -70,13 +70,19 @@ std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& s
   slam::Tracker tracker(map, options.tracking);
   mapper.initialise(first.intrinsics);
   gpu::Recorder& recorder = map.recorder();
+  // immediate_transfers: synchronous uploads and downloads around the phase (each its own
+  // submission and wait; none where the device memory is mapped, as on lavapipe).
   auto counts = [&](const char* phase, uint32_t iterations, auto&& run) {
     const uint64_t submissions = recorder.submissions(), waits = recorder.host_waits();
+    const uint64_t immediate = context.immediate_submissions();
     run();
-    char text[256];
-    std::snprintf(text, sizeof(text), "{\"phase\": \"%s\", \"iterations\": %u, \"submissions\": %llu, \"host_waits\": %llu}",
+    char text[320];
+    std::snprintf(text, sizeof(text),
+                  "{\"phase\": \"%s\", \"iterations\": %u, \"submissions\": %llu, \"host_waits\": %llu, "
+                  "\"immediate_transfers\": %llu}",
                   phase, iterations, static_cast<unsigned long long>(recorder.submissions() - submissions),
-                  static_cast<unsigned long long>(recorder.host_waits() - waits));
+                  static_cast<unsigned long long>(recorder.host_waits() - waits),
+                  static_cast<unsigned long long>(context.immediate_submissions() - immediate));
     return std::string(text);
   };
   const auto pyramid = loss::build_pyramid(second, levels);
@@ -125,8 +131,11 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
   gpu::Recorder recorder(context);
   std::mt19937 rng(3);
   field::ParameterGradients parameter_gradients = field::ParameterGradients::compute;
-  auto run_iteration = [&] {  // one whole iteration on the batch set last; wall ms of its submission
+  // One whole iteration on `batch`: wall ms of its submission; the batch's upload is part of
+  // the recording, as in the tracker and the mapper.
+  auto run_iteration = [&](const loss::PatchBatch& batch) {
     recorder.begin();
+    renderer.set_batch(recorder, batch, frame.intrinsics);
     store.record_zero_gradients(recorder);
     iteration.record(recorder, store.parameters(slam::kPoseOffsets), occupancy, parameter_gradients,
                      store.gradients(slam::kPoseOffsets));
@@ -159,13 +168,13 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
     uint32_t side = loss::receptive_field_side(row.level);
     std::vector<double> device_ms, host_ms, samples_per_ray, duplicated_ms, shared_fraction, unique_rays;
     KernelTotals kernel_totals, warm_up;
+    loss::PatchBatch last_batch;
     for (uint32_t r = 0; r < repetitions + 1; ++r) {  // the first run warms up (pipeline compile)
       recorder.set_profiling(r == 0 || profile);
       auto host_start = std::chrono::steady_clock::now();
       auto batch = loss::sample_patches({&pyramid}, row.level, {row.rays / (side * side)}, rng);
-      renderer.set_batch(batch, frame.intrinsics);
       auto start = std::chrono::steady_clock::now();
-      const double ms = run_iteration();
+      const double ms = run_iteration(batch);
       if (r == 0) warm_up.add(recorder.kernel_profile());
       if (r != 0 && profile) kernel_totals.add(recorder.kernel_profile());
       if (r != 0) {
@@ -176,15 +185,15 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
         shared_fraction.push_back(batch.shared_fraction());
         unique_rays.push_back(batch.ray_count());
       }
-      renderer.set_batch(loss::expand_shared_rays(batch), frame.intrinsics);
-      const double duplicated = run_iteration();
+      last_batch = loss::expand_shared_rays(batch);
+      const double duplicated = run_iteration(last_batch);
       if (r != 0) duplicated_ms.push_back(duplicated);
     }
     KernelTotals steady = kernel_totals;
     uint32_t steady_runs = repetitions;
     if (!profile) {  // one more, untimed and profiled, as the reference for the compile times
       recorder.set_profiling(true);
-      run_iteration();
+      run_iteration(last_batch);
       steady.add(recorder.kernel_profile());
       steady_runs = 1;
     }
@@ -219,7 +228,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
                 "{\n  \"target\": \"render\",\n  \"device\": \"%s\",\n  \"driver\": \"%s %s\",\n"
                 "  \"config\": {\"image\": \"synthetic room 320x240, frame 0\", \"max_samples_per_ray\": %u, "
                 "\"depth_band_m\": %.2f, \"fine_step\": %.6f, \"fine_band_m\": %.2f, \"coarse_skip\": %s, \"grid_resolution\": %u, \"finest_resolution\": %u, \"repetitions\": %u, "
-                "\"timing\": \"median wall time of submit_and_wait; host_batch_ms is patch sampling and upload; "
+                "\"timing\": \"median wall time of submit_and_wait; host_batch_ms is patch sampling (the batch upload is part of the submission); "
                 "shared_fraction is 1 - unique rays / patch rays; ms_without_sharing runs the same patches duplicated\"},\n"
                 "  \"peak_device_memory_mib\": %.1f,\n"
                 "  \"slowest_first_use\": {\"kernel\": \"%s\", \"ms\": %.1f, \"note\": \"first dispatch minus a later one: "

@@ -458,6 +458,7 @@ void Context::run_now(const std::function<void(VkCommandBuffer)>& record) {
   }
   SLAIM_VK_CHECK(vk_.vkWaitForFences(device(), 1, one_time_fence_.address(), VK_TRUE, UINT64_MAX));
   vk_.vkFreeCommandBuffers(device(), one_time_pool_.get(), 1, &commands);
+  ++immediate_submissions_;
 }
 
 uint32_t Context::find_memory_type(uint32_t type_bits, VkMemoryPropertyFlags required,

@@ -11,6 +11,8 @@ namespace {
 constexpr uint32_t kSetsPerPool = 256;
 // Room for the timestamps of a profiled recording: one per command.
 constexpr uint32_t kProfilingTimestamps = 8192;
+// The first staging chunk of upload(): a tracking phase's batches fit several times over.
+constexpr VkDeviceSize kStagingChunk = 1 << 20;
 
 Owned<VkDescriptorPool> create_descriptor_pool(Context& context) {
   VkDescriptorPoolSize sizes[] = {
@@ -80,6 +82,9 @@ void Recorder::forget_previous_recording() {
   for (const auto& pool : descriptor_pools_)
     SLAIM_VK_CHECK(context_.vk().vkResetDescriptorPool(context_.device(), pool.get(), 0));
   current_pool_ = 0;
+  // Keep the largest chunk: the next recording of the same phase needs as much again.
+  if (staging_.size() > 1) staging_.erase(staging_.begin(), staging_.end() - 1);
+  staging_used_ = staged_bytes_ = 0;
   timestamp_labels_.clear();
   profiled_label_.clear();
   timings_.clear();
@@ -258,6 +263,26 @@ void Recorder::copy(BufferRange source, BufferRange destination) {
   VkBufferCopy region{source.offset, destination.offset, source.size};
   context_.vk().vkCmdCopyBuffer(commands_, source.buffer->handle(), destination.buffer->handle(), 1, &region);
   profile_after_command("copy");
+}
+
+void Recorder::upload(BufferRange destination, const void* data, VkDeviceSize bytes) {
+  if (bytes == 0) return;
+  if (bytes > destination.size)
+    throw std::invalid_argument("upload of " + std::to_string(bytes) + " bytes does not fit '" +
+                                destination.buffer->name() + "'");
+  const VkDeviceSize offset = (staging_used_ + 15) & ~VkDeviceSize(15);
+  if (staging_.empty() || offset + bytes > staging_.back().size()) {
+    const VkDeviceSize previous = staging_.empty() ? 0 : staging_.back().size();
+    staging_.emplace_back(context_, std::max({kStagingChunk, 2 * previous, bytes}), "recorder staging",
+                          MemoryUsage::HostUpload);
+    staging_used_ = 0;
+  }
+  Buffer& chunk = staging_.back();
+  const VkDeviceSize at = (staging_used_ + 15) & ~VkDeviceSize(15);
+  chunk.upload(data, bytes, at);
+  staging_used_ = at + bytes;
+  staged_bytes_ += bytes;
+  copy(chunk.range(at, bytes), destination);
 }
 
 void Recorder::fill(BufferRange destination, uint32_t value) {

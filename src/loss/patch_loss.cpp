@@ -18,15 +18,17 @@ uint32_t kl_target_code(TerminationTarget target) {
   throw std::invalid_argument("unknown termination target");
 }
 
-PatchLoss::PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t max_positions)
+PatchLoss::PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t max_positions, uint32_t loss_slots)
     : primitives_(context),
       depth_reduce_(context.kernel<shaders::DepthReducePush>({"depth_reduce", kGroup})),
       patch_loss_(context.kernel<shaders::PatchPush>({"patch_loss", kGroup})),
       patch_backward_(context.kernel<shaders::PatchPush>({"patch_backward", kGroup})),
       options_(options),
       sech2_(options.sharpness, options.sigma),
-      max_positions_(max_positions) {
+      max_positions_(max_positions),
+      loss_slots_(loss_slots) {
   if (max_positions == 0) throw std::invalid_argument("the patch loss needs room for at least one position");
+  if (loss_slots == 0) throw std::invalid_argument("the patch loss needs at least one loss slot");
   auto make = [&](uint64_t bytes, const char* name) { return gpu::Buffer(context, std::max<uint64_t>(bytes, 16), name); };
   targets_ = make(max_positions * 16ull, "patch targets");
   reduce_weights_ = make(max_positions * 4ull, "pyramid weights");
@@ -35,11 +37,11 @@ PatchLoss::PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t
   rgb_losses_ = make(max_positions * 4ull, "patch colour losses");
   depth_losses_ = make(max_positions * 4ull, "patch depth losses");
   reduced_colour_ = make(max_positions * 16ull, "reduced colour");
-  loss_sums_ = make(3 * gpu::kBindingAlignment, "loss sums");
+  loss_sums_ = make(uint64_t(loss_slots) * 3 * gpu::kBindingAlignment, "loss sums");
   reduce_scratch_ = make(gpu::Primitives::reduce_scratch_bytes(max_positions), "loss reduce scratch");
 }
 
-void PatchLoss::set_batch(const PatchBatch& batch) {
+void PatchLoss::set_batch(gpu::Recorder& recorder, const PatchBatch& batch) {
   if (batch.patch_ray_count() > max_positions_)
     throw std::invalid_argument("batch of " + std::to_string(batch.patch_ray_count()) +
                                 " patch rays exceeds the loss's " + std::to_string(max_positions_));
@@ -48,13 +50,13 @@ void PatchLoss::set_batch(const PatchBatch& batch) {
   level_ = batch.level;
   valid_depth_patches_ = batch.valid_depth_patches;
   valid_depth_rays_ = batch.valid_depth_rays;
-  targets_.upload(batch.targets);
+  recorder.upload(targets_, batch.targets);
   std::vector<double> kernel = composed_kernel(level_);
   // The composed kernel is separable; entry (i, j) multiplies row i, column j of the patch.
   std::vector<float> ordered(side_ * side_);
   for (uint32_t i = 0; i < side_; ++i)
     for (uint32_t j = 0; j < side_; ++j) ordered[i * side_ + j] = static_cast<float>(kernel[i] * kernel[j]);
-  reduce_weights_.upload(ordered);
+  recorder.upload(reduce_weights_, ordered);
 }
 
 KlTerms PatchLoss::kl_terms() const {
@@ -95,17 +97,35 @@ void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::Bu
                           patch, uint64_t(patch_count_) * side_ * side_);
 }
 
-void PatchLoss::record_sums(gpu::Recorder& recorder, gpu::BufferRange kl_per_ray, uint32_t ray_count) {
-  const VkDeviceSize a = gpu::kBindingAlignment;
-  primitives_.reduce_sum(recorder, rgb_losses_, patch_count_, loss_sums_.range(0, 4), reduce_scratch_);
-  primitives_.reduce_sum(recorder, depth_losses_, patch_count_, loss_sums_.range(a, 4), reduce_scratch_);
-  primitives_.reduce_sum(recorder, kl_per_ray, ray_count, loss_sums_.range(2 * a, 4), reduce_scratch_);
+void PatchLoss::record_sums(gpu::Recorder& recorder, gpu::BufferRange kl_per_ray, uint32_t ray_count, uint32_t slot) {
+  if (slot >= loss_slots_)
+    throw std::out_of_range("loss slot " + std::to_string(slot) + " of " + std::to_string(loss_slots_));
+  const VkDeviceSize a = gpu::kBindingAlignment, base = 3 * a * slot;
+  primitives_.reduce_sum(recorder, rgb_losses_, patch_count_, loss_sums_.range(base, 4), reduce_scratch_);
+  primitives_.reduce_sum(recorder, depth_losses_, patch_count_, loss_sums_.range(base + a, 4), reduce_scratch_);
+  primitives_.reduce_sum(recorder, kl_per_ray, ray_count, loss_sums_.range(base + 2 * a, 4), reduce_scratch_);
 }
 
-LossValues PatchLoss::read_values() const {
+LossValues PatchLoss::read_values(uint32_t slot) const {
+  if (slot >= loss_slots_)
+    throw std::out_of_range("loss slot " + std::to_string(slot) + " of " + std::to_string(loss_slots_));
+  const VkDeviceSize a = gpu::kBindingAlignment;
+  std::vector<float> sums = loss_sums_.download<float>(3 * a * slot / 4, 2 * a / 4 + 1);
+  return {sums[0], sums[a / 4], sums[2 * a / 4]};
+}
+
+std::vector<LossValues> PatchLoss::read_values_of_slots(uint32_t count) const {
+  if (count > loss_slots_)
+    throw std::out_of_range(std::to_string(count) + " loss slots of " + std::to_string(loss_slots_));
+  std::vector<LossValues> values;
+  if (count == 0) return values;
   const VkDeviceSize a = gpu::kBindingAlignment / 4;
-  auto sums = loss_sums_.download<float>();
-  return {sums[0], sums[a], sums[2 * a]};
+  const std::vector<float> sums = loss_sums_.download<float>(0, 3 * a * count);
+  for (uint32_t slot = 0; slot < count; ++slot) {
+    const float* s = &sums[3 * a * slot];
+    values.push_back({s[0], s[a], s[2 * a]});
+  }
+  return values;
 }
 
 }  // namespace slaim::loss

@@ -13,7 +13,7 @@ constexpr uint32_t kGroup = 64;
 }  // namespace
 
 Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const loss::LossOptions& loss,
-                   const SceneBox& box, uint32_t max_rays, uint32_t max_slots)
+                   const SceneBox& box, uint32_t max_rays, uint32_t max_slots, uint32_t loss_slots)
     : primitives_(context),
       pose_compose_(context.kernel<shaders::PoseComposePush>({"pose_compose", kGroup})),
       render_rays_(context.kernel<shaders::RaysPush>({"render_rays", kGroup})),
@@ -26,7 +26,7 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const los
       pose_ray_gradients_(context.kernel<shaders::PoseRayPush>({"pose_ray_gradients", kGroup})),
       pose_reduce_(context.kernel<shaders::PoseReducePush>({"pose_reduce", kGroup})),
       render_(render),
-      loss_(context, loss, std::max(max_rays, 1u)),
+      loss_(context, loss, std::max(max_rays, 1u), loss_slots),
       box_(box),
       max_rays_(max_rays),
       max_slots_(max_slots) {
@@ -83,7 +83,7 @@ void Renderer::set_base_pose(uint32_t slot, const Eigen::Isometry3d& camera_to_w
   base_poses_.upload(rows, sizeof(rows), slot * sizeof(rows));
 }
 
-void Renderer::set_batch(const loss::PatchBatch& batch, const Intrinsics& intrinsics) {
+void Renderer::set_batch(gpu::Recorder& recorder, const loss::PatchBatch& batch, const Intrinsics& intrinsics) {
   if (batch.ray_count() == 0) throw std::invalid_argument("empty ray batch");
   if (batch.patch_ray_count() > max_rays_)
     throw std::invalid_argument("batch of " + std::to_string(batch.patch_ray_count()) +
@@ -93,11 +93,11 @@ void Renderer::set_batch(const loss::PatchBatch& batch, const Intrinsics& intrin
   intrinsics_ = intrinsics;
   ray_count_ = batch.ray_count();
   slot_count_ = static_cast<uint32_t>(batch.slot_ranges.size());
-  requests_.upload(batch.requests);
-  loss_.set_batch(batch);
+  recorder.upload(requests_, batch.requests);
+  loss_.set_batch(recorder, batch);
   std::vector<uint32_t> ranges;
   for (const auto& r : batch.slot_ranges) ranges.insert(ranges.end(), {r[0], r[1]});
-  slot_ranges_.upload(ranges);
+  recorder.upload(slot_ranges_, ranges);
 
   patch_ray_count_ = batch.patch_ray_count();
   shares_rays_ = patch_ray_count_ != ray_count_;
@@ -105,15 +105,15 @@ void Renderer::set_batch(const loss::PatchBatch& batch, const Intrinsics& intrin
   for (uint32_t position = 0; identity && position < patch_ray_count_; ++position) identity = batch.ray_of(position) == position;
   // A permutation without sharing still needs the gathers; only the identity skips them.
   shares_rays_ = !identity;
-  multiplicity_.upload(multiplicity);
+  recorder.upload(multiplicity_, multiplicity);
   if (shares_rays_) {
     std::vector<uint32_t> offsets(ray_count_ + 1, 0u), positions(patch_ray_count_);
     for (uint32_t ray = 0; ray < ray_count_; ++ray) offsets[ray + 1] = offsets[ray] + multiplicity[ray];
     std::vector<uint32_t> next(offsets.begin(), offsets.end() - 1);
     for (uint32_t position = 0; position < patch_ray_count_; ++position) positions[next[batch.ray_of(position)]++] = position;
-    patch_rays_.upload(batch.patch_rays);
-    inverse_offsets_.upload(offsets);
-    inverse_positions_.upload(positions);
+    recorder.upload(patch_rays_, batch.patch_rays);
+    recorder.upload(inverse_offsets_, offsets);
+    recorder.upload(inverse_positions_, positions);
   }
 }
 
@@ -144,7 +144,7 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
   recorder.copy(offsets_.range(uint64_t(ray_count_) * 4, 4), sample_count_.range());
 }
 
-void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
+void Renderer::record_loss_and_backward(gpu::Recorder& recorder, uint32_t loss_slot) {
   shaders::CompositePush composite{ray_count_, render_.transmittance_floor};
   recorder.dispatch_items(composite_forward_,
                           {offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_, sample_dt_},
@@ -176,7 +176,7 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder) {
                            grad_density_, grad_rgb_, kl_loss_, sample_dt_, multiplicity_},
                           backward, ray_count_);
 
-  loss_.record_sums(recorder, kl_loss_, ray_count_);
+  loss_.record_sums(recorder, kl_loss_, ray_count_, loss_slot);
 }
 
 void Renderer::record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients) {

@@ -72,6 +72,11 @@ const SlamOptions& checked_against_device(const gpu::Context& context, const Sla
   return options;
 }
 
+uint32_t max_phase_iterations(const SlamOptions& options) {
+  return std::max({options.tracking.iterations, options.mapping.first_frame_iterations, options.mapping.local_iterations,
+                   options.mapping.global_iterations, 1u});
+}
+
 field::AdamSettings pose_adam_settings(double rotation_learning_rate, double translation_learning_rate) {
   field::AdamSettings settings;
   settings.learning_rate = static_cast<float>(rotation_learning_rate);
@@ -94,7 +99,7 @@ Map::Map(gpu::Context& context, const SlamOptions& options, const render::SceneB
       adam_(context, store_),
       field_(context, field_config_for_box(options.field, box, options.scene.cell_size), store_),
       renderer_(context, options.render, options.loss, box, std::max(options.tracking.rays, options.mapping.rays),
-                max_slots_),
+                max_slots_, max_phase_iterations(options)),
       iteration_(renderer_, field_),
       occupancy_(context, options.render.grid_resolution),
       recorder_(context),

@@ -65,6 +65,9 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   const uint32_t top = map_.options().coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level;
   std::uniform_int_distribution<size_t> pick(0, window.size() - 1);
   bool zero_pose_gradients = true;
+  // The whole phase is one recording: each iteration uploads its batch at its point of the
+  // recording and sums its losses into its own slot, read once after the submission.
+  recorder.begin();
   for (uint32_t i = 0; i < iterations; ++i) {
     const uint32_t schedule = Map::schedule_level(i, iterations, top);
     map_.apply_schedule_level(schedule);
@@ -73,31 +76,31 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
     const uint32_t patches = std::max(1u, options_.rays / (side * side));
     std::vector<uint32_t> per_slot(slots, 0);
     for (uint32_t p = 0; p < patches; ++p) ++per_slot[window[pick(map_.rng())]];
-    renderer.set_batch(loss::sample_patches(pyramids, level, per_slot, map_.rng()), intrinsics);
-    recorder.begin();
+    renderer.set_batch(recorder, loss::sample_patches(pyramids, level, per_slot, map_.rng()), intrinsics);
     for (field::ParameterGroup group : field::kFieldGroups) store.record_zero_gradients(recorder, group);
     if (optimise_poses && zero_pose_gradients) store.record_zero_gradients(recorder, kPoseOffsets);
     zero_pose_gradients = false;
     std::optional<gpu::BufferRange> pose_gradients;
     if (optimise_poses) pose_gradients = store.gradients(kPoseOffsets);
     map_.iteration().record(recorder, store.parameters(kPoseOffsets), map_.occupancy(), field::ParameterGradients::compute,
-                            pose_gradients);
+                            pose_gradients, i);
     const uint32_t update_interval = map_.options().render.occupancy_update_interval;
     if (update_interval > 0 && (i + 1) % update_interval == 0) map_.record_occupancy_update(recorder);
     adam.record_step(recorder, field::kFieldGroups);
     // Poses step from the gradients accumulated since their last step.
     const bool step_poses = optimise_poses && ((i + 1) % options_.pose_update_interval == 0 || i + 1 == iterations);
-    if (step_poses) adam.record_step(recorder, kPoseOffsets);
-    const bool last = i + 1 == iterations;
-    if (last) map_.record_parameter_check(recorder);
-    recorder.submit_and_wait();
-    if (last) result.parameters_finite = map_.parameters_finite();
-    const loss::LossValues losses = renderer.read_losses();
-    if (i == 0) result.first = losses;
-    result.last = losses;
-    ++result.iterations;
-    if (step_poses) zero_pose_gradients = true;
+    if (step_poses) {
+      adam.record_step(recorder, kPoseOffsets);
+      zero_pose_gradients = true;
+    }
   }
+  map_.record_parameter_check(recorder);
+  recorder.submit_and_wait();
+  result.parameters_finite = map_.parameters_finite();
+  const std::vector<loss::LossValues> losses = renderer.read_losses_of_slots(iterations);
+  result.first = losses.front();
+  result.last = losses.back();
+  result.iterations = iterations;
   map_.apply_schedule_level(0);
   if (optimise_poses) {
     // Fold the offsets into the poses so that the next phase starts from zero offsets.

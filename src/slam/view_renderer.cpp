@@ -89,9 +89,8 @@ loss::ImageLevel ViewRenderer::render(const Eigen::Isometry3d& camera_to_world, 
     }
     batch.targets.assign(size_t(count) * 4, 0.0f);
     batch.slot_ranges.push_back({0u, count});
-    renderer_.set_batch(batch, intrinsics);
-
     recorder.begin();
+    renderer_.set_batch(recorder, batch, intrinsics);
     iteration_.record_forward(recorder, zero_offsets_, map_.occupancy());
     recorder.submit_and_wait();
 

@@ -97,6 +97,42 @@ TEST_F(GpuTest, RecorderCopyFillAndTimestamps) {
   }
 }
 
+TEST_F(GpuTest, RecordedUploadsLandInRecordingOrder) {
+  // A phase uploads a new batch into the same buffer before each iteration: every kernel must
+  // see the data uploaded just before it, not the last upload of the recording.
+  Buffer data(ctx(), 16, "data"), seen(ctx(), 3 * 16, "seen");
+  Recorder recorder(ctx());
+  for (int pass = 0; pass < 2; ++pass) {  // the staging memory is reused by the next recording
+    recorder.begin();
+    for (uint32_t i = 0; i < 3; ++i) {
+      const std::vector<uint32_t> values(4, 10 * pass + i);
+      recorder.upload(data, values);
+      recorder.copy(data.range(), seen.range(16 * i, 16));
+    }
+    // The host may change its copy once it is recorded.
+    std::vector<uint32_t> reused(4, 7u);
+    recorder.upload(data, reused);
+    reused.assign(4, 8u);
+    EXPECT_EQ(recorder.staged_bytes(), 4u * 16u);
+    recorder.submit_and_wait();
+    const auto out = seen.download<uint32_t>();
+    for (uint32_t i = 0; i < 3; ++i) EXPECT_EQ(out[4 * i], 10u * pass + i) << "pass " << pass << " upload " << i;
+    EXPECT_EQ(data.download<uint32_t>()[3], 7u);
+  }
+  // More than one staging chunk in one recording, and an upload larger than the buffer.
+  Buffer big(ctx(), 3 << 20, "big");
+  recorder.begin();
+  std::vector<uint8_t> bytes(3 << 20);
+  for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<uint8_t>(i * 7);
+  recorder.upload(data, std::vector<uint32_t>(4, 1u));
+  recorder.upload(big, bytes);
+  recorder.submit_and_wait();
+  EXPECT_EQ(big.download<uint8_t>(), bytes);
+  recorder.begin();
+  EXPECT_THROW(recorder.upload(data, std::vector<uint32_t>(5, 0u)), std::out_of_range);
+  recorder.submit_and_wait();
+}
+
 TEST_F(GpuTest, MemoryAccountingTracksBuffers) {
   uint64_t before = ctx().allocated_bytes();
   {

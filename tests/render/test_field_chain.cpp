@@ -105,7 +105,6 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
   base.translation() = Eigen::Vector3d(0.1, -0.05, -0.2);
 
   Renderer renderer(ctx(), render, loss, box, 512, 2);
-  renderer.set_batch(batch, intrinsics);
   renderer.set_base_pose(0, base);
   OccupancyGrid occupancy(ctx(), render.grid_resolution);
   occupancy.fill();
@@ -113,6 +112,7 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
   FieldIteration iteration(renderer, field);
   gpu::Recorder recorder(ctx());
   recorder.begin();
+  renderer.set_batch(recorder, batch, intrinsics);
   store.record_zero_gradients(recorder);
   iteration.record(recorder, store.parameters(kPoses), occupancy, field::ParameterGradients::compute,
                    store.gradients(kPoses));

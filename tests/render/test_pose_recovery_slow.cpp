@@ -82,10 +82,11 @@ struct FittedScene {
     loss::LossValues first, last;
     for (int step = 0; step < 300; ++step) {
       uint32_t per_slot = kRays / 3;
-      renderer->set_batch(loss::sample_patches({&pyramids[0], &pyramids[1], &pyramids[2]}, 0,
+      recorder.begin();
+      renderer->set_batch(recorder,
+                          loss::sample_patches({&pyramids[0], &pyramids[1], &pyramids[2]}, 0,
                                                {per_slot, per_slot, per_slot}, rng),
                           scene.intrinsics());
-      recorder.begin();
       store.record_zero_gradients(recorder);
       iteration->record(recorder, store.parameters(kPoses), *occupancy, field::ParameterGradients::compute,
                         std::nullopt);
@@ -112,9 +113,9 @@ struct FittedScene {
       // Learning rate falls from 1e-2 to 1e-4 so the last steps can settle to millimetres.
       float fraction = float(it) / float(iterations - 1);
       adam.set_learning_rate(kPoses, 1e-2f * std::pow(1e-2f, fraction));
-      renderer->set_batch(loss::sample_patches({&pyramids[frame_slot]}, level, {rays / (side * side)}, rng),
-                          scene.intrinsics());
       recorder.begin();
+      renderer->set_batch(recorder, loss::sample_patches({&pyramids[frame_slot]}, level, {rays / (side * side)}, rng),
+                          scene.intrinsics());
       store.record_zero_gradients(recorder, kPoses);
       iteration->record(recorder, store.parameters(kPoses), *occupancy, field::ParameterGradients::skip,
                         store.gradients(kPoses));

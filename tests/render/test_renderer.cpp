@@ -64,7 +64,10 @@ struct Harness {
     batch = loss::sample_patches({&scene.pyramid}, level, {patches}, rng);
     base.linear() = exp_so3({0.1, -0.2, 0.05});
     base.translation() = Eigen::Vector3d(0.1, -0.05, -0.2);
-    renderer.set_batch(batch, scene.intrinsics);
+    gpu::Recorder upload(ctx);
+    upload.begin();
+    renderer.set_batch(upload, batch, scene.intrinsics);
+    upload.submit_and_wait();
     renderer.set_base_pose(0, base);
     std::vector<float> all(12, 0.0f);
     std::copy(pose_offsets.begin(), pose_offsets.end(), all.begin());

@@ -90,8 +90,8 @@ struct SharedRig {
   }
 
   IterationOutput run(const loss::PatchBatch& batch) {
-    renderer.set_batch(batch, intrinsics);
     recorder.begin();
+    renderer.set_batch(recorder, batch, intrinsics);
     store.record_zero_gradients(recorder);
     iteration.record(recorder, store.parameters(kPoses), occupancy, field::ParameterGradients::compute,
                      store.gradients(kPoses));
@@ -222,10 +222,10 @@ TEST_F(GpuTest, PoseGradientsOfSharedRaysSumTheirCopies) {
   loss::PatchBatch duplicated = loss::expand_shared_rays(shared);
   ASSERT_GT(shared.shared_fraction(), 0.1);
   auto pose_gradients = [&](const loss::PatchBatch& batch, const std::vector<float>& position_gradients) {
-    rig.renderer.set_batch(batch, rig.intrinsics);
     gpu::Buffer out(ctx(), 12 * sizeof(float), "pose gradients");
     out.upload(std::vector<float>(12, 0.0f));
     rig.recorder.begin();
+    rig.renderer.set_batch(rig.recorder, batch, rig.intrinsics);
     rig.renderer.record_rays_and_samples(rig.recorder, rig.store.parameters(kPoses), rig.occupancy);
     rig.recorder.submit_and_wait();
     rig.renderer.position_gradient_buffer().upload(position_gradients);
@@ -234,8 +234,8 @@ TEST_F(GpuTest, PoseGradientsOfSharedRaysSumTheirCopies) {
     rig.recorder.submit_and_wait();
     return out.download<float>();
   };
-  rig.renderer.set_batch(duplicated, rig.intrinsics);
   rig.recorder.begin();
+  rig.renderer.set_batch(rig.recorder, duplicated, rig.intrinsics);
   rig.renderer.record_rays_and_samples(rig.recorder, rig.store.parameters(kPoses), rig.occupancy);
   rig.recorder.submit_and_wait();
   const uint32_t positions = duplicated.ray_count();
@@ -245,8 +245,8 @@ TEST_F(GpuTest, PoseGradientsOfSharedRaysSumTheirCopies) {
   for (float& g : copy_gradients) g = uniform(rng);
   const std::vector<float> expected = pose_gradients(duplicated, copy_gradients);
 
-  rig.renderer.set_batch(shared, rig.intrinsics);
   rig.recorder.begin();
+  rig.renderer.set_batch(rig.recorder, shared, rig.intrinsics);
   rig.renderer.record_rays_and_samples(rig.recorder, rig.store.parameters(kPoses), rig.occupancy);
   rig.recorder.submit_and_wait();
   const uint32_t rays = shared.ray_count();

@@ -132,6 +132,9 @@ class Context {
 
   // Records into a one-time command buffer, submits and waits.
   void run_now(const std::function<void(VkCommandBuffer)>& record);
+  // run_now() calls so far: each is a submission and a host wait of its own (transfers to and
+  // from memory the host cannot map go this way).
+  uint64_t immediate_submissions() const { return immediate_submissions_; }
 
   // Holds the application's queue lock (AdoptedDevice::queue_lock) while alive; every
   // submission slaim makes to queue() happens under one.
@@ -185,6 +188,7 @@ class Context {
   VkPhysicalDeviceMemoryProperties memory_properties_{};
   Owned<VkCommandPool> one_time_pool_;
   Owned<VkFence> one_time_fence_;
+  uint64_t immediate_submissions_ = 0;
   std::map<std::string, std::unique_ptr<Kernel>> kernels_;
   uint64_t allocated_bytes_ = 0;
   uint64_t peak_allocated_bytes_ = 0;

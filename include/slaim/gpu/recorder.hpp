@@ -86,6 +86,17 @@ class Recorder {
   }
 
   void copy(BufferRange source, BufferRange destination);
+  // Copies `bytes` of host data into `destination` at this point of the recording. The data is
+  // staged in host-visible memory the recorder owns until its next begin(), so the caller may
+  // reuse `data` at once: inputs that change from one iteration to the next (ray batches,
+  // targets) are recorded this way, and a whole phase of iterations runs as one submission.
+  void upload(BufferRange destination, const void* data, VkDeviceSize bytes);
+  template <class T>
+  void upload(const Buffer& destination, const std::vector<T>& data) {
+    upload(destination.range(0, data.size() * sizeof(T)), data.data(), data.size() * sizeof(T));
+  }
+  // Bytes of host-visible staging the current recording holds.
+  VkDeviceSize staged_bytes() const { return staged_bytes_; }
   void fill(BufferRange destination, uint32_t value);
   void update(BufferRange destination, const void* data, uint32_t bytes);
   void timestamp(std::string label);
@@ -149,6 +160,10 @@ class Recorder {
   Owned<VkQueryPool> queries_;
   uint32_t max_timestamps_ = 0;
   std::vector<Owned<VkDescriptorPool>> descriptor_pools_;
+  // upload()'s host-visible chunks: the last one is filled, earlier ones are full; all stay
+  // alive until the recording has finished.
+  std::vector<Buffer> staging_;
+  VkDeviceSize staging_used_ = 0, staged_bytes_ = 0;
   size_t current_pool_ = 0;
   State state_ = State::idle;
   bool needs_barrier_ = false;

@@ -5,6 +5,7 @@
 // needs each ray's samples, so the compositing backward pass adds it per ray with the settings
 // this module gives (kl_terms) and the module sums it.
 #include <cstdint>
+#include <vector>
 
 #include "slaim/gpu/buffer.hpp"
 #include "slaim/gpu/kernel.hpp"
@@ -43,13 +44,15 @@ uint32_t kl_target_code(TerminationTarget target);
 
 class PatchLoss {
  public:
-  // max_positions bounds the patch-major positions (patches x side^2) of a batch.
-  PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t max_positions);
+  // max_positions bounds the patch-major positions (patches x side^2) of a batch; loss_slots
+  // is how many iterations' sums one recording can keep (one slot per iteration of a phase).
+  PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t max_positions, uint32_t loss_slots = 1);
 
   const LossOptions& options() const { return options_; }
 
-  // Host side, before recording: the batch's level-l targets and the pyramid weights.
-  void set_batch(const PatchBatch& batch);
+  // The batch's level-l targets and the pyramid weights, uploaded at this point of the
+  // recording, for the record() calls that follow.
+  void set_batch(gpu::Recorder& recorder, const PatchBatch& batch);
   KlTerms kl_terms() const;
 
   // From patch-major colour (vec4 rgb, opacity) and depth cells (vec4 depth, ray index bits,
@@ -58,9 +61,12 @@ class PatchLoss {
   void record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::BufferRange depth_cells,
               gpu::BufferRange grad_colour, gpu::BufferRange grad_depth);
   // Sums the colour and depth losses of record() and the per-ray KL terms (float[ray_count])
-  // into the values read_values() returns after submission.
-  void record_sums(gpu::Recorder& recorder, gpu::BufferRange kl_per_ray, uint32_t ray_count);
-  LossValues read_values() const;
+  // into `slot`, which read_values(slot) returns after submission.
+  void record_sums(gpu::Recorder& recorder, gpu::BufferRange kl_per_ray, uint32_t ray_count, uint32_t slot = 0);
+  uint32_t loss_slots() const { return loss_slots_; }
+  LossValues read_values(uint32_t slot = 0) const;
+  // Slots 0..count-1 in one read.
+  std::vector<LossValues> read_values_of_slots(uint32_t count) const;
 
  private:
   gpu::Primitives primitives_;
@@ -68,7 +74,7 @@ class PatchLoss {
   gpu::KernelRef<shaders::PatchPush> patch_loss_, patch_backward_;
   LossOptions options_;
   Sech2Target sech2_;
-  uint32_t max_positions_;
+  uint32_t max_positions_, loss_slots_;
   uint32_t patch_count_ = 0, side_ = 1, level_ = 0, valid_depth_patches_ = 0, valid_depth_rays_ = 0;
   gpu::Buffer targets_, reduce_weights_, reduce_a_, reduce_b_, rgb_losses_, depth_losses_, reduced_colour_;
   gpu::Buffer loss_sums_, reduce_scratch_;

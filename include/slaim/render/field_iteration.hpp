@@ -17,13 +17,16 @@ class FieldIteration {
 
   // The field's parameter gradients are added as parameter_gradients says; with
   // pose_offset_gradients the field also yields position gradients and dL/d(pose offset) of
-  // every slot of the batch is added there (6 floats per slot).
+  // every slot of the batch is added there (6 floats per slot). The losses go to the
+  // renderer's `loss_slot`.
   void record(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,
-              field::ParameterGradients parameter_gradients, std::optional<gpu::BufferRange> pose_offset_gradients);
+              field::ParameterGradients parameter_gradients, std::optional<gpu::BufferRange> pose_offset_gradients,
+              uint32_t loss_slot = 0);
 
   // Rendering without gradients (views, diagnostics): rays, marching, field forward,
   // compositing and the loss values.
-  void record_forward(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy);
+  void record_forward(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,
+                      uint32_t loss_slot = 0);
 
  private:
   Renderer& renderer_;

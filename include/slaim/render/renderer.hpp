@@ -42,17 +42,20 @@ struct RenderOptions {
 
 class Renderer {
  public:
+  // loss_slots: iterations one recording can keep the losses of (see record_loss_and_backward).
   Renderer(gpu::Context& context, const RenderOptions& render, const loss::LossOptions& loss, const SceneBox& box,
-           uint32_t max_rays, uint32_t max_slots);
+           uint32_t max_rays, uint32_t max_slots, uint32_t loss_slots = 1);
 
   const RenderOptions& render_options() const { return render_; }
   const loss::LossOptions& loss_options() const { return loss_.options(); }
   const SceneBox& box() const { return box_; }
   uint32_t max_samples() const { return max_rays_ * render_.max_samples_per_ray; }
 
-  // Host side, before recording: the batch (level-0 rays of its patches) and the base poses.
-  // max_rays bounds the batch's patch-major positions; shared rays are rendered once.
-  void set_batch(const loss::PatchBatch& batch, const Intrinsics& intrinsics);
+  // The batch (level-0 rays of its patches), uploaded at this point of the recording for the
+  // phases recorded after it, so that every iteration of a phase can have its own batch in one
+  // submission. max_rays bounds the batch's patch-major positions; shared rays are rendered once.
+  void set_batch(gpu::Recorder& recorder, const loss::PatchBatch& batch, const Intrinsics& intrinsics);
+  // Host side, between submissions: the pose of a frame slot that offsets apply to.
   void set_base_pose(uint32_t slot, const Eigen::Isometry3d& camera_to_world);
 
   // Phase 1: poses (base + offsets), rays, marching with compaction. Afterwards
@@ -62,14 +65,16 @@ class Renderer {
                                const OccupancyGrid& occupancy);
   // Phase 2 (after the field wrote density() and rgb()): compositing, the loss module's pyramid
   // losses, the KL term and their gradients; fills grad_density() and grad_rgb() for the
-  // field's backward pass.
-  void record_loss_and_backward(gpu::Recorder& recorder);
+  // field's backward pass. The loss values go to `loss_slot` (< loss_slots()).
+  void record_loss_and_backward(gpu::Recorder& recorder, uint32_t loss_slot = 0);
   // Phase 3 (after the field wrote position_gradients()): adds dL/d(pose offset) of every slot
   // of the batch into `pose_offset_gradients` (6 floats per slot).
   void record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients);
 
-  // After submission.
-  loss::LossValues read_losses() const { return loss_.read_values(); }
+  // After submission: one slot's losses, or those of slots 0..count-1 in one read.
+  uint32_t loss_slots() const { return loss_.loss_slots(); }
+  loss::LossValues read_losses(uint32_t loss_slot = 0) const { return loss_.read_values(loss_slot); }
+  std::vector<loss::LossValues> read_losses_of_slots(uint32_t count) const { return loss_.read_values_of_slots(count); }
 
   gpu::BufferRange sample_positions() const { return samples_; }
   gpu::BufferRange sample_count() const { return sample_count_; }  // one uint32 on the device
