@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iomanip>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
@@ -64,7 +65,7 @@ class InterruptHandler {
 
 // What `slaim run` writes into its folder; --overwrite removes these (and nothing else).
 constexpr const char* kRunOutputs[] = {"config.yaml",  "camera.yaml", "groundtruth.txt", "ground_truth_mesh.ply",
-                                       "trajectory.txt", "keyframes.txt", "metrics.json", "checkpoint",
+                                       "trajectory.txt", "keyframes.txt", "frames.csv", "metrics.json", "checkpoint",
                                        "trajectory.png", "mesh.ply",      "views"};
 
 // An output folder must be new or empty, unless `overwrite` allows replacing a run's files.
@@ -145,6 +146,35 @@ void write_keyframes(const fs::path& path, const std::vector<slam::TrajectoryPos
   text << "# keyframes: stream index, timestamp\n";
   for (const auto& p : poses)
     if (p.keyframe) text << p.index << ' ' << std::fixed << p.timestamp << '\n';
+  io::write_file_atomically(path, text.str());
+}
+
+// One line per processed frame: what tracking and mapping did with it, so that a lost frame
+// or a phase whose loss did not fall can be looked at after the run.
+void write_frame_log(const fs::path& path, const std::vector<slam::FrameResult>& results) {
+  std::ostringstream text;
+  text << "index,timestamp,keyframe,mapped,state,lost_reason,valid_depth_fraction,tracking_s,mapping_s,"
+          "tracking_loss_first,tracking_loss_last,same_rays_loss_before,same_rays_loss_after,"
+          "local_ba_loss_first,local_ba_loss_last,global_ba_loss_first,global_ba_loss_last\n";
+  text << std::setprecision(9);
+  for (const slam::FrameResult& r : results) {
+    auto losses = [&](const slam::PhaseLosses& phase) {
+      if (phase.iterations == 0) return std::string(",");
+      std::ostringstream pair;
+      pair << std::setprecision(9) << phase.first.total() << ',' << phase.last.total();
+      return pair.str();
+    };
+    text << r.index << ',' << std::fixed << std::setprecision(6) << r.timestamp << std::defaultfloat
+         << std::setprecision(9) << ',' << r.keyframe << ',' << r.mapped << ','
+         << (r.state == slam::TrackingState::lost ? "lost" : "tracking") << ',' << slam::to_string(r.lost_reason) << ','
+         << r.valid_depth_fraction << ',' << r.tracking_seconds << ',' << r.mapping_seconds << ','
+         << losses(r.tracking) << ',';
+    if (r.same_rays_loss_before > 0 || r.same_rays_loss_after > 0)
+      text << r.same_rays_loss_before << ',' << r.same_rays_loss_after;
+    else
+      text << ',';
+    text << ',' << losses(r.local_ba) << ',' << losses(r.global_ba) << '\n';
+  }
   io::write_file_atomically(path, text.str());
 }
 
@@ -432,6 +462,7 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   std::string error;
   bool map_broken = false;
   ProgressLine progress;
+  std::vector<slam::FrameResult> results;
   for (size_t i = 0; i < n && !interrupt.interrupted(); ++i) {
     slam::FrameResult result;
     try {
@@ -461,9 +492,11 @@ void run(const GlobalOptions& global, const RunArguments& args) {
       break;
     }
     poses = std::move(current);
+    results.push_back(result);
     if (result.keyframe || i + 1 == n) {
       io::write_tum_trajectory(out / "trajectory.txt", to_trajectory(poses));
       write_keyframes(out / "keyframes.txt", poses);
+      write_frame_log(out / "frames.csv", results);
       ate = running_ate(to_trajectory(poses), truth);
     }
     const double fps = totals.frames / std::max(1e-9, totals.wall);
@@ -489,6 +522,7 @@ void run(const GlobalOptions& global, const RunArguments& args) {
 
   io::write_tum_trajectory(out / "trajectory.txt", to_trajectory(poses));
   write_keyframes(out / "keyframes.txt", poses);
+  write_frame_log(out / "frames.csv", results);
   ate = running_ate(to_trajectory(poses), truth);
   size_t faces = 0;
   std::optional<ViewQuality> view_quality;

@@ -50,6 +50,11 @@ const AdamSettings& Adam::settings(ParameterGroup handle) const { return group(h
 void Adam::set_learning_rate(ParameterGroup handle, float learning_rate) {
   group(handle).settings.learning_rate = learning_rate;
 }
+void Adam::set_learning_rates(ParameterGroup handle, float learning_rate, float tail_learning_rate) {
+  AdamSettings& settings = group(handle).settings;
+  settings.learning_rate = learning_rate;
+  settings.tail_learning_rate = tail_learning_rate;
+}
 void Adam::set_frozen(ParameterGroup handle, bool frozen) { group(handle).frozen = frozen; }
 bool Adam::frozen(ParameterGroup handle) const { return group(handle).frozen; }
 

@@ -1,6 +1,8 @@
 #include "slaim/io/slam_options.hpp"
 
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 namespace slaim::io {
 
@@ -12,6 +14,23 @@ void read_vector3(ConfigReader& reader, const std::string& key, std::optional<Ei
   value = Eigen::Vector3d(numbers[0], numbers[1], numbers[2]);
 }
 
+void read_counts(ConfigReader& reader, const std::string& key, std::vector<uint32_t>& value, Range range) {
+  std::vector<int32_t> numbers;
+  if (!reader.read(key, numbers, range)) return;
+  value.assign(numbers.begin(), numbers.end());
+}
+
+// Lists of one value per coarse-to-fine level, coarsest first (slam::LevelSchedule).
+void read_schedule(ConfigReader& reader, const std::string& prefix, slam::LevelSchedule& s) {
+  read_counts(reader, prefix + ".iterations", s.iterations, Range{0, 10000});
+  reader.read(prefix + ".max_grid_fraction", s.max_grid_fraction, Range{0.0, 1.0, true, false});
+  reader.read(prefix + ".rotation_learning_rate_scale", s.rotation_learning_rate_scale, Range::non_negative());
+  reader.read(prefix + ".translation_learning_rate_scale", s.translation_learning_rate_scale, Range::non_negative());
+  reader.read(prefix + ".colour_weight", s.colour_weight, Range::non_negative());
+  reader.read(prefix + ".depth_weight", s.depth_weight, Range::non_negative());
+  read_counts(reader, prefix + ".pose_update_interval", s.pose_update_interval, Range{1, 10000});
+}
+
 void read_tracking(ConfigReader& reader, slam::TrackingOptions& t) {
   reader.read("tracking.iterations", t.iterations, Range{0, 10000});
   reader.read("tracking.rays", t.rays, Range{1, 1 << 20});
@@ -21,6 +40,9 @@ void read_tracking(ConfigReader& reader, slam::TrackingOptions& t) {
   reader.read("tracking.constant_velocity", t.constant_velocity);
   reader.read("tracking.min_depth_fraction", t.min_depth_fraction, Range::unit_interval());
   reader.read("tracking.max_lost_frames", t.max_lost_frames, Range{0, 1000000});
+  read_schedule(reader, "tracking.schedule", t.schedule);
+  reader.read("tracking.border_margin", t.border_margin, Range{0, 1000});
+  reader.read("tracking.lambda_kl", t.lambda_kl, Range::non_negative());
 }
 
 void read_mapping(ConfigReader& reader, slam::MappingOptions& m) {
@@ -39,6 +61,10 @@ void read_mapping(ConfigReader& reader, slam::MappingOptions& m) {
   reader.read("mapping.max_keyframes", m.max_keyframes, Range{1, 100000});
   reader.read("mapping.keyframe_memory_mb", m.keyframe_memory_mb, Range::positive());
   reader.read("mapping.occupancy_dilation", m.occupancy_dilation, Range{0, 64});
+  read_schedule(reader, "mapping.local_schedule", m.local_schedule);
+  read_schedule(reader, "mapping.global_schedule", m.global_schedule);
+  reader.read("mapping.local_freeze_decoders", m.local_freeze_decoders);
+  reader.read("mapping.lambda_kl", m.lambda_kl, Range::non_negative());
 }
 
 }  // namespace

@@ -26,7 +26,8 @@ PatchLoss::PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t
       options_(options),
       sech2_(options.sharpness, options.sigma),
       max_positions_(max_positions),
-      loss_slots_(loss_slots) {
+      loss_slots_(loss_slots),
+      lambda_kl_(options.lambda_kl) {
   if (max_positions == 0) throw std::invalid_argument("the patch loss needs room for at least one position");
   if (loss_slots == 0) throw std::invalid_argument("the patch loss needs at least one loss slot");
   auto make = [&](uint64_t bytes, const char* name) { return gpu::Buffer(context, std::max<uint64_t>(bytes, 16), name); };
@@ -59,9 +60,17 @@ void PatchLoss::set_batch(gpu::Recorder& recorder, const PatchBatch& batch) {
   recorder.upload(reduce_weights_, ordered);
 }
 
+void PatchLoss::set_term_weights(float colour, float depth, float lambda_kl) {
+  if (!(colour >= 0) || !(depth >= 0) || !(lambda_kl >= 0))
+    throw std::invalid_argument("loss term weights must not be negative");
+  colour_weight_ = colour;
+  depth_weight_ = depth;
+  lambda_kl_ = lambda_kl;
+}
+
 KlTerms PatchLoss::kl_terms() const {
   KlTerms terms;
-  terms.scale = valid_depth_rays_ ? options_.lambda_kl / valid_depth_rays_ : 0.0f;
+  terms.scale = valid_depth_rays_ ? lambda_kl_ / valid_depth_rays_ : 0.0f;
   terms.target = kl_target_code(options_.target);
   terms.sharpness = float(options_.sharpness);
   terms.sigma = float(options_.sigma);
@@ -88,8 +97,8 @@ void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::Bu
   }
   const gpu::BufferRange reduced_depth = input;
 
-  shaders::PatchPush patch{patch_count_, side_, 1.0f / patch_count_,
-                           valid_depth_patches_ ? options_.lambda_depth / valid_depth_patches_ : 0.0f};
+  shaders::PatchPush patch{patch_count_, side_, colour_weight_ / patch_count_,
+                           valid_depth_patches_ ? depth_weight_ * options_.lambda_depth / valid_depth_patches_ : 0.0f};
   recorder.dispatch_items(patch_loss_,
                           {targets_, reduce_weights_, colour, reduced_depth, rgb_losses_, depth_losses_, reduced_colour_},
                           patch, patch_count_);

@@ -91,7 +91,8 @@ std::vector<ImageLevel> build_pyramid(const Frame& frame, uint32_t max_level) {
 }
 
 PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyramids, uint32_t level,
-                          const std::vector<uint32_t>& patches_per_slot, std::mt19937& rng, RaySharing sharing) {
+                          const std::vector<uint32_t>& patches_per_slot, std::mt19937& rng, RaySharing sharing,
+                          uint32_t border) {
   if (patches_per_slot.size() != pyramids.size())
     throw std::invalid_argument("sample_patches needs one patch count per pyramid, got " +
                                 std::to_string(patches_per_slot.size()) + " for " + std::to_string(pyramids.size()));
@@ -106,11 +107,14 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
     const ImageLevel& base = pyramid[0];
     const ImageLevel& target = pyramid[level];
     // Level-l pixel x has its level-0 centre at stride * x; its field must fit the image.
-    int x_min = (half + stride - 1) / stride, y_min = x_min;
-    int x_max = (int(base.width) - 1 - half) / stride, y_max = (int(base.height) - 1 - half) / stride;
+    const int reach = half + static_cast<int>(border);
+    int x_min = (reach + stride - 1) / stride, y_min = x_min;
+    int x_max = (int(base.width) - 1 - reach) / stride, y_max = (int(base.height) - 1 - reach) / stride;
     x_max = std::min(x_max, int(target.width) - 1);
     y_max = std::min(y_max, int(target.height) - 1);
-    if (x_max < x_min || y_max < y_min) throw std::invalid_argument("image too small for pyramid level " + std::to_string(level));
+    if (x_max < x_min || y_max < y_min)
+      throw std::invalid_argument("image too small for pyramid level " + std::to_string(level) +
+                                  (border ? " with a border of " + std::to_string(border) + " pixels" : std::string()));
     std::uniform_int_distribution<int> px(x_min, x_max), py(y_min, y_max);
     uint32_t begin = batch.ray_count();
     uint32_t slot_bits = static_cast<uint32_t>(slot);

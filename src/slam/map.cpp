@@ -7,6 +7,7 @@
 #include <string>
 
 #include "slaim/gpu/limits.hpp"
+#include "slaim/slam/schedule.hpp"
 
 namespace slaim::slam {
 namespace {
@@ -73,8 +74,10 @@ const SlamOptions& checked_against_device(const gpu::Context& context, const Sla
 }
 
 uint32_t max_phase_iterations(const SlamOptions& options) {
-  return std::max({options.tracking.iterations, options.mapping.first_frame_iterations, options.mapping.local_iterations,
-                   options.mapping.global_iterations, 1u});
+  return std::max({scheduled_iterations(options.tracking.iterations, options.tracking.schedule),
+                   options.mapping.first_frame_iterations,
+                   scheduled_iterations(options.mapping.local_iterations, options.mapping.local_schedule),
+                   scheduled_iterations(options.mapping.global_iterations, options.mapping.global_schedule), 1u});
 }
 
 field::AdamSettings pose_adam_settings(double rotation_learning_rate, double translation_learning_rate) {

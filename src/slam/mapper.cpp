@@ -1,13 +1,18 @@
 #include "slaim/slam/mapper.hpp"
 
 #include <algorithm>
+#include <array>
+#include <span>
+
+#include "slaim/slam/schedule.hpp"
 
 namespace slaim::slam {
 
 Mapper::Mapper(Map& map, const MappingOptions& options) : map_(map), options_(options) {}
 
 PhaseLosses Mapper::initialise(const Intrinsics& intrinsics) {
-  return run_phase(intrinsics, {0}, options_.first_frame_iterations, false, nullptr, nullptr);
+  return run_phase(intrinsics, {0}, options_.first_frame_iterations, LevelSchedule{}, false, false, nullptr, nullptr,
+                   "mapping.first_frame_iterations");
 }
 
 Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const std::vector<loss::ImageLevel>* current,
@@ -15,29 +20,37 @@ Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const std::vector<
   const auto& keyframes = map_.keyframes();
   const uint32_t count = static_cast<uint32_t>(keyframes.size());
   StepResult result;
-  if (options_.local_iterations > 0) {
+  if (scheduled_iterations(options_.local_iterations, options_.local_schedule) > 0) {
     // The M-1 newest keyframes plus the current frame (which may be the newest keyframe).
     std::vector<uint32_t> window;
     const uint32_t from_keyframes = current ? options_.local_window - 1 : options_.local_window;
     for (uint32_t k = count > from_keyframes ? count - from_keyframes : 0; k < count; ++k)
       if (keyframes[k].optimised()) window.push_back(k);
     if (current) window.push_back(count);
-    result.local = run_phase(intrinsics, window, options_.local_iterations, true, current, current_pose);
+    result.local = run_phase(intrinsics, window, options_.local_iterations, options_.local_schedule, true,
+                             options_.local_freeze_decoders, current, current_pose, "mapping.local_schedule");
   }
-  if (options_.global_iterations > 0) {
+  if (scheduled_iterations(options_.global_iterations, options_.global_schedule) > 0) {
     std::vector<uint32_t> window;
     for (uint32_t k = 0; k < count; ++k)
       if (keyframes[k].optimised()) window.push_back(k);
-    result.global = run_phase(intrinsics, window, options_.global_iterations, true, nullptr, nullptr);
+    result.global = run_phase(intrinsics, window, options_.global_iterations, options_.global_schedule, true, false,
+                              nullptr, nullptr, "mapping.global_schedule");
   }
   return result;
 }
 
 PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<uint32_t>& window, uint32_t iterations,
-                              bool optimise_poses, const std::vector<loss::ImageLevel>* current,
-                              Eigen::Isometry3d* current_pose) {
+                              const LevelSchedule& schedule, bool optimise_poses, bool freeze_decoders,
+                              const std::vector<loss::ImageLevel>* current, Eigen::Isometry3d* current_pose,
+                              const char* schedule_key) {
   PhaseLosses result;
-  if (window.empty() || iterations == 0) return result;
+  const SlamOptions& options = map_.options();
+  const std::vector<IterationPlan> plan = plan_phase(
+      {iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level,
+       options_.pose_update_interval},
+      schedule, options.coarse_to_fine, map_.field().config().grid.levels, options.max_grid_level_step, schedule_key);
+  if (window.empty() || plan.empty()) return result;
   auto& keyframes = map_.keyframes();
   auto& store = map_.store();
   auto& adam = map_.adam();
@@ -62,21 +75,28 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   store.upload(kPoseOffsets, zero_offsets);
   adam.reset(kPoseOffsets);
   if (optimise_poses) adam.set_active_blocks(kPoseOffsets, active);
-  const uint32_t top = map_.options().coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level;
   std::uniform_int_distribution<size_t> pick(0, window.size() - 1);
+  const float lambda_kl = static_cast<float>(options_.lambda_kl.value_or(options.loss.lambda_kl));
+  const std::array<field::ParameterGroup, 1> grid_only{field::kHashGrid};
+  const std::span<const field::ParameterGroup> stepped =
+      freeze_decoders ? std::span<const field::ParameterGroup>(grid_only) : std::span<const field::ParameterGroup>(field::kFieldGroups);
   bool zero_pose_gradients = true;
   // The whole phase is one recording: each iteration uploads its batch at its point of the
   // recording and sums its losses into its own slot, read once after the submission.
   recorder.begin();
-  for (uint32_t i = 0; i < iterations; ++i) {
-    const uint32_t schedule = Map::schedule_level(i, iterations, top);
-    map_.apply_schedule_level(schedule);
-    const uint32_t level = map_.loss_level(schedule);
-    const uint32_t side = loss::receptive_field_side(level);
+  for (uint32_t i = 0; i < plan.size(); ++i) {
+    const IterationPlan& step = plan[i];
+    map_.field().set_max_active_level(step.active_grid_levels);
+    renderer.set_term_weights(static_cast<float>(step.colour_weight), static_cast<float>(step.depth_weight), lambda_kl);
+    if (optimise_poses)
+      adam.set_learning_rates(kPoseOffsets,
+                              static_cast<float>(options_.rotation_learning_rate * step.rotation_learning_rate_scale),
+                              static_cast<float>(options_.translation_learning_rate * step.translation_learning_rate_scale));
+    const uint32_t side = loss::receptive_field_side(step.loss_level);
     const uint32_t patches = std::max(1u, options_.rays / (side * side));
     std::vector<uint32_t> per_slot(slots, 0);
     for (uint32_t p = 0; p < patches; ++p) ++per_slot[window[pick(map_.rng())]];
-    renderer.set_batch(recorder, loss::sample_patches(pyramids, level, per_slot, map_.rng()), intrinsics);
+    renderer.set_batch(recorder, loss::sample_patches(pyramids, step.loss_level, per_slot, map_.rng()), intrinsics);
     for (field::ParameterGroup group : field::kFieldGroups) store.record_zero_gradients(recorder, group);
     if (optimise_poses && zero_pose_gradients) store.record_zero_gradients(recorder, kPoseOffsets);
     zero_pose_gradients = false;
@@ -84,12 +104,11 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
     if (optimise_poses) pose_gradients = store.gradients(kPoseOffsets);
     map_.iteration().record(recorder, store.parameters(kPoseOffsets), map_.occupancy(), field::ParameterGradients::compute,
                             pose_gradients, i);
-    const uint32_t update_interval = map_.options().render.occupancy_update_interval;
+    const uint32_t update_interval = options.render.occupancy_update_interval;
     if (update_interval > 0 && (i + 1) % update_interval == 0) map_.record_occupancy_update(recorder);
-    adam.record_step(recorder, field::kFieldGroups);
+    adam.record_step(recorder, stepped);
     // Poses step from the gradients accumulated since their last step.
-    const bool step_poses = optimise_poses && ((i + 1) % options_.pose_update_interval == 0 || i + 1 == iterations);
-    if (step_poses) {
+    if (optimise_poses && step.step_pose) {
       adam.record_step(recorder, kPoseOffsets);
       zero_pose_gradients = true;
     }
@@ -97,11 +116,12 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   map_.record_parameter_check(recorder);
   recorder.submit_and_wait();
   result.parameters_finite = map_.parameters_finite();
-  const std::vector<loss::LossValues> losses = renderer.read_losses_of_slots(iterations);
+  const std::vector<loss::LossValues> losses = renderer.read_losses_of_slots(static_cast<uint32_t>(plan.size()));
   result.first = losses.front();
   result.last = losses.back();
-  result.iterations = iterations;
-  map_.apply_schedule_level(0);
+  result.iterations = static_cast<uint32_t>(plan.size());
+  map_.field().set_max_active_level(map_.field().config().grid.levels);
+  renderer.set_term_weights(1.0f, 1.0f, static_cast<float>(options.loss.lambda_kl));
   if (optimise_poses) {
     // Fold the offsets into the poses so that the next phase starts from zero offsets.
     const std::vector<float> offsets = store.download(kPoseOffsets);

@@ -3,6 +3,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "slaim/slam/schedule.hpp"
+
 namespace slaim::slam {
 
 const char* to_string(CoarseToFine mode) {
@@ -27,6 +29,19 @@ void SlamOptions::validate() const {
   if (mapping.rays < side(mapping.pyramid_level) * side(mapping.pyramid_level))
     fail("mapping.rays (" + std::to_string(mapping.rays) + ") is smaller than one patch at mapping.pyramid_level");
   if (mapping.max_keyframes < 2) fail("mapping.max_keyframes must be at least 2");
+  // The frames' pyramids are built to the phase's pyramid_level; a schedule may use fewer levels.
+  auto check_schedule = [&](const LevelSchedule& schedule, const std::string& key, uint32_t pyramid_level,
+                            const char* level_key) {
+    const uint32_t levels = schedule_levels(schedule, key);
+    if (levels > pyramid_level + 1)
+      fail(key + " lists " + std::to_string(levels) + " levels, more than " + level_key + " (" +
+           std::to_string(pyramid_level) + ") + 1");
+  };
+  check_schedule(tracking.schedule, "tracking.schedule", tracking.pyramid_level, "tracking.pyramid_level");
+  check_schedule(mapping.local_schedule, "mapping.local_schedule", mapping.pyramid_level, "mapping.pyramid_level");
+  check_schedule(mapping.global_schedule, "mapping.global_schedule", mapping.pyramid_level, "mapping.pyramid_level");
+  if (tracking.lambda_kl && !(*tracking.lambda_kl >= 0)) fail("tracking.lambda_kl must not be negative");
+  if (mapping.lambda_kl && !(*mapping.lambda_kl >= 0)) fail("mapping.lambda_kl must not be negative");
   field::validate(field);
 }
 

@@ -112,6 +112,28 @@ TEST(Pyramid, SampledPatchesLieInsideAndCarryTheirTargets) {
   }
 }
 
+TEST(Pyramid, ABorderKeepsEveryRayAwayFromTheImageEdges) {
+  Frame frame = random_frame(64, 48, 3);
+  auto pyramid = build_pyramid(frame, 1);
+  std::mt19937 rng(8);
+  const uint32_t border = 10;
+  PatchBatch batch = sample_patches({&pyramid}, 1, {200}, rng, RaySharing::Shared, border);
+  float u_min = 1e9f, u_max = -1, v_min = 1e9f, v_max = -1;
+  for (uint32_t r = 0; r < batch.ray_count(); ++r) {
+    u_min = std::min(u_min, batch.requests[4 * r]);
+    u_max = std::max(u_max, batch.requests[4 * r]);
+    v_min = std::min(v_min, batch.requests[4 * r + 1]);
+    v_max = std::max(v_max, batch.requests[4 * r + 1]);
+  }
+  EXPECT_GE(u_min, float(border));
+  EXPECT_LE(u_max, float(64 - 1 - border));
+  EXPECT_GE(v_min, float(border));
+  EXPECT_LE(v_max, float(48 - 1 - border));
+  // 200 patches of 5x5 on this image reach within a few pixels of the bounds.
+  EXPECT_LE(u_min, float(border + 3));
+  EXPECT_THROW(sample_patches({&pyramid}, 1, {1}, rng, RaySharing::Shared, 30), std::invalid_argument);
+}
+
 uint32_t slot_of(const PatchBatch& batch, uint32_t ray) { return std::bit_cast<uint32_t>(batch.requests[4 * ray + 2]); }
 
 // Many patches on a small image overlap: each distinct (slot, u, v) is one ray, and every

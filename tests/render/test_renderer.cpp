@@ -56,7 +56,7 @@ struct Harness {
           RenderOptions render_options = small_render())
       : render(render_options),
         loss(loss_options),
-        renderer(ctx, render, loss, scene.box, 2048, 2),
+        renderer(ctx, render, loss, scene.box, 2048, 2, 2),
         occupancy(ctx, render.grid_resolution),
         offsets(ctx, 12 * sizeof(float), "pose offsets"),
         offset_grads(ctx, 12 * sizeof(float), "pose offset gradients") {
@@ -333,6 +333,30 @@ INSTANTIATE_TEST_SUITE_P(LevelsAndTargets, LossChain,
                                            std::make_tuple(1u, loss::TerminationTarget::None, false),
                                            std::make_tuple(0u, loss::TerminationTarget::Sech2, true),
                                            std::make_tuple(1u, loss::TerminationTarget::Gaussian, true)));
+
+TEST_F(GpuTest, TermWeightsScaleTheirLossesAndEachSlotKeepsItsIteration) {
+  Harness h(ctx(), 1, 24);
+  h.run_phase1(ctx());
+  std::mt19937 rng(4);
+  random_field(h, rng);
+  gpu::Recorder recorder(ctx());
+  recorder.begin();
+  h.renderer.record_loss_and_backward(recorder, 0);
+  h.renderer.set_term_weights(0.5f, 2.0f, 0.0f);
+  h.renderer.record_loss_and_backward(recorder, 1);
+  h.renderer.set_term_weights(1.0f, 1.0f, h.loss.lambda_kl);
+  recorder.submit_and_wait();
+  const std::vector<loss::LossValues> slots = h.renderer.read_losses_of_slots(2);
+  ASSERT_EQ(slots.size(), 2u);
+  ASSERT_GT(slots[0].rgb, 0.0);
+  ASSERT_GT(slots[0].depth, 0.0);
+  ASSERT_GT(slots[0].kl, 0.0);
+  EXPECT_NEAR(slots[1].rgb, 0.5 * slots[0].rgb, 1e-6 * slots[0].rgb);
+  EXPECT_NEAR(slots[1].depth, 2.0 * slots[0].depth, 1e-6 * slots[0].depth);
+  EXPECT_EQ(slots[1].kl, 0.0);
+  EXPECT_EQ(h.renderer.read_losses(1).depth, slots[1].depth);
+  EXPECT_THROW(h.renderer.read_losses(h.renderer.loss_slots()), std::out_of_range);
+}
 
 TEST(ReferenceLoss, GradientsMatchCentralDifferences) {
   // A small batch at level 1 with hand-made rays: the double reference against its own

@@ -54,6 +54,9 @@ class PatchLoss {
   // recording, for the record() calls that follow.
   void set_batch(gpu::Recorder& recorder, const PatchBatch& batch);
   KlTerms kl_terms() const;
+  // Factors on the colour and the depth term and the KL weight for the records that follow (a
+  // phase's schedule sets them per iteration); until set: 1, 1 and options().lambda_kl.
+  void set_term_weights(float colour, float depth, float lambda_kl);
 
   // From patch-major colour (vec4 rgb, opacity) and depth cells (vec4 depth, ray index bits,
   // valid, samples; as the compositing writes them): the per-patch losses and, per patch-major
@@ -75,6 +78,7 @@ class PatchLoss {
   LossOptions options_;
   Sech2Target sech2_;
   uint32_t max_positions_, loss_slots_;
+  float colour_weight_ = 1, depth_weight_ = 1, lambda_kl_ = 0;
   uint32_t patch_count_ = 0, side_ = 1, level_ = 0, valid_depth_patches_ = 0, valid_depth_rays_ = 0;
   gpu::Buffer targets_, reduce_weights_, reduce_a_, reduce_b_, rgb_losses_, depth_losses_, reduced_colour_;
   gpu::Buffer loss_sums_, reduce_scratch_;

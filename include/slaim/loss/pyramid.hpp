@@ -60,12 +60,13 @@ struct PatchBatch {
 enum class RaySharing { Shared, Duplicated };
 
 // Draws `patches_per_slot[s]` loss pixels uniformly among the level-l pixels whose receptive
-// field lies inside the image, for each frame slot s, and appends their rays slot by slot.
-// Shared: each distinct (slot, u, v) is one ray, in order of first use. Duplicated: every
-// patch-major position is its own ray (the same patches for the same generator state).
+// field lies inside the image, `border` level-0 pixels away from its edges, for each frame slot
+// s, and appends their rays slot by slot. Shared: each distinct (slot, u, v) is one ray, in
+// order of first use. Duplicated: every patch-major position is its own ray (the same patches
+// for the same generator state).
 PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyramids, uint32_t level,
                           const std::vector<uint32_t>& patches_per_slot, std::mt19937& rng,
-                          RaySharing sharing = RaySharing::Shared);
+                          RaySharing sharing = RaySharing::Shared, uint32_t border = 0);
 
 // Per ray, the number of patch-major positions that use it, counted from patch_rays. Throws
 // when a position names no ray of the batch, a ray is unused, or a stored ray_multiplicity

@@ -55,6 +55,8 @@ class Renderer {
   // phases recorded after it, so that every iteration of a phase can have its own batch in one
   // submission. max_rays bounds the batch's patch-major positions; shared rays are rendered once.
   void set_batch(gpu::Recorder& recorder, const loss::PatchBatch& batch, const Intrinsics& intrinsics);
+  // Factors on the colour and depth losses and the KL weight for what is recorded next.
+  void set_term_weights(float colour, float depth, float lambda_kl) { loss_.set_term_weights(colour, depth, lambda_kl); }
   // Host side, between submissions: the pose of a frame slot that offsets apply to.
   void set_base_pose(uint32_t slot, const Eigen::Isometry3d& camera_to_world);
 

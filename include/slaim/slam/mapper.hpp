@@ -26,9 +26,12 @@ class Mapper {
 
  private:
   // Slots: keyframe i in slot i, the current frame in slot keyframes().size().
+  // `iterations` split evenly over the levels unless `schedule` lists its own; with
+  // `freeze_decoders` only the hash grid (and the poses) step.
   PhaseLosses run_phase(const Intrinsics& intrinsics, const std::vector<uint32_t>& window, uint32_t iterations,
-                        bool optimise_poses, const std::vector<loss::ImageLevel>* current,
-                        Eigen::Isometry3d* current_pose);
+                        const LevelSchedule& schedule, bool optimise_poses, bool freeze_decoders,
+                        const std::vector<loss::ImageLevel>* current, Eigen::Isometry3d* current_pose,
+                        const char* schedule_key);
 
   Map& map_;
   MappingOptions options_;

@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <optional>
+#include <vector>
 
 #include "slaim/field/neural_field.hpp"
 #include "slaim/render/renderer.hpp"
@@ -15,6 +16,23 @@ namespace slaim::slam {
 // maximum hash-grid level (the paper's MG ablation), or not at all.
 enum class CoarseToFine { pyramid, max_grid, none };
 const char* to_string(CoarseToFine mode);
+
+// Settings of a phase that change with the coarse-to-fine level, one value per level, listed
+// coarsest level first (the authors' code schedules its phases so). Lists given must have the
+// same length, which then sets the phase's coarsest level; an empty list keeps the phase's
+// single setting (iterations split evenly, every grid level or the MG rule, factors of 1).
+struct LevelSchedule {
+  std::vector<uint32_t> iterations;
+  std::vector<double> max_grid_fraction;  // share of the hash-grid levels active, rounded up
+  std::vector<double> rotation_learning_rate_scale, translation_learning_rate_scale;
+  std::vector<double> colour_weight, depth_weight;  // multiply the colour and the depth loss
+  std::vector<uint32_t> pose_update_interval;       // iterations of accumulated pose gradients per step, per level
+  bool empty() const {
+    return iterations.empty() && max_grid_fraction.empty() && rotation_learning_rate_scale.empty() &&
+           translation_learning_rate_scale.empty() && colour_weight.empty() && depth_weight.empty() &&
+           pose_update_interval.empty();
+  }
+};
 
 struct TrackingOptions {
   uint32_t iterations = 12;     // per frame, split evenly over pyramid levels pyramid_level..0
@@ -29,6 +47,10 @@ struct TrackingOptions {
   // That many lost frames in a row stop the system (System::process throws TrackingLost);
   // 0: never stop.
   uint32_t max_lost_frames = 10;
+  LevelSchedule schedule;
+  // Level-0 pixels kept between a loss pixel's receptive field and the image border.
+  uint32_t border_margin = 0;
+  std::optional<double> lambda_kl;  // the KL weight while tracking; absent: loss.lambda_kl
 };
 
 struct MappingOptions {
@@ -47,6 +69,9 @@ struct MappingOptions {
   uint32_t max_keyframes = 256;            // pose slots allocated on the device
   double keyframe_memory_mb = 2048;        // host memory for keyframe pyramids; beyond it older keyframes are thinned
   uint32_t occupancy_dilation = 2;         // cells around every back-projected depth sample
+  LevelSchedule local_schedule, global_schedule;
+  bool local_freeze_decoders = false;      // local BA steps the hash grid and the poses only
+  std::optional<double> lambda_kl;         // the KL weight while mapping; absent: loss.lambda_kl
 };
 
 struct SceneOptions {

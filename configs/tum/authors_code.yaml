@@ -1,0 +1,39 @@
+# TUM RGB-D with the settings of the authors' public code where they differ from the paper's
+# text (configs/tum/tum.yaml: 15 tracking iterations, 15 + 15 mapping iterations, lambda_KL 10).
+# Tracking: 20 iterations at pyramid level 2, 20 at level 1, 10 at level 0, the hash grid
+# limited to 30 % and 50 % of its levels at the coarse ones, the translation learning rate
+# scaled 0.2 / 0.4 / 1, the pose stepped every 5 / 5 / 1 iterations from accumulated gradients,
+# loss pixels at least 40 px from the border, KL weight 0.001.
+# Mapping, every frame: 16 iterations over the recent window with the decoders fixed, then
+# 40 + 30 + 30 over all keyframes at levels 2..0 (grid levels 10 % / 50 % / 100 %, colour
+# weighted 0.01 / 0.01 / 1 and depth 0.5 / 0.5 / 1, pose learning rates scaled 0.01 / 0.01 / 0.5,
+# poses stepped every 20 / 10 / 5 iterations), KL weight 0.5; sigma_d 1 cm, S = 10000.
+# Not reproduced: the authors' code also resizes the cropped images to 512x384.
+inherit_from: tum.yaml
+loss:
+  sigma: 0.01
+  sharpness: 10000.0
+tracking:
+  pyramid_level: 2
+  border_margin: 40
+  lambda_kl: 0.001
+  schedule:
+    iterations: [20, 20, 10]
+    max_grid_fraction: [0.3, 0.5, 1.0]
+    translation_learning_rate_scale: [0.2, 0.4, 1.0]
+    pose_update_interval: [5, 5, 1]
+mapping:
+  interval: 1
+  pyramid_level: 2
+  lambda_kl: 0.5
+  local_freeze_decoders: true
+  local_schedule:
+    iterations: [16]
+  global_schedule:
+    iterations: [40, 30, 30]
+    max_grid_fraction: [0.1, 0.5, 1.0]
+    colour_weight: [0.01, 0.01, 1.0]
+    depth_weight: [0.5, 0.5, 1.0]
+    rotation_learning_rate_scale: [0.01, 0.01, 0.5]
+    translation_learning_rate_scale: [0.01, 0.01, 0.5]
+    pose_update_interval: [20, 10, 5]

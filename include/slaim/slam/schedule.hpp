@@ -1,0 +1,44 @@
+#pragma once
+// The coarse-to-fine schedule of one tracking or mapping phase, iteration by iteration: which
+// pyramid level the loss compares at, how many hash-grid levels are active, the learning-rate
+// and loss-weight factors, and when the pose steps. The paper splits a phase's iterations
+// evenly over the levels; the authors' code gives every level its own iterations and factors
+// (LevelSchedule).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "slaim/slam/options.hpp"
+
+namespace slaim::slam {
+
+struct IterationPlan {
+  uint32_t stage = 0;               // coarse-to-fine level of the schedule, top..0
+  uint32_t loss_level = 0;          // pyramid level of the loss
+  uint32_t active_grid_levels = 0;  // hash-grid levels that contribute, coarsest first
+  double rotation_learning_rate_scale = 1, translation_learning_rate_scale = 1;
+  double colour_weight = 1, depth_weight = 1;
+  bool step_pose = true;  // the pose steps from the gradients accumulated since its last step
+};
+
+struct PhaseShape {
+  uint32_t iterations = 0;             // without LevelSchedule::iterations: split evenly over the levels
+  uint32_t pyramid_level = 0;          // the coarsest level without a LevelSchedule
+  uint32_t pose_update_interval = 1;   // without LevelSchedule::pose_update_interval, counted over the phase
+};
+
+// One entry per iteration. `key` names the schedule in errors (say "tracking.schedule").
+// Throws std::invalid_argument when the schedule's lists differ in length or a value is out of
+// range.
+std::vector<IterationPlan> plan_phase(const PhaseShape& shape, const LevelSchedule& schedule, CoarseToFine mode,
+                                      uint32_t grid_levels, uint32_t max_grid_level_step, const std::string& key);
+
+// The iterations of a phase: the schedule's per-level iterations summed when it lists them,
+// else `even` (split evenly over the levels).
+uint32_t scheduled_iterations(uint32_t even, const LevelSchedule& schedule);
+
+// The number of levels a schedule lists (0 when it lists none), after checking that every
+// list it gives has that length.
+uint32_t schedule_levels(const LevelSchedule& schedule, const std::string& key);
+
+}  // namespace slaim::slam

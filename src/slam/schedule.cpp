@@ -1,0 +1,99 @@
+#include "slaim/slam/schedule.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+#include "slaim/slam/map.hpp"
+
+namespace slaim::slam {
+namespace {
+
+template <class T>
+void check_length(const std::vector<T>& list, const char* name, uint32_t& levels, const std::string& key) {
+  if (list.empty()) return;
+  if (levels == 0) levels = static_cast<uint32_t>(list.size());
+  if (list.size() != levels)
+    throw std::invalid_argument(key + "." + name + " lists " + std::to_string(list.size()) +
+                                " levels where the schedule's other lists have " + std::to_string(levels) +
+                                ": give one value per pyramid level, coarsest first");
+}
+
+// The entry of `list` for stage `stage` of a schedule of `levels` levels listed coarsest first.
+template <class T>
+T at_stage(const std::vector<T>& list, uint32_t stage, T otherwise) {
+  return list.empty() ? otherwise : list[list.size() - 1 - stage];
+}
+
+}  // namespace
+
+uint32_t scheduled_iterations(uint32_t even, const LevelSchedule& schedule) {
+  return schedule.iterations.empty() ? even
+                                     : std::accumulate(schedule.iterations.begin(), schedule.iterations.end(), 0u);
+}
+
+uint32_t schedule_levels(const LevelSchedule& s, const std::string& key) {
+  uint32_t levels = 0;
+  check_length(s.iterations, "iterations", levels, key);
+  check_length(s.max_grid_fraction, "max_grid_fraction", levels, key);
+  check_length(s.rotation_learning_rate_scale, "rotation_learning_rate_scale", levels, key);
+  check_length(s.translation_learning_rate_scale, "translation_learning_rate_scale", levels, key);
+  check_length(s.colour_weight, "colour_weight", levels, key);
+  check_length(s.depth_weight, "depth_weight", levels, key);
+  check_length(s.pose_update_interval, "pose_update_interval", levels, key);
+  if (levels > 4)
+    throw std::invalid_argument(key + " lists " + std::to_string(levels) + " levels; at most 4 (pyramid levels 3..0)");
+  for (double f : s.max_grid_fraction)
+    if (!(f > 0 && f <= 1)) throw std::invalid_argument(key + ".max_grid_fraction: each value must be in (0, 1]");
+  for (uint32_t k : s.pose_update_interval)
+    if (k == 0) throw std::invalid_argument(key + ".pose_update_interval: each value must be at least 1");
+  return levels;
+}
+
+std::vector<IterationPlan> plan_phase(const PhaseShape& shape, const LevelSchedule& schedule, CoarseToFine mode,
+                                      uint32_t grid_levels, uint32_t max_grid_level_step, const std::string& key) {
+  const uint32_t listed = schedule_levels(schedule, key);
+  const uint32_t top = listed ? listed - 1 : shape.pyramid_level;
+  // Iterations per stage, coarsest first.
+  std::vector<uint32_t> per_stage(top + 1, 0);
+  if (!schedule.iterations.empty()) {
+    per_stage = schedule.iterations;
+  } else {
+    for (uint32_t i = 0; i < shape.iterations; ++i) ++per_stage[top - Map::schedule_level(i, shape.iterations, top)];
+  }
+  std::vector<IterationPlan> plan;
+  for (uint32_t index = 0; index <= top; ++index) {
+    const uint32_t stage = top - index;
+    const uint32_t interval = at_stage(schedule.pose_update_interval, stage, shape.pose_update_interval);
+    for (uint32_t j = 0; j < per_stage[index]; ++j) {
+      IterationPlan p;
+      p.stage = stage;
+      p.loss_level = mode == CoarseToFine::pyramid ? stage : 0;
+      uint32_t active = grid_levels;
+      if (mode != CoarseToFine::none && !schedule.max_grid_fraction.empty()) {
+        const double fraction = at_stage(schedule.max_grid_fraction, stage, 1.0);
+        active = static_cast<uint32_t>(std::ceil(fraction * grid_levels - 1e-9));
+      } else if (mode == CoarseToFine::max_grid) {
+        const uint32_t drop = stage * max_grid_level_step;
+        active = drop >= grid_levels ? 1 : grid_levels - drop;
+      }
+      p.active_grid_levels = std::clamp(active, 1u, grid_levels);
+      p.rotation_learning_rate_scale = at_stage(schedule.rotation_learning_rate_scale, stage, 1.0);
+      p.translation_learning_rate_scale = at_stage(schedule.translation_learning_rate_scale, stage, 1.0);
+      p.colour_weight = at_stage(schedule.colour_weight, stage, 1.0);
+      p.depth_weight = at_stage(schedule.depth_weight, stage, 1.0);
+      if (schedule.pose_update_interval.empty())
+        // The paper's k_p counts over the whole phase.
+        p.step_pose = (plan.size() + 1) % interval == 0;
+      else
+        // Per level: a level's accumulated gradients do not carry into the next one.
+        p.step_pose = (j + 1) % interval == 0 || j + 1 == per_stage[index];
+      plan.push_back(p);
+    }
+  }
+  if (!plan.empty()) plan.back().step_pose = true;
+  return plan;
+}
+
+}  // namespace slaim::slam

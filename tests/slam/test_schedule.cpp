@@ -1,0 +1,115 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+
+#include "slam_test_support.hpp"
+#include "slaim/slam/map.hpp"
+#include "slaim/slam/schedule.hpp"
+
+namespace slaim::slam {
+namespace {
+
+using test::configs_folder;
+using test::read_options;
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(PhasePlan, WithoutAScheduleIterationsSplitEvenlyAndPosesStepEveryKOverThePhase) {
+  const std::vector<IterationPlan> plan = plan_phase({15, 2, 5}, {}, CoarseToFine::pyramid, 16, 4, "mapping");
+  ASSERT_EQ(plan.size(), 15u);
+  for (uint32_t i = 0; i < 15; ++i) {
+    EXPECT_EQ(plan[i].stage, Map::schedule_level(i, 15, 2)) << i;
+    EXPECT_EQ(plan[i].loss_level, plan[i].stage);
+    EXPECT_EQ(plan[i].active_grid_levels, 16u);
+    EXPECT_EQ(plan[i].step_pose, (i + 1) % 5 == 0) << i;
+    EXPECT_EQ(plan[i].colour_weight, 1.0);
+  }
+  // The last iteration always steps, so a phase never ends with unapplied gradients.
+  const std::vector<IterationPlan> odd = plan_phase({7, 1, 5}, {}, CoarseToFine::pyramid, 16, 4, "mapping");
+  EXPECT_TRUE(odd[4].step_pose);
+  EXPECT_FALSE(odd[5].step_pose);
+  EXPECT_TRUE(odd[6].step_pose);
+}
+
+TEST(PhasePlan, MaxGridDropsLevelsPerStageAndNoneStaysAtTheFinest) {
+  const std::vector<IterationPlan> mg = plan_phase({6, 2, 1}, {}, CoarseToFine::max_grid, 16, 4, "tracking");
+  EXPECT_EQ(mg.front().loss_level, 0u);
+  EXPECT_EQ(mg.front().active_grid_levels, 8u);
+  EXPECT_EQ(mg[2].active_grid_levels, 12u);
+  EXPECT_EQ(mg.back().active_grid_levels, 16u);
+  LevelSchedule schedule;
+  schedule.max_grid_fraction = {0.3, 1.0};
+  schedule.colour_weight = {0.5, 1.0};
+  for (const IterationPlan& p : plan_phase({4, 1, 1}, schedule, CoarseToFine::none, 16, 4, "tracking")) {
+    EXPECT_EQ(p.loss_level, 0u);
+    EXPECT_EQ(p.active_grid_levels, 16u) << "no coarse-to-fine: every grid level";
+  }
+}
+
+TEST(PhasePlan, TheAuthorsTrackingScheduleGivesEveryLevelItsIterationsAndFactors) {
+  const SlamOptions options = read_options(io::Config::load(configs_folder() / "tum" / "authors_code.yaml"));
+  const TrackingOptions& t = options.tracking;
+  const std::vector<IterationPlan> plan = plan_phase({t.iterations, t.pyramid_level, 1}, t.schedule,
+                                                     CoarseToFine::pyramid, 16, 4, "tracking.schedule");
+  ASSERT_EQ(plan.size(), 50u);
+  EXPECT_EQ(scheduled_iterations(t.iterations, t.schedule), 50u);
+  for (uint32_t i = 0; i < 50; ++i) {
+    const uint32_t stage = i < 20 ? 2 : i < 40 ? 1 : 0;
+    const uint32_t j = i < 20 ? i : i < 40 ? i - 20 : i - 40;
+    EXPECT_EQ(plan[i].stage, stage) << i;
+    EXPECT_EQ(plan[i].loss_level, stage);
+    EXPECT_EQ(plan[i].active_grid_levels, stage == 2 ? 5u : stage == 1 ? 8u : 16u) << i;
+    EXPECT_DOUBLE_EQ(plan[i].translation_learning_rate_scale, stage == 2 ? 0.2 : stage == 1 ? 0.4 : 1.0);
+    EXPECT_DOUBLE_EQ(plan[i].rotation_learning_rate_scale, 1.0);
+    EXPECT_EQ(plan[i].step_pose, stage == 0 || (j + 1) % 5 == 0) << i;
+  }
+  EXPECT_EQ(t.border_margin, 40u);
+  EXPECT_DOUBLE_EQ(*t.lambda_kl, 0.001);
+  const MappingOptions& m = options.mapping;
+  EXPECT_TRUE(m.local_freeze_decoders);
+  EXPECT_DOUBLE_EQ(*m.lambda_kl, 0.5);
+  EXPECT_EQ(scheduled_iterations(m.local_iterations, m.local_schedule), 16u);
+  const std::vector<IterationPlan> local = plan_phase({m.local_iterations, m.pyramid_level, m.pose_update_interval},
+                                                      m.local_schedule, CoarseToFine::pyramid, 16, 4, "local");
+  ASSERT_EQ(local.size(), 16u);
+  EXPECT_TRUE(std::all_of(local.begin(), local.end(), [](const IterationPlan& p) { return p.loss_level == 0; }));
+  const std::vector<IterationPlan> global = plan_phase({m.global_iterations, m.pyramid_level, m.pose_update_interval},
+                                                       m.global_schedule, CoarseToFine::pyramid, 16, 4, "global");
+  ASSERT_EQ(global.size(), 100u);
+  EXPECT_EQ(global[0].active_grid_levels, 2u);
+  EXPECT_DOUBLE_EQ(global[0].colour_weight, 0.01);
+  EXPECT_DOUBLE_EQ(global[0].depth_weight, 0.5);
+  EXPECT_DOUBLE_EQ(global[99].rotation_learning_rate_scale, 0.5);
+  EXPECT_EQ(std::count_if(global.begin(), global.begin() + 40, [](const IterationPlan& p) { return p.step_pose; }), 2);
+  EXPECT_EQ(std::count_if(global.begin() + 70, global.end(), [](const IterationPlan& p) { return p.step_pose; }), 6);
+  EXPECT_EQ(max_phase_iterations(options), 200u) << "the first frame's 200 iterations are the longest phase";
+}
+
+TEST(PhasePlan, InconsistentSchedulesAreNamed) {
+  LevelSchedule schedule;
+  schedule.iterations = {5, 5};
+  schedule.colour_weight = {1, 1, 1};
+  EXPECT_NE(error_of([&] { plan_phase({10, 2, 1}, schedule, CoarseToFine::pyramid, 16, 4, "tracking.schedule"); })
+                .find("tracking.schedule.colour_weight lists 3 levels"),
+            std::string::npos);
+  schedule.colour_weight.clear();
+  schedule.pose_update_interval = {0, 1};
+  EXPECT_NE(error_of([&] { plan_phase({10, 2, 1}, schedule, CoarseToFine::pyramid, 16, 4, "tracking.schedule"); })
+                .find("pose_update_interval"),
+            std::string::npos);
+  SlamOptions options;
+  options.tracking.pyramid_level = 1;
+  options.tracking.schedule.iterations = {5, 5, 5};
+  EXPECT_NE(error_of([&] { options.validate(); }).find("tracking.schedule lists 3 levels, more than tracking.pyramid_level"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace slaim::slam
