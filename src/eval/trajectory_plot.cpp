@@ -51,20 +51,21 @@ Eigen::Vector2d TrajectoryPlotLayout::to_pixel(const Eigen::Vector3d& world) con
   return Eigen::Vector2d(origin_pixel.x() + offset.x(), origin_pixel.y() - offset.y());
 }
 
-TrajectoryPlotLayout plot_trajectory_top_down(const Trajectory& estimate, const std::optional<Trajectory>& ground_truth,
-                                              const std::filesystem::path& png_path,
-                                              const TrajectoryPlotOptions& options) {
-  if (estimate.empty())
-    throw std::invalid_argument("trajectory plot '" + png_path.string() + "': the estimate has no poses to draw");
+namespace {
+
+// `what` names the picture in error messages ("trajectory plot 'out/trajectory.png'").
+TrajectoryPicture draw(const Trajectory& estimate, const std::optional<Trajectory>& ground_truth,
+                       const TrajectoryPlotOptions& options, const std::string& what) {
+  if (estimate.empty()) throw std::invalid_argument(what + ": the estimate has no poses to draw");
   const int area_width = options.width - kMarginLeft - kMarginRight, area_height = options.height - kMarginTop - kMarginBottom;
   if (area_width < 100 || area_height < 100)
-    throw std::invalid_argument("trajectory plot '" + png_path.string() + "': " + std::to_string(options.width) + "x" +
+    throw std::invalid_argument(what + ": " + std::to_string(options.width) + "x" +
                                 std::to_string(options.height) + " pixels leave no room for the axes (need at least " +
                                 std::to_string(100 + kMarginLeft + kMarginRight) + "x" +
                                 std::to_string(100 + kMarginTop + kMarginBottom) + ")");
   for (size_t k : options.keyframes)
     if (k >= estimate.size())
-      throw std::invalid_argument("trajectory plot '" + png_path.string() + "': keyframe index " + std::to_string(k) +
+      throw std::invalid_argument(what + ": keyframe index " + std::to_string(k) +
                                   " is beyond the estimate's " + std::to_string(estimate.size()) + " poses");
 
   TrajectoryPlotLayout layout;
@@ -172,8 +173,22 @@ TrajectoryPlotLayout plot_trajectory_top_down(const Trajectory& estimate, const 
     x += 30 + cv::getTextSize(entry.label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &baseline).width + 24;
   }
 
-  io::write_png_atomically(png_path, image);
-  return layout;
+  return {image, layout};
+}
+
+}  // namespace
+
+TrajectoryPicture draw_trajectory_top_down(const Trajectory& estimate, const std::optional<Trajectory>& ground_truth,
+                                           const TrajectoryPlotOptions& options) {
+  return draw(estimate, ground_truth, options, "trajectory plot");
+}
+
+TrajectoryPlotLayout plot_trajectory_top_down(const Trajectory& estimate, const std::optional<Trajectory>& ground_truth,
+                                              const std::filesystem::path& png_path,
+                                              const TrajectoryPlotOptions& options) {
+  TrajectoryPicture picture = draw(estimate, ground_truth, options, "trajectory plot '" + png_path.string() + "'");
+  io::write_png_atomically(png_path, picture.image);
+  return picture.layout;
 }
 
 }  // namespace slaim::eval

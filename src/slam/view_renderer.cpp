@@ -61,9 +61,18 @@ ViewRenderer::ViewRenderer(Map& map, const ViewOptions& options)
 }
 
 loss::ImageLevel ViewRenderer::render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics) {
-  if (intrinsics.width == 0 || intrinsics.height == 0) throw std::invalid_argument("cannot render a view of 0 pixels");
   gpu::Recorder& recorder = map_.recorder();
   if (recorder.recording()) throw std::logic_error("the map's recorder is recording; a view cannot be rendered now");
+  return render(camera_to_world, intrinsics, [&recorder](const std::function<void(gpu::Recorder&)>& record, bool) {
+    recorder.begin();
+    record(recorder);
+    recorder.submit_and_wait();
+  });
+}
+
+loss::ImageLevel ViewRenderer::render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics,
+                                      const BatchSubmitter& submit) {
+  if (intrinsics.width == 0 || intrinsics.height == 0) throw std::invalid_argument("cannot render a view of 0 pixels");
   const size_t pixels = size_t(intrinsics.width) * intrinsics.height;
   loss::ImageLevel view;
   view.width = intrinsics.width;
@@ -91,9 +100,8 @@ loss::ImageLevel ViewRenderer::render(const Eigen::Isometry3d& camera_to_world, 
     batch.slot_ranges.push_back({0u, count});
     renderer_.set_batch(batch, intrinsics);
 
-    recorder.begin();
-    iteration_.record_forward(recorder, zero_offsets_, map_.occupancy());
-    recorder.submit_and_wait();
+    submit([this](gpu::Recorder& recorder) { iteration_.record_forward(recorder, zero_offsets_, map_.occupancy()); },
+           first + count == pixels);
 
     const std::vector<float> colour = renderer_.ray_colour_buffer().download<float>(0, size_t(count) * 4);
     const std::vector<float> cells = renderer_.depth_cell_buffer().download<float>(0, size_t(count) * 4);

@@ -128,5 +128,26 @@ TEST(TrajectoryPlot, TooSmallPictureIsRefused) {
                std::invalid_argument);
 }
 
+// The picture an application shows (the viewer's trajectory panel) is the one the file holds.
+TEST(TrajectoryPlot, DrawnPictureIsTheWrittenFile) {
+  const auto dir = slaim::test::scratch_directory("plot");
+  const Trajectory estimate = circle(Eigen::Vector3d(0.1, 0.2, 0.3), 0.5, 40);
+  const Trajectory truth = circle(Eigen::Vector3d(0.1, 0.2, 0.3), 0.55, 40);
+  TrajectoryPlotOptions options;
+  options.width = 400;
+  options.height = 300;
+  const TrajectoryPicture picture = draw_trajectory_top_down(estimate, truth, options);
+  ASSERT_EQ(picture.image.type(), CV_8UC3);
+  ASSERT_EQ(picture.image.cols, 400);
+  ASSERT_EQ(picture.image.rows, 300);
+  EXPECT_TRUE(picture.layout.aligned);
+  const TrajectoryPlotLayout written = plot_trajectory_top_down(estimate, truth, dir / "plot.png", options);
+  EXPECT_EQ(written.pixels_per_metre, picture.layout.pixels_per_metre);
+  const cv::Mat file = cv::imread((dir / "plot.png").string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(file.empty());
+  EXPECT_EQ(cv::norm(file, picture.image, cv::NORM_INF), 0.0);
+  EXPECT_GT(pixels_of(picture.image, options.estimate_colour, picture.layout.plot_area).pixels.size(), 50u);
+}
+
 }  // namespace
 }  // namespace slaim::eval

@@ -7,12 +7,14 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <vector>
 
 #include "slam_test_support.hpp"
 #include "support/field_reference.hpp"
 #include "slaim/io/synthetic.hpp"
 #include "support/render_reference.hpp"
 #include "slaim/slam/system.hpp"
+#include "slaim/gpu/recorder.hpp"
 #include "slaim/slam/view_renderer.hpp"
 #include "support/gpu_test.hpp"
 
@@ -232,6 +234,69 @@ TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
   EXPECT_EQ(map.store().download(field::kGeometryMlp), mlp_before);
   EXPECT_EQ(map.renderer().ray_count(), rays_before);
   EXPECT_EQ(map.renderer().ray_colour_buffer().download<uint32_t>(), training_colour);
+}
+
+// An application's command buffer and fence take each batch, as a graphics application that
+// records slaim's work into its frame does; the view is the one the map's recorder renders.
+TEST_F(GpuTest, BatchesRecordedIntoAnApplicationsCommandBuffersGiveTheSameView) {
+  FittedRoom& room = fitted_room(ctx());
+  Map& map = room.map();
+  const gpu::VulkanFunctions& vk = ctx().vk();
+  const VkDevice device = ctx().device();
+  VkCommandPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+  pool_info.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
+  pool_info.queueFamilyIndex = ctx().queue_family();
+  VkCommandPool pool = VK_NULL_HANDLE;
+  ASSERT_EQ(vk.vkCreateCommandPool(device, &pool_info, nullptr, &pool), VK_SUCCESS);
+  VkCommandBufferAllocateInfo allocate{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+  allocate.commandPool = pool;
+  allocate.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+  allocate.commandBufferCount = 1;
+  VkCommandBuffer commands = VK_NULL_HANDLE;
+  ASSERT_EQ(vk.vkAllocateCommandBuffers(device, &allocate, &commands), VK_SUCCESS);
+  VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+  VkFence fence = VK_NULL_HANDLE;
+  ASSERT_EQ(vk.vkCreateFence(device, &fence_info, nullptr, &fence), VK_SUCCESS);
+
+  const Intrinsics k = scale_intrinsics(room.scene.intrinsics(), 0.5);  // 20 x 15
+  ViewOptions options;
+  options.rays_per_batch = 64;  // 5 batches, the last one partial
+  ViewRenderer views(map, options);
+  gpu::Recorder recorder(ctx());
+  const uint64_t map_submissions = map.recorder().submissions();
+  std::vector<bool> last_flags;
+  const Eigen::Isometry3d pose = map.keyframes().back().pose;
+  const loss::ImageLevel applications = views.render(pose, k, [&](const auto& record, bool last) {
+    last_flags.push_back(last);
+    VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+    begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+    ASSERT_EQ(vk.vkBeginCommandBuffer(commands, &begin), VK_SUCCESS);
+    recorder.begin(commands);
+    record(recorder);
+    recorder.end();
+    ASSERT_EQ(vk.vkEndCommandBuffer(commands), VK_SUCCESS);
+    VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+    submit.commandBufferCount = 1;
+    submit.pCommandBuffers = &commands;
+    {
+      const auto guard = ctx().lock_queue();
+      ASSERT_EQ(vk.vkQueueSubmit(ctx().queue(), 1, &submit, fence), VK_SUCCESS);
+    }
+    ASSERT_EQ(vk.vkWaitForFences(device, 1, &fence, VK_TRUE, UINT64_MAX), VK_SUCCESS);
+    ASSERT_EQ(vk.vkResetFences(device, 1, &fence), VK_SUCCESS);
+  });
+  EXPECT_EQ(map.recorder().submissions(), map_submissions) << "the batches went through the map's recorder";
+  EXPECT_EQ(recorder.submissions(), 0u);
+  EXPECT_EQ(last_flags, std::vector<bool>({false, false, false, false, true}));
+  const loss::ImageLevel own = views.render(pose, k);
+  EXPECT_EQ(applications.rgb, own.rgb);
+  EXPECT_EQ(applications.depth, own.depth);
+  size_t lit = 0;
+  for (float c : own.rgb) lit += c > 0.05f ? 1 : 0;
+  EXPECT_GT(lit, own.rgb.size() / 2);
+
+  vk.vkDestroyFence(device, fence, nullptr);
+  vk.vkDestroyCommandPool(device, pool, nullptr);
 }
 
 TEST_F(GpuTest, AMapWithoutObservationsRendersBlackWithoutDepth) {

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -38,6 +39,15 @@ struct TrajectoryPlotLayout {
   // Pixel (column, row) of a world point.
   Eigen::Vector2d to_pixel(const Eigen::Vector3d& world) const;
 };
+
+// The plot as an 8-bit BGR image of options.width x options.height pixels, and where it put the
+// world. Throws std::invalid_argument as plot_trajectory_top_down does.
+struct TrajectoryPicture {
+  cv::Mat image;
+  TrajectoryPlotLayout layout;
+};
+TrajectoryPicture draw_trajectory_top_down(const Trajectory& estimate, const std::optional<Trajectory>& ground_truth,
+                                           const TrajectoryPlotOptions& options = {});
 
 // Draws the plot and writes it to `png_path` atomically. Without enough poses matched in time
 // the estimate is drawn as it is (the legend says so). Throws std::invalid_argument for an empty

@@ -3,6 +3,7 @@
 // checking the map against its input frames), without touching the map's training state.
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <functional>
 
 #include "slaim/loss/pyramid.hpp"
 #include "slaim/slam/map.hpp"
@@ -37,6 +38,17 @@ class ViewRenderer {
   // depth in metres, the expected termination depth of the ray's opaque part (the weighted
   // depth sum over the opacity), 0 where the opacity is below the threshold.
   loss::ImageLevel render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics);
+
+  // How one batch of a view reaches the queue: `record` records the batch into a recorder that
+  // is recording (slaim's own command buffer or, through gpu::Recorder::begin(VkCommandBuffer),
+  // an application's); the submitter submits that work and returns once it has finished, since
+  // the batch's results are read on the host next. `last` marks the view's final batch.
+  using BatchSubmitter = std::function<void(const std::function<void(gpu::Recorder&)>& record, bool last)>;
+  // The same view, each batch handed to `submit` instead of going through the map's recorder, so
+  // that an application records it into its own command buffers and submits them with its own
+  // semaphores and fences.
+  loss::ImageLevel render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics,
+                          const BatchSubmitter& submit);
 
   // Per-pixel opacity of the last render (row-major), for diagnostics.
   const std::vector<float>& last_opacity() const { return opacity_; }
