@@ -11,3 +11,8 @@ endif()
 target_compile_options(slaim PRIVATE -Wall -Wextra -Wno-missing-field-initializers)
 set_target_properties(slaim PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 install(TARGETS slaim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# The example application that is also the live viewer; it needs datasets and plots from io.
+if(TARGET slaim_io)
+  add_subdirectory(viewer)
+endif()

@@ -104,18 +104,6 @@ bool trajectory_is_finite(const std::vector<slam::TrajectoryPose>& poses) {
   return true;
 }
 
-// The built-in demo: the synthetic room at 160x120 (configs/synthetic.yaml holds the same).
-constexpr const char* kDemoConfig = R"(
-dataset: {type: synthetic, path: .}
-synthetic: {width: 160, height: 120, frames: 40}
-scene: {box_min: [-2.1, -1.6, -0.1], box_max: [2.1, 1.6, 2.7], cell_size: 0.02}
-loss: {sigma: 0.02, lambda_kl: 1.0}
-render: {grid_resolution: 64}
-tracking: {iterations: 12, rays: 512, pyramid_level: 1}
-mapping: {interval: 5, rays: 1024, first_frame_iterations: 100, local_iterations: 10, global_iterations: 10, pyramid_level: 1}
-output: {mesh_voxel_size: 0.04}
-)";
-
 struct OutputOptions {
   double mesh_voxel_size = 0.02;
   bool checkpoint = true;
@@ -386,7 +374,7 @@ std::string metrics_json(const Totals& totals, const std::optional<eval::AteResu
 }
 
 void run(const GlobalOptions& global, const RunArguments& args) {
-  io::Config config = args.config.empty() ? io::Config::parse(kDemoConfig, "built-in demo") : io::Config::load(args.config);
+  io::Config config = args.config.empty() ? io::Config::parse(io::kSyntheticDemoConfig, "built-in demo") : io::Config::load(args.config);
   for (const std::string& setting : args.settings) {
     const size_t eq = setting.find('=');
     if (eq == std::string::npos) throw std::invalid_argument("--set expects KEY=VALUE, got '" + setting + "'");

@@ -17,6 +17,19 @@
 
 namespace slaim::io {
 
+// The built-in demo's configuration, which `slaim run` and `slaim_viewer` use without a config
+// file: the synthetic room at 160x120 (configs/synthetic.yaml holds the same).
+inline constexpr const char* kSyntheticDemoConfig = R"(
+dataset: {type: synthetic, path: .}
+synthetic: {width: 160, height: 120, frames: 40}
+scene: {box_min: [-2.1, -1.6, -0.1], box_max: [2.1, 1.6, 2.7], cell_size: 0.02}
+loss: {sigma: 0.02, lambda_kl: 1.0}
+render: {grid_resolution: 64}
+tracking: {iterations: 12, rays: 512, pyramid_level: 1}
+mapping: {interval: 5, rays: 1024, first_frame_iterations: 100, local_iterations: 10, global_iterations: 10, pyramid_level: 1}
+output: {mesh_voxel_size: 0.04}
+)";
+
 struct SyntheticSceneOptions {
   uint32_t width = 320, height = 240, frames = 60;
   // 0 picks the default: fx = fy = 0.8 * width (a 64 degree horizontal field of view, like a
