@@ -92,3 +92,20 @@ set_tests_properties(layering.includes PROPERTIES LABELS "layering" TIMEOUT 60)
 
 # The parser fuzz targets' corpora replayed (tests/fuzz/; tools/fuzz.sh runs the fuzzers).
 add_subdirectory(fuzz)
+
+# The example application and live viewer, headless and in a window under Xvfb, validation on.
+if(TARGET slaim_viewer)
+  add_executable(viewer_check_pictures viewer/check_pictures.cpp)
+  target_link_libraries(viewer_check_pictures PRIVATE ${OpenCV_LIBS})
+  target_include_directories(viewer_check_pictures SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+  foreach(mode headless window)
+    add_test(NAME viewer.${mode}
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/viewer/check_viewer.sh ${mode} $<TARGET_FILE:slaim_viewer>
+        $<TARGET_FILE:viewer_check_pictures> ${CMAKE_SOURCE_DIR}/configs/ci.yaml ${CMAKE_CURRENT_BINARY_DIR}/viewer_${mode})
+    set_tests_properties(viewer.${mode} PROPERTIES LABELS "viewer" TIMEOUT 300 SKIP_RETURN_CODE 77)
+    if(SLAIM_TEST_ICD)
+      set_tests_properties(viewer.${mode} PROPERTIES
+        ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
+    endif()
+  endforeach()
+endif()

@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # Installs what slaim needs to build and run on Debian 12: the Vulkan loader and headers,
 # lavapipe (the CPU Vulkan driver) and the validation layer, glslang, Eigen, OpenCV,
-# yaml-cpp, CLI11, nlohmann-json, nanoflann, stb and GoogleTest.
+# yaml-cpp, CLI11, nlohmann-json, nanoflann, stb and GoogleTest; for slaim_viewer GLFW, and for
+# its window test Xvfb (xvfb-run needs xauth) and xwd (x11-apps), which captures the window.
 set -euo pipefail
 packages=(
   build-essential cmake ninja-build pkg-config
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers glslang-tools
   libeigen3-dev libopencv-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libnanoflann-dev libstb-dev libgtest-dev
+  libglfw3-dev xvfb xauth x11-apps
 )
 missing=()
 for p in "${packages[@]}"; do
