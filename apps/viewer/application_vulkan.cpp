@@ -24,6 +24,10 @@ VKAPI_ATTR VkBool32 VKAPI_CALL on_message(VkDebugUtilsMessageSeverityFlagBitsEXT
   return VK_FALSE;
 }
 
+void on_glfw_error(int code, const char* description) {
+  std::fprintf(stderr, "slaim_viewer: GLFW error %d: %s\n", code, description ? description : "");
+}
+
 bool has_extension(const std::vector<VkExtensionProperties>& available, const char* name) {
   return std::any_of(available.begin(), available.end(),
                      [&](const VkExtensionProperties& e) { return std::strcmp(e.extensionName, name) == 0; });
@@ -68,6 +72,7 @@ ApplicationVulkan::ApplicationVulkan(bool validate, ValidationLog& log, const st
     : log_(log) {
   try {
     if (window) {
+      glfwSetErrorCallback(on_glfw_error);
       if (!glfwInit()) throw std::runtime_error("GLFW could not open the display (use --headless without one)");
       glfw_initialised_ = true;
       if (!glfwVulkanSupported()) throw std::runtime_error("GLFW finds no Vulkan loader with surface support");

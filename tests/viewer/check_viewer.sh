@@ -28,6 +28,14 @@ fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
 
 case "$mode" in
   headless)
+    # Bad input: a one-line error naming what was wrong, a non-zero exit, nothing written.
+    if "$viewer" "$work/missing.yaml" --headless --png-dir "$work/bad" >/dev/null 2>"$work/bad.txt" ||
+       ! grep -q "missing.yaml" "$work/bad.txt" || [ -e "$work/bad" ]; then
+      fail "a missing config must exit non-zero naming the file before writing anything: $(cat "$work/bad.txt")"
+    fi
+    if "$viewer" "$config" --headless --view-scale 2 >/dev/null 2>"$work/bad.txt" || ! grep -q "view-scale" "$work/bad.txt"; then
+      fail "--view-scale 2 must be refused naming the option: $(cat "$work/bad.txt")"
+    fi
     "$viewer" "${args[@]}" --headless >"$work/stdout.txt" 2>"$work/stderr.txt"
     status=$?
     ;;
@@ -48,9 +56,8 @@ case "$mode" in
       work=$1; shift
       "$@" --hold 5 >"$work/stdout.txt" 2>"$work/stderr.txt" &
       pid=$!
-      for _ in $(seq 1 600); do
-        grep -q "holding the last frame" "$work/stderr.txt" 2>/dev/null && break
-        kill -0 "$pid" 2>/dev/null || break
+      # As long as the viewer runs (CTest'"'"'s timeout bounds it).
+      while kill -0 "$pid" 2>/dev/null && ! grep -q "holding the last frame" "$work/stderr.txt" 2>/dev/null; do
         sleep 0.2
       done
       if grep -q "holding the last frame" "$work/stderr.txt"; then
