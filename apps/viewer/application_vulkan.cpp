@@ -381,6 +381,7 @@ void ApplicationVulkan::submit_slaim_batch(gpu::Recorder& recorder, const std::f
   const bool signal = last && window_ && !view_done_signalled_;
   submit_and_wait(slaim_commands_, {}, {}, signal ? std::vector<VkSemaphore>{view_done_} : std::vector<VkSemaphore>{});
   view_done_signalled_ = view_done_signalled_ || signal;
+  ++slaim_batches_;
 }
 
 void ApplicationVulkan::present(const cv::Mat& bgra) {

@@ -50,6 +50,7 @@ class ApplicationVulkan {
   // into the application's command buffer, submitted with the application's fence and waited
   // for. With a window, the view's last batch signals the semaphore the presentation waits on.
   void submit_slaim_batch(gpu::Recorder& recorder, const std::function<void(gpu::Recorder&)>& record, bool last);
+  uint64_t slaim_batches() const { return slaim_batches_; }
 
   // Copies `bgra` (8-bit, 4 channels, the window's size) into the next swapchain image and
   // presents it: the copy waits for the image and for slaim's view and signals the semaphore the
@@ -89,6 +90,7 @@ class ApplicationVulkan {
   VkFence fence_ = VK_NULL_HANDLE;
   VkSemaphore view_done_ = VK_NULL_HANDLE, image_acquired_ = VK_NULL_HANDLE;
   bool view_done_signalled_ = false;
+  uint64_t slaim_batches_ = 0;
   // The picture on its way to the swapchain: host-visible, coherent.
   VkBuffer staging_ = VK_NULL_HANDLE;
   VkDeviceMemory staging_memory_ = VK_NULL_HANDLE;

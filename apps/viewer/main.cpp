@@ -111,6 +111,7 @@ int run(const Arguments& args) {
   ValidationLog log;
   std::optional<eval::AteResult> ate;
   size_t frames = 0;
+  uint64_t view_batches = 0;
   std::string error;
   {
     std::optional<WindowOptions> window_options;
@@ -194,6 +195,7 @@ int run(const Arguments& args) {
         application.present(bgra);
       }
     }
+    view_batches = application.slaim_batches();
   }  // slaim's objects, then the application's device and instance: the layer reports on their destruction too
 
   if (!error.empty()) {
@@ -202,6 +204,7 @@ int run(const Arguments& args) {
   }
   std::printf("%zu frames", frames);
   if (ate) std::printf("; ATE RMSE %.2f cm over %zu poses", ate->translation.rmse * 100, ate->translation.count);
+  std::printf("; %llu view batches in the application's command buffers", static_cast<unsigned long long>(view_batches));
   if (args.validate) std::printf("; %llu validation messages", static_cast<unsigned long long>(log.messages.load()));
   std::printf("\n");
   if (args.validate && log.messages > 0) {
