@@ -1,12 +1,15 @@
 // Views of a map fitted to a few synthetic frames: pixels against a host march through the
-// same occupancy with the double field reference, batching, the map's state left alone, and
-// the rendered keyframes against their input frames.
+// same occupancy with the double field reference, batching (also into an application's command
+// buffer), the map's state left alone, and the rendered keyframes against their input frames.
 #include <gtest/gtest.h>
 
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <memory>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "slam_test_support.hpp"
@@ -173,6 +176,66 @@ TEST(ScaleIntrinsics, FollowsTheRoundedSidesAndRejectsBadFactors) {
   EXPECT_THROW(scale_intrinsics(Intrinsics{}, 0.5), std::invalid_argument);
 }
 
+// A graphics application's command buffer and fence on the test context: each batch of a view
+// is recorded into the buffer (Recorder::begin(VkCommandBuffer)), submitted by the "application"
+// and waited for.
+class ApplicationCommands {
+ public:
+  explicit ApplicationCommands(gpu::Context& context) : context_(context), recorder_(context) {
+    const gpu::VulkanFunctions& vk = context.vk();
+    VkCommandPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+    pool_info.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
+    pool_info.queueFamilyIndex = context.queue_family();
+    check(vk.vkCreateCommandPool(context.device(), &pool_info, nullptr, &pool_));
+    VkCommandBufferAllocateInfo allocate{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+    allocate.commandPool = pool_;
+    allocate.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+    allocate.commandBufferCount = 1;
+    check(vk.vkAllocateCommandBuffers(context.device(), &allocate, &commands_));
+    VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+    check(vk.vkCreateFence(context.device(), &fence_info, nullptr, &fence_));
+  }
+  ~ApplicationCommands() {
+    context_.vk().vkDestroyFence(context_.device(), fence_, nullptr);
+    context_.vk().vkDestroyCommandPool(context_.device(), pool_, nullptr);
+  }
+
+  ViewRenderer::BatchSubmitter submitter() {
+    return [this](const std::function<void(gpu::Recorder&)>& record, bool last) {
+      const gpu::VulkanFunctions& vk = context_.vk();
+      last_flags.push_back(last);
+      VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+      begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+      check(vk.vkBeginCommandBuffer(commands_, &begin));
+      recorder_.begin(commands_);
+      record(recorder_);
+      recorder_.end();
+      check(vk.vkEndCommandBuffer(commands_));
+      VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+      submit.commandBufferCount = 1;
+      submit.pCommandBuffers = &commands_;
+      {
+        const auto guard = context_.lock_queue();
+        check(vk.vkQueueSubmit(context_.queue(), 1, &submit, fence_));
+      }
+      check(vk.vkWaitForFences(context_.device(), 1, &fence_, VK_TRUE, UINT64_MAX));
+      check(vk.vkResetFences(context_.device(), 1, &fence_));
+    };
+  }
+  const gpu::Recorder& recorder() const { return recorder_; }
+  std::vector<bool> last_flags;  // per batch handed over
+
+ private:
+  static void check(VkResult result) {
+    if (result != VK_SUCCESS) throw std::runtime_error("Vulkan call failed: " + std::to_string(result));
+  }
+  gpu::Context& context_;
+  gpu::Recorder recorder_;
+  VkCommandPool pool_ = VK_NULL_HANDLE;
+  VkCommandBuffer commands_ = VK_NULL_HANDLE;
+  VkFence fence_ = VK_NULL_HANDLE;
+};
+
 TEST_F(GpuTest, PixelsMatchAHostMarchWithTheFieldReference) {
   FittedRoom& room = fitted_room(ctx());
   Map& map = room.map();
@@ -205,7 +268,9 @@ TEST_F(GpuTest, PixelsMatchAHostMarchWithTheFieldReference) {
   EXPECT_GE(opaque, compared * 3 / 4) << "the fitted walls should be opaque";
 }
 
-TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
+// Batches of any size, recorded into the map's recorder or into an application's command buffer,
+// give the same view.
+TEST_F(GpuTest, BatchingOrAnApplicationsCommandBufferChangesNothingAndTheMapIsLeftAlone) {
   FittedRoom& room = fitted_room(ctx());
   Map& map = room.map();
   const std::vector<float> grid_before = map.store().download(field::kHashGrid);
@@ -222,10 +287,20 @@ TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
   const Eigen::Isometry3d pose = map.keyframes().front().pose;
   const loss::ImageLevel a = ViewRenderer(map, whole_batches).render(pose, k);
   const loss::ImageLevel b = ViewRenderer(map, odd_batches).render(pose, k);
+  ApplicationCommands application(ctx());
+  const uint64_t map_submissions = map.recorder().submissions();
+  const loss::ImageLevel c = ViewRenderer(map, odd_batches).render(pose, k, application.submitter());
   ASSERT_EQ(a.width, 20u);
   ASSERT_EQ(a.height, 15u);
   EXPECT_EQ(a.rgb, b.rgb);
   EXPECT_EQ(a.depth, b.depth);
+  EXPECT_EQ(a.rgb, c.rgb);
+  EXPECT_EQ(a.depth, c.depth);
+  EXPECT_EQ(map.recorder().submissions(), map_submissions) << "a batch went through the map's recorder";
+  EXPECT_EQ(application.recorder().submissions(), 0u);
+  std::vector<bool> expected_flags(9, false);  // 300 pixels: 8 batches of 37 and one of 4
+  expected_flags.back() = true;
+  EXPECT_EQ(application.last_flags, expected_flags);
   size_t lit = 0;
   for (float c : a.rgb) lit += c > 0.05f ? 1 : 0;
   EXPECT_GT(lit, a.rgb.size() / 2);
@@ -234,69 +309,6 @@ TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
   EXPECT_EQ(map.store().download(field::kGeometryMlp), mlp_before);
   EXPECT_EQ(map.renderer().ray_count(), rays_before);
   EXPECT_EQ(map.renderer().ray_colour_buffer().download<uint32_t>(), training_colour);
-}
-
-// An application's command buffer and fence take each batch, as a graphics application that
-// records slaim's work into its frame does; the view is the one the map's recorder renders.
-TEST_F(GpuTest, BatchesRecordedIntoAnApplicationsCommandBuffersGiveTheSameView) {
-  FittedRoom& room = fitted_room(ctx());
-  Map& map = room.map();
-  const gpu::VulkanFunctions& vk = ctx().vk();
-  const VkDevice device = ctx().device();
-  VkCommandPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
-  pool_info.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
-  pool_info.queueFamilyIndex = ctx().queue_family();
-  VkCommandPool pool = VK_NULL_HANDLE;
-  ASSERT_EQ(vk.vkCreateCommandPool(device, &pool_info, nullptr, &pool), VK_SUCCESS);
-  VkCommandBufferAllocateInfo allocate{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
-  allocate.commandPool = pool;
-  allocate.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
-  allocate.commandBufferCount = 1;
-  VkCommandBuffer commands = VK_NULL_HANDLE;
-  ASSERT_EQ(vk.vkAllocateCommandBuffers(device, &allocate, &commands), VK_SUCCESS);
-  VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
-  VkFence fence = VK_NULL_HANDLE;
-  ASSERT_EQ(vk.vkCreateFence(device, &fence_info, nullptr, &fence), VK_SUCCESS);
-
-  const Intrinsics k = scale_intrinsics(room.scene.intrinsics(), 0.5);  // 20 x 15
-  ViewOptions options;
-  options.rays_per_batch = 64;  // 5 batches, the last one partial
-  ViewRenderer views(map, options);
-  gpu::Recorder recorder(ctx());
-  const uint64_t map_submissions = map.recorder().submissions();
-  std::vector<bool> last_flags;
-  const Eigen::Isometry3d pose = map.keyframes().back().pose;
-  const loss::ImageLevel applications = views.render(pose, k, [&](const auto& record, bool last) {
-    last_flags.push_back(last);
-    VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
-    begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
-    ASSERT_EQ(vk.vkBeginCommandBuffer(commands, &begin), VK_SUCCESS);
-    recorder.begin(commands);
-    record(recorder);
-    recorder.end();
-    ASSERT_EQ(vk.vkEndCommandBuffer(commands), VK_SUCCESS);
-    VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
-    submit.commandBufferCount = 1;
-    submit.pCommandBuffers = &commands;
-    {
-      const auto guard = ctx().lock_queue();
-      ASSERT_EQ(vk.vkQueueSubmit(ctx().queue(), 1, &submit, fence), VK_SUCCESS);
-    }
-    ASSERT_EQ(vk.vkWaitForFences(device, 1, &fence, VK_TRUE, UINT64_MAX), VK_SUCCESS);
-    ASSERT_EQ(vk.vkResetFences(device, 1, &fence), VK_SUCCESS);
-  });
-  EXPECT_EQ(map.recorder().submissions(), map_submissions) << "the batches went through the map's recorder";
-  EXPECT_EQ(recorder.submissions(), 0u);
-  EXPECT_EQ(last_flags, std::vector<bool>({false, false, false, false, true}));
-  const loss::ImageLevel own = views.render(pose, k);
-  EXPECT_EQ(applications.rgb, own.rgb);
-  EXPECT_EQ(applications.depth, own.depth);
-  size_t lit = 0;
-  for (float c : own.rgb) lit += c > 0.05f ? 1 : 0;
-  EXPECT_GT(lit, own.rgb.size() / 2);
-
-  vk.vkDestroyFence(device, fence, nullptr);
-  vk.vkDestroyCommandPool(device, pool, nullptr);
 }
 
 TEST_F(GpuTest, AMapWithoutObservationsRendersBlackWithoutDepth) {
