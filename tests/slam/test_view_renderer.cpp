@@ -1,18 +1,23 @@
 // Views of a map fitted to a few synthetic frames: pixels against a host march through the
-// same occupancy with the double field reference, batching, the map's state left alone, and
-// the rendered keyframes against their input frames.
+// same occupancy with the double field reference, batching (also into an application's command
+// buffer), the map's state left alone, and the rendered keyframes against their input frames.
 #include <gtest/gtest.h>
 
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "slam_test_support.hpp"
 #include "support/field_reference.hpp"
 #include "slaim/io/synthetic.hpp"
 #include "support/render_reference.hpp"
 #include "slaim/slam/system.hpp"
+#include "slaim/gpu/recorder.hpp"
 #include "slaim/slam/view_renderer.hpp"
 #include "support/gpu_test.hpp"
 
@@ -171,6 +176,66 @@ TEST(ScaleIntrinsics, FollowsTheRoundedSidesAndRejectsBadFactors) {
   EXPECT_THROW(scale_intrinsics(Intrinsics{}, 0.5), std::invalid_argument);
 }
 
+// A graphics application's command buffer and fence on the test context: each batch of a view
+// is recorded into the buffer (Recorder::begin(VkCommandBuffer)), submitted by the "application"
+// and waited for.
+class ApplicationCommands {
+ public:
+  explicit ApplicationCommands(gpu::Context& context) : context_(context), recorder_(context) {
+    const gpu::VulkanFunctions& vk = context.vk();
+    VkCommandPoolCreateInfo pool_info{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+    pool_info.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
+    pool_info.queueFamilyIndex = context.queue_family();
+    check(vk.vkCreateCommandPool(context.device(), &pool_info, nullptr, &pool_));
+    VkCommandBufferAllocateInfo allocate{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+    allocate.commandPool = pool_;
+    allocate.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+    allocate.commandBufferCount = 1;
+    check(vk.vkAllocateCommandBuffers(context.device(), &allocate, &commands_));
+    VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+    check(vk.vkCreateFence(context.device(), &fence_info, nullptr, &fence_));
+  }
+  ~ApplicationCommands() {
+    context_.vk().vkDestroyFence(context_.device(), fence_, nullptr);
+    context_.vk().vkDestroyCommandPool(context_.device(), pool_, nullptr);
+  }
+
+  ViewRenderer::BatchSubmitter submitter() {
+    return [this](const std::function<void(gpu::Recorder&)>& record, bool last) {
+      const gpu::VulkanFunctions& vk = context_.vk();
+      last_flags.push_back(last);
+      VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+      begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+      check(vk.vkBeginCommandBuffer(commands_, &begin));
+      recorder_.begin(commands_);
+      record(recorder_);
+      recorder_.end();
+      check(vk.vkEndCommandBuffer(commands_));
+      VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+      submit.commandBufferCount = 1;
+      submit.pCommandBuffers = &commands_;
+      {
+        const auto guard = context_.lock_queue();
+        check(vk.vkQueueSubmit(context_.queue(), 1, &submit, fence_));
+      }
+      check(vk.vkWaitForFences(context_.device(), 1, &fence_, VK_TRUE, UINT64_MAX));
+      check(vk.vkResetFences(context_.device(), 1, &fence_));
+    };
+  }
+  const gpu::Recorder& recorder() const { return recorder_; }
+  std::vector<bool> last_flags;  // per batch handed over
+
+ private:
+  static void check(VkResult result) {
+    if (result != VK_SUCCESS) throw std::runtime_error("Vulkan call failed: " + std::to_string(result));
+  }
+  gpu::Context& context_;
+  gpu::Recorder recorder_;
+  VkCommandPool pool_ = VK_NULL_HANDLE;
+  VkCommandBuffer commands_ = VK_NULL_HANDLE;
+  VkFence fence_ = VK_NULL_HANDLE;
+};
+
 TEST_F(GpuTest, PixelsMatchAHostMarchWithTheFieldReference) {
   FittedRoom& room = fitted_room(ctx());
   Map& map = room.map();
@@ -203,7 +268,9 @@ TEST_F(GpuTest, PixelsMatchAHostMarchWithTheFieldReference) {
   EXPECT_GE(opaque, compared * 3 / 4) << "the fitted walls should be opaque";
 }
 
-TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
+// Batches of any size, recorded into the map's recorder or into an application's command buffer,
+// give the same view.
+TEST_F(GpuTest, BatchingOrAnApplicationsCommandBufferChangesNothingAndTheMapIsLeftAlone) {
   FittedRoom& room = fitted_room(ctx());
   Map& map = room.map();
   const std::vector<float> grid_before = map.store().download(field::kHashGrid);
@@ -220,10 +287,20 @@ TEST_F(GpuTest, BatchingChangesNothingAndTheMapIsLeftAlone) {
   const Eigen::Isometry3d pose = map.keyframes().front().pose;
   const loss::ImageLevel a = ViewRenderer(map, whole_batches).render(pose, k);
   const loss::ImageLevel b = ViewRenderer(map, odd_batches).render(pose, k);
+  ApplicationCommands application(ctx());
+  const uint64_t map_submissions = map.recorder().submissions();
+  const loss::ImageLevel c = ViewRenderer(map, odd_batches).render(pose, k, application.submitter());
   ASSERT_EQ(a.width, 20u);
   ASSERT_EQ(a.height, 15u);
   EXPECT_EQ(a.rgb, b.rgb);
   EXPECT_EQ(a.depth, b.depth);
+  EXPECT_EQ(a.rgb, c.rgb);
+  EXPECT_EQ(a.depth, c.depth);
+  EXPECT_EQ(map.recorder().submissions(), map_submissions) << "a batch went through the map's recorder";
+  EXPECT_EQ(application.recorder().submissions(), 0u);
+  std::vector<bool> expected_flags(9, false);  // 300 pixels: 8 batches of 37 and one of 4
+  expected_flags.back() = true;
+  EXPECT_EQ(application.last_flags, expected_flags);
   size_t lit = 0;
   for (float c : a.rgb) lit += c > 0.05f ? 1 : 0;
   EXPECT_GT(lit, a.rgb.size() / 2);
