@@ -63,6 +63,10 @@ mapping:
   max_keyframes: 256
   keyframe_memory_mb: 2048
   occupancy_dilation: 2
+  # true: tracking returns a frame's pose before its mapping, which runs on a worker thread
+  # (slam::System::track); false: each frame is tracked then mapped (System::process).
+  asynchronous: false
+  queue_length: 2            # asynchronous: frames whose mapping may wait before tracking waits for it
 output:
   mesh_voxel_size: 0.02      # metres between marching-cubes samples
   checkpoint: true

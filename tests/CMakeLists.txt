@@ -83,6 +83,8 @@ endfunction()
 
 # The slaim binary end to end: run, mesh and render from its checkpoint, eval, bad input.
 add_cli_test(cli.commands check_commands.sh cli_work)
+# Asynchronous mapping and localisation against a first pass's checkpoint (--map).
+add_cli_test(cli.localisation check_localisation.sh localisation_work)
 # slaim bench render --profile: per-kernel device times, phase counts, first-use compile times.
 add_cli_test(cli.bench_profile check_bench.sh bench_work)
 

@@ -1,6 +1,7 @@
 // `slaim run [CONFIG] [--data PATH] [--out DIR]`: the SLAM system over a dataset, with its
 // outputs written into DIR as the run goes (trajectory after every keyframe, so an interrupted
 // run keeps what it computed).
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -126,6 +127,7 @@ struct OutputOptions {
 
 struct RunArguments {
   std::string config, data, out = "slaim_out";
+  std::string map;  // a checkpoint folder: localisation against it
   std::vector<std::string> settings;
   uint32_t max_frames = 0;
   bool overwrite = false;
@@ -298,6 +300,14 @@ std::optional<ViewQualityMeans> view_quality_means(const ViewQuality& quality) {
 struct Totals {
   double tracking = 0, mapping = 0, wall = 0;
   size_t frames = 0, keyframes = 0;
+  std::vector<double> latencies;  // seconds from a frame handed to the system to its pose returned
+};
+
+// How the run was made, for metrics.json.
+struct RunMode {
+  bool asynchronous = false;
+  std::string map;                 // localisation: the checkpoint folder
+  bool first_pose_from_truth = false;  // localisation: the first frame placed at its ground truth
 };
 
 // A JSON string literal of `text`.
@@ -349,12 +359,32 @@ std::string view_quality_json(const std::optional<ViewQuality>& quality) {
   return j.str();
 }
 
-std::string metrics_json(const Totals& totals, const std::optional<eval::AteResult>& ate, const slam::System& system,
-                         const gpu::Context& context, bool interrupted, const std::string& error, size_t mesh_faces,
-                         const std::optional<ViewQuality>& view_quality) {
+std::string latency_json(std::vector<double> latencies) {
+  if (latencies.empty()) return "null";
+  std::sort(latencies.begin(), latencies.end());
+  double sum = 0;
+  for (double l : latencies) sum += l;
+  const size_t n = latencies.size();
+  const double median = n % 2 ? latencies[n / 2] : 0.5 * (latencies[n / 2 - 1] + latencies[n / 2]);
+  std::ostringstream j;
+  j.precision(9);
+  j << "{\"mean\": " << sum / double(n) << ", \"median\": " << median << ", \"max\": " << latencies.back()
+    << ", \"frames\": " << n << "}";
+  return j.str();
+}
+
+std::string metrics_json(const Totals& totals, const RunMode& mode, const std::optional<eval::AteResult>& ate,
+                         const slam::System& system, const gpu::Context& context, bool interrupted,
+                         const std::string& error, size_t mesh_faces, const std::optional<ViewQuality>& view_quality) {
   std::ostringstream j;
   j.precision(9);
   j << "{\n";
+  j << "  \"mode\": " << (mode.map.empty() ? "\"slam\"" : "\"localisation\"") << ",\n";
+  if (!mode.map.empty())
+    j << "  \"map\": " << json_string(mode.map) << ",\n  \"first_pose\": \""
+      << (mode.first_pose_from_truth ? "ground truth" : "identity") << "\",\n";
+  else
+    j << "  \"mapping\": \"" << (mode.asynchronous ? "asynchronous" : "sequential") << "\",\n";
   if (ate) {
     const auto& t = ate->translation;
     j << "  \"ate\": {\"rmse_m\": " << t.rmse << ", \"mean_m\": " << t.mean << ", \"median_m\": " << t.median
@@ -370,6 +400,9 @@ std::string metrics_json(const Totals& totals, const std::optional<eval::AteResu
     << ", \"mapping_s\": " << totals.mapping << ", \"tracking_per_frame_s\": " << totals.tracking / frames
     << ", \"mapping_per_frame_s\": " << totals.mapping / frames << ", \"fps\": " << totals.frames / std::max(1e-9, totals.wall)
     << "},\n";
+  // Frame in to pose out: the whole of process() when sequential, tracking (and any wait for the
+  // mapping phase in flight or for room in the queue) when asynchronous.
+  j << "  \"latency_s\": " << latency_json(totals.latencies) << ",\n";
   j << "  \"peak_device_memory_bytes\": " << context.peak_allocated_bytes() << ",\n";
   size_t parameters = 0;
   if (system.map())
@@ -408,8 +441,16 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   reader.read("output.quality_views", output.quality_views, io::Range{0, 100000});
   reader.reject_unknown_keys();
 
-  // Nothing is written before the configuration and the dataset have been checked.
+  // Nothing is written before the configuration, the dataset and the map have been checked.
   const std::unique_ptr<io::Dataset> dataset = io::open_dataset(dataset_options);
+  gpu::Context context(global.context_options());
+  slam::System system(context, options);
+  RunMode mode;
+  mode.asynchronous = options.mapping.asynchronous;
+  if (!args.map.empty()) {
+    system.load_map(io::load_checkpoint(context, args.map, options).map);
+    mode.map = args.map;
+  }
   const fs::path out = args.out;
   prepare_output_folder(out, args.overwrite);
   config.write_resolved(out / "config.yaml");
@@ -420,8 +461,6 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   // The intrinsics of the frames as tracked (after cropping and undistortion), for `slaim eval mesh --camera`.
   io::write_camera_file(out / "camera.yaml", io::CameraFile{dataset->intrinsics(), 5000});
 
-  gpu::Context context(global.context_options());
-  slam::System system(context, options);
   InterruptHandler interrupt;
   Totals totals;
   const auto start = std::chrono::steady_clock::now();
@@ -432,22 +471,39 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   std::string error;
   bool map_broken = false;
   ProgressLine progress;
+  // Whether a frame's tracking or mapping produced non-finite numbers (then `error` says so).
+  auto diverged = [&](const slam::FrameResult& result) {
+    const char* phase = non_finite_phase(result);
+    if (!phase) return false;
+    error = "frame " + std::to_string(result.index) + ": " + phase +
+            " produced a non-finite loss, pose or map parameter: the optimisation diverged (a learning rate too high? "
+            "tracking.rotation_learning_rate, tracking.translation_learning_rate, mapping.network_learning_rate)";
+    map_broken = true;
+    return true;
+  };
+  // Frames whose asynchronous mapping ended: their mapping time, unless one diverged.
+  auto count_mapped = [&](const std::vector<slam::FrameResult>& mapped) {
+    for (const slam::FrameResult& r : mapped) {
+      if (diverged(r)) return false;
+      totals.mapping += r.mapping_seconds;
+    }
+    return true;
+  };
   for (size_t i = 0; i < n && !interrupt.interrupted(); ++i) {
     slam::FrameResult result;
+    std::vector<slam::FrameResult> mapped;
     try {
       Frame frame = dataset->frame(i);
-      result = system.process(frame);
+      if (i == 0) mode.first_pose_from_truth = frame.ground_truth.has_value();
+      const auto handed = std::chrono::steady_clock::now();
+      result = mode.asynchronous ? system.track(frame) : system.process(frame);
+      totals.latencies.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - handed).count());
+      mapped = system.take_mapped_results();
     } catch (const std::exception& e) {
       error = "frame " + std::to_string(i) + ": " + e.what();
       break;
     }
-    if (const char* phase = non_finite_phase(result)) {
-      error = "frame " + std::to_string(i) + ": " + phase +
-              " produced a non-finite loss, pose or map parameter: the optimisation diverged (a learning rate too high? "
-              "tracking.rotation_learning_rate, tracking.translation_learning_rate, mapping.network_learning_rate)";
-      map_broken = true;
-      break;
-    }
+    if (diverged(result) || !count_mapped(mapped)) break;
     totals.tracking += result.tracking_seconds;
     totals.mapping += result.mapping_seconds;
     ++totals.frames;
@@ -461,7 +517,8 @@ void run(const GlobalOptions& global, const RunArguments& args) {
       break;
     }
     poses = std::move(current);
-    if (result.keyframe || i + 1 == n) {
+    // A localisation has no keyframes: its trajectory is kept after every frame.
+    if (result.keyframe || system.localising() || i + 1 == n) {
       io::write_tum_trajectory(out / "trajectory.txt", to_trajectory(poses));
       write_keyframes(out / "keyframes.txt", poses);
       ate = running_ate(to_trajectory(poses), truth);
@@ -478,6 +535,24 @@ void run(const GlobalOptions& global, const RunArguments& args) {
     progress.show(line);
   }
   progress.finish();
+  if (mode.asynchronous) {
+    // The frames still queued are mapped before anything reads the map.
+    try {
+      system.wait_until_mapped();
+    } catch (const std::exception& e) {
+      if (error.empty()) error = e.what();
+    }
+    if (count_mapped(system.take_mapped_results()) && !map_broken) {
+      std::vector<slam::TrajectoryPose> current = system.trajectory();
+      if (trajectory_is_finite(current))
+        poses = std::move(current);
+      else if (error.empty()) {
+        error = "bundle adjustment moved a keyframe to a non-finite pose: the optimisation diverged (a learning rate "
+                "too high? mapping.rotation_learning_rate, mapping.translation_learning_rate)";
+        map_broken = true;
+      }
+    }
+  }
   if (!error.empty()) {
     std::fprintf(stderr,
                  "stopped by an error (named once the outputs are written): writing what was computed for %zu "
@@ -493,8 +568,8 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   size_t faces = 0;
   std::optional<ViewQuality> view_quality;
   auto write_metrics = [&] {
-    io::write_file_atomically(out / "metrics.json", metrics_json(totals, ate, system, context, interrupt.interrupted(),
-                                                                 error, faces, view_quality));
+    io::write_file_atomically(out / "metrics.json", metrics_json(totals, mode, ate, system, context,
+                                                                 interrupt.interrupted(), error, faces, view_quality));
   };
   // Written before the slower outputs, so that a failure or an abort among them keeps it.
   write_metrics();
@@ -509,20 +584,23 @@ void run(const GlobalOptions& global, const RunArguments& args) {
         if (error.empty()) error = message;
       }
     };
-    if (output.checkpoint) attempt("the checkpoint", [&] { io::save_checkpoint(out / "checkpoint", system, config); });
+    // Localisation leaves the map as it was loaded: its checkpoint, mesh and keyframe views are the first run's.
+    const bool new_map = !system.localising();
+    if (output.checkpoint && new_map)
+      attempt("the checkpoint", [&] { io::save_checkpoint(out / "checkpoint", system, config); });
     attempt("trajectory.png", [&] {
       eval::TrajectoryPlotOptions plot;
       plot.keyframes = keyframe_indices(poses);
       plot.title = "slaim: " + dataset->name() + ", " + std::to_string(poses.size()) + " frames (top-down)";
       eval::plot_trajectory_top_down(to_trajectory(poses), truth, out / "trajectory.png", plot);
     });
-    attempt("mesh.ply", [&] {
+    if (new_map) attempt("mesh.ply", [&] {
       ProgressLine progress;
       const Mesh mesh = extract_mesh(*system.map(), system.intrinsics(), output.mesh_voxel_size, progress);
       faces = mesh.faces.size();
       if (!mesh.empty()) io::write_ply(out / "mesh.ply", mesh);
     });
-    attempt("views", [&] {
+    if (new_map) attempt("views", [&] {
       if (const size_t views = std::min<size_t>(output.views, system.map()->keyframes().size()))
         std::fprintf(stderr, "%zu views in %.2f s\n", views, write_views(system, *dataset, output, out / "views"));
     });
@@ -558,6 +636,8 @@ void add_run_command(CLI::App& app, const GlobalOptions& global) {
   command->add_option("--out", args->out, "output folder")->capture_default_str();
   command->add_option("--set", args->settings, "override a config key, KEY=VALUE (repeatable)");
   command->add_option("--max-frames", args->max_frames, "process at most this many frames");
+  command->add_option("--map", args->map,
+                      "localisation: track every frame against this checkpoint (RUN_DIR/checkpoint), the map frozen");
   command->add_flag("--overwrite", args->overwrite, "replace the files of an earlier run in a non-empty --out folder");
   command->callback([&global, args] { run(global, *args); });
 }

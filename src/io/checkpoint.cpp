@@ -263,7 +263,9 @@ void save_checkpoint(const fs::path& dir, const slam::System& system, const Conf
   write_file_atomically(dir / "map.yaml", map_yaml(*map, system.intrinsics()));
 }
 
-LoadedCheckpoint load_checkpoint(gpu::Context& context, const fs::path& dir) {
+namespace {
+
+LoadedCheckpoint load(gpu::Context& context, const fs::path& dir, const slam::SlamOptions* run) {
   if (!fs::is_directory(dir)) throw std::runtime_error(dir.string() + ": not a folder (expected a checkpoint folder)");
   const detail::CheckpointMapFile file = detail::read_checkpoint_map(dir / "map.yaml");
 
@@ -305,12 +307,31 @@ LoadedCheckpoint load_checkpoint(gpu::Context& context, const fs::path& dir) {
   if (!fs::exists(parameters_path))
     throw std::runtime_error(parameters_path.string() + ": missing (expected the checkpoint's parameter store)");
 
+  if (run && run->scene.box_min && !(same(*run->scene.box_min, file.box.minimum) && same(*run->scene.box_max, file.box.maximum)))
+    throw std::runtime_error(map_name + ": box " + vector_yaml(file.box.minimum) + " - " + vector_yaml(file.box.maximum) +
+                             " disagrees with the run's scene.box_min / scene.box_max (" + vector_yaml(*run->scene.box_min) +
+                             " - " + vector_yaml(*run->scene.box_max) + "): a map is tracked against in its own box");
+  if (run) {
+    try {
+      options = slam::localisation_options(options, *run);
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(config_path.string() + ": " + e.what());
+    }
+  }
   loaded.map = std::make_unique<slam::Map>(context, options, file.box);
   loaded.map->store().load(parameters_path);
   restore_occupancy(*loaded.map, dir / "occupancy.bin");
   loaded.map->keyframes() = std::move(keyframes);
   loaded.intrinsics = file.intrinsics;
   return loaded;
+}
+
+}  // namespace
+
+LoadedCheckpoint load_checkpoint(gpu::Context& context, const fs::path& dir) { return load(context, dir, nullptr); }
+
+LoadedCheckpoint load_checkpoint(gpu::Context& context, const fs::path& dir, const slam::SlamOptions& run) {
+  return load(context, dir, &run);
 }
 
 }  // namespace slaim::io

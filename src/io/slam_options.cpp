@@ -39,6 +39,8 @@ void read_mapping(ConfigReader& reader, slam::MappingOptions& m) {
   reader.read("mapping.max_keyframes", m.max_keyframes, Range{1, 100000});
   reader.read("mapping.keyframe_memory_mb", m.keyframe_memory_mb, Range::positive());
   reader.read("mapping.occupancy_dilation", m.occupancy_dilation, Range{0, 64});
+  reader.read("mapping.asynchronous", m.asynchronous);
+  reader.read("mapping.queue_length", m.queue_length, Range{1, 1000});
 }
 
 }  // namespace

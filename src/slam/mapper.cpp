@@ -24,6 +24,7 @@ Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const std::vector<
     if (current) window.push_back(count);
     result.local = run_phase(intrinsics, window, options_.local_iterations, true, current, current_pose);
   }
+  if (phase_boundary_ && options_.local_iterations > 0 && options_.global_iterations > 0) phase_boundary_();
   if (options_.global_iterations > 0) {
     std::vector<uint32_t> window;
     for (uint32_t k = 0; k < count; ++k)

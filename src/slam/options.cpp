@@ -1,5 +1,6 @@
 #include "slaim/slam/options.hpp"
 
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
@@ -28,6 +29,60 @@ void SlamOptions::validate() const {
     fail("mapping.rays (" + std::to_string(mapping.rays) + ") is smaller than one patch at mapping.pyramid_level");
   if (mapping.max_keyframes < 2) fail("mapping.max_keyframes must be at least 2");
   field::validate(field);
+}
+
+SlamOptions localisation_options(const SlamOptions& map, const SlamOptions& run) {
+  auto differ = [](const std::string& key, const auto& in_map, const auto& in_run) {
+    std::ostringstream message;
+    message << std::boolalpha << key << " is " << in_map << " in the map's settings and " << in_run
+            << " in the run's: a map is tracked against as it was built, so this setting must match (or be left out)";
+    throw std::invalid_argument(message.str());
+  };
+  auto same = [&](const std::string& key, const auto& in_map, const auto& in_run) {
+    if (!(in_map == in_run)) differ(key, in_map, in_run);
+  };
+  same("coarse_to_fine", std::string(to_string(map.coarse_to_fine)), std::string(to_string(run.coarse_to_fine)));
+  if (map.coarse_to_fine == CoarseToFine::max_grid) same("max_grid_level_step", map.max_grid_level_step, run.max_grid_level_step);
+  same("scene.cell_size", map.scene.cell_size, run.scene.cell_size);
+  auto text = [](const Eigen::Vector3d& v) {
+    std::ostringstream out;
+    out << '[' << v.x() << ", " << v.y() << ", " << v.z() << ']';
+    return out.str();
+  };
+  // A box the map took from its first frame's depth is not in its settings; the checkpoint holds it.
+  if (map.scene.box_min && run.scene.box_min) {
+    // Boxes that went through YAML text may differ in the last digit.
+    auto close = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) { return (a - b).cwiseAbs().maxCoeff() <= 1e-9; };
+    if (!close(*map.scene.box_min, *run.scene.box_min)) differ("scene.box_min", text(*map.scene.box_min), text(*run.scene.box_min));
+    if (!close(*map.scene.box_max, *run.scene.box_max)) differ("scene.box_max", text(*map.scene.box_max), text(*run.scene.box_max));
+  }
+  const field::HashGridConfig &a = map.field.grid, &b = run.field.grid;
+  same("field.levels", a.levels, b.levels);
+  same("field.features_per_level", a.features_per_level, b.features_per_level);
+  same("field.log2_table_size", a.log2_table_size, b.log2_table_size);
+  same("field.base_resolution", a.base_resolution, b.base_resolution);
+  same("field.geometry_hidden", map.field.geometry_hidden, run.field.geometry_hidden);
+  same("field.color_hidden", map.field.colour_hidden, run.field.colour_hidden);
+  const render::RenderOptions &r = map.render, &s = run.render;
+  same("render.step", r.step, s.step);
+  same("render.max_samples_per_ray", r.max_samples_per_ray, s.max_samples_per_ray);
+  same("render.grid_resolution", r.grid_resolution, s.grid_resolution);
+  same("render.transmittance_floor", r.transmittance_floor, s.transmittance_floor);
+  same("render.z_near", r.z_near, s.z_near);
+  same("render.z_far", r.z_far, s.z_far);
+  same("render.fine_step", r.fine_step, s.fine_step);
+  same("render.fine_band", r.fine_band, s.fine_band);
+  same("render.coarse_skip", r.coarse_skip, s.coarse_skip);
+  // Whether the marcher's cells come from densities, and at which threshold (decay and seed
+  // only shape updates, and a frozen map has none).
+  same("render.occupancy_update_interval", r.occupancy_update_interval, s.occupancy_update_interval);
+  same("render.occupancy_threshold", r.occupancy.threshold_cap, s.occupancy.threshold_cap);
+  SlamOptions merged = map;
+  merged.seed = run.seed;
+  merged.tracking = run.tracking;
+  merged.loss = run.loss;
+  merged.validate();
+  return merged;
 }
 
 SlamOptions paper_default_options() {

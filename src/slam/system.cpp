@@ -2,9 +2,15 @@
 
 #include <algorithm>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
+#include <deque>
+#include <exception>
+#include <mutex>
 #include <stdexcept>
 #include <string>
+#include <thread>
+#include <utility>
 
 namespace slaim::slam {
 
@@ -75,13 +81,99 @@ const char* to_string(LostReason reason) {
   return "?";
 }
 
-System::System(gpu::Context& context, const SlamOptions& options) : context_(context), options_(options) {
+// Turns on the map's device resources (renderer, recorder, parameter store, rng) and on the
+// state tracking and mapping share (frames_, the keyframes): one holder at a time, and a
+// tracker waiting is served before the worker's next phase.
+class System::TurnLock {
+ public:
+  void lock_tracking() {
+    std::unique_lock lock(mutex_);
+    ++tracking_waiting_;
+    changed_.wait(lock, [&] { return !held_; });
+    --tracking_waiting_;
+    held_ = true;
+  }
+  void lock_mapping() {
+    std::unique_lock lock(mutex_);
+    changed_.wait(lock, [&] { return !held_ && tracking_waiting_ == 0; });
+    held_ = true;
+  }
+  void unlock() {
+    {
+      std::lock_guard lock(mutex_);
+      held_ = false;
+    }
+    changed_.notify_all();
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  bool held_ = false;
+  uint32_t tracking_waiting_ = 0;
+};
+
+// A turn held for a scope. A mapping turn is given up and taken again between the phases of a
+// step (yield), and counts the seconds it was held.
+class System::Turn {
+ public:
+  Turn(TurnLock& lock, bool tracking) : lock_(lock), tracking_(tracking) { take(); }
+  ~Turn() { release(); }
+  Turn(const Turn&) = delete;
+  Turn& operator=(const Turn&) = delete;
+  void yield() {
+    release();
+    take();
+  }
+  double held_seconds() const { return held_ + (holding_ ? seconds_since(since_) : 0.0); }
+
+ private:
+  void take() {
+    tracking_ ? lock_.lock_tracking() : lock_.lock_mapping();
+    holding_ = true;
+    since_ = std::chrono::steady_clock::now();
+  }
+  void release() {
+    if (!holding_) return;
+    held_ += seconds_since(since_);
+    holding_ = false;
+    lock_.unlock();
+  }
+  TurnLock& lock_;
+  bool tracking_;
+  bool holding_ = false;
+  double held_ = 0;
+  std::chrono::steady_clock::time_point since_;
+};
+
+// A tracked frame waiting for the worker: its images when it is to be mapped.
+struct System::MappingWork {
+  FrameResult result;
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  // as tracked
+  Frame frame;
+  std::vector<loss::ImageLevel> pyramid;
+};
+
+struct System::Worker {
+  std::mutex mutex;
+  std::condition_variable changed;  // the queue, busy, stop or error changed
+  std::deque<MappingWork> queue;
+  size_t queued_mapping = 0;  // frames of the queue to be mapped (the others only complete their record)
+  bool busy = false, stop = false;
+  std::vector<FrameResult> finished;
+  std::exception_ptr error;
+  uint32_t error_frame = 0;
+  std::thread thread;
+};
+
+System::System(gpu::Context& context, const SlamOptions& options)
+    : context_(context), options_(options), turns_(std::make_unique<TurnLock>()) {
   options_.validate();
 }
 
-System::~System() = default;
+System::~System() { stop_worker(); }
 
-FrameResult System::process(const Frame& frame) {
+FrameResult System::begin_frame(const Frame& frame) const {
   if (frame.depth.size() != size_t(frame.intrinsics.width) * frame.intrinsics.height ||
       frame.rgb.size() != frame.depth.size() * 3)
     throw std::invalid_argument("frame " + std::to_string(frame.index) + " (" + frame.rgb_path +
@@ -89,73 +181,90 @@ FrameResult System::process(const Frame& frame) {
   FrameResult result;
   result.index = static_cast<uint32_t>(frames_.size());
   result.timestamp = frame.timestamp;
-  const Intrinsics& intrinsics = frame.intrinsics;
   result.valid_depth_fraction = valid_depth_fraction(frame);
-  std::vector<loss::ImageLevel> pyramid = loss::build_pyramid(frame, pyramid_levels_needed(options_));
+  return result;
+}
 
-  if (!map_) {
-    intrinsics_ = intrinsics;
-    const Eigen::Isometry3d pose = frame.ground_truth.value_or(Eigen::Isometry3d::Identity());
-    render::SceneBox box;
-    if (options_.scene.box_min) {
-      box.minimum = *options_.scene.box_min;
-      box.maximum = *options_.scene.box_max;
-    } else {
-      box = first_frame_box(frame, pose, options_.scene);
-    }
-    map_ = std::make_unique<Map>(context_, options_, box);
-    tracker_ = std::make_unique<Tracker>(*map_, options_.tracking);
-    mapper_ = std::make_unique<Mapper>(*map_, options_.mapping);
-    const auto start = std::chrono::steady_clock::now();
-    map_->add_keyframe(frame, pose, std::move(pyramid));
-    result.global_ba = mapper_->initialise(intrinsics);
-    result.mapping_seconds = seconds_since(start);
-    result.pose = pose;
-    result.keyframe = result.mapped = true;
-    frames_.push_back({result.index, frame.timestamp, 0u, 0, Eigen::Isometry3d::Identity()});
-    previous_ = before_previous_ = pose;
-    return result;
+void System::start_map(const Frame& frame, std::vector<loss::ImageLevel> pyramid, FrameResult& result) {
+  intrinsics_ = frame.intrinsics;
+  const Eigen::Isometry3d pose = frame.ground_truth.value_or(Eigen::Isometry3d::Identity());
+  render::SceneBox box;
+  if (options_.scene.box_min) {
+    box.minimum = *options_.scene.box_min;
+    box.maximum = *options_.scene.box_max;
+  } else {
+    box = first_frame_box(frame, pose, options_.scene);
   }
+  map_ = std::make_unique<Map>(context_, options_, box);
+  tracker_ = std::make_unique<Tracker>(*map_, options_.tracking);
+  mapper_ = std::make_unique<Mapper>(*map_, options_.mapping);
+  const auto start = std::chrono::steady_clock::now();
+  map_->add_keyframe(frame, pose, std::move(pyramid));
+  result.global_ba = mapper_->initialise(frame.intrinsics);
+  result.mapping_seconds = seconds_since(start);
+  result.pose = pose;
+  result.keyframe = result.mapped = true;
+  frames_.push_back({result.index, frame.timestamp, 0u, std::nullopt, Eigen::Isometry3d::Identity()});
+  previous_ = before_previous_ = pose;
+}
 
+void System::place_first_localised_frame(const Frame& frame, FrameResult& result) {
+  intrinsics_ = frame.intrinsics;
+  result.pose = frame.ground_truth.value_or(Eigen::Isometry3d::Identity());
+  frames_.push_back({result.index, frame.timestamp, std::nullopt, std::nullopt, result.pose});
+  previous_ = before_previous_ = result.pose;
+}
+
+Eigen::Isometry3d System::track_frame(const std::vector<loss::ImageLevel>& pyramid, const Intrinsics& intrinsics,
+                                      FrameResult& result) {
   const Eigen::Isometry3d initial =
       options_.tracking.constant_velocity && frames_.size() >= 2 ? constant_velocity(previous_, before_previous_) : previous_;
-  Eigen::Isometry3d pose = initial;
-  auto start = std::chrono::steady_clock::now();
   if (result.valid_depth_fraction < options_.tracking.min_depth_fraction) {
     // Nothing to track against, and a keyframe without depth would only thin the map out.
     result.state = TrackingState::lost;
     result.lost_reason = LostReason::too_little_depth;
-  } else {
-    Tracker::Result tracked = tracker_->track(pyramid, intrinsics, initial);
-    result.tracking_seconds = seconds_since(start);
-    result.tracking = tracked.losses;
-    if (tracked.same_rays) {
-      result.same_rays_loss_before = tracked.same_rays->first.total();
-      result.same_rays_loss_after = tracked.same_rays->second.total();
-    }
-    pose = tracked.pose;
-    if (!tracked.loss_fell()) {
-      result.state = TrackingState::lost;
-      result.lost_reason = LostReason::loss_did_not_fall;
-    }
+    return initial;
   }
+  const auto start = std::chrono::steady_clock::now();
+  Tracker::Result tracked = tracker_->track(pyramid, intrinsics, initial);
+  result.tracking_seconds = seconds_since(start);
+  result.tracking = tracked.losses;
+  if (tracked.same_rays) {
+    result.same_rays_loss_before = tracked.same_rays->first.total();
+    result.same_rays_loss_after = tracked.same_rays->second.total();
+  }
+  if (!tracked.loss_fell()) {
+    result.state = TrackingState::lost;
+    result.lost_reason = LostReason::loss_did_not_fall;
+  }
+  return tracked.pose;
+}
 
+void System::schedule_mapping(FrameResult& result) const {
+  if (localising_) return;  // the map stays as it was loaded
   const auto& mapping = options_.mapping;
   const bool usable = result.lost_reason != LostReason::too_little_depth;
   result.keyframe = usable && result.index % mapping.keyframe_interval == 0;
   result.mapped = usable && (result.keyframe || result.index % mapping.interval == 0);
-  FrameRecord record{result.index, frame.timestamp, std::nullopt, 0, Eigen::Isometry3d::Identity()};
-  start = std::chrono::steady_clock::now();
+}
+
+void System::map_frame(const Frame& frame, std::vector<loss::ImageLevel> pyramid, Eigen::Isometry3d& pose,
+                       FrameResult& result, FrameRecord& record) {
+  if (localising_) {
+    record.relative = pose;
+    return;
+  }
+  const auto start = std::chrono::steady_clock::now();
   if (result.keyframe) {
     record.keyframe = static_cast<uint32_t>(map_->keyframes().size());
     map_->add_keyframe(frame, pose, std::move(pyramid));
-    Mapper::StepResult step = mapper_->step(intrinsics, nullptr, nullptr);
+    Mapper::StepResult step = mapper_->step(frame.intrinsics, nullptr, nullptr);
     result.local_ba = step.local;
     result.global_ba = step.global;
     pose = map_->keyframes()[*record.keyframe].pose;
   } else if (result.mapped) {
     map_->mark_observed(frame, pose);
-    Mapper::StepResult step = mapper_->step(intrinsics, &pyramid, &pose);
+    Mapper::StepResult step = mapper_->step(frame.intrinsics, &pyramid, &pose);
     result.local_ba = step.local;
     result.global_ba = step.global;
   }
@@ -163,12 +272,13 @@ FrameResult System::process(const Frame& frame) {
   if (!record.keyframe) {
     // The newest keyframe before this frame is the reference of its relative pose.
     record.reference = static_cast<uint32_t>(map_->keyframes().size() - 1);
-    record.relative = map_->keyframes()[record.reference].pose.inverse() * pose;
+    record.relative = map_->keyframes()[*record.reference].pose.inverse() * pose;
   }
-  frames_.push_back(record);
+}
+
+void System::end_frame(const FrameResult& result, const Eigen::Isometry3d& pose, const Frame& frame) {
   before_previous_ = previous_;
   previous_ = pose;
-  result.pose = pose;
   if (result.state == TrackingState::lost) {
     lost_frames_.push_back(result.index);
     ++lost_in_a_row_;
@@ -177,20 +287,207 @@ FrameResult System::process(const Frame& frame) {
   }
   if (options_.tracking.max_lost_frames && lost_in_a_row_ >= options_.tracking.max_lost_frames)
     throw TrackingLost(lost_streak_message(result, frame, options_.tracking));
+}
+
+FrameResult System::process(const Frame& frame) {
+  wait_until_mapped();
+  FrameResult result = begin_frame(frame);
+  std::vector<loss::ImageLevel> pyramid = loss::build_pyramid(frame, pyramid_levels_needed(options_));
+  if (!map_) {
+    start_map(frame, std::move(pyramid), result);
+    return result;
+  }
+  if (localising_ && frames_.empty()) {
+    place_first_localised_frame(frame, result);
+    return result;
+  }
+  Eigen::Isometry3d pose = track_frame(pyramid, frame.intrinsics, result);
+  schedule_mapping(result);
+  FrameRecord record{result.index, frame.timestamp, std::nullopt, std::nullopt, Eigen::Isometry3d::Identity()};
+  map_frame(frame, std::move(pyramid), pose, result, record);
+  frames_.push_back(record);
+  result.pose = pose;
+  end_frame(result, pose, frame);
   return result;
 }
 
-void System::reset() {
-  // The tracker and the mapper refer to the map.
+FrameResult System::track(const Frame& frame) {
+  if (!options_.mapping.asynchronous || localising_ || !map_) return process(frame);
+  if (!worker_) {
+    worker_ = std::make_unique<Worker>();
+    worker_->thread = std::thread([this] { run_worker(); });
+  }
+  {
+    // Backpressure: a full queue waits for the worker to take a frame.
+    std::unique_lock lock(worker_->mutex);
+    worker_->changed.wait(lock, [&] { return worker_->error || worker_->queued_mapping < options_.mapping.queue_length; });
+  }
+  rethrow_mapping_error();
+  FrameResult result = begin_frame(frame);
+  std::vector<loss::ImageLevel> pyramid = loss::build_pyramid(frame, pyramid_levels_needed(options_));
+  Eigen::Isometry3d pose;
+  {
+    Turn turn(*turns_, true);
+    pose = track_frame(pyramid, frame.intrinsics, result);
+    schedule_mapping(result);
+    frames_.push_back({result.index, frame.timestamp, std::nullopt, std::nullopt, pose});
+  }
+  result.pose = pose;
+  MappingWork work{result, pose, Frame{}, {}};
+  if (result.mapped) {
+    work.frame = frame;
+    work.pyramid = std::move(pyramid);
+  }
+  {
+    std::lock_guard lock(worker_->mutex);
+    if (result.mapped) ++worker_->queued_mapping;
+    worker_->queue.push_back(std::move(work));
+  }
+  worker_->changed.notify_all();
+  end_frame(result, pose, frame);
+  return result;
+}
+
+void System::run_worker() {
+  Worker& worker = *worker_;
+  for (;;) {
+    MappingWork work;
+    {
+      std::unique_lock lock(worker.mutex);
+      worker.changed.wait(lock, [&] { return worker.stop || !worker.queue.empty(); });
+      if (worker.stop) return;
+      work = std::move(worker.queue.front());
+      worker.queue.pop_front();
+      if (work.result.mapped) --worker.queued_mapping;
+      worker.busy = true;
+    }
+    worker.changed.notify_all();
+    FrameResult result = work.result;
+    std::exception_ptr error;
+    try {
+      Turn turn(*turns_, false);
+      mapper_->set_phase_boundary([&turn] { turn.yield(); });
+      FrameRecord record = frames_[result.index];
+      try {
+        map_frame(work.frame, std::move(work.pyramid), work.pose, result, record);
+      } catch (...) {
+        mapper_->set_phase_boundary({});
+        throw;
+      }
+      mapper_->set_phase_boundary({});
+      frames_[result.index] = record;
+      result.pose = work.pose;
+      result.mapping_seconds = turn.held_seconds();
+    } catch (...) {
+      error = std::current_exception();
+    }
+    {
+      std::lock_guard lock(worker.mutex);
+      worker.busy = false;
+      if (error) {
+        worker.error = error;
+        worker.error_frame = result.index;
+        worker.queue.clear();
+        worker.queued_mapping = 0;
+      } else if (result.mapped) {
+        worker.finished.push_back(result);
+      }
+    }
+    worker.changed.notify_all();
+    if (error) return;
+  }
+}
+
+void System::rethrow_mapping_error() const {
+  if (!worker_) return;
+  std::exception_ptr error;
+  uint32_t frame = 0;
+  {
+    std::lock_guard lock(worker_->mutex);
+    error = worker_->error;
+    frame = worker_->error_frame;
+  }
+  if (!error) return;
+  try {
+    std::rethrow_exception(error);
+  } catch (const std::exception& e) {
+    throw std::runtime_error("mapping frame " + std::to_string(frame) + " (asynchronously): " + e.what());
+  }
+}
+
+void System::wait_until_mapped() {
+  if (!worker_) return;
+  {
+    std::unique_lock lock(worker_->mutex);
+    worker_->changed.wait(lock, [&] { return worker_->error || (worker_->queue.empty() && !worker_->busy); });
+  }
+  rethrow_mapping_error();
+}
+
+std::vector<FrameResult> System::take_mapped_results() {
+  if (!worker_) return {};
+  std::lock_guard lock(worker_->mutex);
+  return std::exchange(worker_->finished, {});
+}
+
+size_t System::frames_awaiting_mapping() const {
+  if (!worker_) return 0;
+  std::lock_guard lock(worker_->mutex);
+  return worker_->queue.size() + (worker_->busy ? 1 : 0);
+}
+
+void System::stop_worker() {
+  if (!worker_) return;
+  {
+    std::lock_guard lock(worker_->mutex);
+    worker_->stop = true;
+    worker_->queue.clear();
+    worker_->queued_mapping = 0;
+  }
+  worker_->changed.notify_all();
+  // The frame being mapped finishes; the worker stops before the next.
+  worker_->thread.join();
+  worker_.reset();
+}
+
+void System::load_map(std::unique_ptr<Map> map) {
+  if (!map) throw std::invalid_argument("load_map: no map");
+  localisation_options(map->options(), options_);
+  const SlamOptions& built = map->options();
+  const uint32_t capacity = std::max(built.tracking.rays, built.mapping.rays);
+  if (options_.tracking.rays > capacity)
+    throw std::invalid_argument("tracking.rays (" + std::to_string(options_.tracking.rays) + ") exceeds the " +
+                                std::to_string(capacity) + " rays the map's renderer was built for");
+  stop_worker();
   mapper_.reset();
   tracker_.reset();
-  map_.reset();
+  map_ = std::move(map);
+  tracker_ = std::make_unique<Tracker>(*map_, options_.tracking);
+  localising_ = true;
+  clear_stream();
+}
+
+void System::clear_stream() {
   frames_.clear();
   intrinsics_ = Intrinsics{};
   previous_ = before_previous_ = Eigen::Isometry3d::Identity();
+  lost_frames_.clear();
+  lost_in_a_row_ = 0;
+}
+
+void System::reset() {
+  stop_worker();
+  if (!localising_) {
+    // The tracker and the mapper refer to the map.
+    mapper_.reset();
+    tracker_.reset();
+    map_.reset();
+  }
+  clear_stream();
 }
 
 std::vector<TrajectoryPose> System::trajectory() const {
+  Turn turn(*turns_, true);
   std::vector<TrajectoryPose> poses;
   if (!map_) return poses;
   const auto& keyframes = map_->keyframes();
@@ -199,7 +496,12 @@ std::vector<TrajectoryPose> System::trajectory() const {
     p.index = f.index;
     p.timestamp = f.timestamp;
     p.keyframe = f.keyframe.has_value();
-    p.pose = f.keyframe ? keyframes[*f.keyframe].pose : orthonormalised(keyframes[f.reference].pose * f.relative);
+    if (f.keyframe)
+      p.pose = keyframes[*f.keyframe].pose;
+    else if (f.reference)
+      p.pose = orthonormalised(keyframes[*f.reference].pose * f.relative);
+    else
+      p.pose = f.relative;
     poses.push_back(p);
   }
   return poses;

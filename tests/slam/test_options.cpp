@@ -115,5 +115,35 @@ TEST(SceneBox, FirstFrameDepthPlusMargin) {
   EXPECT_EQ(config.grid.finest_resolution, static_cast<uint32_t>(std::ceil(box.side() / 0.02)));
 }
 
+TEST(SlamOptions, LocalisationTakesTheRunsTrackingAndRefusesWhatRendersDifferently) {
+  const SlamOptions map = read_options(io::Config::load(configs_folder() / "ci.yaml"));
+  SlamOptions run = map;
+  run.tracking.iterations = 3;
+  run.loss.lambda_kl = 4.0f;
+  run.mapping.local_iterations = 1;
+  const SlamOptions merged = localisation_options(map, run);
+  EXPECT_EQ(merged.tracking.iterations, 3u);
+  EXPECT_EQ(merged.loss.lambda_kl, 4.0f);
+  EXPECT_EQ(merged.mapping.local_iterations, map.mapping.local_iterations) << "the map's own settings stay";
+
+  auto refused = [&](const std::string& key, auto change) {
+    SlamOptions other = map;
+    change(other);
+    const std::string message = error_of([&] { localisation_options(map, other); });
+    EXPECT_NE(message.find(key + " is "), std::string::npos) << key << ": " << message;
+  };
+  refused("render.step", [](SlamOptions& o) { o.render.step *= 2; });
+  refused("render.coarse_skip", [](SlamOptions& o) { o.render.coarse_skip = !o.render.coarse_skip; });
+  refused("render.occupancy_threshold", [](SlamOptions& o) { o.render.occupancy.threshold_cap = 0.5f; });
+  refused("field.color_hidden", [](SlamOptions& o) { o.field.colour_hidden = 16; });
+  refused("coarse_to_fine", [](SlamOptions& o) { o.coarse_to_fine = CoarseToFine::none; });
+  refused("scene.box_max", [](SlamOptions& o) { o.scene.box_max = Eigen::Vector3d(3, 3, 3); });
+  // A run without a box tracks in the map's.
+  SlamOptions no_box = map;
+  no_box.scene.box_min.reset();
+  no_box.scene.box_max.reset();
+  EXPECT_NO_THROW(localisation_options(map, no_box));
+}
+
 }  // namespace
 }  // namespace slaim::slam

@@ -43,4 +43,11 @@ void save_checkpoint(const std::filesystem::path& dir, const slam::System& syste
 // the configuration, parameters of another shape, damaged data.
 LoadedCheckpoint load_checkpoint(gpu::Context& context, const std::filesystem::path& dir);
 
+// The same, for tracking against the map with the settings of another run (localisation,
+// slam::System::load_map): the map is built with slam::localisation_options(the checkpoint's
+// options, `run`), so its renderer takes the run's tracking rays and loss settings. Throws
+// std::runtime_error naming the checkpoint's config.yaml and the first key whose values in
+// the checkpoint and in `run` differ in a way that changes rendering.
+LoadedCheckpoint load_checkpoint(gpu::Context& context, const std::filesystem::path& dir, const slam::SlamOptions& run);
+
 }  // namespace slaim::io

@@ -3,7 +3,9 @@
 // BA over the M-1 newest keyframes plus the current frame and a global BA over all keyframes.
 // The network steps every iteration; poses step every k_p iterations from accumulated
 // gradients; keyframe 0 stays fixed.
+#include <functional>
 #include <optional>
+#include <utility>
 
 #include "slaim/slam/map.hpp"
 
@@ -24,6 +26,10 @@ class Mapper {
   StepResult step(const Intrinsics& intrinsics, const std::vector<loss::ImageLevel>* current,
                   Eigen::Isometry3d* current_pose);
 
+  // Called by step() between its local and its global BA (empty: nothing), so that the system
+  // can let tracking use the map's device resources between two phases of a step.
+  void set_phase_boundary(std::function<void()> boundary) { phase_boundary_ = std::move(boundary); }
+
  private:
   // Slots: keyframe i in slot i, the current frame in slot keyframes().size().
   PhaseLosses run_phase(const Intrinsics& intrinsics, const std::vector<uint32_t>& window, uint32_t iterations,
@@ -32,6 +38,7 @@ class Mapper {
 
   Map& map_;
   MappingOptions options_;
+  std::function<void()> phase_boundary_;
 };
 
 }  // namespace slaim::slam

@@ -47,6 +47,12 @@ struct MappingOptions {
   uint32_t max_keyframes = 256;            // pose slots allocated on the device
   double keyframe_memory_mb = 2048;        // host memory for keyframe pyramids; beyond it older keyframes are thinned
   uint32_t occupancy_dilation = 2;         // cells around every back-projected depth sample
+  // System::track returns once a frame is tracked and its mapping runs on the system's worker
+  // thread (System::process stays sequential); off: track maps before it returns, as process.
+  bool asynchronous = false;
+  // Asynchronous mapping: frames whose mapping may wait in the queue; track waits for the worker
+  // beyond that, so mapping lags tracking by a bounded number of frames.
+  uint32_t queue_length = 2;
 };
 
 struct SceneOptions {
@@ -73,6 +79,13 @@ struct SlamOptions {
   // Throws std::invalid_argument naming the setting that is inconsistent.
   void validate() const;
 };
+
+// A map built with `map` options, to be tracked against with the settings of `run`: the map's
+// options with the run's tracking and loss settings (and seed). Throws std::invalid_argument
+// naming the first setting whose values differ in a way that changes how the map renders
+// (field shape, scene cell size and box, render settings, coarse-to-fine mode). The message
+// names the key and both values.
+SlamOptions localisation_options(const SlamOptions& map, const SlamOptions& run);
 
 // The paper's default settings (Sec. 3.5): 1024 / 2048 rays, 12 tracking and 30 mapping iterations.
 SlamOptions paper_default_options();

@@ -1,6 +1,8 @@
 #pragma once
 // The SLAM system: tracking then mapping for each frame, as a streaming API
-// (`process(frame) -> pose`) that a dataset loop or a live camera drives.
+// (`process(frame) -> pose`) that a dataset loop or a live camera drives; `track(frame)` returns
+// after tracking and maps on a worker thread (mapping.asynchronous); `load_map` tracks against
+// a saved map without changing it (localisation).
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -57,17 +59,60 @@ class System {
   // Tracks the frame, maps when the schedule says so, and returns its pose. The first frame
   // fixes the world: its ground-truth pose when it has one, else the identity; the scene box
   // comes from the options or from its depth.
+  // Waits for any asynchronous mapping still queued first (and rethrows its error).
   FrameResult process(const Frame& frame);
 
-  // Drops the map and the trajectory: the next frame starts a new map as the first frame did
-  // (its world, its scene box). The context and the pipelines it compiled are kept.
+  // With mapping.asynchronous: tracks the frame and returns its pose as tracked; the frame's
+  // mapping (a keyframe, a mapping step) is queued for the worker thread, which runs it while
+  // the caller tracks the next frames. Tracking and mapping share the map's device resources
+  // and take turns a phase at a time: tracking waits at most for the mapping phase in flight.
+  // When mapping lags:
+  //  - keyframes are chosen as process() chooses them (every mapping.keyframe_interval-th
+  //    usable frame); a keyframe joins the map when the worker reaches it, so the frames
+  //    tracked meanwhile are tracked against the map without it;
+  //  - constant velocity extrapolates the last two poses as tracked (process() uses them as
+  //    mapping refined them); BA's refinements reach trajectory() when a frame's mapping ends;
+  //  - more than mapping.queue_length frames waiting to be mapped make track() wait for the
+  //    worker before it tracks (backpressure).
+  // An error of the worker is rethrown by the next track(), process() or wait_until_mapped()
+  // (and by every later one, until reset()). The first frame starts the map here, before
+  // track() returns. Without mapping.asynchronous, track() is process().
+  FrameResult track(const Frame& frame);
+  // Blocks until the worker has mapped every queued frame; rethrows its error.
+  void wait_until_mapped();
+  // The results of frames whose asynchronous mapping ended since the last call, in order:
+  // pose after mapping, keyframe, mapped, mapping_seconds (time the mapping held the map) and
+  // the BA losses; the tracking fields as track() returned them.
+  std::vector<FrameResult> take_mapped_results();
+  // Frames tracked whose mapping has not ended.
+  size_t frames_awaiting_mapping() const;
+
+  // Localisation: the following frames are tracked against `map` (as io::load_checkpoint
+  // restores it), which stays frozen: no keyframes, no mapping, no occupancy changes. The
+  // first frame is placed at its ground-truth pose when it has one, else at the identity (the
+  // map's world); later ones are tracked from the constant-velocity prediction and lost as in
+  // a normal run. Drops this system's own map and trajectory first. Throws
+  // std::invalid_argument naming the first setting in which the map's options and this
+  // system's differ in a way that changes rendering (see localisation_options), or when this
+  // system's tracking rays exceed what the map's renderer holds.
+  void load_map(std::unique_ptr<Map> map);
+  bool localising() const { return localising_; }
+
+  // Drops the trajectory and the tracking state, and the map unless it was loaded (load_map):
+  // the next frame starts a new map as the first frame did (its world, its scene box), or is
+  // placed as a localisation's first frame. Queued asynchronous mapping is dropped; the frame
+  // the worker is mapping is finished first. The context and the pipelines it compiled are kept.
   void reset();
 
+  // Frames tracked so far (with asynchronous mapping, some may still await their mapping).
   size_t frames_processed() const { return frames_.size(); }
   // Every processed frame's pose, non-keyframes re-expressed relative to their reference
-  // keyframe after BA (pose = keyframe pose * relative pose at the time it was mapped).
+  // keyframe after BA (pose = keyframe pose * relative pose at the time it was mapped); a frame
+  // still awaiting asynchronous mapping and a localised frame at the pose tracking gave it.
+  // Waits for the mapping phase in flight.
   std::vector<TrajectoryPose> trajectory() const;
-  // Null until the first frame has been processed.
+  // Null until the first frame has been processed (or a map loaded). While frames await
+  // asynchronous mapping the worker uses the map: call wait_until_mapped() before using it.
   Map* map() { return map_.get(); }
   const Map* map() const { return map_.get(); }
   const SlamOptions& options() const { return options_; }
@@ -82,11 +127,46 @@ class System {
     uint32_t index = 0;
     double timestamp = 0;
     std::optional<uint32_t> keyframe;  // its keyframe number when it is one
-    uint32_t reference = 0;            // the keyframe its relative pose refers to
+    // The keyframe its relative pose refers to; none: `relative` is the world pose (a frame
+    // awaiting its mapping, or a localised one).
+    std::optional<uint32_t> reference;
     Eigen::Isometry3d relative = Eigen::Isometry3d::Identity();
   };
+  struct Worker;
+  struct MappingWork;
+  class TurnLock;
+  class Turn;
+
+  // Checks the frame; its result's index, timestamp and depth fraction.
+  FrameResult begin_frame(const Frame& frame) const;
+  // The first frame of a new map: box, map, tracker, mapper and the initial mapping.
+  void start_map(const Frame& frame, std::vector<loss::ImageLevel> pyramid, FrameResult& result);
+  // Tracks a frame after the first from the motion model; sets the result's tracking fields.
+  Eigen::Isometry3d track_frame(const std::vector<loss::ImageLevel>& pyramid, const Intrinsics& intrinsics,
+                                FrameResult& result);
+  // Chooses whether the frame becomes a keyframe and is mapped.
+  void schedule_mapping(FrameResult& result) const;
+  // Maps a tracked frame as scheduled and completes its record; `pose` becomes the pose after
+  // mapping.
+  void map_frame(const Frame& frame, std::vector<loss::ImageLevel> pyramid, Eigen::Isometry3d& pose,
+                 FrameResult& result, FrameRecord& record);
+  // The motion model and the lost-frame count after a frame; throws TrackingLost at the limit.
+  void end_frame(const FrameResult& result, const Eigen::Isometry3d& pose, const Frame& frame);
+  // The placement of a localisation's first frame.
+  void place_first_localised_frame(const Frame& frame, FrameResult& result);
+  // Forgets the frames: trajectory, motion model, lost frames.
+  void clear_stream();
+  // Rethrows the worker's error, if any.
+  void rethrow_mapping_error() const;
+  // Drops queued work and stops the worker after the frame it is mapping.
+  void stop_worker();
+  void run_worker();
+
   gpu::Context& context_;
   SlamOptions options_;
+  // Tracking (and trajectory()) before mapping: held by whoever uses the map's device
+  // resources, frames_ or the keyframes while the worker may run.
+  std::unique_ptr<TurnLock> turns_;
   std::unique_ptr<Map> map_;
   std::unique_ptr<Tracker> tracker_;
   std::unique_ptr<Mapper> mapper_;
@@ -95,6 +175,8 @@ class System {
   Eigen::Isometry3d previous_ = Eigen::Isometry3d::Identity(), before_previous_ = Eigen::Isometry3d::Identity();
   std::vector<uint32_t> lost_frames_;
   uint32_t lost_in_a_row_ = 0;
+  bool localising_ = false;
+  std::unique_ptr<Worker> worker_;  // started by the first asynchronous track()
 };
 
 }  // namespace slaim::slam
