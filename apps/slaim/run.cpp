@@ -359,8 +359,9 @@ std::string view_quality_json(const std::optional<ViewQuality>& quality) {
   return j.str();
 }
 
-std::string latency_json(std::vector<double> latencies) {
-  if (latencies.empty()) return "null";
+std::string latency_json(const std::vector<double>& per_frame) {
+  if (per_frame.empty()) return "null";
+  std::vector<double> latencies = per_frame;
   std::sort(latencies.begin(), latencies.end());
   double sum = 0;
   for (double l : latencies) sum += l;
@@ -369,7 +370,9 @@ std::string latency_json(std::vector<double> latencies) {
   std::ostringstream j;
   j.precision(9);
   j << "{\"mean\": " << sum / double(n) << ", \"median\": " << median << ", \"max\": " << latencies.back()
-    << ", \"frames\": " << n << "}";
+    << ", \"frames\": " << n << ", \"per_frame\": [";
+  for (size_t i = 0; i < per_frame.size(); ++i) j << (i ? ", " : "") << per_frame[i];
+  j << "]}";
   return j.str();
 }
 

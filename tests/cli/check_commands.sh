@@ -49,6 +49,8 @@ for f in trajectory.txt keyframes.txt config.yaml metrics.json mesh.ply trajecto
 done
 [ "$(grep -vc '^#' "$run/trajectory.txt")" = 4 ] || fail "trajectory.txt should hold 4 poses"
 grep -q '"rmse_m"' "$run/metrics.json" || fail "metrics.json has no ATE"
+grep -q '"mapping": "sequential"' "$run/metrics.json" || fail "metrics.json does not say the run mapped sequentially"
+grep -q '"latency_s": {"mean"' "$run/metrics.json" || fail "metrics.json has no latency"
 grep -q '"tracking_lost": {"count": 0, "frames": \[\]}' "$run/metrics.json" || fail "metrics.json of a tracked run lists lost frames"
 grep -q 'mesh (voxel 0.08 m, .*faces' "$work/run.txt" || fail "slaim run showed no mesh progress: $(tail -3 "$work/run.txt")"
 # Frames 1 and 3 were not keyframes (every second frame is). Measured: 13.6 dB and 0.65 m (the

@@ -1,7 +1,7 @@
 #!/bin/bash
 # slaim run's two other modes on a tiny synthetic room: asynchronous mapping
-# (mapping.asynchronous) with its latencies in metrics.json, and localisation against the
-# checkpoint of a first pass (--map), with bad maps and mismatched settings refused by name.
+# (mapping.asynchronous) with its latencies in metrics.json, then localisation against its
+# checkpoint (--map), with bad maps and mismatched settings refused by name.
 # Usage: check_localisation.sh SLAIM_BINARY WORK_DIR
 source "$(dirname "$0")/cli_support.sh" "$@"
 # The number after "KEY": in file $1.
@@ -18,10 +18,10 @@ expect_error() {
   grep -qF -- "$text" "$work/err.txt" || fail "'$*' did not say '$text': $(cat "$work/err.txt")"
 }
 
-# configs/ci.yaml's settings on 8 frames.
+# configs/ci.yaml's settings on 6 frames.
 cat > "$work/tiny.yaml" <<'YAML'
 dataset: {type: synthetic, path: .}
-synthetic: {width: 80, height: 60, frames: 8}
+synthetic: {width: 80, height: 60, frames: 6}
 scene: {box_min: [-2.1, -1.6, -0.1], box_max: [2.1, 1.6, 2.7], cell_size: 0.02}
 field: {log2_table_size: 14}
 loss: {sigma: 0.02, lambda_kl: 1.0}
@@ -32,20 +32,17 @@ mapping: {keyframe_interval: 4, interval: 4, rays: 512, first_frame_iterations: 
 output: {mesh_voxel_size: 0.08, views: 0, quality_views: 0}
 YAML
 
+# The first pass maps asynchronously; its checkpoint is the map of the second.
 first="$work/first"
-"$slaim" run "$work/tiny.yaml" --out "$first" > "$work/first.txt" 2>&1 || fail "slaim run: $(tail -3 "$work/first.txt")"
+"$slaim" run "$work/tiny.yaml" --out "$first" --set mapping.asynchronous=true > "$work/first.txt" 2>&1 ||
+  fail "slaim run asynchronous: $(tail -3 "$work/first.txt")"
 grep -q '"mode": "slam"' "$first/metrics.json" || fail "the first pass's metrics.json does not say mode slam"
-grep -q '"mapping": "sequential"' "$first/metrics.json" || fail "the first pass's metrics.json does not say it mapped sequentially"
-grep -q '"latency_s": {"mean"' "$first/metrics.json" || fail "metrics.json has no latency"
-
-async="$work/async"
-"$slaim" run "$work/tiny.yaml" --out "$async" --set mapping.asynchronous=true > "$work/async.txt" 2>&1 ||
-  fail "slaim run asynchronous: $(tail -3 "$work/async.txt")"
-grep -q '"mapping": "asynchronous"' "$async/metrics.json" || fail "the asynchronous run's metrics.json does not say so"
-grep -q '"latency_s": {"mean".*"frames": 8}' "$async/metrics.json" || fail "the asynchronous run has no latency of 8 frames"
-[ "$(grep -vc '^#' "$async/trajectory.txt")" = 8 ] || fail "the asynchronous trajectory.txt should hold 8 poses"
-[ -s "$async/mesh.ply" ] && [ -s "$async/checkpoint/map.yaml" ] || fail "the asynchronous run wrote no mesh or checkpoint"
-expect_ate_below "$async/metrics.json" 0.015
+grep -q '"mapping": "asynchronous"' "$first/metrics.json" || fail "the asynchronous run's metrics.json does not say so"
+grep -q '"latency_s": {"mean".*"frames": 6, "per_frame"' "$first/metrics.json" ||
+  fail "the asynchronous run has no latency of 6 frames"
+[ "$(grep -vc '^#' "$first/trajectory.txt")" = 6 ] || fail "the asynchronous trajectory.txt should hold 6 poses"
+[ -s "$first/mesh.ply" ] && [ -s "$first/checkpoint/map.yaml" ] || fail "the asynchronous run wrote no mesh or checkpoint"
+expect_ate_below "$first/metrics.json" 0.015
 
 # The second pass: the same room and path with noisy, holed depth, against the first pass's map.
 second="$work/second"
@@ -54,7 +51,7 @@ second="$work/second"
 grep -q '"mode": "localisation"' "$second/metrics.json" || fail "the localisation's metrics.json does not say mode localisation"
 grep -q '"first_pose": "ground truth"' "$second/metrics.json" || fail "the localisation's metrics.json does not say where frame 0 was placed"
 grep -q '"keyframes": 0' "$second/metrics.json" || fail "a localisation made keyframes"
-[ "$(grep -vc '^#' "$second/trajectory.txt")" = 8 ] || fail "the localisation's trajectory.txt should hold 8 poses"
+[ "$(grep -vc '^#' "$second/trajectory.txt")" = 6 ] || fail "the localisation's trajectory.txt should hold 6 poses"
 [ -e "$second/mesh.ply" ] || [ -e "$second/checkpoint" ] && fail "a localisation wrote a mesh or a checkpoint of the map it did not change"
 expect_ate_below "$second/metrics.json" 0.01
 

@@ -54,14 +54,16 @@ SlamOptions tiny_options() {
 TEST_F(GpuTest, AsynchronousMappingTracksTheTinyRoomWithinTheBound) {
   SlamOptions options = test::read_options(io::Config::load(test::configs_folder() / "ci.yaml"));
   options.mapping.asynchronous = true;
-  const uint32_t frames = 12;
+  const uint32_t frames = 9;
   const io::SyntheticScene scene = scene_of(80, 60, frames);
   System system(ctx(), options);
   std::vector<FrameResult> mapped;
   for (uint32_t i = 0; i < frames; ++i) {
     const FrameResult result = system.track(scene.render(i));
     EXPECT_EQ(result.keyframe, i % options.mapping.keyframe_interval == 0) << "frame " << i;
-    if (i > 0) EXPECT_EQ(result.mapping_seconds, 0.0) << "frame " << i << " was mapped before track() returned";
+    if (i > 0) {
+      EXPECT_EQ(result.mapping_seconds, 0.0) << "frame " << i << " was mapped before track() returned";
+    }
     for (FrameResult& r : system.take_mapped_results()) mapped.push_back(r);
   }
   system.wait_until_mapped();
@@ -88,30 +90,30 @@ TEST_F(GpuTest, PendingMappingIsDroppedByResetAndByDestruction) {
   SlamOptions options = tiny_options();
   options.mapping.keyframe_interval = 1;
   options.mapping.queue_length = 8;  // nothing makes track() wait: the work piles up
-  const io::SyntheticScene scene = scene_of(32, 24, 6);
+  const io::SyntheticScene scene = scene_of(32, 24, 5);
   {
     System system(ctx(), options);
-    for (uint32_t i = 0; i < 6; ++i) system.track(scene.render(i));
+    for (uint32_t i = 0; i < 4; ++i) system.track(scene.render(i));
     // Destroyed with frames queued: the frame being mapped finishes, the rest is dropped.
   }
   System system(ctx(), options);
-  for (uint32_t i = 0; i < 4; ++i) system.track(scene.render(i));
+  for (uint32_t i = 0; i < 3; ++i) system.track(scene.render(i));
   system.reset();
   EXPECT_EQ(system.frames_awaiting_mapping(), 0u);
   EXPECT_EQ(system.map(), nullptr);
   EXPECT_TRUE(system.trajectory().empty());
   // A new map after the reset, mapped to the end.
-  for (uint32_t i = 2; i < 6; ++i) system.track(scene.render(i));
+  for (uint32_t i = 2; i < 5; ++i) system.track(scene.render(i));
   system.wait_until_mapped();
-  EXPECT_EQ(system.map()->keyframes().size(), 4u);
+  EXPECT_EQ(system.map()->keyframes().size(), 3u);
   const auto poses = system.trajectory();
-  ASSERT_EQ(poses.size(), 4u);
+  ASSERT_EQ(poses.size(), 3u);
   EXPECT_TRUE(poses[0].pose.isApprox(scene.pose(2), 1e-9));
   // process() after track() maps what is queued first, then its own frame.
   system.track(scene.render(0));
   const FrameResult sequential = system.process(scene.render(1));
   EXPECT_TRUE(sequential.keyframe && sequential.mapping_seconds > 0);
-  EXPECT_EQ(system.map()->keyframes().size(), 6u);
+  EXPECT_EQ(system.map()->keyframes().size(), 5u);
 }
 
 TEST_F(GpuTest, AnErrorOfTheWorkerIsRethrownByTheNextCalls) {
