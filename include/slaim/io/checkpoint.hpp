@@ -10,6 +10,8 @@
 //
 // Every file is written atomically; map.yaml is removed first and written last, so a folder with
 // a map.yaml holds a complete set. Keyframe images are not stored: a restored map's keyframes have empty pyramids.
+// Tracking against a restored map (localisation) needs no more: box, field and render settings,
+// occupancy and parameters are all here.
 #include <filesystem>
 #include <memory>
 
