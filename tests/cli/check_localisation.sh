@@ -62,4 +62,24 @@ expect_error "render.grid_resolution is 64 in the map's settings and 32" "$slaim
 expect_error "field.log2_table_size" "$slaim" run "$work/tiny.yaml" --map "$first/checkpoint" --out "$work/bad" \
   --set field.log2_table_size=13
 expect_error "mapping.queue_length" "$slaim" run "$work/tiny.yaml" --out "$work/bad" --set mapping.queue_length=0
+# Ctrl-C during asynchronous mapping: the queued frames are mapped, then everything is written.
+poses_in() { [ -f "$1" ] && grep -vc '^#' "$1" || echo 0; }
+"$slaim" run "$work/tiny.yaml" --out "$work/interrupted" --set mapping.asynchronous=true --set synthetic.frames=40 \
+  > "$work/interrupted.log" 2>&1 &
+pid=$! waited=0
+while [ "$(poses_in "$work/interrupted/trajectory.txt")" -lt 5 ] && [ $waited -lt 1200 ]; do sleep 0.5; waited=$((waited + 1)); done
+kill -INT $pid
+wait $pid
+status=$?
+[ $status = 130 ] || fail "an interrupted asynchronous run exited with $status, expected 130: $(tail -2 "$work/interrupted.log")"
+grep -q '"interrupted": true' "$work/interrupted/metrics.json" || fail "metrics.json of an interrupted run says it was not"
+[ -s "$work/interrupted/checkpoint/map.yaml" ] && [ -s "$work/interrupted/mesh.ply" ] ||
+  fail "an interrupted asynchronous run wrote no checkpoint or mesh"
+frames=$(grep -o '"frames": [0-9]*' "$work/interrupted/metrics.json" | head -1 | cut -d' ' -f2)
+[ "$(poses_in "$work/interrupted/trajectory.txt")" = "$frames" ] ||
+  fail "the interrupted run's trajectory does not hold its $frames frames"
+keyframes=$(grep -o '"keyframes": [0-9]*' "$work/interrupted/metrics.json" | cut -d' ' -f2)
+[ "$(grep -o '^keyframes: [0-9]*' "$work/interrupted/checkpoint/map.yaml" | cut -d' ' -f2)" = "$keyframes" ] ||
+  fail "the interrupted run's checkpoint does not hold its $keyframes keyframes (the queued ones were not mapped)"
+
 finish "localisation and asynchronous mapping: all checks passed"
