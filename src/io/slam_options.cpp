@@ -65,6 +65,8 @@ void read_mapping(ConfigReader& reader, slam::MappingOptions& m) {
   read_schedule(reader, "mapping.global_schedule", m.global_schedule);
   reader.read("mapping.local_freeze_decoders", m.local_freeze_decoders);
   reader.read("mapping.lambda_kl", m.lambda_kl, Range::non_negative());
+  reader.read("mapping.asynchronous", m.asynchronous);
+  reader.read("mapping.queue_length", m.queue_length, Range{1, 1000});
 }
 
 }  // namespace

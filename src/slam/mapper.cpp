@@ -20,7 +20,9 @@ Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const std::vector<
   const auto& keyframes = map_.keyframes();
   const uint32_t count = static_cast<uint32_t>(keyframes.size());
   StepResult result;
-  if (scheduled_iterations(options_.local_iterations, options_.local_schedule) > 0) {
+  const uint32_t local_iterations = scheduled_iterations(options_.local_iterations, options_.local_schedule);
+  const uint32_t global_iterations = scheduled_iterations(options_.global_iterations, options_.global_schedule);
+  if (local_iterations > 0) {
     // The M-1 newest keyframes plus the current frame (which may be the newest keyframe).
     std::vector<uint32_t> window;
     const uint32_t from_keyframes = current ? options_.local_window - 1 : options_.local_window;
@@ -30,7 +32,8 @@ Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const std::vector<
     result.local = run_phase(intrinsics, window, options_.local_iterations, options_.local_schedule, true,
                              options_.local_freeze_decoders, current, current_pose, "mapping.local_schedule");
   }
-  if (scheduled_iterations(options_.global_iterations, options_.global_schedule) > 0) {
+  if (phase_boundary_ && local_iterations > 0 && global_iterations > 0) phase_boundary_();
+  if (global_iterations > 0) {
     std::vector<uint32_t> window;
     for (uint32_t k = 0; k < count; ++k)
       if (keyframes[k].optimised()) window.push_back(k);

@@ -10,6 +10,8 @@
 //
 // Every file is written atomically; map.yaml is removed first and written last, so a folder with
 // a map.yaml holds a complete set. Keyframe images are not stored: a restored map's keyframes have empty pyramids.
+// Tracking against a restored map (localisation) needs no more: box, field and render settings,
+// occupancy and parameters are all here.
 #include <filesystem>
 #include <memory>
 
@@ -42,5 +44,12 @@ void save_checkpoint(const std::filesystem::path& dir, const slam::System& syste
 // what was expected: a missing file, another format version, a box or grid that disagrees with
 // the configuration, parameters of another shape, damaged data.
 LoadedCheckpoint load_checkpoint(gpu::Context& context, const std::filesystem::path& dir);
+
+// The same, for tracking against the map with the settings of another run (localisation,
+// slam::System::load_map): the map is built with slam::localisation_options(the checkpoint's
+// options, `run`), so its renderer takes the run's tracking rays and loss settings. Throws
+// std::runtime_error naming the checkpoint's config.yaml and the first key whose values in
+// the checkpoint and in `run` differ in a way that changes rendering.
+LoadedCheckpoint load_checkpoint(gpu::Context& context, const std::filesystem::path& dir, const slam::SlamOptions& run);
 
 }  // namespace slaim::io

@@ -72,6 +72,12 @@ struct MappingOptions {
   LevelSchedule local_schedule, global_schedule;
   bool local_freeze_decoders = false;      // local BA steps the hash grid and the poses only
   std::optional<double> lambda_kl;         // the KL weight while mapping; absent: loss.lambda_kl
+  // System::track returns once a frame is tracked and its mapping runs on the system's worker
+  // thread (System::process stays sequential); off: track maps before it returns, as process.
+  bool asynchronous = false;
+  // Asynchronous mapping: frames whose mapping may wait in the queue; track waits for the worker
+  // beyond that, so mapping lags tracking by a bounded number of frames.
+  uint32_t queue_length = 2;
 };
 
 struct SceneOptions {
@@ -98,6 +104,13 @@ struct SlamOptions {
   // Throws std::invalid_argument naming the setting that is inconsistent.
   void validate() const;
 };
+
+// A map built with `map` options, to be tracked against with the settings of `run`: the map's
+// options with the run's tracking and loss settings (and seed). Throws std::invalid_argument
+// naming the first setting whose values differ in a way that changes how the map renders
+// (field shape, scene cell size and box, render settings, coarse-to-fine mode). The message
+// names the key and both values.
+SlamOptions localisation_options(const SlamOptions& map, const SlamOptions& run);
 
 // The paper's default settings (Sec. 3.5): 1024 / 2048 rays, 12 tracking and 30 mapping iterations.
 SlamOptions paper_default_options();
