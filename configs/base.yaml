@@ -44,8 +44,10 @@ tracking:
   translation_learning_rate: 0.001
   constant_velocity: true
   # A frame after the first is lost when its depth is valid on fewer than this share of its
-  # pixels (it is then neither tracked nor mapped), or when tracking does not lower its loss.
+  # pixels (it is then neither tracked nor mapped), or when tracking makes its loss worse: more
+  # than lost_loss_rise above the finest level's first loss, on the same rays.
   min_depth_fraction: 0.01
+  lost_loss_rise: 0.1
   max_lost_frames: 10          # that many lost frames in a row stop the run (0: never stop)
 mapping:
   keyframe_interval: 5

@@ -140,7 +140,7 @@ void write_keyframes(const fs::path& path, const std::vector<slam::TrajectoryPos
 }
 
 // One line per processed frame: what tracking and mapping did with it, so that a lost frame
-// or a phase whose loss did not fall can be looked at after the run.
+// or a phase whose loss rose can be looked at after the run.
 void write_frame_log(const fs::path& path, const std::vector<slam::FrameResult>& results) {
   std::ostringstream text;
   text << "index,timestamp,keyframe,mapped,state,lost_reason,valid_depth_fraction,tracking_s,mapping_s,"
@@ -429,7 +429,7 @@ std::string metrics_json(const Totals& totals, const RunMode& mode, const std::o
   if (system.map())
     for (field::ParameterGroup g : field::kFieldGroups) parameters += system.map()->store().count(g);
   j << "  \"parameter_count\": " << parameters << ",\n";
-  // Lost frames (slam::TrackingState::lost): too little depth, or a loss tracking did not lower.
+  // Lost frames (slam::TrackingState::lost): too little depth, or a loss tracking made worse.
   j << "  \"tracking_lost\": {\"count\": " << system.lost_frames().size() << ", \"frames\": [";
   for (size_t i = 0; i < system.lost_frames().size(); ++i) j << (i ? ", " : "") << system.lost_frames()[i];
   j << "]},\n";

@@ -40,6 +40,7 @@ void read_tracking(ConfigReader& reader, slam::TrackingOptions& t) {
   reader.read("tracking.constant_velocity", t.constant_velocity);
   reader.read("tracking.min_depth_fraction", t.min_depth_fraction, Range::unit_interval());
   reader.read("tracking.max_lost_frames", t.max_lost_frames, Range{0, 1000000});
+  reader.read("tracking.lost_loss_rise", t.lost_loss_rise, Range::non_negative());
   read_schedule(reader, "tracking.schedule", t.schedule);
   reader.read("tracking.border_margin", t.border_margin, Range{0, 1000});
   reader.read("tracking.lambda_kl", t.lambda_kl, Range::non_negative());

@@ -62,11 +62,13 @@ std::string lost_streak_message(const FrameResult& last, const Frame& frame, con
                   options.max_lost_frames, where.c_str(), 100 * last.valid_depth_fraction, 100 * options.min_depth_fraction);
   else
     std::snprintf(message, sizeof(message),
-                  "tracking lost for %u frames in a row (tracking.max_lost_frames): on the last%s tracking did not "
-                  "lower the loss (%.6g on the finest level's first rays, %.6g on the same rays at its last iteration): the camera moves faster than "
-                  "tracking follows or the view shows too little (more tracking.iterations, a higher "
-                  "tracking.pyramid_level), or raise tracking.max_lost_frames (0: never stop)",
-                  options.max_lost_frames, where.c_str(), last.same_rays_loss_before, last.same_rays_loss_after);
+                  "tracking lost for %u frames in a row (tracking.max_lost_frames): on the last%s tracking made "
+                  "the loss worse (%.6g on the finest level's first rays, %.6g on the same rays at its last iteration, "
+                  "more than tracking.lost_loss_rise = %.0f %% above): the camera moves faster than tracking follows, "
+                  "the view shows too little or the learning rates are too high (more tracking.iterations, a higher "
+                  "tracking.pyramid_level, lower tracking learning rates), or raise tracking.max_lost_frames (0: never stop)",
+                  options.max_lost_frames, where.c_str(), last.same_rays_loss_before, last.same_rays_loss_after,
+                  100 * options.lost_loss_rise);
   return message;
 }
 
@@ -76,7 +78,7 @@ const char* to_string(LostReason reason) {
   switch (reason) {
     case LostReason::none: return "tracking";
     case LostReason::too_little_depth: return "too little depth";
-    case LostReason::loss_did_not_fall: return "loss did not fall";
+    case LostReason::loss_rose: return "loss rose";
   }
   return "?";
 }
@@ -233,9 +235,9 @@ Eigen::Isometry3d System::track_frame(const std::vector<loss::ImageLevel>& pyram
     result.same_rays_loss_before = tracked.same_rays->first.total();
     result.same_rays_loss_after = tracked.same_rays->second.total();
   }
-  if (!tracked.loss_fell()) {
+  if (tracked.loss_rose(options_.tracking.lost_loss_rise)) {
     result.state = TrackingState::lost;
-    result.lost_reason = LostReason::loss_did_not_fall;
+    result.lost_reason = LostReason::loss_rose;
   }
   return tracked.pose;
 }

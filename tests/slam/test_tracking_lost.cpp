@@ -87,27 +87,33 @@ TEST_F(GpuTest, TrackingRecoversWhenDepthReturnsAndZeroNeverStops) {
   EXPECT_EQ(system.lost_frames(), (std::vector<uint32_t>{1, 2, 3, 4}));
 }
 
-TEST_F(GpuTest, TrackingThatDoesNotLowerTheLossIsLost) {
+TEST(TrackingResult, AFrameIsLostOnlyWhenItsLossRoseBeyondTheAllowance) {
+  Tracker::Result result;
+  EXPECT_FALSE(result.loss_rose(0.1)) << "nothing compared: nothing to judge";
+  loss::LossValues before, after;
+  before.rgb = 10.0;
+  after.rgb = 10.9;
+  result.same_rays.emplace(before, after);
+  EXPECT_FALSE(result.loss_rose(0.1)) << "a rise within the allowance is the noise of a converged pose";
+  result.same_rays->second.rgb = 11.2;
+  EXPECT_TRUE(result.loss_rose(0.1));
+  result.same_rays->second.rgb = 4.0;
+  EXPECT_FALSE(result.loss_rose(0.0));
+}
+
+TEST_F(GpuTest, APoseTrackingCannotMoveIsNotLost) {
+  // Tracking that cannot move the pose leaves the loss where it was; an earlier rule counted a
+  // loss that does not fall as lost, which marked converged frames of real runs lost.
   const io::SyntheticScene scene = tiny_scene();
   SlamOptions options = tiny_options();
-  // Tracking that cannot move the pose cannot lower the loss: the same rays at the same pose.
   options.tracking.rotation_learning_rate = 0.0;
   options.tracking.translation_learning_rate = 0.0;
-  options.tracking.max_lost_frames = 2;
   System system(ctx(), options);
   system.process(scene.render(0));
-  const FrameResult lost = system.process(scene.render(1));
-  EXPECT_EQ(lost.state, TrackingState::lost);
-  EXPECT_EQ(lost.lost_reason, LostReason::loss_did_not_fall);
-  EXPECT_GT(lost.same_rays_loss_before, 0.0);
-  EXPECT_NEAR(lost.same_rays_loss_after, lost.same_rays_loss_before, 1e-6 * lost.same_rays_loss_before);
-  EXPECT_TRUE(lost.mapped) << "a frame whose loss did not fall still has depth to map";
-  try {
-    system.process(scene.render(2));
-    ADD_FAILURE() << "the second lost frame did not stop the system";
-  } catch (const TrackingLost& e) {
-    EXPECT_NE(std::string(e.what()).find("did not lower the loss"), std::string::npos) << e.what();
-  }
+  const FrameResult standing = system.process(scene.render(1));
+  EXPECT_EQ(standing.state, TrackingState::tracking);
+  EXPECT_GT(standing.same_rays_loss_before, 0.0);
+  EXPECT_NEAR(standing.same_rays_loss_after, standing.same_rays_loss_before, 1e-6 * standing.same_rays_loss_before);
 }
 
 TEST_F(GpuTest, AnEasySequenceLosesNoFrame) {

@@ -47,6 +47,9 @@ struct TrackingOptions {
   // That many lost frames in a row stop the system (System::process throws TrackingLost);
   // 0: never stop.
   uint32_t max_lost_frames = 10;
+  // A tracked frame is lost when its loss on the same rays rose by more than this fraction over
+  // the finest level (converged poses move it by a few per cent either way).
+  double lost_loss_rise = 0.1;
   LevelSchedule schedule;
   // Level-0 pixels kept between a loss pixel's receptive field and the image border.
   uint32_t border_margin = 0;

@@ -15,10 +15,11 @@ namespace slaim::slam {
 
 // Whether a frame was tracked. A frame after the first is lost when its depth is valid on too
 // few pixels to track against (TrackingOptions::min_depth_fraction; such a frame is neither
-// tracked nor mapped), or when tracking did not lower the loss (Tracker::Result::same_rays: the
-// same rays at its last iteration are no better than at the finest level's first).
+// tracked nor mapped), or when tracking made the loss worse (Tracker::Result::same_rays: on the
+// same rays, the last iteration's loss is more than TrackingOptions::lost_loss_rise above the
+// finest level's first).
 enum class TrackingState { tracking, lost };
-enum class LostReason { none, too_little_depth, loss_did_not_fall };
+enum class LostReason { none, too_little_depth, loss_rose };
 const char* to_string(LostReason reason);
 
 // Thrown by System::process when TrackingOptions::max_lost_frames frames in a row are lost; the

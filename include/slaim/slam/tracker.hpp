@@ -20,10 +20,11 @@ class Tracker {
     // poses, so unlike the losses of different batches or levels they show whether the pose
     // improved. (The last iteration reuses the first one's rays for it.)
     std::optional<std::pair<loss::LossValues, loss::LossValues>> same_rays;
-    // A fall within the rounding of the device's sums (their order varies) is none.
-    static constexpr double kSmallestFall = 1e-5;
-    bool loss_fell() const {
-      return !same_rays || same_rays->second.total() < same_rays->first.total() * (1 - kSmallestFall);
+    // Whether tracking made the pose worse: the loss on the same rays rose by more than
+    // `allowed_rise` (a fraction). A pose that converged at the coarse levels moves the finest
+    // level's loss up or down by a few per cent, so "did not fall" alone is no sign of failure.
+    bool loss_rose(double allowed_rise) const {
+      return same_rays && same_rays->second.total() > same_rays->first.total() * (1 + allowed_rise);
     }
   };
   // Refines `initial` (camera-to-world) against the frame's pyramid.
