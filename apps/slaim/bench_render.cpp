@@ -218,7 +218,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
   std::snprintf(head.data(), head.size(),
                 "{\n  \"target\": \"render\",\n  \"device\": \"%s\",\n  \"driver\": \"%s %s\",\n"
                 "  \"config\": {\"image\": \"synthetic room 320x240, frame 0\", \"max_samples_per_ray\": %u, "
-                "\"depth_band_m\": %.2f, \"fine_step\": %.6f, \"fine_band_m\": %.2f, \"coarse_skip\": %s, \"grid_resolution\": %u, \"finest_resolution\": %u, \"repetitions\": %u, "
+                "\"depth_band_m\": %.2f, \"cone_angle\": %.4f, \"guided_samples\": %u, \"fine_band_m\": %.2f, \"coarse_skip\": %s, \"grid_resolution\": %u, \"finest_resolution\": %u, \"repetitions\": %u, "
                 "\"timing\": \"median wall time of submit_and_wait; host_batch_ms is patch sampling and upload; "
                 "shared_fraction is 1 - unique rays / patch rays; ms_without_sharing runs the same patches duplicated\"},\n"
                 "  \"peak_device_memory_mib\": %.1f,\n"
@@ -227,7 +227,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
                 "  \"phases\": %s,\n"
                 "  \"results\": [\n",
                 context.caps().device_name.c_str(), context.caps().driver_name.c_str(), context.caps().driver_info.c_str(),
-                render_options.max_samples_per_ray, render_options.depth_band, render_options.fine_step,
+                render_options.max_samples_per_ray, render_options.depth_band, render_options.cone_angle, render_options.guided_samples,
                 render_options.fine_band, render_options.coarse_skip ? "true" : "false", render_options.grid_resolution,
                 field_config.grid.finest_resolution, repetitions, context.peak_allocated_bytes() / double(1 << 20),
                 slowest_first_use_kernel.c_str(), slowest_first_use_ms, phases.c_str());

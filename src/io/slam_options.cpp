@@ -72,7 +72,9 @@ void read_slam_options(ConfigReader& reader, slam::SlamOptions& o) {
   reader.read("render.transmittance_floor", o.render.transmittance_floor, Range{0.0, 1.0, false, true});
   reader.read("render.z_near", o.render.z_near, Range::non_negative());
   reader.read("render.z_far", o.render.z_far, Range::positive());
-  reader.read("render.fine_step", o.render.fine_step, Range::non_negative());
+  reader.read("render.depth_band", o.render.depth_band, Range::non_negative());
+  reader.read("render.cone_angle", o.render.cone_angle, Range{0.0, 1.0});
+  reader.read("render.guided_samples", o.render.guided_samples, Range{0, 4096});
   reader.read("render.fine_band", o.render.fine_band, Range::non_negative());
   reader.read("render.coarse_skip", o.render.coarse_skip);
   reader.read("render.occupancy_update_interval", o.render.occupancy_update_interval, Range{0, 100000});

@@ -31,8 +31,8 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const los
       max_rays_(max_rays),
       max_slots_(max_slots) {
   if (max_rays == 0 || max_slots == 0) throw std::invalid_argument("renderer needs at least one ray and one slot");
-  if (render.fine_step < 0 || render.fine_band < 0)
-    throw std::invalid_argument("render.fine_step and render.fine_band must not be negative");
+  if (!(render.depth_band >= 0) || !(render.cone_angle >= 0) || !(render.fine_band >= 0))
+    throw std::invalid_argument("render.depth_band, render.cone_angle and render.fine_band must not be negative");
   uint64_t samples = uint64_t(max_rays) * render.max_samples_per_ray;
   gpu::check_device_demands(context.caps(), {{"the renderer's samples (" + std::to_string(max_rays) + " rays x " +
                                                    std::to_string(render.max_samples_per_ray) +
@@ -131,8 +131,15 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
   recorder.dispatch_items(render_rays_, {requests_, pose_states_, rays_}, ray_push, ray_count_);
 
   const uint32_t coarse_block = render_.coarse_skip ? occupancy.coarse_block() : 0u;
-  shaders::MarchPush march{ray_count_,       render_.max_samples_per_ray, render_.grid_resolution, render_.step,
-                           coarse_block,     render_.fine_step,           render_.fine_band};
+  shaders::MarchPush march{ray_count_,
+                           render_.max_samples_per_ray,
+                           render_.grid_resolution,
+                           render_.step,
+                           coarse_block,
+                           render_.guided_samples,
+                           render_.fine_band,
+                           render_.cone_angle,
+                           render_.max_cone_step()};
   recorder.fill(counts_.range(0, (ray_count_ + 1) * 4ull), 0u);
   recorder.dispatch_items(march_count_, {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, counts_}, march,
                           ray_count_);

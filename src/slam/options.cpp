@@ -26,6 +26,9 @@ void SlamOptions::validate() const {
     fail("tracking.rays (" + std::to_string(tracking.rays) + ") is smaller than one patch at tracking.pyramid_level");
   if (mapping.rays < side(mapping.pyramid_level) * side(mapping.pyramid_level))
     fail("mapping.rays (" + std::to_string(mapping.rays) + ") is smaller than one patch at mapping.pyramid_level");
+  if (render.guided_samples > render.max_samples_per_ray)
+    fail("render.guided_samples (" + std::to_string(render.guided_samples) + ") exceeds render.max_samples_per_ray (" +
+         std::to_string(render.max_samples_per_ray) + ")");
   if (mapping.max_keyframes < 2) fail("mapping.max_keyframes must be at least 2");
   field::validate(field);
 }

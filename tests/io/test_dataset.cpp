@@ -170,6 +170,17 @@ TEST_F(TumFixture, SelectsStridedLimitedCroppedFrames) {
   EXPECT_EQ(frame.depth.size(), 620u * 460u);
   EXPECT_EQ(frame.intrinsics.width, 620u);
   EXPECT_GT(frame.depth[0], 0.0f);  // the invalid first column is cropped away
+  // The ground truth follows the kept frames, so a trajectory of them is scored against it.
+  auto ground_truth = dataset->ground_truth();
+  ASSERT_TRUE(ground_truth.has_value());
+  ASSERT_EQ(ground_truth->size(), dataset->size());
+  for (size_t i = 0; i < dataset->size(); ++i) {
+    Frame kept = dataset->frame(i);
+    EXPECT_DOUBLE_EQ((*ground_truth)[i].timestamp, kept.timestamp);
+    ASSERT_TRUE(kept.ground_truth.has_value());
+    EXPECT_TRUE((*ground_truth)[i].camera_to_world.isApprox(*kept.ground_truth, 1e-12));
+    EXPECT_TRUE(kept.ground_truth->isApprox(pose_at(kept.timestamp - t0), 1e-6));
+  }
   o.max_frames = 1;
   EXPECT_EQ(open_dataset(o)->size(), 1u);
   o.first_frame = 40;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstring>
 #include <random>
 
@@ -162,8 +163,10 @@ void host_ray(const Harness& h, uint32_t r, Eigen::Vector3d& o, Eigen::Vector3d&
 }
 
 // Against the double walk of the reference: a float and a double walk may disagree where a
-// sample sits on a cell face, so a few rays may differ in their count.
-void expect_march_matches_reference(Harness& h, const MarchOutput& got, size_t min_total) {
+// sample sits on a cell face, so a few rays may differ in their count. Cone steps accumulate
+// their depth step by step, in float on the device: there dt and positions agree to
+// `tolerance` (relative for dt) instead of exactly and to 2e-5.
+void expect_march_matches_reference(Harness& h, const MarchOutput& got, size_t min_total, double tolerance = 0) {
   uint32_t rays = h.batch.ray_count();
   size_t mismatches = 0;
   for (uint32_t r = 0; r < rays; ++r) {
@@ -172,17 +175,22 @@ void expect_march_matches_reference(Harness& h, const MarchOutput& got, size_t m
     host_ray(h, r, o, d, z0, z1);
     auto expected = reference::march(o, d, z0, z1, h.batch.requests[4 * r + 3], h.occupancy.host_bits(), h.render);
     uint32_t count = got.offsets[r + 1] - got.offsets[r];
-    // Also at a fine band's edge, where a sample may fall in the other segment.
+    // Also at a guided band's edge, where a sample may fall in the other segment.
     bool same_steps = count == expected.size();
-    for (uint32_t s = 0; same_steps && s < count; ++s) same_steps = got.dt[got.offsets[r] + s] == float(expected[s].dt);
+    for (uint32_t s = 0; same_steps && s < count; ++s) {
+      const float dt = got.dt[got.offsets[r] + s];
+      same_steps = tolerance > 0 ? std::abs(dt - expected[s].dt) <= tolerance * expected[s].dt : dt == float(expected[s].dt);
+    }
     if (!same_steps) {
       ++mismatches;
       continue;
     }
     for (uint32_t s = 0; s < count; ++s) {
       size_t i = got.offsets[r] + s;
-      for (int c = 0; c < 3; ++c) ASSERT_NEAR(got.samples[4 * i + c], expected[s].x[c], 2e-5) << r << " " << s;
-      ASSERT_NEAR(got.samples[4 * i + 3], expected[s].z, 2e-5) << r << " " << s;
+      const double position_tolerance = std::max(2e-5, tolerance);
+      for (int c = 0; c < 3; ++c)
+        ASSERT_NEAR(got.samples[4 * i + c], expected[s].x[c], position_tolerance) << r << " " << s;
+      ASSERT_NEAR(got.samples[4 * i + 3], expected[s].z, position_tolerance) << r << " " << s;
     }
   }
   EXPECT_LE(mismatches, rays / 50);
@@ -190,39 +198,124 @@ void expect_march_matches_reference(Harness& h, const MarchOutput& got, size_t m
   EXPECT_EQ(h.renderer.sample_count().buffer->download<uint32_t>(0, 1)[0], got.offsets[rays]);
 }
 
+// Two thirds of the cells occupied, so that occupancy matters.
+void carve_every_third_cell(OccupancyGrid& grid) {
+  const uint32_t r = grid.resolution();
+  grid.clear();
+  for (uint32_t z = 0; z < r; ++z)
+    for (uint32_t y = 0; y < r; ++y)
+      for (uint32_t x = 0; x < r; ++x)
+        if ((x + y + z) % 3 != 0) grid.mark_cell(x, y, z);
+  grid.upload();
+}
+
 TEST_F(GpuTest, MarchingMatchesAHostWalkAndCompacts) {
   Harness h(ctx(), 0, 64);
-  // Carve half of the grid so occupancy matters.
-  h.occupancy.clear();
-  for (uint32_t z = 0; z < 32; ++z)
-    for (uint32_t y = 0; y < 32; ++y)
-      for (uint32_t x = 0; x < 32; ++x)
-        if ((x + y + z) % 3 != 0) h.occupancy.mark_cell(x, y, z);
-  h.occupancy.upload();
+  carve_every_third_cell(h.occupancy);
   expect_march_matches_reference(h, run_march(h, ctx()), h.batch.ray_count() * 10u);
 }
 
-RenderOptions fine_render() {
+RenderOptions guided_render() {
   RenderOptions o = small_render();
-  o.fine_step = o.step / 4;
+  o.guided_samples = 16;
   o.fine_band = 0.02f;
   o.max_samples_per_ray = 96;
   return o;
 }
 
-TEST_F(GpuTest, FineStepsNearTheMeasuredDepthMatchTheHostWalk) {
-  Harness h(ctx(), 0, 64, {}, fine_render());
+// The whole ray from a near plane close to the camera, with cone steps of all three kinds on this
+// small cube: the smallest step near the camera, growing steps, the largest far away.
+RenderOptions cone_render() {
+  RenderOptions o = guided_render();
+  o.depth_band = 0.0f;
+  o.z_near = 0.01f;
+  o.cone_angle = 0.15f;
+  return o;
+}
+
+// Samples of ray r within fine_band of its measured depth.
+size_t guided_count(const Harness& h, const MarchOutput& got, uint32_t r) {
+  const double measured = h.batch.requests[4 * r + 3];
+  size_t count = 0;
+  for (uint32_t k = got.offsets[r]; k < got.offsets[r + 1]; ++k)
+    count += measured > 0 && std::abs(got.samples[4 * k + 3] - measured) < h.render.fine_band;
+  return count;
+}
+
+TEST_F(GpuTest, GuidedSamplesNearTheMeasuredDepthMatchTheHostWalk) {
+  Harness h(ctx(), 0, 64, {}, guided_render());
   MarchOutput got = run_march(h, ctx());
   expect_march_matches_reference(h, got, h.batch.ray_count() * 10u);
-  size_t fine = 0;
-  for (float dt : got.dt) fine += dt == h.render.fine_step;
-  EXPECT_GT(fine, got.dt.size() / 4);
-  EXPECT_LT(fine, got.dt.size());
+  // Every cell is occupied and every band lies inside its ray: each ray with a measured depth
+  // has all its guided samples, each carrying the band's spacing as its dt.
+  size_t measured_rays = 0;
+  for (uint32_t r = 0; r < h.batch.ray_count(); ++r) {
+    if (!(h.batch.requests[4 * r + 3] > 0)) continue;
+    ++measured_rays;
+    EXPECT_EQ(guided_count(h, got, r), h.render.guided_samples) << r;
+  }
+  EXPECT_GT(measured_rays, h.batch.ray_count() / 2);
+}
+
+TEST_F(GpuTest, ConeStepsGrowWithDistanceAndMatchTheHostWalk) {
+  Harness h(ctx(), 0, 64, {}, cone_render());
+  carve_every_third_cell(h.occupancy);
+  MarchOutput got = run_march(h, ctx());
+  expect_march_matches_reference(h, got, h.batch.ray_count() * 10u, 1e-5);
+  const float max_step = h.render.max_cone_step();
+  size_t smallest = 0, largest = 0, growing = 0;
+  for (uint32_t r = 0; r < h.batch.ray_count(); ++r) {
+    Eigen::Vector3d o, d;
+    double z0, z1;
+    host_ray(h, r, o, d, z0, z1);
+    for (uint32_t k = got.offsets[r]; k < got.offsets[r + 1]; ++k) {
+      const double z = got.samples[4 * k + 3], dt = got.dt[k];
+      if (std::abs(z - h.batch.requests[4 * r + 3]) < h.render.fine_band) continue;
+      smallest += dt == h.render.step;
+      largest += dt == max_step;
+      growing += dt > h.render.step && dt < max_step;
+      // The cone's step at the start of the sample's interval, half a step before it.
+      const double start = (z - 0.5 * dt / d.norm()) * d.norm();
+      ASSERT_NEAR(dt, std::clamp(start * h.render.cone_angle, double(h.render.step), double(max_step)), 1e-4 * dt)
+          << r << " " << k;
+    }
+  }
+  EXPECT_GT(smallest, 0u);
+  EXPECT_GT(growing, smallest);
+  EXPECT_GT(largest, 0u);
+}
+
+// The ray begins inside occupied cells, and the steps before the band would use up the budget:
+// the guided samples are reserved, so every measured ray still has all of them.
+TEST_F(GpuTest, GuidedSamplesAreReservedWhenTheBudgetRunsOutEarly) {
+  for (float cone : {0.0f, 0.15f}) {
+    RenderOptions options = cone_render();
+    options.cone_angle = cone;
+    options.max_samples_per_ray = 24;
+    Harness h(ctx(), 0, 64, {}, options);  // every cell occupied
+    MarchOutput got = run_march(h, ctx());
+    expect_march_matches_reference(h, got, 0, cone > 0 ? 1e-5 : 0.0);
+    size_t measured_rays = 0;
+    for (uint32_t r = 0; r < h.batch.ray_count(); ++r) {
+      const uint32_t count = got.offsets[r + 1] - got.offsets[r];
+      EXPECT_EQ(count, options.max_samples_per_ray) << r;
+      Eigen::Vector3d o, d;
+      double z0, z1;
+      host_ray(h, r, o, d, z0, z1);
+      EXPECT_NEAR(got.samples[4 * got.offsets[r] + 3], z0 + 0.5 * h.render.step / d.norm(), 1e-5) << r;
+      if (!(h.batch.requests[4 * r + 3] > 0)) continue;
+      ++measured_rays;
+      EXPECT_EQ(guided_count(h, got, r), options.guided_samples) << r;
+      // Nothing after the band: the budget is spent.
+      EXPECT_LT(got.samples[4 * (got.offsets[r + 1] - 1) + 3], h.batch.requests[4 * r + 3] + h.render.fine_band) << r;
+    }
+    EXPECT_GT(measured_rays, h.batch.ray_count() / 2);
+  }
 }
 
 // The coarse level only skips steps in empty coarse cells: the samples are the same bits.
 TEST_F(GpuTest, CoarseSkipLeavesTheSamplesUnchanged) {
-  for (RenderOptions options : {small_render(), fine_render()}) {
+  for (RenderOptions options : {small_render(), guided_render(), cone_render()}) {
     Harness full(ctx(), 0, 64, {}, options);
     const std::vector<float> everywhere = run_march(full, ctx()).samples;
     for (uint32_t seed : {1u, 2u, 3u}) {
@@ -239,7 +332,7 @@ TEST_F(GpuTest, CoarseSkipLeavesTheSamplesUnchanged) {
       MarchOutput with = run_march(skipping, ctx());
       EXPECT_GT(with.offsets.back(), 0u);
       EXPECT_TRUE(with == without) << "seed " << seed << ": " << with.offsets.back() << " vs " << without.offsets.back();
-      expect_march_matches_reference(skipping, with, 0);
+      expect_march_matches_reference(skipping, with, 0, options.cone_angle > 0 ? 1e-5 : 0.0);
     }
   }
 }
@@ -287,10 +380,10 @@ class LossChain : public GpuTest,
                   public ::testing::WithParamInterface<std::tuple<uint32_t, loss::TerminationTarget, bool>> {};
 
 TEST_P(LossChain, GpuMatchesTheDoubleReference) {
-  auto [level, target, fine_steps] = GetParam();
+  auto [level, target, whole_ray] = GetParam();
   loss::LossOptions options;
   options.target = target;
-  Harness h(ctx(), level, level == 0 ? 200 : level == 1 ? 24 : 4, options, fine_steps ? fine_render() : small_render());
+  Harness h(ctx(), level, level == 0 ? 200 : level == 1 ? 24 : 4, options, whole_ray ? cone_render() : small_render());
   // On this small image the patches of levels 1 and 2 overlap: the reference sees the shared layout.
   if (level > 0) ASSERT_TRUE(h.renderer.shares_rays());
   h.run_phase1(ctx());
@@ -348,9 +441,10 @@ TEST(ReferenceLoss, GradientsMatchCentralDifferences) {
     ray.measured_depth = u01(rng) < 0.2 ? 0.0 : 0.98 + 0.06 * u01(rng);
     batch.requests.insert(batch.requests.end(), {0, 0, 0, float(ray.measured_depth)});
     if (ray.measured_depth > 0) ++batch.valid_depth_rays;
-    // Coarse steps, then fine steps around the measured depth, as the marcher lays them out.
+    // Steps growing with distance (cone), then guided samples around the measured depth, then
+    // steps again, as the marcher lays them out.
     for (int k = 0; k < 30; ++k) {
-      ray.dt.push_back(k < 10 || k >= 24 ? 0.01 : 0.0025);
+      ray.dt.push_back(k < 10 ? 0.01 * std::pow(1.05, k) : k >= 24 ? 0.016 : 0.0025);
       ray.z.push_back(0.9 + 0.007 * k);
       ray.density.push_back(40 * u01(rng) + (k > 12 ? 200.0 : 0.0));
       ray.rgb.emplace_back(u01(rng), u01(rng), u01(rng));

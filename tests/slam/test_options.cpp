@@ -79,6 +79,20 @@ TEST(SlamOptions, BadValuesNameTheKey) {
   EXPECT_NE(error_of([&] { parse("scene: {box_min: [0, 0, 0]}"); }).find("box_max"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("tracking: {rays: 100, pyramid_level: 2}"); }).find("tracking.rays"),
             std::string::npos);
+  EXPECT_NE(error_of([&] { parse("render: {depth_band: -0.1}"); }).find("render.depth_band"), std::string::npos);
+  EXPECT_NE(error_of([&] { parse("render: {cone_angle: 2}"); }).find("render.cone_angle"), std::string::npos);
+  EXPECT_NE(error_of([&] { parse("render: {guided_samples: 64, max_samples_per_ray: 48}"); }).find("render.guided_samples"),
+            std::string::npos);
+}
+
+TEST(SlamOptions, MarchingKeysReachTheRenderOptions) {
+  const SlamOptions o = read_options(io::Config::parse(
+      "dataset: {type: tum, path: .}\nrender: {depth_band: 0, cone_angle: 0.004, guided_samples: 32, fine_band: 0.05}\n",
+      "test.yaml"));
+  EXPECT_EQ(o.render.depth_band, 0.0f);
+  EXPECT_FLOAT_EQ(o.render.cone_angle, 0.004f);
+  EXPECT_EQ(o.render.guided_samples, 32u);
+  EXPECT_FLOAT_EQ(o.render.fine_band, 0.05f);
 }
 
 TEST(Se3, ConstantVelocityRepeatsTheLastMotion) {

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <memory>
 
 #include "slam_test_support.hpp"
@@ -76,15 +77,20 @@ HostPixel host_pixel(Map& map, const field::FieldReference& field, const render:
   if (z1 > z0) {
     // The device walks in float (about 1e-5 cells off): a step landing on the ray's end or near
     // a face between an occupied and an empty cell may be decided differently there.
-    const double dz = double(render.step) / d.norm();
     auto occupied = [&](const Eigen::Vector3d& g) {
       const Eigen::Vector3i c = g.array().floor().cast<int>().cwiseMax(0).cwiseMin(int(resolution) - 1);
       const size_t cell = (size_t(c.z()) * resolution + c.y()) * resolution + c.x();
       return ((bits[cell >> 5] >> (cell & 31)) & 1u) != 0;
     };
-    for (uint64_t s = 0; z0 + (s - 0.5) * dz < z1; ++s) {
-      const double z = z0 + (s + 0.5) * dz;
-      if (std::abs(z - z1) < 1e-4 * dz) out.ambiguous = true;
+    // Every step of the walk (fixed or cone), through a grid occupied everywhere, up to a step
+    // past the ray's end.
+    render::RenderOptions every_step = render;
+    every_step.max_samples_per_ray = std::numeric_limits<uint32_t>::max();
+    const std::vector<uint32_t> all(bits.size(), ~0u);
+    for (const render::reference::MarchSample& step :
+         render::reference::march(o, d, z0, z1 + 2 * render.max_cone_step() / d.norm(), 0.0, all, every_step)) {
+      const double z = step.z;
+      if (std::abs(z - z1) < 1e-4 * step.dt / d.norm()) out.ambiguous = true;
       const Eigen::Vector3d grid = (o + z * d) * resolution;
       for (int a = 0; a < 3; ++a)
         for (double shift : {-1e-4, 1e-4}) {

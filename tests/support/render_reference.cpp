@@ -1,5 +1,6 @@
 #include "support/render_reference.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -167,24 +168,44 @@ bool bit(const std::vector<uint32_t>& bits, size_t cell) { return (bits[cell >> 
 std::vector<MarchSample> march(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double z0, double z1,
                                double measured_depth, const std::vector<uint32_t>& bits, const RenderOptions& render) {
   const int r = static_cast<int>(render.grid_resolution);
+  const double d_length = d.norm();
   std::vector<MarchSample> out;
-  auto walk = [&](double begin, double end, double dt) {
-    if (!(end > begin)) return;
-    const double dz = dt / d.norm();
-    for (int k = 0; begin + (k + 0.5) * dz < end && out.size() < render.max_samples_per_ray; ++k) {
-      const double z = begin + (k + 0.5) * dz;
-      const Eigen::Vector3d x = o + z * d;
-      const Eigen::Vector3i c = (x * r).array().floor().cast<int>().cwiseMax(0).cwiseMin(r - 1);
-      if (bit(bits, (size_t(c.z()) * r + c.y()) * r + c.x())) out.push_back({x, z, dt});
-    }
+  auto keep_if_occupied = [&](double z, double dt) {
+    const Eigen::Vector3d x = o + z * d;
+    const Eigen::Vector3i c = (x * r).array().floor().cast<int>().cwiseMax(0).cwiseMin(r - 1);
+    if (bit(bits, (size_t(c.z()) * r + c.y()) * r + c.x())) out.push_back({x, z, dt});
   };
-  if (render.fine_step > 0 && render.fine_band > 0 && measured_depth > 0) {
+  // Intervals [s, s + dz) with their sample in the middle, while the sample lies before `end`.
+  auto walk = [&](double begin, double end, size_t budget) {
+    if (!(end > begin)) return;
+    if (render.cone_angle > 0) {
+      const double max_step = render.max_cone_step();
+      for (double s = begin; out.size() < budget;) {
+        const double dt = std::clamp(s * d_length * render.cone_angle, double(render.step), max_step);
+        const double dz = dt / d_length, z = s + 0.5 * dz;
+        if (!(z < end)) break;
+        keep_if_occupied(z, dt);
+        s += dz;
+      }
+      return;
+    }
+    const double dz = render.step / d_length;
+    for (int k = 0; begin + (k + 0.5) * dz < end && out.size() < budget; ++k)
+      keep_if_occupied(begin + (k + 0.5) * dz, render.step);
+  };
+  const size_t max_samples = render.max_samples_per_ray;
+  if (render.guided_samples > 0 && render.fine_band > 0 && measured_depth > 0 && z1 > z0) {
     const double f0 = measured_depth - render.fine_band, f1 = measured_depth + render.fine_band;
-    walk(z0, std::min(z1, f0), render.step);
-    walk(std::max(z0, f0), std::min(z1, f1), render.fine_step);
-    walk(std::max(z0, f1), z1, render.step);
+    const double dz = (f1 - f0) / render.guided_samples;
+    std::vector<double> band;
+    for (uint32_t k = 0; k < render.guided_samples; ++k)
+      if (const double z = f0 + (k + 0.5) * dz; z >= z0 && z < z1) band.push_back(z);
+    walk(z0, std::min(z1, f0), max_samples - std::min(band.size(), max_samples));
+    for (double z : band)
+      if (out.size() < max_samples) keep_if_occupied(z, dz * d_length);
+    walk(std::max(z0, f1), z1, max_samples);
   } else {
-    walk(z0, z1, render.step);
+    walk(z0, z1, max_samples);
   }
   return out;
 }

@@ -28,9 +28,9 @@ struct Result {
 Result evaluate(const std::vector<Ray>& rays, const loss::PatchBatch& batch, const RenderOptions& render,
                 const loss::LossOptions& loss);
 
-// The marcher's walk along one unit-cube ray x = o + z d over [z0, z1): fixed steps, fine steps
-// within fine_band of a measured depth, samples kept in occupied cells of `bits`, at most
-// max_samples. Returns (x, z) and dt per sample.
+// The marcher's walk along one unit-cube ray x = o + z d over [z0, z1): fixed or cone steps,
+// guided samples within fine_band of a measured depth (reserved out of the budget), samples
+// kept in occupied cells of `bits`, at most max_samples. Returns (x, z) and dt per sample.
 struct MarchSample {
   Eigen::Vector3d x;
   double z = 0, dt = 0;

@@ -3,6 +3,7 @@
 // (paper Sec. 3.1-3.3). The field is evaluated by the caller between the phases, so the
 // renderer works with any field that reads sample positions and writes density and colour.
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -25,13 +26,22 @@ struct RenderOptions {
   uint32_t grid_resolution = 128;
   float transmittance_floor = 1e-4f;
   float z_near = 0.05f, z_far = 12.0f;  // metres along the camera axis
-  // Rays with a measured depth d sample only within d +- depth_band (metres); 0 disables.
-  // It must cover the KL target's support (about 10 sigma_d in front of the depth).
+  // Rays with a measured depth d sample only within d +- depth_band (metres); 0 marches the
+  // whole ray from z_near through the grid. A band must cover the KL target's support (about
+  // 10 sigma_d in front of the depth); density outside it is never trained.
   float depth_band = 0.25f;
-  // Within fine_band metres of a measured depth, samples are fine_step apart (unit-cube
-  // length; 0 = off); each sample carries its own dt into the compositing.
-  float fine_step = 0.0f;
+  // Steps grow with the unit-cube distance t from the camera: dt = clamp(t * cone_angle, step,
+  // cone_max_step(grid_resolution)); 0 = fixed steps.
+  float cone_angle = 0.0f;
+  // Rays with a measured depth take guided_samples evenly spaced samples within fine_band
+  // metres either side of it (in occupied cells; 0 = off), reserved out of max_samples_per_ray
+  // so that occupied cells met earlier cannot use them up; each sample carries its own dt into
+  // the compositing.
+  uint32_t guided_samples = 0;
   float fine_band = 0.05f;
+  // The largest cone step: one occupancy cell's diagonal (as instant-ngp's single cascade), so a
+  // step never crosses more than a cell; never below `step`.
+  float max_cone_step() const { return std::max(step, std::sqrt(3.0f) / float(grid_resolution)); }
   // The marcher crosses empty coarse cells of the occupancy grid in one jump (same samples).
   bool coarse_skip = true;
   // Mapping iterations between density updates of the occupancy grid; 0 keeps the grid at the

@@ -26,7 +26,7 @@ struct RaysPush {
   float box_min_x, box_min_y, box_min_z;
   float inverse_side;  // unit-cube units per metre
   float z_near, z_far;  // metres along the camera axis
-  float depth_band;     // rays with a measured depth d march only [d - band, d + band]; 0 = off
+  float depth_band;     // rays with a measured depth d march only [d - band, d + band]; 0 = whole ray
 };
 SLAIM_CHECK_PUSH(RaysPush, (ray_count, fx, fy, cx, cy, box_min_x, box_min_y, box_min_z,
                             inverse_side, z_near, z_far, depth_band))
@@ -38,13 +38,15 @@ struct MarchPush {
   uint ray_count;
   uint max_samples;
   uint grid_resolution;
-  float step;          // unit-cube length between samples
+  float step;          // unit-cube length between samples (the smallest with a cone angle)
   uint coarse_block;   // fine cells per side of a coarse cell; 0 walks without the coarse level
-  float fine_step;     // unit-cube length between samples near the measured depth; 0 = off
-  float fine_band;     // metres either side of the measured depth that use fine_step
+  uint guided_samples; // evenly spaced samples within fine_band of the measured depth; 0 = off
+  float fine_band;     // metres either side of the measured depth
+  float cone_angle;    // step = clamp(unit-cube distance * cone_angle, step, max_step); 0 = fixed
+  float max_step;      // unit-cube length, the largest cone step
 };
-SLAIM_CHECK_PUSH(MarchPush, (ray_count, max_samples, grid_resolution, step, coarse_block, fine_step,
-                             fine_band))
+SLAIM_CHECK_PUSH(MarchPush, (ray_count, max_samples, grid_resolution, step, coarse_block, guided_samples,
+                             fine_band, cone_angle, max_step))
 
 // composite_forward.comp: 0 offsets (ray_count + 1), 1 density, 2 rgb, 3 samples,
 // 4 per-sample weights, 5 per-ray colour (rgb, opacity), 6 requests,

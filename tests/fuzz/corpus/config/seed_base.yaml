@@ -22,7 +22,9 @@ render:
   transmittance_floor: 0.0001
   z_near: 0.05
   z_far: 12.0
-  fine_step: 0.0             # unit-cube step within fine_band of the measured depth; 0 = off
+  depth_band: 0.25          # rays with measured depth d march only d +- depth_band (metres); 0 = the whole ray from z_near
+  cone_angle: 0.0            # steps grow with distance: dt = clamp(distance * cone_angle, step, a cell's diagonal); 0 = fixed (authors: 0.004)
+  guided_samples: 0          # samples evenly spaced within fine_band of the measured depth, reserved in the budget; 0 = off (authors: 32)
   fine_band: 0.05            # metres either side of the measured depth (authors: 0.05, ScanNet 0.1)
   coarse_skip: true          # cross empty coarse cells (8^3 fine cells) in one jump; same samples
   occupancy_update_interval: 0  # mapping iterations per density update of the grid; 0 = keyframe-forced cells only
