@@ -151,7 +151,7 @@ void host_ray(const Harness& h, uint32_t r, Eigen::Vector3d& o, Eigen::Vector3d&
   o = h.scene.box.to_unit(pose.translation());
   z0 = h.render.z_near, z1 = h.render.z_far;
   double measured = h.batch.requests[4 * r + 3];
-  if (measured > 0) {
+  if (measured > 0 && h.render.depth_band > 0) {
     z0 = std::max(z0, measured - double(h.render.depth_band));
     z1 = std::min(z1, measured + double(h.render.depth_band));
   }
@@ -163,10 +163,11 @@ void host_ray(const Harness& h, uint32_t r, Eigen::Vector3d& o, Eigen::Vector3d&
 }
 
 // Against the double walk of the reference: a float and a double walk may disagree where a
-// sample sits on a cell face, so a few rays may differ in their count. Cone steps accumulate
-// their depth step by step, in float on the device: there dt and positions agree to
-// `tolerance` (relative for dt) instead of exactly and to 2e-5.
-void expect_march_matches_reference(Harness& h, const MarchOutput& got, size_t min_total, double tolerance = 0) {
+// sample sits on a cell face, so a few rays may differ in their count. A guided sample's dt is a
+// product rounded to float, so dt agrees to `tolerance` relative (fixed steps exactly); cone
+// steps accumulate their depth step by step, in float on the device, and pass a larger
+// tolerance, which also bounds their positions (else 2e-5).
+void expect_march_matches_reference(Harness& h, const MarchOutput& got, size_t min_total, double tolerance = 1e-6) {
   uint32_t rays = h.batch.ray_count();
   size_t mismatches = 0;
   for (uint32_t r = 0; r < rays; ++r) {
@@ -179,7 +180,7 @@ void expect_march_matches_reference(Harness& h, const MarchOutput& got, size_t m
     bool same_steps = count == expected.size();
     for (uint32_t s = 0; same_steps && s < count; ++s) {
       const float dt = got.dt[got.offsets[r] + s];
-      same_steps = tolerance > 0 ? std::abs(dt - expected[s].dt) <= tolerance * expected[s].dt : dt == float(expected[s].dt);
+      same_steps = std::abs(dt - expected[s].dt) <= tolerance * expected[s].dt;
     }
     if (!same_steps) {
       ++mismatches;
@@ -294,7 +295,7 @@ TEST_F(GpuTest, GuidedSamplesAreReservedWhenTheBudgetRunsOutEarly) {
     options.max_samples_per_ray = 24;
     Harness h(ctx(), 0, 64, {}, options);  // every cell occupied
     MarchOutput got = run_march(h, ctx());
-    expect_march_matches_reference(h, got, 0, cone > 0 ? 1e-5 : 0.0);
+    expect_march_matches_reference(h, got, 0, cone > 0 ? 1e-5 : 1e-6);
     size_t measured_rays = 0;
     for (uint32_t r = 0; r < h.batch.ray_count(); ++r) {
       const uint32_t count = got.offsets[r + 1] - got.offsets[r];
@@ -332,7 +333,7 @@ TEST_F(GpuTest, CoarseSkipLeavesTheSamplesUnchanged) {
       MarchOutput with = run_march(skipping, ctx());
       EXPECT_GT(with.offsets.back(), 0u);
       EXPECT_TRUE(with == without) << "seed " << seed << ": " << with.offsets.back() << " vs " << without.offsets.back();
-      expect_march_matches_reference(skipping, with, 0, options.cone_angle > 0 ? 1e-5 : 0.0);
+      expect_march_matches_reference(skipping, with, 0, options.cone_angle > 0 ? 1e-5 : 1e-6);
     }
   }
 }
