@@ -88,7 +88,9 @@ SlamOptions localisation_options(const SlamOptions& map, const SlamOptions& run)
   same("render.transmittance_floor", r.transmittance_floor, s.transmittance_floor);
   same("render.z_near", r.z_near, s.z_near);
   same("render.z_far", r.z_far, s.z_far);
-  same("render.fine_step", r.fine_step, s.fine_step);
+  same("render.depth_band", r.depth_band, s.depth_band);
+  same("render.cone_angle", r.cone_angle, s.cone_angle);
+  same("render.guided_samples", r.guided_samples, s.guided_samples);
   same("render.fine_band", r.fine_band, s.fine_band);
   same("render.coarse_skip", r.coarse_skip, s.coarse_skip);
   // Whether the marcher's cells come from densities, and at which threshold (decay and seed
