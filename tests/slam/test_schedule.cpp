@@ -3,13 +3,17 @@
 #include <algorithm>
 
 #include "slam_test_support.hpp"
+#include "slaim/io/synthetic.hpp"
 #include "slaim/slam/map.hpp"
 #include "slaim/slam/schedule.hpp"
+#include "slaim/slam/system.hpp"
+#include "support/gpu_test.hpp"
 
 namespace slaim::slam {
 namespace {
 
 using test::configs_folder;
+using ::slaim::test::GpuTest;
 using test::read_options;
 
 std::string error_of(const std::function<void()>& f) {
@@ -109,6 +113,46 @@ TEST(PhasePlan, InconsistentSchedulesAreNamed) {
   options.tracking.schedule.iterations = {5, 5, 5};
   EXPECT_NE(error_of([&] { options.validate(); }).find("tracking.schedule lists 3 levels, more than tracking.pyramid_level"),
             std::string::npos);
+}
+
+TEST_F(GpuTest, AScheduledRunFreezesTheDecodersInLocalBaOnly) {
+  io::SyntheticSceneOptions scene_options;
+  scene_options.width = 32;
+  scene_options.height = 24;
+  scene_options.frames = 4;
+  const io::SyntheticScene scene(scene_options);
+  SlamOptions options;
+  options.scene.box_min = Eigen::Vector3d(-2.1, -1.6, -0.1);
+  options.scene.box_max = Eigen::Vector3d(2.1, 1.6, 2.7);
+  options.scene.cell_size = 0.05;
+  options.field.grid.log2_table_size = 12;
+  options.render.grid_resolution = 32;
+  options.tracking.rays = 128;
+  options.tracking.pyramid_level = 1;
+  options.tracking.schedule.iterations = {2, 3};
+  options.tracking.schedule.translation_learning_rate_scale = {0.5, 1.0};
+  options.tracking.border_margin = 2;
+  options.tracking.lambda_kl = 0.1;
+  options.mapping.rays = 256;
+  options.mapping.pyramid_level = 1;
+  options.mapping.keyframe_interval = 4;
+  options.mapping.first_frame_iterations = 10;
+  options.mapping.local_schedule.iterations = {3};
+  options.mapping.local_freeze_decoders = true;
+  options.mapping.global_iterations = 0;
+  System system(ctx(), options);
+  system.process(scene.render(0));
+  const field::ParameterStore& store = system.map()->store();
+  const std::vector<float> geometry = store.download(field::kGeometryMlp), colour = store.download(field::kColourMlp);
+  const std::vector<float> grid = store.download(field::kHashGrid);
+  const FrameResult second = system.process(scene.render(1));
+  EXPECT_EQ(second.tracking.iterations, 5u);
+  EXPECT_EQ(second.local_ba.iterations, 3u);
+  EXPECT_EQ(second.global_ba.iterations, 0u);
+  EXPECT_EQ(store.download(field::kGeometryMlp), geometry) << "local BA stepped the geometry decoder";
+  EXPECT_EQ(store.download(field::kColourMlp), colour) << "local BA stepped the colour decoder";
+  EXPECT_NE(store.download(field::kHashGrid), grid) << "local BA left the hash grid alone";
+  EXPECT_LT((second.pose.translation() - scene.pose(1).translation()).norm(), 0.05);
 }
 
 }  // namespace

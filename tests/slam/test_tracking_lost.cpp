@@ -1,5 +1,5 @@
-// Frames after the first that cannot be tracked (too little depth, or tracking that does not
-// lower the loss) are reported lost; too many in a row stop the system, naming the settings.
+// Frames after the first that cannot be tracked (too little depth, or tracking that makes the
+// loss worse) are reported lost; too many in a row stop the system, naming the settings.
 #include <gtest/gtest.h>
 
 #include <algorithm>
