@@ -197,18 +197,15 @@ uint32_t Map::schedule_level(uint32_t i, uint32_t n, uint32_t top) {
   return top - std::min(done, top);
 }
 
-uint32_t Map::loss_level(uint32_t schedule_level) const {
-  return options_.coarse_to_fine == CoarseToFine::pyramid ? schedule_level : 0;
+void Map::apply_iteration(const IterationPlan& step, double lambda_kl) {
+  field_.set_max_active_level(step.active_grid_levels);
+  renderer_.set_term_weights(static_cast<float>(step.colour_weight), static_cast<float>(step.depth_weight),
+                             static_cast<float>(lambda_kl));
 }
 
-void Map::apply_schedule_level(uint32_t schedule_level) {
-  const uint32_t levels = field_.config().grid.levels;
-  uint32_t active = levels;
-  if (options_.coarse_to_fine == CoarseToFine::max_grid) {
-    const uint32_t drop = schedule_level * options_.max_grid_level_step;
-    active = drop >= levels ? 1 : levels - drop;
-  }
-  field_.set_max_active_level(active);
+void Map::end_planned_phase() {
+  field_.set_max_active_level(field_.config().grid.levels);
+  renderer_.set_term_weights(1.0f, 1.0f, static_cast<float>(options_.loss.lambda_kl));
 }
 
 }  // namespace slaim::slam

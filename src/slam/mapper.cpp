@@ -79,7 +79,7 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   adam.reset(kPoseOffsets);
   if (optimise_poses) adam.set_active_blocks(kPoseOffsets, active);
   std::uniform_int_distribution<size_t> pick(0, window.size() - 1);
-  const float lambda_kl = static_cast<float>(options_.lambda_kl.value_or(options.loss.lambda_kl));
+  const double lambda_kl = options_.lambda_kl.value_or(options.loss.lambda_kl);
   const std::array<field::ParameterGroup, 1> grid_only{field::kHashGrid};
   const std::span<const field::ParameterGroup> stepped =
       freeze_decoders ? std::span<const field::ParameterGroup>(grid_only) : std::span<const field::ParameterGroup>(field::kFieldGroups);
@@ -89,8 +89,7 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   recorder.begin();
   for (uint32_t i = 0; i < plan.size(); ++i) {
     const IterationPlan& step = plan[i];
-    map_.field().set_max_active_level(step.active_grid_levels);
-    renderer.set_term_weights(static_cast<float>(step.colour_weight), static_cast<float>(step.depth_weight), lambda_kl);
+    map_.apply_iteration(step, lambda_kl);
     if (optimise_poses)
       adam.set_learning_rates(kPoseOffsets,
                               static_cast<float>(options_.rotation_learning_rate * step.rotation_learning_rate_scale),
@@ -123,8 +122,7 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   result.first = losses.front();
   result.last = losses.back();
   result.iterations = static_cast<uint32_t>(plan.size());
-  map_.field().set_max_active_level(map_.field().config().grid.levels);
-  renderer.set_term_weights(1.0f, 1.0f, static_cast<float>(options.loss.lambda_kl));
+  map_.end_planned_phase();
   if (optimise_poses) {
     // Fold the offsets into the poses so that the next phase starts from zero offsets.
     const std::vector<float> offsets = store.download(kPoseOffsets);

@@ -32,7 +32,7 @@ Tracker::Result Tracker::track(const std::vector<loss::ImageLevel>& pyramid, con
       break;
     }
   const bool compare = finest_first + 1 < n;
-  const float lambda_kl = static_cast<float>(options_.lambda_kl.value_or(options.loss.lambda_kl));
+  const double lambda_kl = options_.lambda_kl.value_or(options.loss.lambda_kl);
   loss::PatchBatch finest_batch;
   bool zero_gradients = true;
   // The whole phase is one recording: each iteration uploads its batch at its point of the
@@ -40,8 +40,7 @@ Tracker::Result Tracker::track(const std::vector<loss::ImageLevel>& pyramid, con
   recorder.begin();
   for (uint32_t i = 0; i < n; ++i) {
     const IterationPlan& step = plan[i];
-    map_.field().set_max_active_level(step.active_grid_levels);
-    renderer.set_term_weights(static_cast<float>(step.colour_weight), static_cast<float>(step.depth_weight), lambda_kl);
+    map_.apply_iteration(step, lambda_kl);
     adam.set_learning_rates(kTrackingPose,
                             static_cast<float>(options_.rotation_learning_rate * step.rotation_learning_rate_scale),
                             static_cast<float>(options_.translation_learning_rate * step.translation_learning_rate_scale));
@@ -63,8 +62,7 @@ Tracker::Result Tracker::track(const std::vector<loss::ImageLevel>& pyramid, con
     zero_gradients = step.step_pose;
   }
   recorder.submit_and_wait();
-  map_.field().set_max_active_level(map_.field().config().grid.levels);
-  renderer.set_term_weights(1.0f, 1.0f, static_cast<float>(options.loss.lambda_kl));
+  map_.end_planned_phase();
   const std::vector<loss::LossValues> losses = renderer.read_losses_of_slots(n);
   if (n > 0) {
     result.losses.first = losses.front();

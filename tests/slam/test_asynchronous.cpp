@@ -16,37 +16,11 @@ namespace {
 
 using slaim::test::GpuTest;
 
-io::Trajectory estimate_of(const System& system) {
-  io::Trajectory trajectory;
-  for (const auto& p : system.trajectory()) trajectory.push_back({p.timestamp, p.pose});
-  return trajectory;
-}
-
-io::SyntheticScene scene_of(uint32_t width, uint32_t height, uint32_t frames) {
-  io::SyntheticSceneOptions options;
-  options.width = width;
-  options.height = height;
-  options.frames = frames;
-  return io::SyntheticScene(options);
-}
-
-// Tiny settings for the tests that check the machinery, not the accuracy.
-SlamOptions tiny_options() {
-  SlamOptions options;
-  options.scene.box_min = Eigen::Vector3d(-2.1, -1.6, -0.1);
-  options.scene.box_max = Eigen::Vector3d(2.1, 1.6, 2.7);
-  options.scene.cell_size = 0.05;
-  options.field.grid.log2_table_size = 12;
-  options.render.grid_resolution = 32;
+// The shared tiny settings, mapped on the worker thread, with a shorter start.
+SlamOptions asynchronous_options() {
+  SlamOptions options = test::tiny_options();
   options.tracking.iterations = 2;
-  options.tracking.rays = 128;
-  options.tracking.pyramid_level = 0;
-  options.mapping.rays = 256;
-  options.mapping.pyramid_level = 0;
-  options.mapping.keyframe_interval = 2;
   options.mapping.first_frame_iterations = 10;
-  options.mapping.local_iterations = 2;
-  options.mapping.global_iterations = 2;
   options.mapping.asynchronous = true;
   return options;
 }
@@ -55,7 +29,7 @@ TEST_F(GpuTest, AsynchronousMappingTracksTheTinyRoomWithinTheBound) {
   SlamOptions options = test::read_options(io::Config::load(test::configs_folder() / "ci.yaml"));
   options.mapping.asynchronous = true;
   const uint32_t frames = 9;
-  const io::SyntheticScene scene = scene_of(80, 60, frames);
+  const io::SyntheticScene scene = test::synthetic_room(80, 60, frames);
   System system(ctx(), options);
   std::vector<FrameResult> mapped;
   for (uint32_t i = 0; i < frames; ++i) {
@@ -81,16 +55,16 @@ TEST_F(GpuTest, AsynchronousMappingTracksTheTinyRoomWithinTheBound) {
   const auto poses = system.trajectory();
   ASSERT_EQ(poses.size(), frames);
   EXPECT_TRUE(poses[4].keyframe && poses[8].keyframe);
-  const eval::AteResult ate = eval::absolute_trajectory_error(estimate_of(system), scene.trajectory());
+  const eval::AteResult ate = eval::absolute_trajectory_error(test::estimate_of(system), scene.trajectory());
   std::printf("synthetic tiny, asynchronous mapping: ATE RMSE %.3f cm\n", ate.translation.rmse * 100);
   EXPECT_LT(ate.translation.rmse, 0.015);
 }
 
 TEST_F(GpuTest, PendingMappingIsDroppedByResetAndByDestruction) {
-  SlamOptions options = tiny_options();
+  SlamOptions options = asynchronous_options();
   options.mapping.keyframe_interval = 1;
   options.mapping.queue_length = 8;  // nothing makes track() wait: the work piles up
-  const io::SyntheticScene scene = scene_of(32, 24, 5);
+  const io::SyntheticScene scene = test::synthetic_room(32, 24, 5);
   {
     System system(ctx(), options);
     for (uint32_t i = 0; i < 4; ++i) system.track(scene.render(i));
@@ -117,10 +91,10 @@ TEST_F(GpuTest, PendingMappingIsDroppedByResetAndByDestruction) {
 }
 
 TEST_F(GpuTest, AnErrorOfTheWorkerIsRethrownByTheNextCalls) {
-  SlamOptions options = tiny_options();
+  SlamOptions options = asynchronous_options();
   options.mapping.keyframe_interval = 1;
   options.mapping.max_keyframes = 2;  // the third keyframe is one too many
-  const io::SyntheticScene scene = scene_of(32, 24, 4);
+  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
   System system(ctx(), options);
   for (uint32_t i = 0; i < 3; ++i) system.track(scene.render(i));
   for (int call = 0; call < 2; ++call) {

@@ -17,12 +17,6 @@ namespace {
 
 using slaim::test::GpuTest;
 
-io::Trajectory estimate_of(const System& system) {
-  io::Trajectory trajectory;
-  for (const auto& p : system.trajectory()) trajectory.push_back({p.timestamp, p.pose});
-  return trajectory;
-}
-
 // The synthetic room at 80x60, small enough for the suite on lavapipe.
 io::SyntheticSceneOptions tiny_scene_options(uint32_t frames) {
   io::SyntheticSceneOptions options;
@@ -51,7 +45,7 @@ TEST_F(GpuTest, TinySyntheticSequenceTracksWithinACentimetre) {
   const auto poses = system.trajectory();
   ASSERT_EQ(poses.size(), scene_options.frames);
   EXPECT_TRUE(poses[0].pose.isApprox(scene.pose(0), 1e-9));  // frame 0 stays where it started
-  const eval::AteResult ate = eval::absolute_trajectory_error(estimate_of(system), scene.trajectory());
+  const eval::AteResult ate = eval::absolute_trajectory_error(test::estimate_of(system), scene.trajectory());
   std::printf("synthetic tiny: ATE RMSE %.3f cm, tracking %.2f s, mapping %.2f s\n", ate.translation.rmse * 100,
               tracking, mapping);
   EXPECT_LT(ate.translation.rmse, 0.01);
@@ -109,7 +103,7 @@ TEST_F(GpuTest, FirstThirtyTumFramesTrackWithinTheBound) {
   ASSERT_EQ(dataset->size(), 30u);
   System system(ctx(), options);
   for (size_t i = 0; i < dataset->size(); ++i) system.process(dataset->frame(i));
-  const eval::AteResult ate = eval::absolute_trajectory_error(estimate_of(system), *dataset->ground_truth());
+  const eval::AteResult ate = eval::absolute_trajectory_error(test::estimate_of(system), *dataset->ground_truth());
   std::printf("TUM fr1/xyz, 30 frames: ATE RMSE %.3f cm\n", ate.translation.rmse * 100);
   EXPECT_LT(ate.translation.rmse, 0.02);
 }

@@ -18,12 +18,6 @@ namespace {
 
 using slaim::test::GpuTest;
 
-io::Trajectory estimate_of(const System& system) {
-  io::Trajectory trajectory;
-  for (const auto& p : system.trajectory()) trajectory.push_back({p.timestamp, p.pose});
-  return trajectory;
-}
-
 // The room at 80x60.
 io::SyntheticSceneOptions scene_options(uint32_t frames) {
   io::SyntheticSceneOptions options;
@@ -88,7 +82,7 @@ TEST_F(GpuTest, ASecondPassIsTrackedAgainstTheFrozenMap) {
   ASSERT_EQ(poses.size(), second.frames);
   EXPECT_TRUE(poses[0].pose.isApprox(scene.pose(0), 1e-12)) << "the first frame is placed at its ground truth";
   for (const auto& p : poses) EXPECT_FALSE(p.keyframe);
-  const eval::AteResult ate = eval::absolute_trajectory_error(estimate_of(system), scene.trajectory());
+  const eval::AteResult ate = eval::absolute_trajectory_error(test::estimate_of(system), scene.trajectory());
   std::printf("synthetic tiny, localisation on the first pass's map: ATE RMSE %.3f cm\n", ate.translation.rmse * 100);
   EXPECT_LT(ate.translation.rmse, 0.01);
 

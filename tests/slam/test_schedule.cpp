@@ -116,24 +116,13 @@ TEST(PhasePlan, InconsistentSchedulesAreNamed) {
 }
 
 TEST_F(GpuTest, AScheduledRunFreezesTheDecodersInLocalBaOnly) {
-  io::SyntheticSceneOptions scene_options;
-  scene_options.width = 32;
-  scene_options.height = 24;
-  scene_options.frames = 4;
-  const io::SyntheticScene scene(scene_options);
-  SlamOptions options;
-  options.scene.box_min = Eigen::Vector3d(-2.1, -1.6, -0.1);
-  options.scene.box_max = Eigen::Vector3d(2.1, 1.6, 2.7);
-  options.scene.cell_size = 0.05;
-  options.field.grid.log2_table_size = 12;
-  options.render.grid_resolution = 32;
-  options.tracking.rays = 128;
+  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
+  SlamOptions options = test::tiny_options();
   options.tracking.pyramid_level = 1;
   options.tracking.schedule.iterations = {2, 3};
   options.tracking.schedule.translation_learning_rate_scale = {0.5, 1.0};
   options.tracking.border_margin = 2;
   options.tracking.lambda_kl = 0.1;
-  options.mapping.rays = 256;
   options.mapping.pyramid_level = 1;
   options.mapping.keyframe_interval = 4;
   options.mapping.first_frame_iterations = 10;

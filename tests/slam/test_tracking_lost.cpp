@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <string>
 
+#include "slam_test_support.hpp"
 #include "slaim/io/synthetic.hpp"
 #include "slaim/slam/system.hpp"
 #include "support/gpu_test.hpp"
@@ -12,34 +13,11 @@
 namespace slaim::slam {
 namespace {
 
-using test::GpuTest;
+using ::slaim::test::GpuTest;
 
-io::SyntheticScene tiny_scene() {
-  io::SyntheticSceneOptions options;
-  options.width = 32;
-  options.height = 24;
-  options.frames = 8;
-  return io::SyntheticScene(options);
-}
+io::SyntheticScene tiny_scene() { return test::synthetic_room(32, 24, 8); }
 
-SlamOptions tiny_options() {
-  SlamOptions options;
-  options.scene.box_min = Eigen::Vector3d(-2.1, -1.6, -0.1);
-  options.scene.box_max = Eigen::Vector3d(2.1, 1.6, 2.7);
-  options.scene.cell_size = 0.05;
-  options.field.grid.log2_table_size = 12;
-  options.render.grid_resolution = 32;
-  options.tracking.iterations = 4;
-  options.tracking.rays = 128;
-  options.tracking.pyramid_level = 0;
-  options.mapping.rays = 256;
-  options.mapping.pyramid_level = 0;
-  options.mapping.keyframe_interval = 2;
-  options.mapping.first_frame_iterations = 20;
-  options.mapping.local_iterations = 2;
-  options.mapping.global_iterations = 2;
-  return options;
-}
+using test::tiny_options;
 
 Frame without_depth(Frame frame) {
   std::fill(frame.depth.begin(), frame.depth.end(), 0.0f);

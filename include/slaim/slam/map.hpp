@@ -17,6 +17,7 @@
 #include "slaim/render/field_iteration.hpp"
 #include "slaim/render/renderer.hpp"
 #include "slaim/slam/options.hpp"
+#include "slaim/slam/schedule.hpp"
 #include "slaim/slam/se3.hpp"
 
 namespace slaim::slam {
@@ -99,9 +100,11 @@ class Map {
   void record_parameter_check(gpu::Recorder& recorder);
   bool parameters_finite() const;
 
-  // The iteration's schedule level (pyramid level of the loss, or hash-grid cap for MG).
-  uint32_t loss_level(uint32_t schedule_level) const;
-  void apply_schedule_level(uint32_t schedule_level);
+  // What is recorded next follows one planned iteration: its active hash-grid levels and its
+  // loss weights (with the phase's KL weight); end_planned_phase() restores every grid level and
+  // the loss options' weights.
+  void apply_iteration(const IterationPlan& step, double lambda_kl);
+  void end_planned_phase();
   // The schedule level of iteration i of n over levels top..0.
   static uint32_t schedule_level(uint32_t i, uint32_t n, uint32_t top);
 
