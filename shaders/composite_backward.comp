@@ -21,6 +21,8 @@ layout(std430, binding = 9) writeonly buffer GradRgb { vec4 grad_rgb[]; };
 layout(std430, binding = 10) writeonly buffer KlLoss { float kl_loss[]; };
 layout(std430, binding = 11) readonly buffer SampleDt { float sample_dt[]; };
 layout(std430, binding = 12) readonly buffer Multiplicity { uint multiplicity[]; };
+// The batch's counts, written by whoever made the batch (host upload or device sampler).
+layout(std430, binding = 13) readonly buffer BatchCounts { uint valid_depth_patches; uint valid_depth_positions; };
 
 #include "render_common.glsl"
 
@@ -49,7 +51,7 @@ void main() {
   float g_depth = grad_depth[ray];
   float measured = requests[ray].w;
   // A ray shared by m patch-major positions carries the KL of all m.
-  float kl_scale = p.kl_scale * float(multiplicity[ray]);
+  float kl_scale = valid_depth_positions > 0u ? p.kl_weight / float(valid_depth_positions) * float(multiplicity[ray]) : 0.0;
   bool use_kl = p.target != SLAIM_KL_TARGET_NONE && measured > 0.0 && kl_scale > 0.0;
 
   float target_sum = 0.0;

@@ -17,12 +17,17 @@ layout(std430, binding = 3) readonly buffer Reduced { vec4 reduced_depth[]; };
 layout(std430, binding = 4) writeonly buffer RgbLosses { float rgb_losses[]; };
 layout(std430, binding = 5) writeonly buffer DepthLosses { float depth_losses[]; };
 layout(std430, binding = 6) writeonly buffer ReducedColour { vec4 reduced_colour[]; };
+layout(std430, binding = 7) readonly buffer BatchCounts { uint valid_depth_patches; uint valid_depth_positions; };
 #else
 layout(std430, binding = 2) readonly buffer ReducedColour { vec4 reduced_colour[]; };
 layout(std430, binding = 3) readonly buffer Reduced { vec4 reduced_depth[]; };
 layout(std430, binding = 4) writeonly buffer GradColour { vec4 grad_colour[]; };
 layout(std430, binding = 5) writeonly buffer GradDepth { float grad_depth[]; };
+layout(std430, binding = 6) readonly buffer BatchCounts { uint valid_depth_patches; uint valid_depth_positions; };
 #endif
+
+// The batch's counts are the device's (the device sampler writes them), so the scale is too.
+float depth_scale() { return valid_depth_patches > 0u ? p.depth_weight / float(valid_depth_patches) : 0.0; }
 
 void main() {
   uint per_patch = p.side * p.side;
@@ -34,7 +39,7 @@ void main() {
   vec4 target = targets[patch_index];
   vec3 diff = colour - target.rgb;
   vec4 depth = reduced_depth[patch_index];
-  float depth_loss = (depth.z > 0.0 && target.w > 0.0) ? abs(depth.x - target.w) * p.depth_scale : 0.0;
+  float depth_loss = (depth.z > 0.0 && target.w > 0.0) ? abs(depth.x - target.w) * depth_scale() : 0.0;
   rgb_losses[patch_index] = dot(diff, diff) * p.rgb_scale;
   depth_losses[patch_index] = depth_loss;
   reduced_colour[patch_index] = vec4(colour, 0.0);
@@ -48,6 +53,6 @@ void main() {
   vec4 depth = reduced_depth[patch_index];
   bool chosen = depth.z > 0.0 && target.w > 0.0 && floatBitsToUint(depth.y) == ray;
   float residual = depth.x - target.w;
-  grad_depth[ray] = chosen && residual != 0.0 ? sign(residual) * p.depth_scale : 0.0;
+  grad_depth[ray] = chosen && residual != 0.0 ? sign(residual) * depth_scale() : 0.0;
 #endif
 }

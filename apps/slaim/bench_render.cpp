@@ -86,9 +86,14 @@ std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& s
     return std::string(text);
   };
   const auto pyramid = loss::build_pyramid(second, levels);
+  // The frame's pyramid on the device, built before the phase as System builds it.
+  loss::DevicePyramid device_pyramid(context, second.intrinsics.width, second.intrinsics.height, levels);
+  recorder.begin();
+  device_pyramid.record_build(recorder, second);
+  recorder.submit_and_wait();
   Eigen::Isometry3d pose = scene.pose(0);
   std::string tracking = counts("tracking", options.tracking.iterations,
-                                [&] { pose = tracker.track(pyramid, second.intrinsics, pose).pose; });
+                                [&] { pose = tracker.track(device_pyramid, second.intrinsics, pose, 1).pose; });
   std::string mapping = counts("mapping step (local + global BA)",
                                options.mapping.local_iterations + options.mapping.global_iterations,
                                [&] { mapper.step(second.intrinsics, &pyramid, &pose); });

@@ -60,6 +60,17 @@ Buffer::Buffer(Context& context, VkDeviceSize bytes, std::string name, MemoryUsa
   context.note_allocation(static_cast<int64_t>(allocation_size_));
 }
 
+Buffer Buffer::adopted(Context& context, VkBuffer buffer, VkDeviceSize bytes, std::string name) {
+  if (buffer == VK_NULL_HANDLE) throw std::invalid_argument("buffer '" + name + "' is VK_NULL_HANDLE");
+  if (bytes == 0) throw std::invalid_argument("buffer '" + name + "' must not be empty");
+  Buffer adopted;
+  adopted.context_ = &context;
+  adopted.name_ = std::move(name);
+  adopted.buffer_ = {context.device(), buffer, nullptr};
+  adopted.size_ = bytes;
+  return adopted;
+}
+
 Buffer::~Buffer() { release(); }
 
 void Buffer::release() {

@@ -31,6 +31,7 @@ PatchLoss::PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t
   if (max_positions == 0) throw std::invalid_argument("the patch loss needs room for at least one position");
   if (loss_slots == 0) throw std::invalid_argument("the patch loss needs at least one loss slot");
   auto make = [&](uint64_t bytes, const char* name) { return gpu::Buffer(context, std::max<uint64_t>(bytes, 16), name); };
+  counts_ = make(16, "patch batch counts");
   targets_ = make(max_positions * 16ull, "patch targets");
   reduce_weights_ = make(max_positions * 4ull, "pyramid weights");
   reduce_a_ = make(max_positions * 16ull, "depth reduce a");
@@ -46,12 +47,24 @@ void PatchLoss::set_batch(gpu::Recorder& recorder, const PatchBatch& batch) {
   if (batch.patch_ray_count() > max_positions_)
     throw std::invalid_argument("batch of " + std::to_string(batch.patch_ray_count()) +
                                 " patch rays exceeds the loss's " + std::to_string(max_positions_));
-  patch_count_ = batch.patch_count();
-  side_ = batch.side;
-  level_ = batch.level;
-  valid_depth_patches_ = batch.valid_depth_patches;
-  valid_depth_rays_ = batch.valid_depth_rays;
+  set_shape(recorder, batch.level, batch.patch_count());
   recorder.upload(targets_, batch.targets);
+  recorder.upload(counts_, std::vector<uint32_t>{batch.valid_depth_patches, batch.valid_depth_rays});
+}
+
+void PatchLoss::set_device_batch(gpu::Recorder& recorder, uint32_t level, uint32_t patches) {
+  const uint32_t side = receptive_field_side(level);
+  if (uint64_t(patches) * side * side > max_positions_)
+    throw std::invalid_argument(std::to_string(patches) + " patches at pyramid level " + std::to_string(level) +
+                                " exceed the loss's " + std::to_string(max_positions_) + " positions");
+  set_shape(recorder, level, patches);
+  recorder.fill(counts_.range(0, 8), 0u);
+}
+
+void PatchLoss::set_shape(gpu::Recorder& recorder, uint32_t level, uint32_t patches) {
+  patch_count_ = patches;
+  side_ = receptive_field_side(level);
+  level_ = level;
   std::vector<double> kernel = composed_kernel(level_);
   // The composed kernel is separable; entry (i, j) multiplies row i, column j of the patch.
   std::vector<float> ordered(side_ * side_);
@@ -70,7 +83,7 @@ void PatchLoss::set_term_weights(float colour, float depth, float lambda_kl) {
 
 KlTerms PatchLoss::kl_terms() const {
   KlTerms terms;
-  terms.scale = valid_depth_rays_ ? lambda_kl_ / valid_depth_rays_ : 0.0f;
+  terms.weight = lambda_kl_;
   terms.target = kl_target_code(options_.target);
   terms.sharpness = float(options_.sharpness);
   terms.sigma = float(options_.sigma);
@@ -97,12 +110,13 @@ void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::Bu
   }
   const gpu::BufferRange reduced_depth = input;
 
-  shaders::PatchPush patch{patch_count_, side_, colour_weight_ / patch_count_,
-                           valid_depth_patches_ ? depth_weight_ * options_.lambda_depth / valid_depth_patches_ : 0.0f};
+  shaders::PatchPush patch{patch_count_, side_, colour_weight_ / patch_count_, depth_weight_ * options_.lambda_depth};
   recorder.dispatch_items(patch_loss_,
-                          {targets_, reduce_weights_, colour, reduced_depth, rgb_losses_, depth_losses_, reduced_colour_},
+                          {targets_, reduce_weights_, colour, reduced_depth, rgb_losses_, depth_losses_, reduced_colour_,
+                           counts()},
                           patch, patch_count_);
-  recorder.dispatch_items(patch_backward_, {targets_, reduce_weights_, reduced_colour_, reduced_depth, grad_colour, grad_depth},
+  recorder.dispatch_items(patch_backward_,
+                          {targets_, reduce_weights_, reduced_colour_, reduced_depth, grad_colour, grad_depth, counts()},
                           patch, uint64_t(patch_count_) * side_ * side_);
 }
 

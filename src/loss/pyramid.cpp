@@ -1,5 +1,7 @@
 #include "slaim/loss/pyramid.hpp"
 
+#include "slaim/shaders/frames.h"
+
 #include <algorithm>
 #include <bit>
 #include <cstring>
@@ -106,16 +108,8 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
     if (pyramid.size() <= level) throw std::invalid_argument("pyramid has too few levels");
     const ImageLevel& base = pyramid[0];
     const ImageLevel& target = pyramid[level];
-    // Level-l pixel x has its level-0 centre at stride * x; its field must fit the image.
-    const int reach = half + static_cast<int>(border);
-    int x_min = (reach + stride - 1) / stride, y_min = x_min;
-    int x_max = (int(base.width) - 1 - reach) / stride, y_max = (int(base.height) - 1 - reach) / stride;
-    x_max = std::min(x_max, int(target.width) - 1);
-    y_max = std::min(y_max, int(target.height) - 1);
-    if (x_max < x_min || y_max < y_min)
-      throw std::invalid_argument("image too small for pyramid level " + std::to_string(level) +
-                                  (border ? " with a border of " + std::to_string(border) + " pixels" : std::string()));
-    std::uniform_int_distribution<int> px(x_min, x_max), py(y_min, y_max);
+    const PatchPixelRegion region = patch_pixel_region(base.width, base.height, target.width, target.height, level, border);
+    std::uniform_int_distribution<int> px(region.x_min, region.x_max), py(region.y_min, region.y_max);
     uint32_t begin = batch.ray_count();
     uint32_t slot_bits = static_cast<uint32_t>(slot);
     float slot_float;
@@ -146,6 +140,54 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
     batch.slot_ranges.push_back({begin, batch.ray_count()});
   }
   return sharing == RaySharing::Shared ? batch : expand_shared_rays(batch);
+}
+
+PatchPixelRegion patch_pixel_region(uint32_t width0, uint32_t height0, uint32_t width_l, uint32_t height_l,
+                                    uint32_t level, uint32_t border) {
+  // Level-l pixel x has its level-0 centre at stride * x; its field must fit the image.
+  const int half = static_cast<int>(receptive_field_side(level) / 2), stride = 1 << level;
+  const int reach = half + static_cast<int>(border);
+  PatchPixelRegion region;
+  region.x_min = region.y_min = (reach + stride - 1) / stride;
+  region.x_max = std::min((int(width0) - 1 - reach) / stride, int(width_l) - 1);
+  region.y_max = std::min((int(height0) - 1 - reach) / stride, int(height_l) - 1);
+  if (int(width0) - 1 - reach < 0 || int(height0) - 1 - reach < 0 || region.x_max < region.x_min ||
+      region.y_max < region.y_min)
+    throw std::invalid_argument("image too small for pyramid level " + std::to_string(level) +
+                                (border ? " with a border of " + std::to_string(border) + " pixels" : std::string()));
+  return region;
+}
+
+PatchBatch sample_patches_on_counter(const std::vector<ImageLevel>& pyramid, uint32_t level, uint32_t patches,
+                                     uint32_t border, uint32_t seed, uint32_t phase, uint32_t slot) {
+  if (pyramid.size() <= level) throw std::invalid_argument("pyramid has too few levels");
+  const ImageLevel& base = pyramid[0];
+  const ImageLevel& target = pyramid[level];
+  const PatchPixelRegion region = patch_pixel_region(base.width, base.height, target.width, target.height, level, border);
+  PatchBatch batch;
+  batch.level = level;
+  batch.side = receptive_field_side(level);
+  const int half = static_cast<int>(batch.side / 2), stride = 1 << level;
+  const uint32_t x_count = uint32_t(region.x_max - region.x_min + 1), y_count = uint32_t(region.y_max - region.y_min + 1);
+  float slot_float;
+  std::memcpy(&slot_float, &slot, 4);
+  for (uint32_t n = 0; n < patches; ++n) {
+    const int x = region.x_min + int(shaders::slaim_counter_draw(seed, phase, 2 * n) % x_count);
+    const int y = region.y_min + int(shaders::slaim_counter_draw(seed, phase, 2 * n + 1) % y_count);
+    const size_t t = size_t(y) * target.width + x;
+    const float depth = target.depth[t];
+    batch.targets.insert(batch.targets.end(), {target.rgb[3 * t], target.rgb[3 * t + 1], target.rgb[3 * t + 2], depth});
+    if (depth > 0) ++batch.valid_depth_patches;
+    for (int i = -half; i <= half; ++i)
+      for (int j = -half; j <= half; ++j) {
+        const int u = stride * x + j, v = stride * y + i;
+        const float d = base.depth[size_t(v) * base.width + u];
+        if (d > 0) ++batch.valid_depth_rays;
+        batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});
+      }
+  }
+  batch.slot_ranges.push_back({0, batch.ray_count()});
+  return batch;
 }
 
 std::vector<uint32_t> ray_multiplicities(const PatchBatch& batch) {

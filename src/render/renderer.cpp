@@ -117,6 +117,27 @@ void Renderer::set_batch(gpu::Recorder& recorder, const loss::PatchBatch& batch,
   }
 }
 
+void Renderer::set_device_batch(gpu::Recorder& recorder, const loss::DevicePyramid& pyramid, const loss::PatchDraw& draw,
+                                const Intrinsics& intrinsics) {
+  const uint32_t side = loss::receptive_field_side(draw.level);
+  const uint64_t positions = uint64_t(draw.patches) * side * side;
+  if (positions == 0) throw std::invalid_argument("empty ray batch");
+  if (positions > max_rays_)
+    throw std::invalid_argument("device batch of " + std::to_string(positions) + " patch rays exceeds the renderer's " +
+                                std::to_string(max_rays_));
+  if (draw.slot >= max_slots_) throw std::invalid_argument("device batch uses more frame slots than allocated");
+  intrinsics_ = intrinsics;
+  ray_count_ = patch_ray_count_ = static_cast<uint32_t>(positions);
+  slot_count_ = draw.slot + 1;
+  shares_rays_ = false;
+  loss_.set_device_batch(recorder, draw.level, draw.patches);
+  pyramid.record_sample_patches(recorder, draw, requests_.range(0, positions * 16), loss_.targets(), loss_.counts());
+  std::vector<uint32_t> ranges(2 * size_t(slot_count_), 0u);
+  ranges[2 * draw.slot + 1] = ray_count_;
+  recorder.upload(slot_ranges_, ranges);
+  recorder.fill(multiplicity_.range(0, positions * 4), 1u);
+}
+
 void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
                                        const OccupancyGrid& occupancy) {
   if (occupancy.resolution() != render_.grid_resolution)
@@ -175,12 +196,12 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder, uint32_t loss_s
   }
 
   const loss::KlTerms kl = loss_.kl_terms();
-  shaders::CompositeBackwardPush backward{ray_count_,   kl.scale,      kl.target,       kl.sharpness,
+  shaders::CompositeBackwardPush backward{ray_count_,   kl.weight,      kl.target,       kl.sharpness,
                                           kl.sigma,     kl.integral_a, kl.integral_b,   kl.log_epsilon,
                                           kl.support,   render_.transmittance_floor};
   recorder.dispatch_items(composite_backward_,
                           {offsets_, density_, rgb_, samples_, weights_, requests_, grad_colour_, grad_depth_,
-                           grad_density_, grad_rgb_, kl_loss_, sample_dt_, multiplicity_},
+                           grad_density_, grad_rgb_, kl_loss_, sample_dt_, multiplicity_, loss_.counts()},
                           backward, ray_count_);
 
   loss_.record_sums(recorder, kl_loss_, ray_count_, loss_slot);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
@@ -175,15 +176,89 @@ System::System(gpu::Context& context, const SlamOptions& options)
 
 System::~System() { stop_worker(); }
 
-FrameResult System::begin_frame(const Frame& frame) const {
+// A frame between staging and the end of its processing: its pyramid is in frame_pyramid_.
+struct System::StagedFrame {
+  const Frame* caller = nullptr;  // a host frame: the caller's, images included
+  Frame fetched;                  // a device frame: its metadata, and its images once fetched
+  const Frame& frame() const { return caller ? *caller : fetched; }
+};
+
+void System::stage_host_frame(const Frame& frame) {
   if (frame.depth.size() != size_t(frame.intrinsics.width) * frame.intrinsics.height ||
       frame.rgb.size() != frame.depth.size() * 3)
     throw std::invalid_argument("frame " + std::to_string(frame.index) + " (" + frame.rgb_path +
                                 "): colour and depth do not match its intrinsics");
+  build_frame_pyramid(frame.intrinsics, {}, [&](gpu::Recorder& recorder) { frame_pyramid_->record_build(recorder, frame); });
+}
+
+void System::stage_device_frame(const DeviceFrame& frame) {
+  const std::string name = frame.name.empty() ? "device frame " + std::to_string(frame.index) : frame.name;
+  const Intrinsics& k = frame.intrinsics;
+  if (k.width == 0 || k.height == 0 || !(k.fx > 0) || !(k.fy > 0))
+    throw std::invalid_argument(name + ": intrinsics need a width, a height and positive focal lengths");
+  auto span = [&](uint32_t pitch, uint32_t pixel_bytes) {
+    return VkDeviceSize(pitch ? pitch : k.width * pixel_bytes) * (k.height - 1) + VkDeviceSize(k.width) * pixel_bytes;
+  };
+  const uint32_t colour_pixel = frame.colour_layout == loss::ColourLayout::rgba8 ? 4 : 3;
+  const uint32_t depth_pixel = frame.depth_layout == loss::DepthLayout::uint16 ? 2 : 4;
+  // The images' buffers as far as slaim reads them: to the word after each image.
+  const VkDeviceSize colour_end = (frame.colour_offset + span(frame.colour_row_pitch, colour_pixel) + 3) / 4 * 4;
+  const VkDeviceSize depth_end = (frame.depth_offset + span(frame.depth_row_pitch, depth_pixel) + 3) / 4 * 4;
+  const gpu::Buffer colour = gpu::Buffer::adopted(context_, frame.colour, colour_end, name + " colour");
+  const gpu::Buffer depth = gpu::Buffer::adopted(context_, frame.depth, depth_end, name + " depth");
+  loss::DeviceImages images;
+  images.colour = colour.range(frame.colour_offset);
+  images.colour_layout = frame.colour_layout;
+  images.colour_row_pitch = frame.colour_row_pitch;
+  images.depth = depth.range(frame.depth_offset);
+  images.depth_layout = frame.depth_layout;
+  images.depth_row_pitch = frame.depth_row_pitch;
+  images.depth_scale = frame.depth_scale;
+  try {
+    build_frame_pyramid(k, frame.ready, [&](gpu::Recorder& recorder) { frame_pyramid_->record_build(recorder, images); });
+  } catch (const std::invalid_argument& error) {
+    throw std::invalid_argument(name + ": " + error.what());
+  }
+}
+
+void System::build_frame_pyramid(const Intrinsics& intrinsics, const std::vector<gpu::SemaphoreWait>& ready,
+                                 const std::function<void(gpu::Recorder&)>& record_build) {
+  if (!frames_.empty() && (intrinsics.width != intrinsics_.width || intrinsics.height != intrinsics_.height))
+    throw std::invalid_argument("frame of " + std::to_string(intrinsics.width) + "x" + std::to_string(intrinsics.height) +
+                                " pixels in a stream of " + std::to_string(intrinsics_.width) + "x" +
+                                std::to_string(intrinsics_.height));
+  if (!frame_pyramid_ || frame_pyramid_->width() != intrinsics.width || frame_pyramid_->height() != intrinsics.height)
+    frame_pyramid_ = std::make_unique<loss::DevicePyramid>(context_, intrinsics.width, intrinsics.height,
+                                                           pyramid_levels_needed(options_));
+  if (!frame_recorder_) frame_recorder_ = std::make_unique<gpu::Recorder>(context_);
+  frame_recorder_->begin();
+  record_build(*frame_recorder_);
+  frame_recorder_->end();
+  gpu::SubmitInfo submit;
+  submit.wait = ready;
+  frame_recorder_->submit(submit);
+  frame_recorder_->wait();
+}
+
+std::vector<loss::ImageLevel> System::fetch_images(StagedFrame& staged) const {
+  std::vector<loss::ImageLevel> pyramid = frame_pyramid_->download();
+  if (!staged.caller && staged.fetched.depth.empty()) {
+    // The device decoded 8-bit colour as byte / 255, which rounds back to the byte exactly.
+    const loss::ImageLevel& level0 = pyramid.front();
+    staged.fetched.rgb.resize(level0.rgb.size());
+    for (size_t i = 0; i < level0.rgb.size(); ++i)
+      staged.fetched.rgb[i] = static_cast<uint8_t>(std::lround(std::clamp(level0.rgb[i], 0.0f, 1.0f) * 255.0f));
+    staged.fetched.depth = level0.depth;
+  }
+  return pyramid;
+}
+
+FrameResult System::begin_frame(const Frame& frame) const {
   FrameResult result;
   result.index = static_cast<uint32_t>(frames_.size());
   result.timestamp = frame.timestamp;
-  result.valid_depth_fraction = valid_depth_fraction(frame);
+  const double pixels = double(frame.intrinsics.width) * frame.intrinsics.height;
+  result.valid_depth_fraction = pixels > 0 ? frame_pyramid_->valid_depth_pixels() / pixels : 0.0;
   return result;
 }
 
@@ -217,8 +292,7 @@ void System::place_first_localised_frame(const Frame& frame, FrameResult& result
   previous_ = before_previous_ = result.pose;
 }
 
-Eigen::Isometry3d System::track_frame(const std::vector<loss::ImageLevel>& pyramid, const Intrinsics& intrinsics,
-                                      FrameResult& result) {
+Eigen::Isometry3d System::track_frame(const Intrinsics& intrinsics, FrameResult& result) {
   const Eigen::Isometry3d initial =
       options_.tracking.constant_velocity && frames_.size() >= 2 ? constant_velocity(previous_, before_previous_) : previous_;
   if (result.valid_depth_fraction < options_.tracking.min_depth_fraction) {
@@ -228,7 +302,7 @@ Eigen::Isometry3d System::track_frame(const std::vector<loss::ImageLevel>& pyram
     return initial;
   }
   const auto start = std::chrono::steady_clock::now();
-  Tracker::Result tracked = tracker_->track(pyramid, intrinsics, initial);
+  Tracker::Result tracked = tracker_->track(*frame_pyramid_, intrinsics, initial, result.index);
   result.tracking_seconds = seconds_since(start);
   result.tracking = tracked.losses;
   if (tracked.same_rays) {
@@ -293,20 +367,36 @@ void System::end_frame(const FrameResult& result, const Eigen::Isometry3d& pose,
 
 FrameResult System::process(const Frame& frame) {
   wait_until_mapped();
+  stage_host_frame(frame);
+  StagedFrame staged{&frame, {}};
+  return process_staged(staged);
+}
+
+FrameResult System::process(const DeviceFrame& frame) {
+  wait_until_mapped();
+  stage_device_frame(frame);
+  StagedFrame staged{nullptr, {frame.index, frame.timestamp, frame.intrinsics, {}, {}, frame.ground_truth, frame.name, frame.name}};
+  return process_staged(staged);
+}
+
+FrameResult System::process_staged(StagedFrame& staged) {
+  const Frame& frame = staged.frame();
   FrameResult result = begin_frame(frame);
-  std::vector<loss::ImageLevel> pyramid = loss::build_pyramid(frame, pyramid_levels_needed(options_));
   if (!map_) {
-    start_map(frame, std::move(pyramid), result);
+    std::vector<loss::ImageLevel> pyramid = fetch_images(staged);
+    start_map(staged.frame(), std::move(pyramid), result);
     return result;
   }
   if (localising_ && frames_.empty()) {
     place_first_localised_frame(frame, result);
     return result;
   }
-  Eigen::Isometry3d pose = track_frame(pyramid, frame.intrinsics, result);
+  Eigen::Isometry3d pose = track_frame(frame.intrinsics, result);
   schedule_mapping(result);
   FrameRecord record{result.index, frame.timestamp, std::nullopt, std::nullopt, Eigen::Isometry3d::Identity()};
-  map_frame(frame, std::move(pyramid), pose, result, record);
+  std::vector<loss::ImageLevel> pyramid;
+  if (result.mapped) pyramid = fetch_images(staged);
+  map_frame(staged.frame(), std::move(pyramid), pose, result, record);
   frames_.push_back(record);
   result.pose = pose;
   end_frame(result, pose, frame);
@@ -315,6 +405,18 @@ FrameResult System::process(const Frame& frame) {
 
 FrameResult System::track(const Frame& frame) {
   if (!options_.mapping.asynchronous || localising_ || !map_) return process(frame);
+  StagedFrame staged{&frame, {}};
+  return track_staged(staged);
+}
+
+FrameResult System::track(const DeviceFrame& frame) {
+  if (!options_.mapping.asynchronous || localising_ || !map_) return process(frame);
+  StagedFrame staged{nullptr, {frame.index, frame.timestamp, frame.intrinsics, {}, {}, frame.ground_truth, frame.name, frame.name}};
+  // Staged inside track_staged's turn: the worker may be using the queue.
+  return track_staged(staged, &frame);
+}
+
+FrameResult System::track_staged(StagedFrame& staged, const DeviceFrame* device_frame) {
   if (!worker_) {
     worker_ = std::make_unique<Worker>();
     worker_->thread = std::thread([this] { run_worker(); });
@@ -325,19 +427,27 @@ FrameResult System::track(const Frame& frame) {
     worker_->changed.wait(lock, [&] { return worker_->error || worker_->queued_mapping < options_.mapping.queue_length; });
   }
   rethrow_mapping_error();
-  FrameResult result = begin_frame(frame);
-  std::vector<loss::ImageLevel> pyramid = loss::build_pyramid(frame, pyramid_levels_needed(options_));
+  const Frame& frame = staged.frame();
+  FrameResult result;
   Eigen::Isometry3d pose;
+  std::vector<loss::ImageLevel> pyramid;
   {
+    // The frame's build, its tracking and the fetch of its images use the queue too.
     Turn turn(*turns_, true);
-    pose = track_frame(pyramid, frame.intrinsics, result);
+    if (device_frame)
+      stage_device_frame(*device_frame);
+    else
+      stage_host_frame(frame);
+    result = begin_frame(frame);
+    pose = track_frame(frame.intrinsics, result);
     schedule_mapping(result);
     frames_.push_back({result.index, frame.timestamp, std::nullopt, std::nullopt, pose});
+    if (result.mapped) pyramid = fetch_images(staged);
   }
   result.pose = pose;
   MappingWork work{result, pose, Frame{}, {}};
   if (result.mapped) {
-    work.frame = frame;
+    work.frame = staged.frame();
     work.pyramid = std::move(pyramid);
   }
   {

@@ -1,6 +1,8 @@
 #include "slaim/slam/tracker.hpp"
 
 #include <algorithm>
+#include <stdexcept>
+#include <string>
 
 #include "slaim/slam/schedule.hpp"
 
@@ -8,8 +10,13 @@ namespace slaim::slam {
 
 Tracker::Tracker(Map& map, const TrackingOptions& options) : map_(map), options_(options) {}
 
-Tracker::Result Tracker::track(const std::vector<loss::ImageLevel>& pyramid, const Intrinsics& intrinsics,
-                               const Eigen::Isometry3d& initial) {
+namespace {
+// Iterations a phase may have before two phases' draws could meet (phase * this + iteration).
+constexpr uint32_t kDrawsPerPhase = 1u << 10;
+}  // namespace
+
+Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrinsics& intrinsics,
+                               const Eigen::Isometry3d& initial, uint32_t phase) {
   auto& store = map_.store();
   auto& adam = map_.adam();
   auto& renderer = map_.renderer();
@@ -24,6 +31,9 @@ Tracker::Result Tracker::track(const std::vector<loss::ImageLevel>& pyramid, con
       "tracking.schedule");
   Result result;
   const uint32_t n = static_cast<uint32_t>(plan.size());
+  if (n > kDrawsPerPhase)
+    throw std::invalid_argument("tracking plans " + std::to_string(n) + " iterations; at most " +
+                                std::to_string(kDrawsPerPhase) + " are supported");
   // The first iteration of the finest schedule level, whose rays the last iteration reuses.
   uint32_t finest_first = n;
   for (uint32_t i = 0; i < n; ++i)
@@ -33,10 +43,9 @@ Tracker::Result Tracker::track(const std::vector<loss::ImageLevel>& pyramid, con
     }
   const bool compare = finest_first + 1 < n;
   const double lambda_kl = options_.lambda_kl.value_or(options.loss.lambda_kl);
-  loss::PatchBatch finest_batch;
   bool zero_gradients = true;
-  // The whole phase is one recording: each iteration uploads its batch at its point of the
-  // recording and sums its losses into its own slot, read once after the submission.
+  // The whole phase is one recording: each iteration draws its batch on the device at its point
+  // of the recording and sums its losses into its own slot, read once after the submission.
   recorder.begin();
   for (uint32_t i = 0; i < n; ++i) {
     const IterationPlan& step = plan[i];
@@ -46,14 +55,11 @@ Tracker::Result Tracker::track(const std::vector<loss::ImageLevel>& pyramid, con
                             static_cast<float>(options_.translation_learning_rate * step.translation_learning_rate_scale));
     const uint32_t side = loss::receptive_field_side(step.loss_level);
     const uint32_t patches = std::max(1u, options_.rays / (side * side));
-    if (compare && i + 1 == n) {
-      renderer.set_batch(recorder, finest_batch, intrinsics);
-    } else {
-      loss::PatchBatch batch = loss::sample_patches({&pyramid}, step.loss_level, {patches}, map_.rng(),
-                                                    loss::RaySharing::Shared, options_.border_margin);
-      renderer.set_batch(recorder, batch, intrinsics);
-      if (compare && i == finest_first) finest_batch = std::move(batch);
-    }
+    // The last iteration draws the finest level's first pixels again.
+    const uint32_t draw = compare && i + 1 == n ? finest_first : i;
+    const loss::PatchDraw pixels{step.loss_level, patches, options_.border_margin,
+                                 static_cast<uint32_t>(map_.options().seed), phase * kDrawsPerPhase + draw, 0};
+    renderer.set_device_batch(recorder, pyramid, pixels, intrinsics);
     if (zero_gradients) store.record_zero_gradients(recorder, kTrackingPose);
     // The network stays fixed: no parameter gradients, no field step.
     map_.iteration().record(recorder, store.parameters(kTrackingPose), map_.occupancy(), field::ParameterGradients::skip,

@@ -36,7 +36,7 @@ TEST(Reflection, BindingTypesComeFromTheSpirv) {
             (std::vector<uint32_t>{SLAIM_SPEC_LOCAL_SIZE_X, SLAIM_FIELD_SPEC_LEVELS, SLAIM_FIELD_SPEC_FEATURES}));
 
   ShaderInterface backward = reflect("composite_backward");
-  EXPECT_EQ(backward.bindings, std::vector<BindingType>(13, B::Storage));
+  EXPECT_EQ(backward.bindings, std::vector<BindingType>(14, B::Storage));
   EXPECT_EQ(backward.push_constant_bytes, sizeof(shaders::CompositeBackwardPush));
 
   ShaderInterface mlp = reflect("field_mlp_backward");

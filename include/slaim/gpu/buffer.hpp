@@ -41,6 +41,10 @@ class Buffer {
  public:
   Buffer() = default;
   Buffer(Context& context, VkDeviceSize bytes, std::string name, MemoryUsage usage = MemoryUsage::Device);
+  // An application's buffer on the context's device, `bytes` long, bound by slaim's kernels but
+  // never destroyed or mapped by it (transfers go through staging). Its usage must include
+  // VK_BUFFER_USAGE_STORAGE_BUFFER_BIT.
+  static Buffer adopted(Context& context, VkBuffer buffer, VkDeviceSize bytes, std::string name);
   ~Buffer();
   Buffer(Buffer&& other) noexcept;
   Buffer& operator=(Buffer&& other) noexcept;

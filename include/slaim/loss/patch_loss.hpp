@@ -33,7 +33,7 @@ struct LossValues {
 
 // The KL term's settings for the current batch, as the compositing backward pass takes them.
 struct KlTerms {
-  float scale = 0;  // lambda_KL / patch-major positions with a valid measured depth
+  float weight = 0;  // lambda_KL; the kernel divides it by the batch's valid-depth positions (counts())
   uint32_t target = 0;  // SLAIM_KL_TARGET_* of shaders/loss.h
   float sharpness = 0, sigma = 0, integral_a = 0, integral_b = 0, log_epsilon = 0;
   float support = 0;  // the target is zero beyond support * sigma from its centre
@@ -53,6 +53,14 @@ class PatchLoss {
   // The batch's level-l targets and the pyramid weights, uploaded at this point of the
   // recording, for the record() calls that follow.
   void set_batch(gpu::Recorder& recorder, const PatchBatch& batch);
+  // A batch of `patches` patches at `level` whose targets (targets()) and counts (counts()) the
+  // device writes after this call in the recording (DevicePyramid::record_sample_patches);
+  // the counts are zeroed here.
+  void set_device_batch(gpu::Recorder& recorder, uint32_t level, uint32_t patches);
+  // The batch's level-l targets (vec4 rgb, depth per patch) and its counts (uint patches with a
+  // valid target depth, uint patch-major positions with a valid measured depth).
+  gpu::BufferRange targets() const { return targets_; }
+  gpu::BufferRange counts() const { return counts_.range(0, 8); }
   KlTerms kl_terms() const;
   // Factors on the colour and the depth term and the KL weight for the records that follow (a
   // phase's schedule sets them per iteration); until set: 1, 1 and options().lambda_kl.
@@ -72,6 +80,9 @@ class PatchLoss {
   std::vector<LossValues> read_values_of_slots(uint32_t count) const;
 
  private:
+  // Patch count, level and the pyramid weights of the batch.
+  void set_shape(gpu::Recorder& recorder, uint32_t level, uint32_t patches);
+
   gpu::Primitives primitives_;
   gpu::KernelRef<shaders::DepthReducePush> depth_reduce_;
   gpu::KernelRef<shaders::PatchPush> patch_loss_, patch_backward_;
@@ -79,8 +90,8 @@ class PatchLoss {
   Sech2Target sech2_;
   uint32_t max_positions_, loss_slots_;
   float colour_weight_ = 1, depth_weight_ = 1, lambda_kl_ = 0;
-  uint32_t patch_count_ = 0, side_ = 1, level_ = 0, valid_depth_patches_ = 0, valid_depth_rays_ = 0;
-  gpu::Buffer targets_, reduce_weights_, reduce_a_, reduce_b_, rgb_losses_, depth_losses_, reduced_colour_;
+  uint32_t patch_count_ = 0, side_ = 1, level_ = 0;
+  gpu::Buffer counts_, targets_, reduce_weights_, reduce_a_, reduce_b_, rgb_losses_, depth_losses_, reduced_colour_;
   gpu::Buffer loss_sums_, reduce_scratch_;
 };
 

@@ -68,6 +68,20 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
                           const std::vector<uint32_t>& patches_per_slot, std::mt19937& rng,
                           RaySharing sharing = RaySharing::Shared, uint32_t border = 0);
 
+// The level-l pixels [x_min, x_max] x [y_min, y_max] whose level-0 receptive field lies inside
+// a width0 x height0 image, `border` level-0 pixels away from its edges; throws when none does.
+struct PatchPixelRegion {
+  int x_min = 0, x_max = -1, y_min = 0, y_max = -1;
+};
+PatchPixelRegion patch_pixel_region(uint32_t width0, uint32_t height0, uint32_t width_l, uint32_t height_l,
+                                    uint32_t level, uint32_t border);
+
+// The device sampler's draw (DevicePyramid::record_sample_patches), on the host: `patches`
+// loss pixels of one frame slot from the counter-based generator at (seed, phase), one ray per
+// patch-major position (nothing shared). The reference the device sampler is tested against.
+PatchBatch sample_patches_on_counter(const std::vector<ImageLevel>& pyramid, uint32_t level, uint32_t patches,
+                                     uint32_t border, uint32_t seed, uint32_t phase, uint32_t slot = 0);
+
 // Per ray, the number of patch-major positions that use it, counted from patch_rays. Throws
 // when a position names no ray of the batch, a ray is unused, or a stored ray_multiplicity
 // disagrees.

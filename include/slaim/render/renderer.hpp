@@ -13,6 +13,7 @@
 #include "slaim/gpu/buffer.hpp"
 #include "slaim/gpu/primitives.hpp"
 #include "slaim/gpu/recorder.hpp"
+#include "slaim/loss/device_pyramid.hpp"
 #include "slaim/loss/patch_loss.hpp"
 #include "slaim/loss/pyramid.hpp"
 #include "slaim/render/occupancy.hpp"
@@ -65,6 +66,10 @@ class Renderer {
   // phases recorded after it, so that every iteration of a phase can have its own batch in one
   // submission. max_rays bounds the batch's patch-major positions; shared rays are rendered once.
   void set_batch(gpu::Recorder& recorder, const loss::PatchBatch& batch, const Intrinsics& intrinsics);
+  // The same for a batch drawn on the device from a frame's pyramid (one ray per patch-major
+  // position, all in draw.slot): the batch never exists on the host.
+  void set_device_batch(gpu::Recorder& recorder, const loss::DevicePyramid& pyramid, const loss::PatchDraw& draw,
+                        const Intrinsics& intrinsics);
   // Factors on the colour and depth losses and the KL weight for what is recorded next.
   void set_term_weights(float colour, float depth, float lambda_kl) { loss_.set_term_weights(colour, depth, lambda_kl); }
   // Host side, between submissions: the pose of a frame slot that offsets apply to.

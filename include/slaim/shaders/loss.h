@@ -24,16 +24,18 @@ SLAIM_CHECK_PUSH(DepthReducePush, (patch_count, side_in, side_out))
 
 // patch_loss.comp: 0 patch targets (vec4 rgb, depth), 1 reduce weights (side^2, patch-local
 // row-major), 2 per-ray colour, 3 reduced depth cells (one per patch), 4 per-patch colour loss,
-// 5 per-patch depth loss, 6 per-patch reduced colour (vec4).
+// 5 per-patch depth loss, 6 per-patch reduced colour (vec4), 7 batch counts.
 // patch_backward.comp: 0 patch targets, 1 reduce weights, 2 reduced colour, 3 reduced depth cells,
-// 4 per-ray grad colour (vec4), 5 per-ray grad depth.
+// 4 per-ray grad colour (vec4), 5 per-ray grad depth, 6 batch counts.
+// Batch counts: uint patches with a valid target depth, uint patch-major positions with a
+// valid measured depth (the normalisers of the depth and the KL term).
 struct PatchPush {
   uint patch_count;
   uint side;          // receptive field side at level 0
   float rgb_scale;    // 1 / patches
-  float depth_scale;  // lambda_d / patches with valid depth
+  float depth_weight;  // lambda_d times the schedule's factor; divided by the valid-depth patches
 };
-SLAIM_CHECK_PUSH(PatchPush, (patch_count, side, rgb_scale, depth_scale))
+SLAIM_CHECK_PUSH(PatchPush, (patch_count, side, rgb_scale, depth_weight))
 
 SLAIM_SHADER_NAMESPACE_END
 

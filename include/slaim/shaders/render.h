@@ -72,10 +72,11 @@ SLAIM_CHECK_PUSH(ShareGatherPush, (count))
 // composite_backward.comp: 0 offsets, 1 density, 2 rgb, 3 samples, 4 weights, 5 requests,
 // 6 grad colour, 7 grad depth, 8 grad density, 9 grad rgb (vec4), 10 per-ray KL loss,
 // 11 per-sample step lengths dt, 12 per-ray multiplicity (patch-major positions using the ray,
-// as uint), which weights its KL term so that shared rays count as often as they are used.
+// as uint), which weights its KL term so that shared rays count as often as they are used,
+// 13 batch counts (loss.h).
 struct CompositeBackwardPush {
   uint ray_count;
-  float kl_scale;   // lambda_KL / patch-major positions with valid depth
+  float kl_weight;  // lambda_KL; divided by the batch's patch-major positions with valid depth
   uint target;      // SLAIM_KL_TARGET_* (loss.h)
   float sharpness;  // S
   float sigma;      // sigma_d (metres)
@@ -84,7 +85,7 @@ struct CompositeBackwardPush {
   float support;    // target is zero beyond support * sigma from its centre
   float transmittance_floor;
 };
-SLAIM_CHECK_PUSH(CompositeBackwardPush, (ray_count, kl_scale, target, sharpness, sigma, integral_a,
+SLAIM_CHECK_PUSH(CompositeBackwardPush, (ray_count, kl_weight, target, sharpness, sigma, integral_a,
                                          integral_b, log_epsilon, support, transmittance_floor))
 
 // pose_ray_gradients.comp: 0 ray states, 1 offsets, 2 samples, 3 position gradients (vec4),

@@ -3,9 +3,11 @@
 // (`process(frame) -> pose`) that a dataset loop or a live camera drives; `track(frame)` returns
 // after tracking and maps on a worker thread (mapping.asynchronous); `load_map` tracks against
 // a saved map without changing it (localisation).
+#include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "slaim/slam/mapper.hpp"
@@ -45,6 +47,28 @@ struct FrameResult {
   double same_rays_loss_before = 0, same_rays_loss_after = 0;
 };
 
+// A frame whose images are already on the device (a camera upload or a render of the
+// application's): buffers of the context's device, used from its queue family, with the layout
+// loss::DeviceImages states (each buffer must extend to the next multiple of 4 bytes past its
+// image). The submission that reads them waits for `ready`; when it returns they may change.
+struct DeviceFrame {
+  uint32_t index = 0;
+  double timestamp = 0.0;
+  Intrinsics intrinsics;  // width and height are the images'
+  VkBuffer colour = VK_NULL_HANDLE;
+  VkDeviceSize colour_offset = 0;
+  loss::ColourLayout colour_layout = loss::ColourLayout::rgba8;
+  uint32_t colour_row_pitch = 0;  // bytes; 0: tightly packed
+  VkBuffer depth = VK_NULL_HANDLE;
+  VkDeviceSize depth_offset = 0;
+  loss::DepthLayout depth_layout = loss::DepthLayout::float32_metres;
+  uint32_t depth_row_pitch = 0;
+  float depth_scale = 1.0f;  // metres per unit of uint16 depth
+  std::vector<gpu::SemaphoreWait> ready;
+  std::optional<Eigen::Isometry3d> ground_truth;
+  std::string name;  // for messages
+};
+
 struct TrajectoryPose {
   uint32_t index = 0;
   double timestamp = 0;
@@ -62,6 +86,10 @@ class System {
   // comes from the options or from its depth.
   // Waits for any asynchronous mapping still queued first (and rethrows its error).
   FrameResult process(const Frame& frame);
+  // The same for a frame on the device: its pyramid is built there and tracking reads only
+  // the device; its level-0 images come to the host only when the frame is mapped (keyframes
+  // live in host memory).
+  FrameResult process(const DeviceFrame& frame);
 
   // With mapping.asynchronous: tracks the frame and returns its pose as tracked; the frame's
   // mapping (a keyframe, a mapping step) is queued for the worker thread, which runs it while
@@ -79,6 +107,7 @@ class System {
   // (and by every later one, until reset()). The first frame starts the map here, before
   // track() returns. Without mapping.asynchronous, track() is process().
   FrameResult track(const Frame& frame);
+  FrameResult track(const DeviceFrame& frame);
   // Blocks until the worker has mapped every queued frame; rethrows its error.
   void wait_until_mapped();
   // The results of frames whose asynchronous mapping ended since the last call, in order:
@@ -138,13 +167,27 @@ class System {
   class TurnLock;
   class Turn;
 
-  // Checks the frame; its result's index, timestamp and depth fraction.
+  struct StagedFrame;
+
+  // Builds the frame's pyramid on the device (frame_pyramid_) in a submission of its own that
+  // waits for `ready`.
+  void stage_host_frame(const Frame& frame);
+  void stage_device_frame(const DeviceFrame& frame);
+  void build_frame_pyramid(const Intrinsics& intrinsics, const std::vector<gpu::SemaphoreWait>& ready,
+                           const std::function<void(gpu::Recorder&)>& record_build);
+  // The staged frame's host pyramid; a device frame's level-0 images become its host images.
+  std::vector<loss::ImageLevel> fetch_images(StagedFrame& staged) const;
+  // process() and track() after staging.
+  FrameResult process_staged(StagedFrame& staged);
+  // track_staged stages the frame itself (host: staged.caller; device: device_frame).
+  FrameResult track_staged(StagedFrame& staged, const DeviceFrame* device_frame = nullptr);
+  // The staged frame's result: index, timestamp and depth fraction.
   FrameResult begin_frame(const Frame& frame) const;
   // The first frame of a new map: box, map, tracker, mapper and the initial mapping.
   void start_map(const Frame& frame, std::vector<loss::ImageLevel> pyramid, FrameResult& result);
-  // Tracks a frame after the first from the motion model; sets the result's tracking fields.
-  Eigen::Isometry3d track_frame(const std::vector<loss::ImageLevel>& pyramid, const Intrinsics& intrinsics,
-                                FrameResult& result);
+  // Tracks a frame after the first from the motion model against frame_pyramid_; sets the
+  // result's tracking fields.
+  Eigen::Isometry3d track_frame(const Intrinsics& intrinsics, FrameResult& result);
   // Chooses whether the frame becomes a keyframe and is mapped.
   void schedule_mapping(FrameResult& result) const;
   // Maps a tracked frame as scheduled and completes its record; `pose` becomes the pose after
@@ -168,6 +211,9 @@ class System {
   // Tracking (and trajectory()) before mapping: held by whoever uses the map's device
   // resources, frames_ or the keyframes while the worker may run.
   std::unique_ptr<TurnLock> turns_;
+  // The current frame's pyramid on the device, and the recorder that builds it.
+  std::unique_ptr<loss::DevicePyramid> frame_pyramid_;
+  std::unique_ptr<gpu::Recorder> frame_recorder_;
   std::unique_ptr<Map> map_;
   std::unique_ptr<Tracker> tracker_;
   std::unique_ptr<Mapper> mapper_;

@@ -1,9 +1,11 @@
 #pragma once
 // Per-frame camera tracking (paper Sec. 3.3): Adam on the 6-vector pose offset with the network
-// frozen, the iterations split evenly over the levels of the coarse-to-fine schedule.
+// frozen, the iterations split evenly over the levels of the coarse-to-fine schedule (or as
+// its schedule says).
 #include <optional>
 #include <utility>
 
+#include "slaim/loss/device_pyramid.hpp"
 #include "slaim/slam/map.hpp"
 
 namespace slaim::slam {
@@ -27,9 +29,11 @@ class Tracker {
       return same_rays && same_rays->second.total() > same_rays->first.total() * (1 + allowed_rise);
     }
   };
-  // Refines `initial` (camera-to-world) against the frame's pyramid.
-  Result track(const std::vector<loss::ImageLevel>& pyramid, const Intrinsics& intrinsics,
-               const Eigen::Isometry3d& initial);
+  // Refines `initial` (camera-to-world) against the frame's pyramid on the device. The loss
+  // pixels are drawn on the device from the generator at (options seed, phase, iteration), so
+  // the phase's recording holds no host data; `phase` (the frame's index) keeps draws apart.
+  Result track(const loss::DevicePyramid& pyramid, const Intrinsics& intrinsics, const Eigen::Isometry3d& initial,
+               uint32_t phase);
 
  private:
   Map& map_;

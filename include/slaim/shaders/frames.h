@@ -1,0 +1,92 @@
+// Push constants of the frame kernels (frame_decode.comp, pyramid_reduce.comp,
+// patch_sample.comp) and the counter-based generator the device patch sampler and its host
+// reference share, so both draw the same pixels.
+#ifndef SLAIM_SHADERS_FRAMES_H
+#define SLAIM_SHADERS_FRAMES_H
+#include "interface.h"
+
+// FrameDecodePush::colour_format and depth_format.
+#define SLAIM_COLOUR_RGB8 0u   // 3 bytes per pixel, R first
+#define SLAIM_COLOUR_RGBA8 1u  // 4 bytes per pixel, R first, alpha ignored
+#define SLAIM_DEPTH_FLOAT32 0u  // metres, 0 (or not positive, or not finite) invalid
+#define SLAIM_DEPTH_UINT16 1u   // units of depth_scale metres, 0 invalid
+
+SLAIM_SHADER_NAMESPACE_BEGIN
+
+// frame_decode.comp: 0 colour bytes (uint words), 1 depth bytes (uint words), 2 level-0 pixels
+// (vec4 r, g, b in 0..1, depth in metres), 3 the count of pixels with valid depth (uint,
+// accumulated). Byte offsets are relative to the start of each bound range.
+struct FrameDecodePush {
+  uint width;
+  uint height;
+  uint colour_format;
+  uint colour_offset;      // bytes
+  uint colour_row_pitch;   // bytes between rows
+  uint depth_format;
+  uint depth_offset;       // bytes
+  uint depth_row_pitch;    // bytes between rows
+  float depth_scale;       // metres per unit of SLAIM_DEPTH_UINT16
+};
+SLAIM_CHECK_PUSH(FrameDecodePush, (width, height, colour_format, colour_offset, colour_row_pitch, depth_format,
+                                   depth_offset, depth_row_pitch, depth_scale))
+
+// pyramid_reduce.comp: 0 the finer level, 1 the next coarser one (vec4 pixels, row-major).
+// Colour: 5-tap [1 4 6 4 1]/16 separable blur with reflect-101 borders, every second pixel;
+// depth: the lower median of the valid values of the 5x5 window clipped to the image.
+struct PyramidReducePush {
+  uint width_in;
+  uint height_in;
+  uint width_out;
+  uint height_out;
+};
+SLAIM_CHECK_PUSH(PyramidReducePush, (width_in, height_in, width_out, height_out))
+
+// patch_sample.comp, one invocation per patch-major position: 0 level-0 pixels, 1 level-l
+// pixels, 2 ray requests (vec4 u, v, slot bits, measured depth), 3 patch targets (vec4 rgb,
+// depth at level l), 4 counts (uint valid-depth patches, uint valid-depth positions;
+// accumulated). Patch p takes the level-l pixel (x_min + draw(0) % ..., ...) of the generator
+// at (seed, phase, 2 p) and (seed, phase, 2 p + 1).
+struct PatchSamplePush {
+  uint patches;
+  uint side;     // receptive field side at level 0
+  uint stride;   // 2^level
+  uint x_min, x_count, y_min, y_count;  // the level-l pixels whose field fits the image
+  uint width0;   // level-0 row length
+  uint width_l;  // level-l row length
+  uint seed;
+  uint phase;    // phase and iteration, packed by the caller
+  uint slot;     // frame slot the rays belong to
+};
+SLAIM_CHECK_PUSH(PatchSamplePush, (patches, side, stride, x_min, x_count, y_min, y_count, width0, width_l, seed,
+                                   phase, slot))
+
+SLAIM_SHADER_NAMESPACE_END
+
+// The generator: a stateless hash of (seed, phase, counter), so the same draw comes out
+// wherever and in whatever order it is evaluated (the avalanche rounds of the "lowbias32"
+// integer hash, applied to a mix of the three words).
+#ifdef __cplusplus
+namespace slaim::shaders {
+inline uint32_t slaim_hash32(uint32_t x) {
+#else
+uint slaim_hash32(uint x) {
+#endif
+  x ^= x >> 16;
+  x *= 0x7feb352du;
+  x ^= x >> 15;
+  x *= 0x846ca68bu;
+  x ^= x >> 16;
+  return x;
+}
+#ifdef __cplusplus
+inline uint32_t slaim_counter_draw(uint32_t seed, uint32_t phase, uint32_t counter) {
+#else
+uint slaim_counter_draw(uint seed, uint phase, uint counter) {
+#endif
+  return slaim_hash32(slaim_hash32(slaim_hash32(seed) ^ phase) ^ counter);
+}
+#ifdef __cplusplus
+}  // namespace slaim::shaders
+#endif
+
+#endif

@@ -1,0 +1,162 @@
+#include "slaim/loss/device_pyramid.hpp"
+
+#include <stdexcept>
+#include <string>
+
+#include "slaim/gpu/context.hpp"
+#include "slaim/gpu/primitives.hpp"
+
+namespace slaim::loss {
+namespace {
+constexpr uint32_t kGroup = 64;
+
+uint32_t bytes_per_pixel(ColourLayout layout) { return layout == ColourLayout::rgba8 ? 4u : 3u; }
+uint32_t bytes_per_pixel(DepthLayout layout) { return layout == DepthLayout::uint16 ? 2u : 4u; }
+
+// A range bound where the device allows (its offset rounded down to the storage-buffer
+// alignment), and the image's first byte within it.
+struct AlignedImage {
+  gpu::BufferRange range;
+  uint32_t first_byte = 0;
+};
+
+AlignedImage aligned_image(const gpu::Context& context, gpu::BufferRange image, uint64_t span, const char* what) {
+  if (!image.buffer) throw std::invalid_argument(std::string("device frame: no ") + what + " buffer");
+  if (span > image.size)
+    throw std::invalid_argument(std::string("device frame: the ") + what + " range holds " + std::to_string(image.size) +
+                                " bytes; the image needs " + std::to_string(span));
+  const uint64_t alignment = std::max<uint64_t>(context.caps().min_storage_buffer_offset_alignment, 4);
+  const VkDeviceSize start = image.offset / alignment * alignment;
+  // Whole words: the last one may reach past the image (never past the buffer).
+  const VkDeviceSize end = std::min<VkDeviceSize>(image.buffer->size(), (image.offset + span + 3) / 4 * 4);
+  return {image.buffer->range(start, end - start), static_cast<uint32_t>(image.offset - start)};
+}
+}  // namespace
+
+DevicePyramid::DevicePyramid(gpu::Context& context, uint32_t width, uint32_t height, uint32_t max_level)
+    : context_(context),
+      decode_(context.kernel<shaders::FrameDecodePush>({"frame_decode", kGroup})),
+      reduce_(context.kernel<shaders::PyramidReducePush>({"pyramid_reduce", kGroup})),
+      sample_(context.kernel<shaders::PatchSamplePush>({"patch_sample", kGroup})) {
+  if (width == 0 || height == 0) throw std::invalid_argument("a frame pyramid needs a non-empty image");
+  VkDeviceSize bytes = 0;
+  uint32_t w = width, h = height;
+  for (uint32_t l = 0; l <= max_level; ++l) {
+    widths_.push_back(w);
+    heights_.push_back(h);
+    offsets_.push_back(bytes);
+    bytes += gpu::align_binding(VkDeviceSize(w) * h * 16);
+    w = (w + 1) / 2;
+    h = (h + 1) / 2;
+  }
+  levels_ = gpu::Buffer(context, bytes, "frame pyramid");
+  valid_depth_ = gpu::Buffer(context, 16, "frame valid depth");
+  host_colour_ = gpu::Buffer(context, (VkDeviceSize(width) * height * 3 + 3) / 4 * 4, "frame colour");
+  host_depth_ = gpu::Buffer(context, VkDeviceSize(width) * height * 4, "frame depth");
+}
+
+gpu::BufferRange DevicePyramid::level(uint32_t level) const {
+  return levels_.range(offsets_.at(level), VkDeviceSize(widths_[level]) * heights_[level] * 16);
+}
+
+void DevicePyramid::record_build(gpu::Recorder& recorder, const DeviceImages& images) {
+  const uint32_t w = widths_[0], h = heights_[0];
+  const uint32_t colour_pitch = images.colour_row_pitch ? images.colour_row_pitch : w * bytes_per_pixel(images.colour_layout);
+  const uint32_t depth_pitch = images.depth_row_pitch ? images.depth_row_pitch : w * bytes_per_pixel(images.depth_layout);
+  if (colour_pitch < w * bytes_per_pixel(images.colour_layout) || depth_pitch < w * bytes_per_pixel(images.depth_layout))
+    throw std::invalid_argument("device frame: a row pitch is shorter than a row of " + std::to_string(w) + " pixels");
+  if (images.depth_layout == DepthLayout::uint16 && !(images.depth_scale > 0))
+    throw std::invalid_argument("device frame: uint16 depth needs a positive depth_scale (metres per unit)");
+  const AlignedImage colour = aligned_image(
+      context_, images.colour, uint64_t(colour_pitch) * (h - 1) + uint64_t(w) * bytes_per_pixel(images.colour_layout), "colour");
+  const AlignedImage depth = aligned_image(
+      context_, images.depth, uint64_t(depth_pitch) * (h - 1) + uint64_t(w) * bytes_per_pixel(images.depth_layout), "depth");
+  if (images.depth_layout == DepthLayout::uint16 ? depth.first_byte % 2 || depth_pitch % 2
+                                                 : depth.first_byte % 4 || depth_pitch % 4)
+    throw std::invalid_argument("device frame: depth offset and row pitch must be multiples of its pixel size");
+  recorder.fill(valid_depth_.range(0, 4), 0u);
+  shaders::FrameDecodePush push{w,
+                                h,
+                                static_cast<uint32_t>(images.colour_layout),
+                                colour.first_byte,
+                                colour_pitch,
+                                static_cast<uint32_t>(images.depth_layout),
+                                depth.first_byte,
+                                depth_pitch,
+                                images.depth_scale};
+  recorder.dispatch_items(decode_, {colour.range, depth.range, level(0), valid_depth_.range(0, 4)}, push, uint64_t(w) * h);
+  record_levels(recorder);
+}
+
+void DevicePyramid::record_build(gpu::Recorder& recorder, const Frame& frame) {
+  const uint64_t pixels = uint64_t(widths_[0]) * heights_[0];
+  if (frame.intrinsics.width != widths_[0] || frame.intrinsics.height != heights_[0] || frame.rgb.size() != pixels * 3 ||
+      frame.depth.size() != pixels)
+    throw std::invalid_argument("frame " + std::to_string(frame.index) + " (" + frame.rgb_path + ") is not " +
+                                std::to_string(widths_[0]) + "x" + std::to_string(heights_[0]) +
+                                " with colour and depth of that size");
+  recorder.upload(host_colour_.range(0, frame.rgb.size()), frame.rgb.data(), frame.rgb.size());
+  recorder.upload(host_depth_, frame.depth);
+  DeviceImages images;
+  images.colour = host_colour_.range();
+  images.colour_layout = ColourLayout::rgb8;
+  images.depth = host_depth_.range();
+  images.depth_layout = DepthLayout::float32_metres;
+  record_build(recorder, images);
+}
+
+void DevicePyramid::record_levels(gpu::Recorder& recorder) {
+  for (uint32_t l = 1; l <= max_level(); ++l) {
+    shaders::PyramidReducePush push{widths_[l - 1], heights_[l - 1], widths_[l], heights_[l]};
+    recorder.dispatch_items(reduce_, {level(l - 1), level(l)}, push, uint64_t(widths_[l]) * heights_[l]);
+  }
+}
+
+uint32_t DevicePyramid::valid_depth_pixels() const { return valid_depth_.download<uint32_t>(0, 1)[0]; }
+
+std::vector<ImageLevel> DevicePyramid::download() const {
+  std::vector<ImageLevel> pyramid(widths_.size());
+  for (uint32_t l = 0; l < pyramid.size(); ++l) {
+    const size_t pixels = size_t(widths_[l]) * heights_[l];
+    const std::vector<float> texels = levels_.download<float>(offsets_[l] / 4, pixels * 4);
+    ImageLevel& out = pyramid[l];
+    out.width = widths_[l];
+    out.height = heights_[l];
+    out.rgb.resize(pixels * 3);
+    out.depth.resize(pixels);
+    for (size_t i = 0; i < pixels; ++i) {
+      for (int c = 0; c < 3; ++c) out.rgb[3 * i + c] = texels[4 * i + c];
+      out.depth[i] = texels[4 * i + 3];
+    }
+  }
+  return pyramid;
+}
+
+void DevicePyramid::record_sample_patches(gpu::Recorder& recorder, const PatchDraw& draw, gpu::BufferRange requests,
+                                          gpu::BufferRange targets, gpu::BufferRange counts) const {
+  if (draw.level > max_level())
+    throw std::invalid_argument("patch draw at pyramid level " + std::to_string(draw.level) + " of a pyramid built to " +
+                                std::to_string(max_level()));
+  const PatchPixelRegion region =
+      patch_pixel_region(widths_[0], heights_[0], widths_[draw.level], heights_[draw.level], draw.level, draw.border);
+  const uint32_t side = receptive_field_side(draw.level);
+  const uint64_t positions = uint64_t(draw.patches) * side * side;
+  if (positions * 16 > requests.size || uint64_t(draw.patches) * 16 > targets.size || counts.size < 8)
+    throw std::invalid_argument("patch draw of " + std::to_string(draw.patches) + " patches at level " +
+                                std::to_string(draw.level) + " does not fit its buffers");
+  shaders::PatchSamplePush push{draw.patches,
+                                side,
+                                1u << draw.level,
+                                uint32_t(region.x_min),
+                                uint32_t(region.x_max - region.x_min + 1),
+                                uint32_t(region.y_min),
+                                uint32_t(region.y_max - region.y_min + 1),
+                                widths_[0],
+                                widths_[draw.level],
+                                draw.seed,
+                                draw.phase,
+                                draw.slot};
+  recorder.dispatch_items(sample_, {level(0), level(draw.level), requests, targets, counts}, push, positions);
+}
+
+}  // namespace slaim::loss

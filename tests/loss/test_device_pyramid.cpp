@@ -1,0 +1,206 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+
+#include "slaim/gpu/recorder.hpp"
+#include "slaim/loss/device_pyramid.hpp"
+#include "support/gpu_test.hpp"
+
+namespace slaim::loss {
+namespace {
+
+using test::GpuTest;
+
+// Odd sizes, so that every level has a last row and column without a partner; a seventh of
+// the depth invalid, so that medians skip holes.
+Frame random_frame(uint32_t width, uint32_t height, uint32_t seed) {
+  Frame frame;
+  frame.intrinsics.width = width;
+  frame.intrinsics.height = height;
+  std::mt19937 rng(seed);
+  frame.rgb.resize(size_t(width) * height * 3);
+  for (auto& c : frame.rgb) c = rng() % 256;
+  frame.depth.resize(size_t(width) * height);
+  for (auto& d : frame.depth) d = (rng() % 7 == 0) ? 0.0f : 0.5f + (rng() % 1000) * 1e-3f;
+  return frame;
+}
+
+void expect_same_pyramid(const std::vector<ImageLevel>& device, const std::vector<ImageLevel>& host) {
+  ASSERT_EQ(device.size(), host.size());
+  for (size_t l = 0; l < host.size(); ++l) {
+    ASSERT_EQ(device[l].width, host[l].width) << "level " << l;
+    ASSERT_EQ(device[l].height, host[l].height) << "level " << l;
+    double worst_colour = 0;
+    for (size_t i = 0; i < host[l].rgb.size(); ++i)
+      worst_colour = std::max(worst_colour, double(std::abs(device[l].rgb[i] - host[l].rgb[i])));
+    EXPECT_LT(worst_colour, 2e-6) << "level " << l;
+    // The median picks one of the inputs: the same one, exactly.
+    for (size_t i = 0; i < host[l].depth.size(); ++i)
+      ASSERT_EQ(device[l].depth[i], host[l].depth[i]) << "level " << l << " pixel " << i;
+  }
+}
+
+TEST_F(GpuTest, DevicePyramidOfAHostFrameEqualsTheHostPyramid) {
+  const Frame frame = random_frame(37, 29, 3);
+  DevicePyramid pyramid(ctx(), 37, 29, 3);
+  gpu::Recorder recorder(ctx());
+  recorder.begin();
+  pyramid.record_build(recorder, frame);
+  recorder.submit_and_wait();
+  expect_same_pyramid(pyramid.download(), build_pyramid(frame, 3));
+  size_t valid = 0;
+  for (float d : frame.depth) valid += d > 0;
+  EXPECT_EQ(pyramid.valid_depth_pixels(), valid);
+}
+
+// An application's layout: RGBA with padded rows at an odd offset, depth in millimetre-like
+// uint16 units with padded rows, and float depth with NaN and negative values meaning "none".
+TEST_F(GpuTest, DevicePyramidReadsTheApplicationsLayouts) {
+  const uint32_t w = 21, h = 13;
+  Frame frame = random_frame(w, h, 5);
+  for (auto& d : frame.depth) d = std::round(d * 5000.0f) / 5000.0f;  // representable in uint16 units
+  const std::vector<ImageLevel> expected = build_pyramid(frame, 2);
+
+  const uint32_t colour_pitch = w * 4 + 12, colour_offset = 7, depth_pitch = w * 2 + 6, depth_offset = 10;
+  std::vector<uint8_t> colour(colour_offset + colour_pitch * h, 0xAB);
+  std::vector<uint8_t> depth(depth_offset + depth_pitch * h + 2, 0xCD);
+  for (uint32_t y = 0; y < h; ++y)
+    for (uint32_t x = 0; x < w; ++x) {
+      const size_t i = size_t(y) * w + x;
+      uint8_t* c = &colour[colour_offset + y * colour_pitch + 4 * x];
+      c[0] = frame.rgb[3 * i];
+      c[1] = frame.rgb[3 * i + 1];
+      c[2] = frame.rgb[3 * i + 2];
+      c[3] = 17;
+      const uint16_t units = static_cast<uint16_t>(std::lround(frame.depth[i] * 5000.0f));
+      std::memcpy(&depth[depth_offset + y * depth_pitch + 2 * x], &units, 2);
+    }
+  gpu::Buffer colour_buffer(ctx(), (colour.size() + 3) / 4 * 4, "application colour");
+  gpu::Buffer depth_buffer(ctx(), (depth.size() + 3) / 4 * 4, "application depth");
+  colour_buffer.upload(colour.data(), colour.size());
+  depth_buffer.upload(depth.data(), depth.size());
+  // Bound through adopted handles, as an application's buffers would be.
+  const gpu::Buffer colour_adopted = gpu::Buffer::adopted(ctx(), colour_buffer.handle(), colour_buffer.size(), "adopted colour");
+  const gpu::Buffer depth_adopted = gpu::Buffer::adopted(ctx(), depth_buffer.handle(), depth_buffer.size(), "adopted depth");
+
+  DeviceImages images;
+  images.colour = colour_adopted.range(colour_offset);
+  images.colour_layout = ColourLayout::rgba8;
+  images.colour_row_pitch = colour_pitch;
+  images.depth = depth_adopted.range(depth_offset);
+  images.depth_layout = DepthLayout::uint16;
+  images.depth_row_pitch = depth_pitch;
+  images.depth_scale = 1.0f / 5000.0f;
+  DevicePyramid pyramid(ctx(), w, h, 2);
+  gpu::Recorder recorder(ctx());
+  recorder.begin();
+  pyramid.record_build(recorder, images);
+  recorder.submit_and_wait();
+  std::vector<ImageLevel> device = pyramid.download();
+  // uint16 units times the scale in float: within a rounding of the host's depth.
+  for (size_t l = 0; l < device.size(); ++l)
+    for (size_t i = 0; i < device[l].depth.size(); ++i) {
+      ASSERT_NEAR(device[l].depth[i], expected[l].depth[i], 2e-7) << "level " << l << " pixel " << i;
+      device[l].depth[i] = expected[l].depth[i];
+    }
+  expect_same_pyramid(device, expected);
+
+  // Float depth: NaN, infinity and negative values are no measurement.
+  std::vector<float> float_depth = frame.depth;
+  float_depth[0] = std::numeric_limits<float>::quiet_NaN();
+  float_depth[1] = -1.0f;
+  float_depth[2] = std::numeric_limits<float>::infinity();
+  gpu::Buffer float_buffer(ctx(), float_depth.size() * 4, "float depth");
+  float_buffer.upload(float_depth);
+  images.depth = float_buffer.range();
+  images.depth_layout = DepthLayout::float32_metres;
+  images.depth_row_pitch = 0;
+  recorder.begin();
+  pyramid.record_build(recorder, images);
+  recorder.submit_and_wait();
+  const std::vector<ImageLevel> level0 = pyramid.download();
+  EXPECT_EQ(level0[0].depth[0], 0.0f);
+  EXPECT_EQ(level0[0].depth[1], 0.0f);
+  EXPECT_EQ(level0[0].depth[2], 0.0f);
+  EXPECT_EQ(level0[0].depth[3], frame.depth[3]);
+}
+
+TEST_F(GpuTest, DevicePyramidRefusesImagesThatDoNotFitTheirRanges) {
+  DevicePyramid pyramid(ctx(), 16, 8, 1);
+  gpu::Buffer small(ctx(), 16 * 8 * 4 - 4, "short");
+  DeviceImages images;
+  images.colour = small.range();
+  images.depth = small.range();
+  gpu::Recorder recorder(ctx());
+  recorder.begin();
+  EXPECT_THROW(pyramid.record_build(recorder, images), std::invalid_argument);
+  images.colour_layout = ColourLayout::rgb8;
+  images.depth_layout = DepthLayout::uint16;
+  images.depth_scale = 0.0f;
+  EXPECT_THROW(pyramid.record_build(recorder, images), std::invalid_argument);
+  images.depth_scale = 0.001f;
+  images.depth_row_pitch = 33;  // odd: uint16 rows must stay aligned
+  EXPECT_THROW(pyramid.record_build(recorder, images), std::invalid_argument);
+  Frame wrong = random_frame(15, 8, 1);
+  EXPECT_THROW(pyramid.record_build(recorder, wrong), std::invalid_argument);
+}
+
+// The device draw equals its host reference position by position, and its counts do too.
+TEST_F(GpuTest, DevicePatchDrawEqualsItsHostReference) {
+  const Frame frame = random_frame(64, 48, 9);
+  DevicePyramid pyramid(ctx(), 64, 48, 2);
+  gpu::Buffer requests(ctx(), 4096 * 16, "requests"), targets(ctx(), 256 * 16, "targets"), counts(ctx(), 16, "counts");
+  gpu::Recorder recorder(ctx());
+  for (const PatchDraw draw : {PatchDraw{0, 200, 0, 11, 1, 0}, PatchDraw{1, 30, 3, 11, 2, 3}, PatchDraw{2, 7, 4, 12, 1, 0}}) {
+    recorder.begin();
+    pyramid.record_build(recorder, frame);
+    recorder.fill(counts.range(0, 8), 0u);
+    pyramid.record_sample_patches(recorder, draw, requests.range(), targets.range(), counts.range(0, 8));
+    recorder.submit_and_wait();
+    const std::vector<ImageLevel> host = pyramid.download();
+    const PatchBatch expected = sample_patches_on_counter(host, draw.level, draw.patches, draw.border, draw.seed, draw.phase, draw.slot);
+    ASSERT_EQ(expected.patch_count(), draw.patches);
+    const std::vector<float> got_requests = requests.download<float>(0, expected.requests.size());
+    const std::vector<float> got_targets = targets.download<float>(0, expected.targets.size());
+    for (size_t i = 0; i < expected.requests.size(); ++i)
+      ASSERT_EQ(std::memcmp(&got_requests[i], &expected.requests[i], 4), 0) << "level " << draw.level << " request float " << i;
+    EXPECT_EQ(got_targets, expected.targets) << "level " << draw.level;
+    const std::vector<uint32_t> got_counts = counts.download<uint32_t>(0, 2);
+    EXPECT_EQ(got_counts[0], expected.valid_depth_patches);
+    EXPECT_EQ(got_counts[1], expected.valid_depth_rays);
+    // Every patch's field inside the image and the border.
+    for (size_t r = 0; r < expected.ray_count(); ++r) {
+      EXPECT_GE(expected.requests[4 * r], float(draw.border));
+      EXPECT_LE(expected.requests[4 * r], float(63 - draw.border));
+      EXPECT_GE(expected.requests[4 * r + 1], float(draw.border));
+      EXPECT_LE(expected.requests[4 * r + 1], float(47 - draw.border));
+    }
+  }
+}
+
+// Another phase draws other pixels; the same phase, the same ones; and the draw spreads over
+// the whole region rather than a corner of it.
+TEST(DevicePatchDraw, PhasesDrawIndependentUniformPixels) {
+  const Frame frame = random_frame(64, 48, 2);
+  const std::vector<ImageLevel> pyramid = build_pyramid(frame, 0);
+  const PatchBatch a = sample_patches_on_counter(pyramid, 0, 4000, 0, 7, 1);
+  const PatchBatch again = sample_patches_on_counter(pyramid, 0, 4000, 0, 7, 1);
+  const PatchBatch b = sample_patches_on_counter(pyramid, 0, 4000, 0, 7, 2);
+  EXPECT_EQ(a.requests, again.requests);
+  size_t same = 0;
+  double mean_u = 0, mean_v = 0;
+  for (size_t r = 0; r < a.ray_count(); ++r) {
+    same += a.requests[4 * r] == b.requests[4 * r] && a.requests[4 * r + 1] == b.requests[4 * r + 1];
+    mean_u += a.requests[4 * r] / a.ray_count();
+    mean_v += a.requests[4 * r + 1] / a.ray_count();
+  }
+  EXPECT_LT(same, 20u);  // 1 in 3072 by chance: about 1.3 of 4000
+  EXPECT_NEAR(mean_u, 31.5, 1.0);
+  EXPECT_NEAR(mean_v, 23.5, 1.0);
+}
+
+}  // namespace
+}  // namespace slaim::loss
