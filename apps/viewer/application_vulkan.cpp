@@ -101,8 +101,8 @@ void ApplicationVulkan::release() {
   if (device_) {
     vkDeviceWaitIdle(device_);
     destroy_swapchain();
-    if (staging_memory_) vkFreeMemory(device_, staging_memory_, nullptr);
-    if (staging_) vkDestroyBuffer(device_, staging_, nullptr);
+    for (OwnedBuffer* buffer : {&picture_staging_, &camera_staging_, &camera_colour_, &camera_depth_}) destroy(*buffer);
+    if (camera_uploaded_) vkDestroySemaphore(device_, camera_uploaded_, nullptr);
     if (image_acquired_) vkDestroySemaphore(device_, image_acquired_, nullptr);
     if (view_done_) vkDestroySemaphore(device_, view_done_, nullptr);
     if (fence_) vkDestroyFence(device_, fence_, nullptr);
@@ -265,16 +265,78 @@ void ApplicationVulkan::create_frame_objects() {
   VkCommandBufferAllocateInfo allocate{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
   allocate.commandPool = pool_;
   allocate.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
-  allocate.commandBufferCount = 2;
-  VkCommandBuffer buffers[2];
+  allocate.commandBufferCount = 3;
+  VkCommandBuffer buffers[3];
   check(vkAllocateCommandBuffers(device_, &allocate, buffers), "vkAllocateCommandBuffers");
   slaim_commands_ = buffers[0];
   present_commands_ = buffers[1];
+  camera_commands_ = buffers[2];
   VkFenceCreateInfo fence_info{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
   check(vkCreateFence(device_, &fence_info, nullptr, &fence_), "vkCreateFence");
   VkSemaphoreCreateInfo semaphore_info{VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO};
   check(vkCreateSemaphore(device_, &semaphore_info, nullptr, &view_done_), "vkCreateSemaphore");
   check(vkCreateSemaphore(device_, &semaphore_info, nullptr, &image_acquired_), "vkCreateSemaphore");
+  check(vkCreateSemaphore(device_, &semaphore_info, nullptr, &camera_uploaded_), "vkCreateSemaphore");
+}
+
+ApplicationVulkan::OwnedBuffer ApplicationVulkan::make_buffer(VkDeviceSize bytes, VkBufferUsageFlags usage,
+                                                              VkMemoryPropertyFlags properties, const char* what) {
+  OwnedBuffer made;
+  VkBufferCreateInfo buffer_info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+  buffer_info.size = bytes;
+  buffer_info.usage = usage;
+  check(vkCreateBuffer(device_, &buffer_info, nullptr, &made.buffer), "vkCreateBuffer");
+  VkMemoryRequirements requirements;
+  vkGetBufferMemoryRequirements(device_, made.buffer, &requirements);
+  VkPhysicalDeviceMemoryProperties memory;
+  vkGetPhysicalDeviceMemoryProperties(physical_device_, &memory);
+  uint32_t type = 0;
+  while (type < memory.memoryTypeCount && (!(requirements.memoryTypeBits & (1u << type)) ||
+                                           (memory.memoryTypes[type].propertyFlags & properties) != properties))
+    ++type;
+  if (type == memory.memoryTypeCount) {
+    vkDestroyBuffer(device_, made.buffer, nullptr);
+    throw std::runtime_error(std::string("no suitable memory for the ") + what);
+  }
+  VkMemoryAllocateInfo allocate{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
+  allocate.allocationSize = requirements.size;
+  allocate.memoryTypeIndex = type;
+  if (VkResult result = vkAllocateMemory(device_, &allocate, nullptr, &made.memory); result != VK_SUCCESS) {
+    vkDestroyBuffer(device_, made.buffer, nullptr);
+    check(result, "vkAllocateMemory");
+  }
+  made.bytes = bytes;
+  check(vkBindBufferMemory(device_, made.buffer, made.memory, 0), "vkBindBufferMemory");
+  if (properties & VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT)
+    check(vkMapMemory(device_, made.memory, 0, bytes, 0, &made.mapped), "vkMapMemory");
+  return made;
+}
+
+void ApplicationVulkan::destroy(OwnedBuffer& buffer) {
+  if (buffer.memory) vkFreeMemory(device_, buffer.memory, nullptr);
+  if (buffer.buffer) vkDestroyBuffer(device_, buffer.buffer, nullptr);
+  buffer = OwnedBuffer{};
+}
+
+ApplicationVulkan::CameraFrame ApplicationVulkan::upload_camera_frame(const std::vector<uint8_t>& rgba,
+                                                                      const std::vector<uint16_t>& depth) {
+  const VkDeviceSize colour_bytes = rgba.size(), depth_bytes = (depth.size() * 2 + 3) / 4 * 4;
+  const VkMemoryPropertyFlags host = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
+  if (camera_staging_.bytes < colour_bytes + depth_bytes) {
+    for (OwnedBuffer* buffer : {&camera_staging_, &camera_colour_, &camera_depth_}) destroy(*buffer);
+    camera_staging_ = make_buffer(colour_bytes + depth_bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, host, "camera staging");
+    const VkBufferUsageFlags usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+    camera_colour_ = make_buffer(colour_bytes, usage, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, "camera colour");
+    camera_depth_ = make_buffer(depth_bytes, usage, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, "camera depth");
+  }
+  std::memcpy(camera_staging_.mapped, rgba.data(), colour_bytes);
+  std::memcpy(static_cast<char*>(camera_staging_.mapped) + colour_bytes, depth.data(), depth.size() * 2);
+  VkCommandBuffer commands = begin_commands(camera_commands_);
+  const VkBufferCopy colour_copy{0, 0, colour_bytes}, depth_copy{colour_bytes, 0, depth_bytes};
+  vkCmdCopyBuffer(commands, camera_staging_.buffer, camera_colour_.buffer, 1, &colour_copy);
+  vkCmdCopyBuffer(commands, camera_staging_.buffer, camera_depth_.buffer, 1, &depth_copy);
+  submit_and_wait(commands, {}, {}, {camera_uploaded_});
+  return {camera_colour_.buffer, camera_depth_.buffer, camera_uploaded_};
 }
 
 void ApplicationVulkan::create_swapchain() {
@@ -388,35 +450,12 @@ void ApplicationVulkan::present(const cv::Mat& bgra) {
   if (!window_) throw std::logic_error("present() without a window");
   if (bgra.type() != CV_8UC4 || !bgra.isContinuous()) throw std::logic_error("present() takes a continuous BGRA picture");
   const VkDeviceSize bytes = VkDeviceSize(bgra.total()) * 4;
-  if (bytes > staging_bytes_) {
-    if (staging_memory_) vkFreeMemory(device_, staging_memory_, nullptr);
-    if (staging_) vkDestroyBuffer(device_, staging_, nullptr);
-    staging_memory_ = VK_NULL_HANDLE;
-    staging_ = VK_NULL_HANDLE;
-    staging_bytes_ = 0;
-    VkBufferCreateInfo buffer_info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
-    buffer_info.size = bytes;
-    buffer_info.usage = VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
-    check(vkCreateBuffer(device_, &buffer_info, nullptr, &staging_), "vkCreateBuffer");
-    VkMemoryRequirements requirements;
-    vkGetBufferMemoryRequirements(device_, staging_, &requirements);
-    VkPhysicalDeviceMemoryProperties memory;
-    vkGetPhysicalDeviceMemoryProperties(physical_device_, &memory);
-    const VkMemoryPropertyFlags host = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
-    uint32_t type = 0;
-    while (type < memory.memoryTypeCount &&
-           (!(requirements.memoryTypeBits & (1u << type)) || (memory.memoryTypes[type].propertyFlags & host) != host))
-      ++type;
-    if (type == memory.memoryTypeCount) throw std::runtime_error("no host-visible coherent memory for the picture");
-    VkMemoryAllocateInfo allocate{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
-    allocate.allocationSize = requirements.size;
-    allocate.memoryTypeIndex = type;
-    check(vkAllocateMemory(device_, &allocate, nullptr, &staging_memory_), "vkAllocateMemory");
-    check(vkBindBufferMemory(device_, staging_, staging_memory_, 0), "vkBindBufferMemory");
-    check(vkMapMemory(device_, staging_memory_, 0, bytes, 0, &staging_mapped_), "vkMapMemory");
-    staging_bytes_ = bytes;
+  if (bytes > picture_staging_.bytes) {
+    destroy(picture_staging_);
+    picture_staging_ = make_buffer(bytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
+                                   VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT, "picture");
   }
-  std::memcpy(staging_mapped_, bgra.data, bytes);
+  std::memcpy(picture_staging_.mapped, bgra.data, bytes);
 
   uint32_t index = 0;
   VkResult acquired = vkAcquireNextImageKHR(device_, swapchain_, UINT64_MAX, image_acquired_, VK_NULL_HANDLE, &index);
@@ -453,7 +492,7 @@ void ApplicationVulkan::present(const cv::Mat& bgra) {
   region.bufferRowLength = uint32_t(bgra.cols);
   region.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
   region.imageExtent = {copy_width, copy_height, 1};
-  vkCmdCopyBufferToImage(commands, staging_, image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1, &region);
+  vkCmdCopyBufferToImage(commands, picture_staging_.buffer, image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1, &region);
   VkImageMemoryBarrier to_present = image_barrier(image, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
                                                   VK_IMAGE_LAYOUT_PRESENT_SRC_KHR, VK_ACCESS_TRANSFER_WRITE_BIT, 0);
   vkCmdPipelineBarrier(commands, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, 0, 0, nullptr, 0,

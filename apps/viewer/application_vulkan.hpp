@@ -52,6 +52,16 @@ class ApplicationVulkan {
   void submit_slaim_batch(gpu::Recorder& recorder, const std::function<void(gpu::Recorder&)>& record, bool last);
   uint64_t slaim_batches() const { return slaim_batches_; }
 
+  // The camera's frame on the device, as a capture pipeline would hand it on: RGBA8 colour and
+  // uint16 depth in device-local buffers, written by a copy in the application's command buffer
+  // from host staging. The copy signals `uploaded`, which slaim's read of the frame waits for
+  // (slam::DeviceFrame::ready). The buffers are reused by the next upload.
+  struct CameraFrame {
+    VkBuffer colour = VK_NULL_HANDLE, depth = VK_NULL_HANDLE;
+    VkSemaphore uploaded = VK_NULL_HANDLE;
+  };
+  CameraFrame upload_camera_frame(const std::vector<uint8_t>& rgba, const std::vector<uint16_t>& depth);
+
   // Copies `bgra` (8-bit, 4 channels, the window's size) into the next swapchain image and
   // presents it: the copy waits for the image and for slaim's view and signals the semaphore the
   // presentation waits on.
@@ -69,6 +79,16 @@ class ApplicationVulkan {
   void destroy_swapchain();
   void create_frame_objects();
   VkCommandBuffer begin_commands(VkCommandBuffer commands);
+  // A buffer of `bytes` with its own memory of the given properties.
+  struct OwnedBuffer {
+    VkBuffer buffer = VK_NULL_HANDLE;
+    VkDeviceMemory memory = VK_NULL_HANDLE;
+    void* mapped = nullptr;  // host-visible memory only
+    VkDeviceSize bytes = 0;
+  };
+  OwnedBuffer make_buffer(VkDeviceSize bytes, VkBufferUsageFlags usage, VkMemoryPropertyFlags properties,
+                          const char* what);
+  void destroy(OwnedBuffer& buffer);
   void submit_and_wait(VkCommandBuffer commands, const std::vector<VkSemaphore>& wait,
                        const std::vector<VkPipelineStageFlags>& stages, const std::vector<VkSemaphore>& signal);
 
@@ -86,16 +106,16 @@ class ApplicationVulkan {
   VkDevice device_ = VK_NULL_HANDLE;
   VkQueue queue_ = VK_NULL_HANDLE;
   VkCommandPool pool_ = VK_NULL_HANDLE;
-  VkCommandBuffer slaim_commands_ = VK_NULL_HANDLE, present_commands_ = VK_NULL_HANDLE;
+  VkCommandBuffer slaim_commands_ = VK_NULL_HANDLE, present_commands_ = VK_NULL_HANDLE, camera_commands_ = VK_NULL_HANDLE;
   VkFence fence_ = VK_NULL_HANDLE;
   VkSemaphore view_done_ = VK_NULL_HANDLE, image_acquired_ = VK_NULL_HANDLE;
   bool view_done_signalled_ = false;
   uint64_t slaim_batches_ = 0;
   // The picture on its way to the swapchain: host-visible, coherent.
-  VkBuffer staging_ = VK_NULL_HANDLE;
-  VkDeviceMemory staging_memory_ = VK_NULL_HANDLE;
-  void* staging_mapped_ = nullptr;
-  VkDeviceSize staging_bytes_ = 0;
+  OwnedBuffer picture_staging_;
+  // The camera's frame: host staging, and the device-local buffers slaim reads.
+  OwnedBuffer camera_staging_, camera_colour_, camera_depth_;
+  VkSemaphore camera_uploaded_ = VK_NULL_HANDLE;
   VkSwapchainKHR swapchain_ = VK_NULL_HANDLE;
   VkFormat swapchain_format_ = VK_FORMAT_UNDEFINED;
   VkExtent2D extent_{};

@@ -55,8 +55,37 @@ struct Arguments {
   double hold_seconds = -1;
 };
 
-// The one place a frame enters slaim: switching to another streaming call changes this line.
-slam::FrameResult track_and_map(slam::System& system, const Frame& frame) { return system.process(frame); }
+// Depth as a depth camera gives it: uint16, 5000 units per metre (TUM's and many sensors'
+// scale), 0 where there is none or it is out of range.
+constexpr float kDepthUnitsPerMetre = 5000.0f;
+
+// The one place a frame enters slaim: the loader's frame goes to the device as a camera's would
+// (RGBA8 colour, uint16 depth, uploaded by the application, which signals a semaphore), and
+// slaim tracks and maps it from there.
+slam::FrameResult track_and_map(slam::System& system, ApplicationVulkan& application, const Frame& frame) {
+  const size_t pixels = size_t(frame.intrinsics.width) * frame.intrinsics.height;
+  std::vector<uint8_t> rgba(pixels * 4, 255);
+  std::vector<uint16_t> depth(pixels, 0);
+  for (size_t i = 0; i < pixels; ++i) {
+    for (int c = 0; c < 3; ++c) rgba[4 * i + c] = frame.rgb[3 * i + c];
+    const float units = frame.depth[i] * kDepthUnitsPerMetre;
+    if (units > 0 && units < 65535.5f) depth[i] = static_cast<uint16_t>(std::lround(units));
+  }
+  const ApplicationVulkan::CameraFrame camera = application.upload_camera_frame(rgba, depth);
+  slam::DeviceFrame device_frame;
+  device_frame.index = frame.index;
+  device_frame.timestamp = frame.timestamp;
+  device_frame.intrinsics = frame.intrinsics;
+  device_frame.colour = camera.colour;
+  device_frame.colour_layout = loss::ColourLayout::rgba8;
+  device_frame.depth = camera.depth;
+  device_frame.depth_layout = loss::DepthLayout::uint16;
+  device_frame.depth_scale = 1.0f / kDepthUnitsPerMetre;
+  device_frame.ready = {{camera.uploaded, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT}};
+  device_frame.ground_truth = frame.ground_truth;
+  device_frame.name = frame.rgb_path.empty() ? "frame " + std::to_string(frame.index) : frame.rgb_path;
+  return system.process(device_frame);
+}
 
 io::Trajectory trajectory_of(const std::vector<slam::TrajectoryPose>& poses, std::vector<size_t>* keyframes) {
   io::Trajectory trajectory;
@@ -133,7 +162,7 @@ int run(const Arguments& args) {
     const auto start = std::chrono::steady_clock::now();
     for (size_t i = 0; i < dataset->size() && !g_interrupted; ++i) {
       const Frame frame = dataset->frame(i);
-      const slam::FrameResult result = track_and_map(system, frame);
+      const slam::FrameResult result = track_and_map(system, application, frame);
       if (!result.pose.matrix().allFinite()) {
         error = "frame " + std::to_string(i) + ": the tracked pose is not finite (the optimisation diverged)";
         break;
