@@ -76,13 +76,16 @@ std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& s
     const uint64_t submissions = recorder.submissions(), waits = recorder.host_waits();
     const uint64_t immediate = context.immediate_submissions();
     run();
-    char text[320];
+    char text[400];
+    // upload_bytes: host data the phase's last submission copied in (batches drawn on the host,
+    // per-iteration constants); a phase that draws its batches on the device has only the constants.
     std::snprintf(text, sizeof(text),
                   "{\"phase\": \"%s\", \"iterations\": %u, \"submissions\": %llu, \"host_waits\": %llu, "
-                  "\"immediate_transfers\": %llu}",
+                  "\"immediate_transfers\": %llu, \"upload_bytes_last_submission\": %llu}",
                   phase, iterations, static_cast<unsigned long long>(recorder.submissions() - submissions),
                   static_cast<unsigned long long>(recorder.host_waits() - waits),
-                  static_cast<unsigned long long>(context.immediate_submissions() - immediate));
+                  static_cast<unsigned long long>(context.immediate_submissions() - immediate),
+                  static_cast<unsigned long long>(recorder.staged_bytes()));
     return std::string(text);
   };
   const auto pyramid = loss::build_pyramid(second, levels);
