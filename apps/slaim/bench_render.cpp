@@ -77,8 +77,8 @@ std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& s
     const uint64_t immediate = context.immediate_submissions();
     run();
     char text[400];
-    // upload_bytes: host data the phase's last submission copied in (batches drawn on the host,
-    // per-iteration constants); a phase that draws its batches on the device has only the constants.
+    // upload_bytes: host data the phase's last submission copied in through staging (batches
+    // drawn on the host); 0 for a phase that draws its batches on the device.
     std::snprintf(text, sizeof(text),
                   "{\"phase\": \"%s\", \"iterations\": %u, \"submissions\": %llu, \"host_waits\": %llu, "
                   "\"immediate_transfers\": %llu, \"upload_bytes_last_submission\": %llu}",

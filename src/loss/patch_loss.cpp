@@ -33,7 +33,18 @@ PatchLoss::PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t
   auto make = [&](uint64_t bytes, const char* name) { return gpu::Buffer(context, std::max<uint64_t>(bytes, 16), name); };
   counts_ = make(16, "patch batch counts");
   targets_ = make(max_positions * 16ull, "patch targets");
-  reduce_weights_ = make(max_positions * 4ull, "pyramid weights");
+  // The composed kernel of every level, made once: a batch only chooses its level's range.
+  // The kernel is separable; entry (i, j) multiplies row i, column j of the patch.
+  std::vector<float> weights;
+  for (uint32_t level = 0; level <= kMaxPyramidLevel; ++level) {
+    weights.resize(gpu::align_binding(weights.size() * 4) / 4);
+    reduce_weight_offsets_[level] = weights.size() * 4;
+    const std::vector<double> kernel = composed_kernel(level);
+    for (double row : kernel)
+      for (double column : kernel) weights.push_back(static_cast<float>(row * column));
+  }
+  reduce_weights_ = make(weights.size() * 4ull, "pyramid weights");
+  reduce_weights_.upload(weights);
   reduce_a_ = make(max_positions * 16ull, "depth reduce a");
   reduce_b_ = make(max_positions * 16ull, "depth reduce b");
   rgb_losses_ = make(max_positions * 4ull, "patch colour losses");
@@ -47,7 +58,7 @@ void PatchLoss::set_batch(gpu::Recorder& recorder, const PatchBatch& batch) {
   if (batch.patch_ray_count() > max_positions_)
     throw std::invalid_argument("batch of " + std::to_string(batch.patch_ray_count()) +
                                 " patch rays exceeds the loss's " + std::to_string(max_positions_));
-  set_shape(recorder, batch.level, batch.patch_count());
+  set_shape(batch.level, batch.patch_count());
   recorder.upload(targets_, batch.targets);
   recorder.upload(counts_, std::vector<uint32_t>{batch.valid_depth_patches, batch.valid_depth_rays});
 }
@@ -57,20 +68,21 @@ void PatchLoss::set_device_batch(gpu::Recorder& recorder, uint32_t level, uint32
   if (uint64_t(patches) * side * side > max_positions_)
     throw std::invalid_argument(std::to_string(patches) + " patches at pyramid level " + std::to_string(level) +
                                 " exceed the loss's " + std::to_string(max_positions_) + " positions");
-  set_shape(recorder, level, patches);
+  set_shape(level, patches);
   recorder.fill(counts_.range(0, 8), 0u);
 }
 
-void PatchLoss::set_shape(gpu::Recorder& recorder, uint32_t level, uint32_t patches) {
+void PatchLoss::set_shape(uint32_t level, uint32_t patches) {
+  if (level > kMaxPyramidLevel)
+    throw std::invalid_argument("pyramid level " + std::to_string(level) + " is beyond the loss's " +
+                                std::to_string(kMaxPyramidLevel));
   patch_count_ = patches;
   side_ = receptive_field_side(level);
   level_ = level;
-  std::vector<double> kernel = composed_kernel(level_);
-  // The composed kernel is separable; entry (i, j) multiplies row i, column j of the patch.
-  std::vector<float> ordered(side_ * side_);
-  for (uint32_t i = 0; i < side_; ++i)
-    for (uint32_t j = 0; j < side_; ++j) ordered[i * side_ + j] = static_cast<float>(kernel[i] * kernel[j]);
-  recorder.upload(reduce_weights_, ordered);
+}
+
+gpu::BufferRange PatchLoss::level_reduce_weights() const {
+  return reduce_weights_.range(reduce_weight_offsets_[level_], VkDeviceSize(side_) * side_ * 4);
 }
 
 void PatchLoss::set_term_weights(float colour, float depth, float lambda_kl) {
@@ -112,11 +124,11 @@ void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::Bu
 
   shaders::PatchPush patch{patch_count_, side_, colour_weight_ / patch_count_, depth_weight_ * options_.lambda_depth};
   recorder.dispatch_items(patch_loss_,
-                          {targets_, reduce_weights_, colour, reduced_depth, rgb_losses_, depth_losses_, reduced_colour_,
+                          {targets_, level_reduce_weights(), colour, reduced_depth, rgb_losses_, depth_losses_, reduced_colour_,
                            counts()},
                           patch, patch_count_);
   recorder.dispatch_items(patch_backward_,
-                          {targets_, reduce_weights_, reduced_colour_, reduced_depth, grad_colour, grad_depth, counts()},
+                          {targets_, level_reduce_weights(), reduced_colour_, reduced_depth, grad_colour, grad_depth, counts()},
                           patch, uint64_t(patch_count_) * side_ * side_);
 }
 

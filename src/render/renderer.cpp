@@ -132,9 +132,10 @@ void Renderer::set_device_batch(gpu::Recorder& recorder, const loss::DevicePyram
   shares_rays_ = false;
   loss_.set_device_batch(recorder, draw.level, draw.patches);
   pyramid.record_sample_patches(recorder, draw, requests_.range(0, positions * 16), loss_.targets(), loss_.counts());
+  // The slot ranges are the only host words: inline in the command buffer, no staging.
   std::vector<uint32_t> ranges(2 * size_t(slot_count_), 0u);
   ranges[2 * draw.slot + 1] = ray_count_;
-  recorder.upload(slot_ranges_, ranges);
+  recorder.update(slot_ranges_.range(0, ranges.size() * 4), ranges.data(), static_cast<uint32_t>(ranges.size() * 4));
   recorder.fill(multiplicity_.range(0, positions * 4), 1u);
 }
 

@@ -4,6 +4,7 @@
 // their gradients back to the patch's level-0 rays, and the sums of every term. The KL term
 // needs each ray's samples, so the compositing backward pass adds it per ray with the settings
 // this module gives (kl_terms) and the module sums it.
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -80,8 +81,10 @@ class PatchLoss {
   std::vector<LossValues> read_values_of_slots(uint32_t count) const;
 
  private:
-  // Patch count, level and the pyramid weights of the batch.
-  void set_shape(gpu::Recorder& recorder, uint32_t level, uint32_t patches);
+  // Patch count and level of the batch.
+  void set_shape(uint32_t level, uint32_t patches);
+  // The composed 5-tap kernel of the batch's level (side^2 weights, patch-local row-major).
+  gpu::BufferRange level_reduce_weights() const;
 
   gpu::Primitives primitives_;
   gpu::KernelRef<shaders::DepthReducePush> depth_reduce_;
@@ -90,6 +93,8 @@ class PatchLoss {
   Sech2Target sech2_;
   uint32_t max_positions_, loss_slots_;
   float colour_weight_ = 1, depth_weight_ = 1, lambda_kl_ = 0;
+  static constexpr uint32_t kMaxPyramidLevel = 3;  // the options' largest pyramid_level
+  std::array<VkDeviceSize, kMaxPyramidLevel + 1> reduce_weight_offsets_{};
   uint32_t patch_count_ = 0, side_ = 1, level_ = 0;
   gpu::Buffer counts_, targets_, reduce_weights_, reduce_a_, reduce_b_, rgb_losses_, depth_losses_, reduced_colour_;
   gpu::Buffer loss_sums_, reduce_scratch_;
