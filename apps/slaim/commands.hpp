@@ -34,6 +34,7 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global);
 void add_eval_ate_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_eval_mesh_command(CLI::App& app);
+void add_eval_basin_command(CLI::App& app, const GlobalOptions& global);
 void add_run_command(CLI::App& app, const GlobalOptions& global);
 void add_mesh_command(CLI::App& app, const GlobalOptions& global);
 void add_render_command(CLI::App& app, const GlobalOptions& global);

@@ -40,6 +40,7 @@ int main(int argc, char** argv) {
   slaim::app::add_eval_ate_command(app);
   slaim::app::add_synth_command(app);
   slaim::app::add_eval_mesh_command(app);
+  slaim::app::add_eval_basin_command(app, global);
   slaim::app::add_run_command(app, global);
   slaim::app::add_mesh_command(app, global);
   slaim::app::add_render_command(app, global);
