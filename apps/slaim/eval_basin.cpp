@@ -48,6 +48,7 @@ struct BasinArguments {
   std::string modes = "pyramid,max_grid,none";
   uint32_t perturbations = 20;
   uint32_t fit_steps = 10;
+  std::string fit_mode;  // empty: each mode's map fitted with that mode; else one fit in this mode
   std::string scan;  // CSV of the loss along lines of pose offsets per schedule stage; empty: none
 };
 
@@ -207,6 +208,7 @@ struct Report {
   std::vector<Magnitude> magnitudes;
   std::vector<slam::CoarseToFine> modes;
   std::vector<FittedMap>* maps = nullptr;
+  std::string fit_description;
   std::vector<Start> starts;
   std::vector<Outcome> outcomes;
 };
@@ -236,7 +238,7 @@ std::string markdown(const Report& r) {
     }
     md << '\n';
   }
-  md << "\nFit (each mode's map is fitted with that mode, as a run of that mode maps):\n\n";
+  md << "\nFit (" << r.fit_description << "):\n\n";
   for (const FittedMap& f : *r.maps)
     md << "- " << slam::to_string(f.mode) << ": first frame " << loss_text(f.first_frame.last) << ", last step "
        << loss_text(f.last_step.last) << '\n';
@@ -392,21 +394,28 @@ void run_eval_basin(const GlobalOptions& global, const BasinArguments& args) {
   const fs::path json_path = fs::path(out).replace_extension(".json");
   const fs::path markdown_path = out.extension() == ".json" ? fs::path(out).replace_extension(".md") : out;
 
+  // The folders are made once the arguments are known to be good, so that the tables of a long
+  // evaluation do not fail to land at its end.
+  for (const fs::path& file : {markdown_path, fs::path(args.scan)})
+    if (!file.parent_path().empty()) fs::create_directories(file.parent_path());
+
   gpu::Context context(global.context_options());
-  std::vector<FittedMap> maps;
-  for (slam::CoarseToFine mode : modes) {
-    FittedMap fitted{mode};
-    slam::SlamOptions mode_options = options;
-    mode_options.coarse_to_fine = mode;
+  auto mode_options = [&](slam::CoarseToFine mode) {
+    slam::SlamOptions o = options;
+    o.coarse_to_fine = mode;
     // The keyframes stay at their ground-truth poses: the map is the reference the starts are
     // measured against.
-    mode_options.mapping.rotation_learning_rate = 0;
-    mode_options.mapping.translation_learning_rate = 0;
-    mode_options.validate();
+    o.mapping.rotation_learning_rate = 0;
+    o.mapping.translation_learning_rate = 0;
+    o.validate();
+    return o;
+  };
+  auto fit = [&](slam::CoarseToFine mode) {
+    FittedMap fitted{mode};
+    const slam::SlamOptions o = mode_options(mode);
     const auto start = std::chrono::steady_clock::now();
-    fitted.map = std::make_unique<slam::Map>(context, mode_options, box);
-    fitted.tracker = std::make_unique<slam::Tracker>(*fitted.map, mode_options.tracking);
-    slam::Mapper mapper(*fitted.map, mode_options.mapping);
+    fitted.map = std::make_unique<slam::Map>(context, o, box);
+    slam::Mapper mapper(*fitted.map, o.mapping);
     fitted.map->add_keyframe(keyframes.front(), *keyframes.front().ground_truth,
                              loss::build_pyramid(keyframes.front(), levels));
     fitted.first_frame = mapper.initialise(intrinsics);
@@ -423,8 +432,29 @@ void run_eval_basin(const GlobalOptions& global, const BasinArguments& args) {
     std::fprintf(stderr, "fit (%s): first frame %s, after %u steps over %zu keyframes %s, %.1f s\n",
                  slam::to_string(mode), loss_text(fitted.first_frame.last).c_str(), args.fit_steps, keyframes.size(),
                  loss_text(fitted.last_step.last).c_str(), fitted.seconds);
-    maps.push_back(std::move(fitted));
+    return fitted;
+  };
+  std::vector<FittedMap> maps;
+  if (args.fit_mode.empty()) {
+    for (slam::CoarseToFine mode : modes) maps.push_back(fit(mode));
+  } else {
+    // One fit; every mode tracks against a copy of its field and occupancy (the Map fixes its
+    // mode when it is made).
+    const FittedMap shared = fit(parse_modes(args.fit_mode).front());
+    for (slam::CoarseToFine mode : modes) {
+      FittedMap copy{mode};
+      copy.map = std::make_unique<slam::Map>(context, mode_options(mode), box);
+      for (const Frame& k : keyframes) copy.map->add_keyframe(k, *k.ground_truth, {});
+      for (field::ParameterGroup group : field::kFieldGroups)
+        copy.map->store().upload(group, shared.map->store().download(group));
+      copy.first_frame = shared.first_frame;
+      copy.last_step = shared.last_step;
+      copy.seconds = shared.seconds;
+      maps.push_back(std::move(copy));
+    }
   }
+  for (FittedMap& fitted : maps)
+    fitted.tracker = std::make_unique<slam::Tracker>(*fitted.map, fitted.map->options().tracking);
 
   if (!args.scan.empty()) {
     io::write_file_atomically(args.scan, scan_csv(maps, held_out.front(), levels, options));
@@ -440,6 +470,9 @@ void run_eval_basin(const GlobalOptions& global, const BasinArguments& args) {
   report.magnitudes = magnitudes;
   report.modes = modes;
   report.maps = &maps;
+  report.fit_description = args.fit_mode.empty()
+                               ? "each mode's map fitted with that mode, as a run of that mode maps"
+                               : "one map fitted with mode " + args.fit_mode + ", every mode tracking against it";
   std::mt19937 rng(static_cast<uint32_t>(options.seed));
   for (size_t h = 0; h < held_out.size(); ++h)
     for (size_t m = 0; m < magnitudes.size(); ++m)
@@ -483,7 +516,6 @@ void run_eval_basin(const GlobalOptions& global, const BasinArguments& args) {
     }
   }
   progress.finish();
-  if (!fs::path(markdown_path).parent_path().empty()) fs::create_directories(fs::path(markdown_path).parent_path());
   const std::string table = markdown(report);
   io::write_file_atomically(markdown_path, table);
   io::write_file_atomically(json_path, json(report));
@@ -519,6 +551,8 @@ void add_eval_basin_command(CLI::App& app, const GlobalOptions& global) {
                       "mapping steps (local and global BA as configured) over all keyframes after the first frame's fit")
       ->capture_default_str()
       ->check(CLI::Range(0u, 100000u));
+  command->add_option("--fit-mode", args->fit_mode,
+                      "fit one map in this mode and track every mode against it (default: each mode its own fit)");
   command->add_option("--scan", args->scan,
                       "also write a CSV of the loss and its slope along lines of pose offsets through the first "
                       "held-out frame's ground truth, per mode and schedule stage");
