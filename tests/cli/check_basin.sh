@@ -47,6 +47,24 @@ starts=$(grep -o '"start_translation_m": [-0-9.e+]*, "start_rotation_deg": [-0-9
 grep -q '"converged": true' "$json" || fail "the JSON lists no converged start"
 grep -q "basin.json written" "$work/basin.txt" || fail "the command did not say where it wrote"
 
+# One fit shared by the modes: a start at the ground truth still converges in each.
+shared="$work/shared/basin.md"
+"$slaim" eval basin "$work/tiny.yaml" --out "$shared" --keyframes 0,2 --held-out 1 --magnitudes 0:0 \
+  --perturbations 1 --fit-steps 1 --modes pyramid,none --fit-mode pyramid > "$work/shared.txt" 2>&1 ||
+  fail "slaim eval basin --fit-mode: $(tail -3 "$work/shared.txt")"
+grep -qF "one map fitted with mode pyramid" "$shared" || fail "the shared fit is not described: $(cat "$shared")"
+grep -qE '^\| 0 cm / 0 deg \| 1/1 \(100 %\)[^|]*\| 1/1 \(100 %\)' "$shared" ||
+  fail "a start at the ground truth did not converge on the shared map: $(cat "$shared")"
+[ "$(grep -c '"mode": "' "$work/shared/basin.json")" = 4 ] || fail "the shared fit's JSON should hold 2 cells and 2 starts"
+# The copies carry the fitted field: a map fitted for one iteration tracks from a far higher loss.
+"$slaim" eval basin "$work/tiny.yaml" --out "$work/unfitted/basin.md" --keyframes 0,2 --held-out 1 --magnitudes 0:0 \
+  --perturbations 1 --fit-steps 0 --modes pyramid,none --fit-mode pyramid --set mapping.first_frame_iterations=1 \
+  > "$work/unfitted.txt" 2>&1 || fail "slaim eval basin unfitted: $(tail -3 "$work/unfitted.txt")"
+first_loss() { grep -o '"mode": "none", "start_translation_m[^}]*"loss_first": [-0-9.e+]*' "$1" | grep -o '[-0-9.e+]*$'; }
+awk -v fitted="$(first_loss "$work/shared/basin.json")" -v unfitted="$(first_loss "$work/unfitted/basin.json")" \
+  'BEGIN { exit !(fitted != "" && unfitted != "" && fitted * 1.5 < unfitted * 1) }' ||
+  fail "tracking on the copied map does not see the fit: first loss $(first_loss "$work/shared/basin.json") fitted, $(first_loss "$work/unfitted/basin.json") unfitted"
+
 expect_error "--held-out 9: the sequence has 4 frames" "$slaim" eval basin "$work/tiny.yaml" --keyframes 0,2 --held-out 9 --out "$work/bad.md"
 expect_error "--magnitudes: expected CM:DEG pairs" "$slaim" eval basin "$work/tiny.yaml" --magnitudes 2 --out "$work/bad.md"
 expect_error "unknown coarse-to-fine mode 'mg'" "$slaim" eval basin "$work/tiny.yaml" --modes pyramid,mg --out "$work/bad.md"
