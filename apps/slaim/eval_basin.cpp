@@ -21,6 +21,7 @@
 #include "slaim/io/dataset.hpp"
 #include "slaim/io/file.hpp"
 #include "slaim/io/slam_options.hpp"
+#include "slaim/loss/device_pyramid.hpp"
 #include "slaim/loss/pyramid.hpp"
 #include "slaim/slam/map.hpp"
 #include "slaim/slam/mapper.hpp"
@@ -303,12 +304,23 @@ Frame frame_with_truth(const io::Dataset& dataset, uint32_t index, const char* o
 // averaged over a few batches. Columns: mode, stage, line (translation: cm along a random
 // direction; rotation: degrees about a random axis through the camera centre), offset, loss,
 // slope (the loss's derivative along the line per cm or degree; positive beyond 0 points home).
+// The frame's pyramid on the device, built as slam::System builds it for tracking.
+std::unique_ptr<loss::DevicePyramid> device_pyramid_of(slam::Map& map, const Frame& frame, uint32_t levels) {
+  gpu::Recorder& recorder = map.recorder();
+  auto pyramid = std::make_unique<loss::DevicePyramid>(recorder.context(), frame.intrinsics.width,
+                                                       frame.intrinsics.height, levels);
+  recorder.begin();
+  pyramid->record_build(recorder, frame);
+  recorder.submit_and_wait();
+  return pyramid;
+}
+
 std::string scan_csv(std::vector<FittedMap>& maps, const Frame& frame, uint32_t levels, const slam::SlamOptions& options) {
   constexpr int kOffsets = 10;       // -10..10 cm or degrees in steps of 2
   constexpr uint32_t kBatches = 4;
   std::mt19937 rng(static_cast<uint32_t>(options.seed) + 7);
   const Eigen::Vector3d direction = random_unit_vector(rng), axis = random_unit_vector(rng);
-  const std::vector<loss::ImageLevel> pyramid = loss::build_pyramid(frame, levels);
+  const std::unique_ptr<loss::DevicePyramid> pyramid = device_pyramid_of(*maps.front().map, frame, levels);
   const Eigen::Isometry3d& truth = *frame.ground_truth;
   const uint32_t stages = std::max(slam::schedule_levels(options.tracking.schedule, "tracking.schedule"),
                                    options.tracking.pyramid_level + 1);
@@ -336,8 +348,8 @@ std::string scan_csv(std::vector<FittedMap>& maps, const Frame& frame, uint32_t 
           const Eigen::Isometry3d pose = slam::apply_offset(truth, offset);
           double loss = 0, slope = 0;
           for (uint32_t b = 0; b < kBatches; ++b) {
-            fitted.map->rng().seed(static_cast<uint32_t>(options.seed) + 1000 * (stage + 1) + b);
-            const slam::Tracker::Result r = tracker.track(pyramid, frame.intrinsics, pose);
+            // The same draw at every offset of a stage: the tracking phase of that number.
+            const slam::Tracker::Result r = tracker.track(*pyramid, frame.intrinsics, pose, 1000 * (stage + 1) + b);
             const std::vector<float> g = fitted.map->store().download_gradients(slam::kTrackingPose);
             loss += r.losses.last.total() / kBatches;
             // Per cm along the direction, or per degree about the axis.
@@ -486,14 +498,14 @@ void run_eval_basin(const GlobalOptions& global, const BasinArguments& args) {
   ProgressLine progress;
   const auto start_time = std::chrono::steady_clock::now();
   for (size_t h = 0; h < held_out.size(); ++h) {
-    const std::vector<loss::ImageLevel> pyramid = loss::build_pyramid(held_out[h], levels);
+    const std::unique_ptr<loss::DevicePyramid> pyramid = device_pyramid_of(*maps.front().map, held_out[h], levels);
     const Eigen::Isometry3d& truth = *held_out[h].ground_truth;
     for (size_t i = 0; i < report.starts.size(); ++i) {
       if (report.starts[i].frame != args.held_out[h]) continue;
       for (FittedMap& fitted : maps) {
-        // Every mode samples its rays from the same generator state for the same start.
-        fitted.map->rng().seed(static_cast<uint32_t>(options.seed + 1 + i));
-        const slam::Tracker::Result tracked = fitted.tracker->track(pyramid, held_out[h].intrinsics, report.starts[i].pose);
+        // Every mode draws its loss pixels from the same generator states (phase) for the same start.
+        const slam::Tracker::Result tracked =
+            fitted.tracker->track(*pyramid, held_out[h].intrinsics, report.starts[i].pose, static_cast<uint32_t>(1 + i));
         if (!std::isfinite(tracked.losses.last.total()) || !tracked.pose.matrix().allFinite())
           throw std::runtime_error("tracking frame " + std::to_string(args.held_out[h]) + " (" +
                                    slam::to_string(fitted.mode) +
