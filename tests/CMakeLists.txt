@@ -87,6 +87,8 @@ add_cli_test(cli.commands check_commands.sh cli_work)
 add_cli_test(cli.localisation check_localisation.sh localisation_work)
 # slaim bench render --profile: per-kernel device times, phase counts, first-use compile times.
 add_cli_test(cli.bench_profile check_bench.sh bench_work)
+# tools/robustness.sh: its table of frame-skipping runs, reuse and failed runs.
+add_cli_test(cli.robustness check_robustness.sh robustness_work)
 
 # Headers and sources include only their own layer and the layers below it.
 add_test(NAME layering.includes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.sh ${CMAKE_SOURCE_DIR})
