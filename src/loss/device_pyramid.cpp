@@ -10,9 +10,6 @@ namespace slaim::loss {
 namespace {
 constexpr uint32_t kGroup = 64;
 
-uint32_t bytes_per_pixel(ColourLayout layout) { return layout == ColourLayout::rgba8 ? 4u : 3u; }
-uint32_t bytes_per_pixel(DepthLayout layout) { return layout == DepthLayout::uint16 ? 2u : 4u; }
-
 // A range bound where the device allows (its offset rounded down to the storage-buffer
 // alignment), and the image's first byte within it.
 struct AlignedImage {
@@ -33,6 +30,14 @@ AlignedImage aligned_image(const gpu::Context& context, gpu::BufferRange image, 
 }
 }  // namespace
 
+uint32_t bytes_per_pixel(ColourLayout layout) { return layout == ColourLayout::rgba8 ? 4u : 3u; }
+uint32_t bytes_per_pixel(DepthLayout layout) { return layout == DepthLayout::uint16 ? 2u : 4u; }
+
+VkDeviceSize image_bytes(uint32_t width, uint32_t height, uint32_t row_pitch, uint32_t pixel_bytes) {
+  const VkDeviceSize row = VkDeviceSize(width) * pixel_bytes;
+  return height == 0 ? 0 : VkDeviceSize(row_pitch ? row_pitch : row) * (height - 1) + row;
+}
+
 DevicePyramid::DevicePyramid(gpu::Context& context, uint32_t width, uint32_t height, uint32_t max_level)
     : context_(context),
       decode_(context.kernel<shaders::FrameDecodePush>({"frame_decode", kGroup})),
@@ -50,7 +55,8 @@ DevicePyramid::DevicePyramid(gpu::Context& context, uint32_t width, uint32_t hei
     h = (h + 1) / 2;
   }
   levels_ = gpu::Buffer(context, bytes, "frame pyramid");
-  valid_depth_ = gpu::Buffer(context, 16, "frame valid depth");
+  // Read by the host after every frame's build: in memory it maps, so the read is no transfer.
+  valid_depth_ = gpu::Buffer(context, 16, "frame valid depth", gpu::MemoryUsage::HostReadback);
   host_colour_ = gpu::Buffer(context, (VkDeviceSize(width) * height * 3 + 3) / 4 * 4, "frame colour");
   host_depth_ = gpu::Buffer(context, VkDeviceSize(width) * height * 4, "frame depth");
 }
@@ -67,10 +73,10 @@ void DevicePyramid::record_build(gpu::Recorder& recorder, const DeviceImages& im
     throw std::invalid_argument("device frame: a row pitch is shorter than a row of " + std::to_string(w) + " pixels");
   if (images.depth_layout == DepthLayout::uint16 && !(images.depth_scale > 0))
     throw std::invalid_argument("device frame: uint16 depth needs a positive depth_scale (metres per unit)");
-  const AlignedImage colour = aligned_image(
-      context_, images.colour, uint64_t(colour_pitch) * (h - 1) + uint64_t(w) * bytes_per_pixel(images.colour_layout), "colour");
-  const AlignedImage depth = aligned_image(
-      context_, images.depth, uint64_t(depth_pitch) * (h - 1) + uint64_t(w) * bytes_per_pixel(images.depth_layout), "depth");
+  const AlignedImage colour =
+      aligned_image(context_, images.colour, image_bytes(w, h, colour_pitch, bytes_per_pixel(images.colour_layout)), "colour");
+  const AlignedImage depth =
+      aligned_image(context_, images.depth, image_bytes(w, h, depth_pitch, bytes_per_pixel(images.depth_layout)), "depth");
   if (images.depth_layout == DepthLayout::uint16 ? depth.first_byte % 2 || depth_pitch % 2
                                                  : depth.first_byte % 4 || depth_pitch % 4)
     throw std::invalid_argument("device frame: depth offset and row pitch must be multiples of its pixel size");
@@ -115,10 +121,12 @@ void DevicePyramid::record_levels(gpu::Recorder& recorder) {
 uint32_t DevicePyramid::valid_depth_pixels() const { return valid_depth_.download<uint32_t>(0, 1)[0]; }
 
 std::vector<ImageLevel> DevicePyramid::download() const {
+  // One transfer for every level.
+  const std::vector<float> all = levels_.download<float>();
   std::vector<ImageLevel> pyramid(widths_.size());
   for (uint32_t l = 0; l < pyramid.size(); ++l) {
     const size_t pixels = size_t(widths_[l]) * heights_[l];
-    const std::vector<float> texels = levels_.download<float>(offsets_[l] / 4, pixels * 4);
+    const float* texels = all.data() + offsets_[l] / 4;
     ImageLevel& out = pyramid[l];
     out.width = widths_[l];
     out.height = heights_[l];

@@ -18,6 +18,24 @@ int reflect101(int i, int n) {
   while (i < 0 || i >= n) i = i < 0 ? -i : 2 * n - 2 - i;
   return i;
 }
+
+// Appends the level-l target of loss pixel (x, y) of `target` and visits the level-0 pixels
+// (u, v, measured depth) of its receptive field in patch-major order, counting valid depths.
+template <class VisitRay>
+void append_patch(PatchBatch& batch, const ImageLevel& base, const ImageLevel& target, int x, int y, VisitRay&& visit) {
+  const int half = static_cast<int>(receptive_field_side(batch.level) / 2), stride = 1 << batch.level;
+  const size_t t = size_t(y) * target.width + x;
+  const float depth = target.depth[t];
+  batch.targets.insert(batch.targets.end(), {target.rgb[3 * t], target.rgb[3 * t + 1], target.rgb[3 * t + 2], depth});
+  if (depth > 0) ++batch.valid_depth_patches;
+  for (int i = -half; i <= half; ++i)
+    for (int j = -half; j <= half; ++j) {
+      const int u = stride * x + j, v = stride * y + i;
+      const float d = base.depth[size_t(v) * base.width + u];
+      if (d > 0) ++batch.valid_depth_rays;
+      visit(u, v, d);
+    }
+}
 }  // namespace
 
 uint32_t receptive_field_side(uint32_t level) { return (1u << (level + 2)) - 3; }
@@ -101,7 +119,6 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
   PatchBatch batch;
   batch.level = level;
   batch.side = receptive_field_side(level);
-  const int half = static_cast<int>(batch.side / 2), stride = 1 << level;
   std::unordered_map<uint64_t, uint32_t> ray_of_pixel;  // (v, u) of the current slot -> ray
   for (size_t slot = 0; slot < pyramids.size(); ++slot) {
     const auto& pyramid = *pyramids[slot];
@@ -116,26 +133,17 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
     std::memcpy(&slot_float, &slot_bits, 4);
     ray_of_pixel.clear();
     for (uint32_t n = 0; n < patches_per_slot[slot]; ++n) {
-      int x = px(rng), y = py(rng);
-      size_t t = size_t(y) * target.width + x;
-      float depth = target.depth[t];
-      batch.targets.insert(batch.targets.end(), {target.rgb[3 * t], target.rgb[3 * t + 1], target.rgb[3 * t + 2], depth});
-      if (depth > 0) ++batch.valid_depth_patches;
-      for (int i = -half; i <= half; ++i) {
-        for (int j = -half; j <= half; ++j) {
-          int u = stride * x + j, v = stride * y + i;
-          float d = base.depth[size_t(v) * base.width + u];
-          if (d > 0) ++batch.valid_depth_rays;
-          uint64_t pixel = (uint64_t(uint32_t(v)) << 32) | uint32_t(u);
-          auto [at, inserted] = ray_of_pixel.try_emplace(pixel, batch.ray_count());
-          if (inserted) {
-            batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});
-            batch.ray_multiplicity.push_back(0);
-          }
-          ++batch.ray_multiplicity[at->second];
-          batch.patch_rays.push_back(at->second);
+      const int x = px(rng), y = py(rng);
+      append_patch(batch, base, target, x, y, [&](int u, int v, float d) {
+        uint64_t pixel = (uint64_t(uint32_t(v)) << 32) | uint32_t(u);
+        auto [at, inserted] = ray_of_pixel.try_emplace(pixel, batch.ray_count());
+        if (inserted) {
+          batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});
+          batch.ray_multiplicity.push_back(0);
         }
-      }
+        ++batch.ray_multiplicity[at->second];
+        batch.patch_rays.push_back(at->second);
+      });
     }
     batch.slot_ranges.push_back({begin, batch.ray_count()});
   }
@@ -167,24 +175,15 @@ PatchBatch sample_patches_on_counter(const std::vector<ImageLevel>& pyramid, uin
   PatchBatch batch;
   batch.level = level;
   batch.side = receptive_field_side(level);
-  const int half = static_cast<int>(batch.side / 2), stride = 1 << level;
   const uint32_t x_count = uint32_t(region.x_max - region.x_min + 1), y_count = uint32_t(region.y_max - region.y_min + 1);
   float slot_float;
   std::memcpy(&slot_float, &slot, 4);
   for (uint32_t n = 0; n < patches; ++n) {
     const int x = region.x_min + int(shaders::slaim_counter_draw(seed, phase, 2 * n) % x_count);
     const int y = region.y_min + int(shaders::slaim_counter_draw(seed, phase, 2 * n + 1) % y_count);
-    const size_t t = size_t(y) * target.width + x;
-    const float depth = target.depth[t];
-    batch.targets.insert(batch.targets.end(), {target.rgb[3 * t], target.rgb[3 * t + 1], target.rgb[3 * t + 2], depth});
-    if (depth > 0) ++batch.valid_depth_patches;
-    for (int i = -half; i <= half; ++i)
-      for (int j = -half; j <= half; ++j) {
-        const int u = stride * x + j, v = stride * y + i;
-        const float d = base.depth[size_t(v) * base.width + u];
-        if (d > 0) ++batch.valid_depth_rays;
-        batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});
-      }
+    append_patch(batch, base, target, x, y, [&](int u, int v, float d) {
+      batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});
+    });
   }
   batch.slot_ranges.push_back({0, batch.ray_count()});
   return batch;

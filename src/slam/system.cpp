@@ -46,12 +46,6 @@ render::SceneBox first_frame_box(const Frame& frame, const Eigen::Isometry3d& po
   return box;
 }
 
-double valid_depth_fraction(const Frame& frame) {
-  if (frame.depth.empty()) return 0;
-  const size_t valid = static_cast<size_t>(std::count_if(frame.depth.begin(), frame.depth.end(), [](float d) { return d > 0; }));
-  return double(valid) / double(frame.depth.size());
-}
-
 std::string lost_streak_message(const FrameResult& last, const Frame& frame, const TrackingOptions& options) {
   char message[768];
   const std::string where = frame.depth_path.empty() ? "" : " (" + frame.depth_path + ")";
@@ -177,6 +171,13 @@ System::System(gpu::Context& context, const SlamOptions& options)
 System::~System() { stop_worker(); }
 
 // A frame between staging and the end of its processing: its pyramid is in frame_pyramid_.
+namespace {
+// A device frame's metadata as a host frame carries it, without images.
+Frame metadata_of(const DeviceFrame& frame) {
+  return {frame.index, frame.timestamp, frame.intrinsics, {}, {}, frame.ground_truth, frame.name, frame.name};
+}
+}  // namespace
+
 struct System::StagedFrame {
   const Frame* caller = nullptr;  // a host frame: the caller's, images included
   Frame fetched;                  // a device frame: its metadata, and its images once fetched
@@ -196,14 +197,13 @@ void System::stage_device_frame(const DeviceFrame& frame) {
   const Intrinsics& k = frame.intrinsics;
   if (k.width == 0 || k.height == 0 || !(k.fx > 0) || !(k.fy > 0))
     throw std::invalid_argument(name + ": intrinsics need a width, a height and positive focal lengths");
-  auto span = [&](uint32_t pitch, uint32_t pixel_bytes) {
-    return VkDeviceSize(pitch ? pitch : k.width * pixel_bytes) * (k.height - 1) + VkDeviceSize(k.width) * pixel_bytes;
-  };
-  const uint32_t colour_pixel = frame.colour_layout == loss::ColourLayout::rgba8 ? 4 : 3;
-  const uint32_t depth_pixel = frame.depth_layout == loss::DepthLayout::uint16 ? 2 : 4;
   // The images' buffers as far as slaim reads them: to the word after each image.
-  const VkDeviceSize colour_end = (frame.colour_offset + span(frame.colour_row_pitch, colour_pixel) + 3) / 4 * 4;
-  const VkDeviceSize depth_end = (frame.depth_offset + span(frame.depth_row_pitch, depth_pixel) + 3) / 4 * 4;
+  auto end_of = [&](VkDeviceSize offset, uint32_t pitch, uint32_t pixel_bytes) {
+    return (offset + loss::image_bytes(k.width, k.height, pitch, pixel_bytes) + 3) / 4 * 4;
+  };
+  const VkDeviceSize colour_end =
+      end_of(frame.colour_offset, frame.colour_row_pitch, loss::bytes_per_pixel(frame.colour_layout));
+  const VkDeviceSize depth_end = end_of(frame.depth_offset, frame.depth_row_pitch, loss::bytes_per_pixel(frame.depth_layout));
   const gpu::Buffer colour = gpu::Buffer::adopted(context_, frame.colour, colour_end, name + " colour");
   const gpu::Buffer depth = gpu::Buffer::adopted(context_, frame.depth, depth_end, name + " depth");
   loss::DeviceImages images;
@@ -375,7 +375,7 @@ FrameResult System::process(const Frame& frame) {
 FrameResult System::process(const DeviceFrame& frame) {
   wait_until_mapped();
   stage_device_frame(frame);
-  StagedFrame staged{nullptr, {frame.index, frame.timestamp, frame.intrinsics, {}, {}, frame.ground_truth, frame.name, frame.name}};
+  StagedFrame staged{nullptr, metadata_of(frame)};
   return process_staged(staged);
 }
 
@@ -411,7 +411,7 @@ FrameResult System::track(const Frame& frame) {
 
 FrameResult System::track(const DeviceFrame& frame) {
   if (!options_.mapping.asynchronous || localising_ || !map_) return process(frame);
-  StagedFrame staged{nullptr, {frame.index, frame.timestamp, frame.intrinsics, {}, {}, frame.ground_truth, frame.name, frame.name}};
+  StagedFrame staged{nullptr, metadata_of(frame)};
   // Staged inside track_staged's turn: the worker may be using the queue.
   return track_staged(staged, &frame);
 }

@@ -58,7 +58,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
     // The last iteration draws the finest level's first pixels again.
     const uint32_t draw = compare && i + 1 == n ? finest_first : i;
     const loss::PatchDraw pixels{step.loss_level, patches, options_.border_margin,
-                                 static_cast<uint32_t>(map_.options().seed), phase * kDrawsPerPhase + draw, 0};
+                                 static_cast<uint32_t>(options.seed), phase * kDrawsPerPhase + draw, 0};
     renderer.set_device_batch(recorder, pyramid, pixels, intrinsics);
     if (zero_gradients) store.record_zero_gradients(recorder, kTrackingPose);
     // The network stays fixed: no parameter gradients, no field step.

@@ -4,11 +4,6 @@
 # the asked offsets, a start at the ground truth converges, and bad arguments fail with a
 # message naming them. Usage: check_basin.sh SLAIM_BINARY WORK_DIR
 source "$(dirname "$0")/cli_support.sh" "$@"
-expect_error() {
-  local text=$1; shift
-  if "$@" > "$work/out.txt" 2> "$work/err.txt"; then fail "succeeded but should not: $*"; return; fi
-  grep -qF -- "$text" "$work/err.txt" || fail "'$*' did not say '$text': $(cat "$work/err.txt")"
-}
 
 cat > "$work/tiny.yaml" <<'YAML'
 dataset: {type: synthetic, path: .}

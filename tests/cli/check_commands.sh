@@ -4,7 +4,6 @@
 # that names it. Usage: check_commands.sh SLAIM_BINARY WORK_DIR
 source "$(dirname "$0")/cli_support.sh" "$@"
 expect_file() { [ -s "$1" ] || fail "missing or empty: $1"; }
-# Runs a command that must fail; its stderr must contain the given text.
 # The number after "KEY": in a file's "view_quality" object (the mean comes before the per-frame values).
 view_quality_value() { grep -o '"view_quality": {.*' "$1" | grep -o "\"$2\": [-0-9.e+]*" | head -1 | cut -d' ' -f2; }
 # Fails unless the view quality of metrics.json $1 lists frames $2, with a colour PSNR above
@@ -18,11 +17,6 @@ expect_view_quality() {
     fail "$1: view colour PSNR '$psnr' dB is not above $3"
   awk -v d="$depth" -v ceiling="$4" 'BEGIN { exit !(d != "" && d + 0 < ceiling) }' ||
     fail "$1: view depth L1 '$depth' m is not below $4"
-}
-expect_error() {
-  local text=$1; shift
-  if "$@" > "$work/out.txt" 2> "$work/err.txt"; then fail "succeeded but should not: $*"; return; fi
-  grep -qF -- "$text" "$work/err.txt" || fail "'$*' did not say '$text': $(cat "$work/err.txt")"
 }
 
 cat > "$work/tiny.yaml" <<'YAML'

@@ -12,11 +12,6 @@ expect_ate_below() {
   rmse=$(json_value "$1" rmse_m)
   awk -v r="$rmse" -v bound="$2" 'BEGIN { exit !(r != "" && r + 0 < bound) }' || fail "$1: ATE RMSE '$rmse' m is not below $2"
 }
-expect_error() {
-  local text=$1; shift
-  if "$@" > "$work/out.txt" 2> "$work/err.txt"; then fail "succeeded but should not: $*"; return; fi
-  grep -qF -- "$text" "$work/err.txt" || fail "'$*' did not say '$text': $(cat "$work/err.txt")"
-}
 
 # configs/ci.yaml's settings on 6 frames.
 cat > "$work/tiny.yaml" <<'YAML'

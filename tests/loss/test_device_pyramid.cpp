@@ -5,6 +5,7 @@
 #include <limits>
 #include <random>
 
+#include "pyramid_test_support.hpp"
 #include "slaim/gpu/recorder.hpp"
 #include "slaim/loss/device_pyramid.hpp"
 #include "support/gpu_test.hpp"
@@ -12,21 +13,8 @@
 namespace slaim::loss {
 namespace {
 
-using test::GpuTest;
-
-// Odd sizes, so that every level has a last row and column without a partner; a seventh of
-// the depth invalid, so that medians skip holes.
-Frame random_frame(uint32_t width, uint32_t height, uint32_t seed) {
-  Frame frame;
-  frame.intrinsics.width = width;
-  frame.intrinsics.height = height;
-  std::mt19937 rng(seed);
-  frame.rgb.resize(size_t(width) * height * 3);
-  for (auto& c : frame.rgb) c = rng() % 256;
-  frame.depth.resize(size_t(width) * height);
-  for (auto& d : frame.depth) d = (rng() % 7 == 0) ? 0.0f : 0.5f + (rng() % 1000) * 1e-3f;
-  return frame;
-}
+using slaim::test::GpuTest;
+using test::random_frame;
 
 void expect_same_pyramid(const std::vector<ImageLevel>& device, const std::vector<ImageLevel>& host) {
   ASSERT_EQ(device.size(), host.size());

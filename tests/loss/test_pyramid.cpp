@@ -5,22 +5,13 @@
 #include <random>
 #include <set>
 
+#include "pyramid_test_support.hpp"
 #include "slaim/loss/pyramid.hpp"
 
 namespace slaim::loss {
 namespace {
 
-Frame random_frame(uint32_t width, uint32_t height, uint32_t seed) {
-  Frame frame;
-  frame.intrinsics.width = width;
-  frame.intrinsics.height = height;
-  std::mt19937 rng(seed);
-  frame.rgb.resize(size_t(width) * height * 3);
-  for (auto& c : frame.rgb) c = rng() % 256;
-  frame.depth.resize(size_t(width) * height);
-  for (auto& d : frame.depth) d = (rng() % 7 == 0) ? 0.0f : 0.5f + (rng() % 1000) * 1e-3f;
-  return frame;
-}
+using test::random_frame;
 
 TEST(Pyramid, ReceptiveFieldSidesMatchThePaper) {
   EXPECT_EQ(receptive_field_side(0), 1u);

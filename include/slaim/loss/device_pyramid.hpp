@@ -18,6 +18,11 @@ namespace slaim::loss {
 enum class ColourLayout : uint32_t { rgb8 = SLAIM_COLOUR_RGB8, rgba8 = SLAIM_COLOUR_RGBA8 };
 enum class DepthLayout : uint32_t { float32_metres = SLAIM_DEPTH_FLOAT32, uint16 = SLAIM_DEPTH_UINT16 };
 
+uint32_t bytes_per_pixel(ColourLayout layout);
+uint32_t bytes_per_pixel(DepthLayout layout);
+// Bytes from an image's first pixel to the end of its last row (row_pitch 0: tightly packed).
+VkDeviceSize image_bytes(uint32_t width, uint32_t height, uint32_t row_pitch, uint32_t pixel_bytes);
+
 // Where a frame's images lie on the device. Rows are top to bottom, pixels left to right, each
 // row `row_pitch` bytes after the previous one (0: tightly packed). Colour is 8 bits per
 // channel, R first (alpha ignored); depth is float32 metres or uint16 in units of depth_scale
