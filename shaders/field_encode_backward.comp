@@ -8,9 +8,11 @@
 // Hash-grid backward: from dL/d(features) float[n][LEVELS*FEATURES], scatter-adds
 // dL/d(table) (TABLE_GRADIENTS) and writes dL/d(position) vec4[n] (POSITION_GRADIENTS).
 // Each invocation walks SAMPLES consecutive samples. Samples along a ray often fall into the
-// same cell of a level, or into the neighbour across one face, so their table contributions
-// are summed in registers per corner and scattered once a corner is left behind: the atomics
-// dominate this kernel.
+// same cell of a level, or into a neighbouring one, so their table contributions are summed
+// in registers per corner and a corner is scattered once the walk leaves it behind: the
+// atomics dominate this kernel. Loops run to the constant SAMPLES (guarded by the sample
+// count) so that they unroll and the per-sample arrays stay in registers; a loop bound read
+// at run time would put them in per-lane memory on llvmpipe.
 #include "common.glsl"
 #include "atomic_float.glsl"
 #include "field.h"
@@ -41,32 +43,35 @@ void scatter_corner(FieldLevel level, uvec3 base, uint c, vec4 sum) {
     if (sum[i] != 0.0) slaim_atomic_add(table_gradients[entry * FEATURES + i], sum[i]);
 }
 
-// The walk moves from `cell` to `next`. Where it steps to a neighbour across one face (as a
-// ray does at fine levels), the four corners of that face belong to both cells: their sums
-// carry over and only the other four are scattered, which halves the atomics there.
+// The walk moves from `cell` to `next`. Corners the two cells share (all eight when the walk
+// stays in its cell, four across a face, two across an edge, one across a vertex) keep their
+// sums; only the corners left behind are scattered. Every step takes the same instructions
+// whatever the move, so lanes walking different rays never diverge here.
 void move_to_cell(FieldLevel level, uvec3 cell, uvec3 next, inout vec4 sums[8]) {
   ivec3 d = ivec3(next) - ivec3(cell);
-  if (abs(d.x) + abs(d.y) + abs(d.z) != 1) {
-    for (uint c = 0; c < 8; ++c) {
-      scatter_corner(level, cell, c, sums[c]);
-      sums[c] = vec4(0.0);
-    }
-    return;
-  }
-  uint bit = d.x != 0 ? 1u : d.y != 0 ? 2u : 4u;
-  bool forward = d.x + d.y + d.z > 0;
-  vec4 carried[8];
+  bool adjacent = all(lessThanEqual(abs(d), ivec3(1)));
   for (uint c = 0; c < 8; ++c) {
-    // Corner c of the old cell lies on the shared face when it sits on the side moved towards.
-    bool on_shared_face = ((c & bit) != 0) == forward;
-    if (!on_shared_face) scatter_corner(level, cell, c, sums[c]);
-    // Corner c of the new cell lies on the shared face when it sits on the side moved from;
-    // there it is the old cell's corner c ^ bit.
-    bool new_on_shared_face = ((c & bit) != 0) != forward;
-    carried[c] = vec4(0.0);
-    if (new_on_shared_face) carried[c] = bit == 1u ? sums[c ^ 1u] : bit == 2u ? sums[c ^ 2u] : sums[c ^ 4u];
+    // Old corner c is a corner of the new cell when, on every axis the walk moved along, it sits
+    // on the side moved towards.
+    bvec3 towards = equal(ivec3(corner_offset(c)) * 2 - 1, d);
+    bool kept = adjacent && all(bvec3(d.x == 0 || towards.x, d.y == 0 || towards.y, d.z == 0 || towards.z));
+    if (!kept) scatter_corner(level, cell, c, sums[c]);
   }
-  sums = carried;
+  // Renumber the kept sums as corners of the new cell, one axis at a time: along an axis moved
+  // by +1 the new cell's low corner is the old high one, by -1 the reverse.
+  for (uint axis = 0; axis < 3; ++axis) {
+    uint bit = 1u << axis;
+    int step = d[axis];
+    vec4 moved[8];
+    for (uint c = 0; c < 8; ++c) {
+      bool high = (c & bit) != 0;
+      vec4 from_other = step == (high ? -1 : 1) ? sums[c ^ bit] : vec4(0.0);
+      moved[c] = step == 0 ? sums[c] : from_other;
+    }
+    sums = moved;
+  }
+  if (!adjacent)
+    for (uint c = 0; c < 8; ++c) sums[c] = vec4(0.0);
 }
 
 void main() {
@@ -87,14 +92,14 @@ void main() {
     for (uint c = 0; c < 8; ++c) sums[c] = vec4(0.0);
     uvec3 cell = uvec3(0);
     bool pending = false;
-    for (uint k = 0; k < samples; ++k) {
-      vec4 grad = texelFetch(feature_gradients, int((first + k) * texels_per_sample + l));
+    for (uint k = 0; k < SAMPLES; ++k) {
+      vec4 grad = k < samples ? texelFetch(feature_gradients, int((first + k) * texels_per_sample + l)) : vec4(0.0);
       if (grad == vec4(0.0)) continue;
       uvec3 base;
       vec3 f;
       field_cell(x[k], level, base, f);
       if (TABLE_GRADIENTS) {
-        if (pending && base != cell) move_to_cell(level, cell, base, sums);
+        if (pending) move_to_cell(level, cell, base, sums);
         cell = base;
         pending = true;
         for (uint c = 0; c < 8; ++c) {
@@ -117,5 +122,6 @@ void main() {
       for (uint c = 0; c < 8; ++c) scatter_corner(level, cell, c, sums[c]);
   }
   if (POSITION_GRADIENTS)
-    for (uint k = 0; k < samples; ++k) position_gradients[first + k] = vec4(dx[k], 0.0);
+    for (uint k = 0; k < SAMPLES; ++k)
+      if (k < samples) position_gradients[first + k] = vec4(dx[k], 0.0);
 }

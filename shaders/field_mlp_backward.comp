@@ -1,7 +1,8 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Both decoders backward from the stored activations, SAMPLES consecutive samples per
-// invocation so that every weight read feeds SAMPLES multiply-adds. Writes dL/d(features) and,
+// invocation so that every weight read feeds SAMPLES multiply-adds. Every loop over the samples
+// runs to the constant SAMPLES so that the per-sample arrays stay in registers. Writes dL/d(features) and,
 // with LAYER_GRADIENTS, the gradients at every layer's output for the weight-gradient
 // reduction (a frozen decoder pair needs none of them). Activations are read and results
 // written through texel buffers four floats a texel, as in field_mlp_forward.comp.
@@ -82,10 +83,12 @@ void main() {
       vec4 w = vec4(w1(j, 4 * i4), w1(j, 4 * i4 + 1), w1(j, 4 * i4 + 2), w1(j, 4 * i4 + 3));
       for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dh1[k][j];
     }
-    for (uint k = 0; k < samples; ++k) imageStore(grad_features, int((first + k) * (INPUTS / 4) + i4), acc[k]);
+    for (uint k = 0; k < SAMPLES; ++k)
+      if (k < samples) imageStore(grad_features, int((first + k) * (INPUTS / 4) + i4), acc[k]);
   }
   if (LAYER_GRADIENTS) {
-    for (uint k = 0; k < samples; ++k) {
+    for (uint k = 0; k < SAMPLES; ++k) {
+      if (k >= samples) continue;
       int s = int(first + k);
       for (uint j = 0; j < COLOUR_HIDDEN / 4; ++j)
         imageStore(grad_hidden2, s * int(COLOUR_HIDDEN / 4) + int(j),
