@@ -1,11 +1,11 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Both decoders backward from the stored activations, SAMPLES consecutive samples per
-// invocation so that every weight read feeds SAMPLES multiply-adds. Every loop over the samples
-// runs to the constant SAMPLES so that the per-sample arrays stay in registers. Writes dL/d(features) and,
-// with LAYER_GRADIENTS, the gradients at every layer's output for the weight-gradient
-// reduction (a frozen decoder pair needs none of them). Activations are read and results
-// written through texel buffers four floats a texel, as in field_mlp_forward.comp.
+// invocation so that every weight read feeds SAMPLES multiply-adds; every loop over the samples
+// runs to the constant SAMPLES so that the per-sample arrays stay in registers. Writes
+// dL/d(features) and, with LAYER_GRADIENTS, the gradients at every layer's output for the
+// weight-gradient reduction (a frozen decoder pair needs none of them). Activations are read
+// and results written through texel buffers four floats a texel, as in field_mlp_forward.comp.
 #include "common.glsl"
 #include "field.h"
 #include "field_mlp.glsl"
