@@ -29,10 +29,12 @@ uint field_entry(FieldLevel level, uvec3 corner) {
   uint index = level.hashed != 0u
                    ? (corner.x ^ (corner.y * 2654435761u) ^ (corner.z * 805459861u))
                    : corner.x + level.resolution * (corner.y + level.resolution * corner.z);
-  // Integer division runs lane by lane on llvmpipe, so avoid it: a hashed level holds exactly
-  // 2^T entries, and a dense index leaves its level only past the far faces of the unit cube.
+  // Integer division runs lane by lane on llvmpipe, and a select evaluates both sides, so no
+  // modulo at all: a hashed level holds exactly 2^T entries, and a dense index leaves its level
+  // only past the far faces of the unit cube, by less than one level (corners are at most
+  // `resolution` per axis and the level holds at least resolution^3 entries).
   if (level.hashed != 0u) return level.offset + (index & (level.size - 1u));
-  return level.offset + (index < level.size ? index : index % level.size);
+  return level.offset + (index < level.size ? index : index - level.size);
 }
 
 #endif
