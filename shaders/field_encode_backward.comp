@@ -37,17 +37,20 @@ uvec3 corner_offset(uint c) { return uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u)
 
 vec3 corner_weights(vec3 f, uint c) { return mix(vec3(1.0) - f, f, bvec3(corner_offset(c))); }
 
-void scatter_corner(FieldLevel level, uvec3 base, uint c, vec4 sum) {
-  uint entry = field_entry(level, base + corner_offset(c));
+void scatter_corner(uint entry, vec4 sum) {
   for (uint i = 0; i < FEATURES; ++i)
     if (sum[i] != 0.0) slaim_atomic_add(table_gradients[entry * FEATURES + i], sum[i]);
 }
+
+// A texel of fewer than four channels reads (r, g, 0, 1): the mask keeps the padding out of
+// the sums and the dot products.
+const vec4 FEATURE_MASK = vec4(FEATURES > 0, FEATURES > 1, FEATURES > 2, FEATURES > 3);
 
 // The walk moves from `cell` to `next`. Corners the two cells share (all eight when the walk
 // stays in its cell, four across a face, two across an edge, one across a vertex) keep their
 // sums; only the corners left behind are scattered. Every step takes the same instructions
 // whatever the move, so lanes walking different rays never diverge here.
-void move_to_cell(FieldLevel level, uvec3 cell, uvec3 next, inout vec4 sums[8]) {
+void move_to_cell(uvec3 cell, uint entries[8], uvec3 next, inout vec4 sums[8]) {
   ivec3 d = ivec3(next) - ivec3(cell);
   bool adjacent = all(lessThanEqual(abs(d), ivec3(1)));
   for (uint c = 0; c < 8; ++c) {
@@ -55,7 +58,7 @@ void move_to_cell(FieldLevel level, uvec3 cell, uvec3 next, inout vec4 sums[8]) 
     // on the side moved towards.
     bvec3 towards = equal(ivec3(corner_offset(c)) * 2 - 1, d);
     bool kept = adjacent && all(bvec3(d.x == 0 || towards.x, d.y == 0 || towards.y, d.z == 0 || towards.z));
-    if (!kept) scatter_corner(level, cell, c, sums[c]);
+    if (!kept) scatter_corner(entries[c], sums[c]);
   }
   // Renumber the kept sums as corners of the new cell, one axis at a time: along an axis moved
   // by +1 the new cell's low corner is the old high one, by -1 the reverse.
@@ -91,17 +94,20 @@ void main() {
     vec4 sums[8];
     for (uint c = 0; c < 8; ++c) sums[c] = vec4(0.0);
     uvec3 cell = uvec3(0);
+    uint entries[8];  // of `cell`: each corner is hashed once per cell it is a corner of
     bool pending = false;
     for (uint k = 0; k < SAMPLES; ++k) {
       vec4 grad = k < samples ? texelFetch(feature_gradients, int((first + k) * texels_per_sample + l)) : vec4(0.0);
+      grad *= FEATURE_MASK;
       if (grad == vec4(0.0)) continue;
       uvec3 base;
       vec3 f;
       field_cell(x[k], level, base, f);
+      if (TABLE_GRADIENTS && pending) move_to_cell(cell, entries, base, sums);
+      cell = base;
+      pending = true;
+      for (uint c = 0; c < 8; ++c) entries[c] = field_entry(level, base + corner_offset(c));
       if (TABLE_GRADIENTS) {
-        if (pending) move_to_cell(level, cell, base, sums);
-        cell = base;
-        pending = true;
         for (uint c = 0; c < 8; ++c) {
           vec3 w3 = corner_weights(f, c);
           sums[c] += (w3.x * w3.y * w3.z) * grad;
@@ -109,17 +115,16 @@ void main() {
       }
       if (POSITION_GRADIENTS) {
         for (uint c = 0; c < 8; ++c) {
-          uvec3 corner_bits = corner_offset(c);
           vec3 w3 = corner_weights(f, c);
-          float dot_grad = dot(texelFetch(table, int(field_entry(level, base + corner_bits))), grad);
+          float dot_grad = dot(texelFetch(table, int(entries[c])), grad);
           // d w / d f_d: the other two weights, signed by which side of the cell the corner is on.
-          vec3 sign_d = mix(vec3(-1.0), vec3(1.0), bvec3(corner_bits));
+          vec3 sign_d = mix(vec3(-1.0), vec3(1.0), bvec3(corner_offset(c)));
           dx[k] += dot_grad * level.scale * sign_d * vec3(w3.y * w3.z, w3.x * w3.z, w3.x * w3.y);
         }
       }
     }
     if (TABLE_GRADIENTS && pending)
-      for (uint c = 0; c < 8; ++c) scatter_corner(level, cell, c, sums[c]);
+      for (uint c = 0; c < 8; ++c) scatter_corner(entries[c], sums[c]);
   }
   if (POSITION_GRADIENTS)
     for (uint k = 0; k < SAMPLES; ++k)
