@@ -1,21 +1,28 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Both decoders backward from the stored activations, SAMPLES consecutive samples per
-// invocation so that every weight read feeds SAMPLES multiply-adds; every loop over the samples
-// runs to the constant SAMPLES so that the per-sample arrays stay in registers. Writes
-// dL/d(features) and, with LAYER_GRADIENTS, the gradients at every layer's output for the
-// weight-gradient reduction (a frozen decoder pair needs none of them). Activations are read
-// and results written through texel buffers four floats a texel, as in field_mlp_forward.comp.
+//! variant field_mlp_backward
+//! variant field_mlp_backward_masks -DFIELD_FROM_MASKS
+// Both decoders backward, SAMPLES consecutive samples per invocation so that every weight read
+// feeds SAMPLES multiply-adds; every loop over the samples runs to the constant SAMPLES so that
+// the per-sample arrays stay in registers. Writes dL/d(features).
+// field_mlp_backward reads every layer's activations (field_mlp_forward) and also writes the
+// gradients at every layer's output for the weight-gradient reduction; field_mlp_backward_masks
+// reads only the ReLU masks, the colour and o0 (field_mlp_forward_masks), for a network held
+// fixed. Activations are read and results written through texel buffers four values a texel.
 #include "common.glsl"
 #include "field.h"
 #include "field_mlp.glsl"
-
-layout(constant_id = SLAIM_MLP_SPEC_LAYER_GRADIENTS) const bool LAYER_GRADIENTS = true;
 
 layout(push_constant) uniform Push { FieldMlpPush p; };
 layout(std430, binding = 2) readonly buffer Count { uint count; };
 layout(binding = 3) uniform samplerBuffer grad_density;  // R32F
 layout(binding = 4) uniform samplerBuffer grad_rgb;      // RGBA32F
+#ifdef FIELD_FROM_MASKS
+layout(binding = 5) uniform samplerBuffer colour_and_o0;  // RGBA32F: (rgb, o0)
+layout(binding = 6) uniform usamplerBuffer relu_masks;    // RGBA32UI: hidden1's, then hidden2's
+layout(rgba32f, binding = 7) uniform writeonly imageBuffer grad_features;
+bool unit_active(uvec4 mask, uint unit) { return (mask[unit / 32] & (1u << (unit % 32))) != 0u; }
+#else
 layout(binding = 5) uniform samplerBuffer hidden1;       // RGBA32F
 layout(binding = 6) uniform samplerBuffer geometry_out;  // RGBA32F
 layout(binding = 7) uniform samplerBuffer hidden2;       // RGBA32F
@@ -24,6 +31,7 @@ layout(rgba32f, binding = 9) uniform writeonly imageBuffer grad_geometry_out;
 layout(rgba32f, binding = 10) uniform writeonly imageBuffer grad_hidden2;
 layout(rgba32f, binding = 11) uniform writeonly imageBuffer grad_colour;
 layout(rgba32f, binding = 12) uniform writeonly imageBuffer grad_features;
+#endif
 
 void main() {
   uint n = min(count, p.max_samples);
@@ -35,6 +43,17 @@ void main() {
   float dout[SAMPLES][GEOMETRY_OUTPUTS];
   for (uint k = 0; k < SAMPLES; ++k) {
     int s = int(min(first + k, n - 1));
+#ifdef FIELD_FROM_MASKS
+    vec4 saved = texelFetch(colour_and_o0, s);
+    vec3 c = saved.xyz;
+    float o0 = saved.w;
+    uvec4 mask2 = texelFetch(relu_masks, 2 * s + 1);
+    vec3 dz = texelFetch(grad_rgb, s).xyz * c * (vec3(1.0) - c);
+    for (uint j = 0; j < COLOUR_HIDDEN; ++j) {
+      float d = dot(vec3(w4(0, j), w4(1, j), w4(2, j)), dz);
+      dh2[k][j] = unit_active(mask2, j) ? d : 0.0;
+    }
+#else
     float h2[COLOUR_HIDDEN];
     for (uint j = 0; j < COLOUR_HIDDEN / 4; ++j) {
       vec4 v = texelFetch(hidden2, s * int(COLOUR_HIDDEN / 4) + int(j));
@@ -44,12 +63,13 @@ void main() {
     for (uint j = 0; j < COLOUR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[j];
     vec3 c = 1.0 / (1.0 + exp(-z));
     vec3 dz = texelFetch(grad_rgb, s).xyz * c * (vec3(1.0) - c);
-    if (LAYER_GRADIENTS && k < samples) imageStore(grad_colour, s, vec4(dz, 0.0));
+    if (k < samples) imageStore(grad_colour, s, vec4(dz, 0.0));
     for (uint j = 0; j < COLOUR_HIDDEN; ++j) {
       float d = dot(vec3(w4(0, j), w4(1, j), w4(2, j)), dz);
       dh2[k][j] = h2[j] > 0.0 ? d : 0.0;
     }
     float o0 = texelFetch(geometry_out, s * int(GEOMETRY_OUTPUTS / 4)).x;
+#endif
     dout[k][0] = texelFetch(grad_density, s).x * exp(min(o0, FIELD_DENSITY_GRAD_MAX_LOG));
   }
   for (uint i = 0; i < COLOUR_INPUTS; ++i) {
@@ -63,8 +83,16 @@ void main() {
   }
   float dh1[SAMPLES][GEOMETRY_HIDDEN];
   for (uint j4 = 0; j4 < GEOMETRY_HIDDEN / 4; ++j4) {
-    vec4 h1[SAMPLES];
-    for (uint k = 0; k < SAMPLES; ++k) h1[k] = texelFetch(hidden1, int(min(first + k, n - 1) * (GEOMETRY_HIDDEN / 4) + j4));
+    bvec4 live[SAMPLES];
+    for (uint k = 0; k < SAMPLES; ++k) {
+      int s = int(min(first + k, n - 1));
+#ifdef FIELD_FROM_MASKS
+      uvec4 mask1 = texelFetch(relu_masks, 2 * s);
+      live[k] = bvec4(unit_active(mask1, 4 * j4), unit_active(mask1, 4 * j4 + 1), unit_active(mask1, 4 * j4 + 2), unit_active(mask1, 4 * j4 + 3));
+#else
+      live[k] = greaterThan(texelFetch(hidden1, s * int(GEOMETRY_HIDDEN / 4) + int(j4)), vec4(0.0));
+#endif
+    }
     for (uint c = 0; c < 4; ++c) {
       uint j = 4 * j4 + c;
       float acc[SAMPLES];
@@ -73,7 +101,7 @@ void main() {
         float w = w2(m, j);
         for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dout[k][m];
       }
-      for (uint k = 0; k < SAMPLES; ++k) dh1[k][j] = h1[k][c] > 0.0 ? acc[k] : 0.0;
+      for (uint k = 0; k < SAMPLES; ++k) dh1[k][j] = live[k][c] ? acc[k] : 0.0;
     }
   }
   for (uint i4 = 0; i4 < INPUTS / 4; ++i4) {
@@ -86,19 +114,19 @@ void main() {
     for (uint k = 0; k < SAMPLES; ++k)
       if (k < samples) imageStore(grad_features, int((first + k) * (INPUTS / 4) + i4), acc[k]);
   }
-  if (LAYER_GRADIENTS) {
-    for (uint k = 0; k < SAMPLES; ++k) {
-      if (k >= samples) continue;
-      int s = int(first + k);
-      for (uint j = 0; j < COLOUR_HIDDEN / 4; ++j)
-        imageStore(grad_hidden2, s * int(COLOUR_HIDDEN / 4) + int(j),
-                   vec4(dh2[k][4 * j], dh2[k][4 * j + 1], dh2[k][4 * j + 2], dh2[k][4 * j + 3]));
-      for (uint m = 0; m < GEOMETRY_OUTPUTS / 4; ++m)
-        imageStore(grad_geometry_out, s * int(GEOMETRY_OUTPUTS / 4) + int(m),
-                   vec4(dout[k][4 * m], dout[k][4 * m + 1], dout[k][4 * m + 2], dout[k][4 * m + 3]));
-      for (uint j = 0; j < GEOMETRY_HIDDEN / 4; ++j)
-        imageStore(grad_hidden1, s * int(GEOMETRY_HIDDEN / 4) + int(j),
-                   vec4(dh1[k][4 * j], dh1[k][4 * j + 1], dh1[k][4 * j + 2], dh1[k][4 * j + 3]));
-    }
+#ifndef FIELD_FROM_MASKS
+  for (uint k = 0; k < SAMPLES; ++k) {
+    if (k >= samples) continue;
+    int s = int(first + k);
+    for (uint j = 0; j < COLOUR_HIDDEN / 4; ++j)
+      imageStore(grad_hidden2, s * int(COLOUR_HIDDEN / 4) + int(j),
+                 vec4(dh2[k][4 * j], dh2[k][4 * j + 1], dh2[k][4 * j + 2], dh2[k][4 * j + 3]));
+    for (uint m = 0; m < GEOMETRY_OUTPUTS / 4; ++m)
+      imageStore(grad_geometry_out, s * int(GEOMETRY_OUTPUTS / 4) + int(m),
+                 vec4(dout[k][4 * m], dout[k][4 * m + 1], dout[k][4 * m + 2], dout[k][4 * m + 3]));
+    for (uint j = 0; j < GEOMETRY_HIDDEN / 4; ++j)
+      imageStore(grad_hidden1, s * int(GEOMETRY_HIDDEN / 4) + int(j),
+                 vec4(dh1[k][4 * j], dh1[k][4 * j + 1], dh1[k][4 * j + 2], dh1[k][4 * j + 3]));
   }
+#endif
 }

@@ -68,10 +68,10 @@ std::string bench_field_json(gpu::Context& context, uint32_t repetitions) {
       if (marks.size() > 1) std::fprintf(stderr, "\n");
       return median(ms);
     };
-    double forward = time([&] { nf.record_forward(recorder, workspace, positions, count, density, rgb); });
+    double forward = time([&] { nf.record_forward(recorder, workspace, positions, count, density, rgb, field::ParameterGradients::compute); });
     // Backward alone, after a forward recorded outside the timed submission.
     recorder.begin();
-    nf.record_forward(recorder, workspace, positions, count, density, rgb);
+    nf.record_forward(recorder, workspace, positions, count, density, rgb, field::ParameterGradients::compute);
     recorder.submit_and_wait();
     double backward = time([&] {
       store.record_zero_gradients(recorder);
@@ -81,7 +81,7 @@ std::string bench_field_json(gpu::Context& context, uint32_t repetitions) {
     double step = time([&] {
       store.record_zero_gradients(recorder);
       recorder.timestamp("zero gradients");
-      nf.record_forward(recorder, workspace, positions, count, density, rgb);
+      nf.record_forward(recorder, workspace, positions, count, density, rgb, field::ParameterGradients::compute);
       nf.record_backward(recorder, workspace, positions, count, grad_density, grad_rgb,
                          field::ParameterGradients::compute, std::nullopt);
       recorder.timestamp("backward end");

@@ -288,6 +288,8 @@ NeuralField::Workspace NeuralField::make_workspace(uint32_t max_samples) const {
   w.grad_hidden2 = make(n * config_.colour_hidden, "field grad hidden2");
   w.grad_colour = make(n * 4, "field grad color");
   w.grad_features = make(n * grid_.output_width(), "field grad features");
+  w.colour_and_o0 = make(n * 4, "field colour and o0");
+  w.relu_masks = make(n * 8, "field relu masks");
   VkDeviceSize chunks = (n + SLAIM_FIELD_WEIGHT_GRAD_CHUNK - 1) / SLAIM_FIELD_WEIGHT_GRAD_CHUNK;
   w.partials = make(chunks * (geometry_parameter_count(config_) + colour_parameter_count(config_)), "field weight partials");
   w.args = gpu::Buffer(context_, kArgsSlots * gpu::kBindingAlignment, "field indirect args");
@@ -305,18 +307,30 @@ void NeuralField::record_args(gpu::Recorder& recorder, Workspace& workspace, gpu
 }
 
 void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
-                                 gpu::BufferRange density, gpu::BufferRange rgb) {
+                                 gpu::BufferRange density, gpu::BufferRange rgb, ParameterGradients backward) {
   record_args(recorder, w, count);
   mark(recorder, "args");
   grid_.record_forward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample), w.features);
   mark(recorder, "encode");
-  if (!mlp_forward_)
-    mlp_forward_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_forward", kMlpGroupSize, mlp_specialization()});
-  recorder.dispatch_indirect(mlp_forward_,
-                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
-                              count, vec4_texels(w.features), density, rgb, vec4_texels(w.hidden1),
-                              vec4_texels(w.geometry_out), vec4_texels(w.hidden2)},
-                             shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+  const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
+  const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
+  if (backward == ParameterGradients::compute) {
+    if (!mlp_forward_)
+      mlp_forward_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_forward", kMlpGroupSize, mlp_specialization()});
+    recorder.dispatch_indirect(mlp_forward_,
+                               {geometry, colour, count, vec4_texels(w.features), density, rgb, vec4_texels(w.hidden1),
+                                vec4_texels(w.geometry_out), vec4_texels(w.hidden2)},
+                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+  } else {
+    if (!mlp_forward_masks_)
+      mlp_forward_masks_ =
+          context_.kernel<shaders::FieldMlpPush>({"field_mlp_forward_masks", kMlpGroupSize, mlp_specialization()});
+    recorder.dispatch_indirect(mlp_forward_masks_,
+                               {geometry, colour, count, vec4_texels(w.features), density, rgb,
+                                vec4_texels(w.colour_and_o0), w.relu_masks.range().as_texels(VK_FORMAT_R32G32B32A32_UINT)},
+                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+  }
+  w.saved_for_ = backward;
   mark(recorder, "mlp forward");
 }
 
@@ -341,25 +355,29 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   record_args(recorder, w, count);
   mark(recorder, "args");
 
-  // Without parameter gradients (tracking) the kernel writes only dL/d(features), and the
-  // unused outputs bind stand-ins it never touches.
-  const bool layer_gradients = train;
-  gpu::KernelRef<shaders::FieldMlpPush>& backward = mlp_backward_[layer_gradients ? 1 : 0];
-  if (!backward) {
-    std::vector<gpu::SpecializationConstant> specialization = mlp_specialization();
-    specialization.push_back({SLAIM_MLP_SPEC_LAYER_GRADIENTS, layer_gradients ? 1u : 0u});
-    backward = context_.kernel<shaders::FieldMlpPush>({"field_mlp_backward", kMlpGroupSize, specialization});
+  if (train && w.saved_for_ != ParameterGradients::compute)
+    throw std::logic_error("field backward with parameter gradients after a forward pass that kept only the ReLU masks");
+  const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
+  const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
+  if (w.saved_for_ == ParameterGradients::compute) {
+    if (!mlp_backward_)
+      mlp_backward_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_backward", kMlpGroupSize, mlp_specialization()});
+    recorder.dispatch_indirect(mlp_backward_,
+                               {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
+                                vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
+                                vec4_texels(w.grad_hidden1), vec4_texels(w.grad_geometry_out), vec4_texels(w.grad_hidden2),
+                                vec4_texels(w.grad_colour), vec4_texels(w.grad_features)},
+                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+  } else {
+    if (!mlp_backward_masks_)
+      mlp_backward_masks_ =
+          context_.kernel<shaders::FieldMlpPush>({"field_mlp_backward_masks", kMlpGroupSize, mlp_specialization()});
+    recorder.dispatch_indirect(mlp_backward_masks_,
+                               {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
+                                vec4_texels(w.colour_and_o0), w.relu_masks.range().as_texels(VK_FORMAT_R32G32B32A32_UINT),
+                                vec4_texels(w.grad_features)},
+                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   }
-  auto layer_output = [&](const gpu::Buffer& buffer) {
-    return vec4_texels(layer_gradients ? buffer.range() : w.grad_colour.range(0, 16));
-  };
-  recorder.dispatch_indirect(backward,
-                             {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
-                              count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
-                              vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
-                              layer_output(w.grad_hidden1), layer_output(w.grad_geometry_out), layer_output(w.grad_hidden2),
-                              layer_output(w.grad_colour), vec4_texels(w.grad_features)},
-                             shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   mark(recorder, "mlp backward");
 
   if (train) {

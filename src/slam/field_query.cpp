@@ -55,7 +55,7 @@ void FieldQuery::colour(const std::vector<Eigen::Vector3f>& world_points, std::v
     const size_t count = std::min<size_t>(batch_size_, world_points.size() - first);
     upload_positions(world_points, first, count);
     recorder.begin();
-    map_.field().record_forward(recorder, workspace_, positions_, count_, density_, rgb_);
+    map_.field().record_forward(recorder, workspace_, positions_, count_, density_, rgb_, field::ParameterGradients::skip);
     recorder.submit_and_wait();
     const std::vector<float> c = rgb_.download<float>(0, count * 4);
     for (size_t i = 0; i < count; ++i) colours[first + i] = Eigen::Vector3f(c[4 * i], c[4 * i + 1], c[4 * i + 2]);

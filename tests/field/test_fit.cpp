@@ -45,7 +45,7 @@ TEST_F(GpuTest, FitsAColouredSphereWithinAFixedNumberOfAdamSteps) {
     for (Point& p : points) p = {uniform(rng), uniform(rng), uniform(rng)};
     positions.upload(as_vec4(points));
     recorder.begin();
-    field.record_forward(recorder, workspace, positions, count, density, rgb);
+    field.record_forward(recorder, workspace, positions, count, density, rgb, ParameterGradients::compute);
     recorder.submit_and_wait();
     auto d = density.download<float>();
     auto c = rgb.download<float>();

@@ -56,7 +56,7 @@ Outputs run_field(gpu::Context& context, TestField& t, const std::vector<Point>&
   gpu::Recorder recorder(context);
   recorder.begin();
   t.store.record_zero_gradients(recorder);
-  t.field.record_forward(recorder, workspace, positions, count, density, rgb);
+  t.field.record_forward(recorder, workspace, positions, count, density, rgb, parameter_gradients);
   if (upstream)
     t.field.record_backward(recorder, workspace, positions, count, gd, gc, parameter_gradients,
                             position_gradients ? std::optional<gpu::BufferRange>(dx) : std::nullopt);
@@ -183,7 +183,25 @@ TEST_F(GpuTest, BackwardWithoutParameterGradientsLeavesThemAndStillGivesPosition
   Outputs frozen = run_field(ctx(), t, points, &u, true, ParameterGradients::skip);
   for (ParameterGroup g : kFieldGroups)
     for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g.name();
+  // The frozen pair keeps only the ReLU masks, the colour and o0 (field_mlp_forward_masks),
+  // and its backward reads only those: the same outputs and position gradients, bit for bit.
+  EXPECT_EQ(trained.density, frozen.density);
+  EXPECT_EQ(trained.rgb, frozen.rgb);
   EXPECT_EQ(trained.position_gradients, frozen.position_gradients);
+}
+
+TEST_F(GpuTest, ParameterGradientsNeedAForwardPassThatKeptEveryActivation) {
+  TestField t(ctx());
+  auto workspace = t.field.make_workspace(8);
+  gpu::Buffer positions = upload_floats(ctx(), std::vector<float>(32, 0.5f), "positions");
+  gpu::Buffer count = count_buffer(ctx(), 8);
+  gpu::Buffer density(ctx(), 32, "density"), rgb(ctx(), 128, "rgb"), gd(ctx(), 32, "grad density"), gc(ctx(), 128, "grad rgb");
+  gpu::Recorder recorder(ctx());
+  recorder.begin();
+  t.field.record_forward(recorder, workspace, positions, count, density, rgb, ParameterGradients::skip);
+  EXPECT_THROW(t.field.record_backward(recorder, workspace, positions, count, gd, gc, ParameterGradients::compute, std::nullopt),
+               std::logic_error);
+  recorder.submit_and_wait();
 }
 
 TEST(FieldConfigTest, BadSettingsNameTheKey) {

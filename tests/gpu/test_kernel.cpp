@@ -45,7 +45,11 @@ TEST(Reflection, BindingTypesComeFromTheSpirv) {
   EXPECT_EQ(mlp.bindings[2], B::Storage);
   EXPECT_EQ(mlp.bindings[3], B::UniformTexel);
   EXPECT_EQ(mlp.bindings[12], B::StorageTexel);
-  EXPECT_EQ(mlp.specialization_ids.back(), uint32_t(SLAIM_MLP_SPEC_LAYER_GRADIENTS));
+  ShaderInterface frozen = reflect("field_mlp_backward_masks");
+  EXPECT_EQ(frozen.bindings, (std::vector<BindingType>{B::Uniform, B::Uniform, B::Storage, B::UniformTexel,
+                                                       B::UniformTexel, B::UniformTexel, B::UniformTexel,
+                                                       B::StorageTexel}));
+  EXPECT_EQ(frozen.specialization_ids, mlp.specialization_ids);
 }
 
 TEST(Reflection, EveryPushBlockIsWholeWordsInOrder) {

@@ -112,7 +112,9 @@ class NeuralField {
    private:
     friend class NeuralField;
     uint32_t max_samples_ = 0;
+    ParameterGradients saved_for_ = ParameterGradients::compute;  // what the last forward pass kept
     gpu::Buffer features, hidden1, geometry_out, hidden2;
+    gpu::Buffer colour_and_o0, relu_masks;  // all a backward pass without parameter gradients reads
     gpu::Buffer grad_hidden1, grad_geometry_out, grad_hidden2, grad_colour, grad_features;
     gpu::Buffer partials, args;
   };
@@ -120,14 +122,20 @@ class NeuralField {
 
   // positions: vec4[n] (xyz in the unit cube, w ignored); n is read on the device from `count`.
   // Outputs: density float[n] (sigma = exp(o0)), rgb vec4[n] (sigmoid rgb, w = 0).
+  // `backward` says what the backward pass that follows will do: with
+  // ParameterGradients::compute every layer's activations are kept for the weight gradients;
+  // with skip (a network held fixed, or no backward pass at all) only the ReLU masks, the
+  // colour and o0, a seventh of the memory traffic.
   void record_forward(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
-                      gpu::BufferRange count, gpu::BufferRange density, gpu::BufferRange rgb);
+                      gpu::BufferRange count, gpu::BufferRange density, gpu::BufferRange rgb,
+                      ParameterGradients backward);
   // Density only, no activations kept.
   void record_density(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
                       gpu::BufferRange count, gpu::BufferRange density);
   // From dL/d(density) float[n] and dL/d(rgb) vec4[n], after record_forward on the same
   // workspace and positions: adds the gradients of the field groups (with
-  // ParameterGradients::compute) and, when position_gradients is given, writes dL/d(position) vec4[n].
+  // ParameterGradients::compute, which needs a forward pass recorded with compute too) and,
+  // when position_gradients is given, writes dL/d(position) vec4[n].
   void record_backward(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
                        gpu::BufferRange count, gpu::BufferRange grad_density, gpu::BufferRange grad_rgb,
                        ParameterGradients parameter_gradients, std::optional<gpu::BufferRange> position_gradients);
@@ -144,8 +152,8 @@ class NeuralField {
   mutable gpu::Primitives primitives_;
   // Pipelines are built on first use (meshing needs only density, tracking no layer
   // gradients) and kept.
-  gpu::KernelRef<shaders::FieldMlpPush> mlp_forward_, mlp_density_;
-  std::array<gpu::KernelRef<shaders::FieldMlpPush>, 2> mlp_backward_;  // by whether layer gradients are written
+  gpu::KernelRef<shaders::FieldMlpPush> mlp_forward_, mlp_forward_masks_, mlp_density_;
+  gpu::KernelRef<shaders::FieldMlpPush> mlp_backward_, mlp_backward_masks_;
   gpu::KernelRef<shaders::FieldWeightGradPush> weight_grad_;
   gpu::KernelRef<shaders::FieldWeightReducePush> weight_reduce_;
 };

@@ -29,6 +29,9 @@ class FieldIteration {
                       uint32_t loss_slot = 0);
 
  private:
+  void record_render(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,
+                     uint32_t loss_slot, field::ParameterGradients parameter_gradients);
+
   Renderer& renderer_;
   field::NeuralField& field_;
   field::NeuralField::Workspace workspace_;

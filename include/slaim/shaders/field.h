@@ -21,7 +21,6 @@
 #define SLAIM_MLP_SPEC_SAMPLES 5        // consecutive samples per invocation
 #define SLAIM_MLP_SPEC_GEOMETRY_VEC4 6  // vec4s of the geometry decoder's uniform buffer
 #define SLAIM_MLP_SPEC_COLOUR_VEC4 7
-#define SLAIM_MLP_SPEC_LAYER_GRADIENTS 8  // backward: write the per-layer gradients too
 
 SLAIM_SHADER_NAMESPACE_BEGIN
 
