@@ -68,7 +68,9 @@ std::string bench_field_json(gpu::Context& context, uint32_t repetitions) {
       if (marks.size() > 1) std::fprintf(stderr, "\n");
       return median(ms);
     };
-    double forward = time([&] { nf.record_forward(recorder, workspace, positions, count, density, rgb, field::ParameterGradients::compute); });
+    double forward = time([&] {
+      nf.record_forward(recorder, workspace, positions, count, density, rgb, field::ParameterGradients::compute);
+    });
     // Backward alone, after a forward recorded outside the timed submission.
     recorder.begin();
     nf.record_forward(recorder, workspace, positions, count, density, rgb, field::ParameterGradients::compute);
