@@ -77,6 +77,7 @@ float split_high_bits(float value) {
 // Per-sample activations and their gradients, four floats a texel (every width is a multiple of 4).
 gpu::BufferRange vec4_texels(gpu::BufferRange range) { return range.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT); }
 gpu::BufferRange vec4_texels(const gpu::Buffer& buffer) { return vec4_texels(buffer.range()); }
+gpu::BufferRange uvec4_texels(const gpu::Buffer& buffer) { return buffer.range().as_texels(VK_FORMAT_R32G32B32A32_UINT); }
 
 uint32_t vec4_count(size_t floats) { return static_cast<uint32_t>((floats + 3) / 4); }
 
@@ -259,6 +260,12 @@ void NeuralField::set_max_active_level(uint32_t level) {
   grid_.set_max_active_level(level);
 }
 
+gpu::KernelRef<shaders::FieldMlpPush>& NeuralField::mlp_kernel(gpu::KernelRef<shaders::FieldMlpPush>& kernel,
+                                                                const char* shader) {
+  if (!kernel) kernel = context_.kernel<shaders::FieldMlpPush>({shader, kMlpGroupSize, mlp_specialization()});
+  return kernel;
+}
+
 std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization() const {
   return {{SLAIM_MLP_SPEC_INPUTS, grid_.output_width()},
           {SLAIM_MLP_SPEC_GEOMETRY_HIDDEN, config_.geometry_hidden},
@@ -315,19 +322,14 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
   if (backward == ParameterGradients::compute) {
-    if (!mlp_forward_)
-      mlp_forward_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_forward", kMlpGroupSize, mlp_specialization()});
-    recorder.dispatch_indirect(mlp_forward_,
+    recorder.dispatch_indirect(mlp_kernel(mlp_forward_, "field_mlp_forward"),
                                {geometry, colour, count, vec4_texels(w.features), density, rgb, vec4_texels(w.hidden1),
                                 vec4_texels(w.geometry_out), vec4_texels(w.hidden2)},
                                shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   } else {
-    if (!mlp_forward_masks_)
-      mlp_forward_masks_ =
-          context_.kernel<shaders::FieldMlpPush>({"field_mlp_forward_masks", kMlpGroupSize, mlp_specialization()});
-    recorder.dispatch_indirect(mlp_forward_masks_,
+    recorder.dispatch_indirect(mlp_kernel(mlp_forward_masks_, "field_mlp_forward_masks"),
                                {geometry, colour, count, vec4_texels(w.features), density, rgb,
-                                vec4_texels(w.colour_and_o0), w.relu_masks.range().as_texels(VK_FORMAT_R32G32B32A32_UINT)},
+                                vec4_texels(w.colour_and_o0), uvec4_texels(w.relu_masks)},
                                shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   }
   w.saved_for_ = backward;
@@ -338,9 +340,7 @@ void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::Buf
                                  gpu::BufferRange density) {
   record_args(recorder, w, count);
   grid_.record_forward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample), w.features);
-  if (!mlp_density_)
-    mlp_density_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_density", kMlpGroupSize, mlp_specialization()});
-  recorder.dispatch_indirect(mlp_density_,
+  recorder.dispatch_indirect(mlp_kernel(mlp_density_, "field_mlp_density"),
                              {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
                               count, vec4_texels(w.features), density},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
@@ -360,21 +360,16 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
   if (w.saved_for_ == ParameterGradients::compute) {
-    if (!mlp_backward_)
-      mlp_backward_ = context_.kernel<shaders::FieldMlpPush>({"field_mlp_backward", kMlpGroupSize, mlp_specialization()});
-    recorder.dispatch_indirect(mlp_backward_,
+    recorder.dispatch_indirect(mlp_kernel(mlp_backward_, "field_mlp_backward"),
                                {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
                                 vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
                                 vec4_texels(w.grad_hidden1), vec4_texels(w.grad_geometry_out), vec4_texels(w.grad_hidden2),
                                 vec4_texels(w.grad_colour), vec4_texels(w.grad_features)},
                                shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   } else {
-    if (!mlp_backward_masks_)
-      mlp_backward_masks_ =
-          context_.kernel<shaders::FieldMlpPush>({"field_mlp_backward_masks", kMlpGroupSize, mlp_specialization()});
-    recorder.dispatch_indirect(mlp_backward_masks_,
+    recorder.dispatch_indirect(mlp_kernel(mlp_backward_masks_, "field_mlp_backward_masks"),
                                {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
-                                vec4_texels(w.colour_and_o0), w.relu_masks.range().as_texels(VK_FORMAT_R32G32B32A32_UINT),
+                                vec4_texels(w.colour_and_o0), uvec4_texels(w.relu_masks),
                                 vec4_texels(w.grad_features)},
                                shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   }

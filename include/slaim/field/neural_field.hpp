@@ -144,6 +144,8 @@ class NeuralField {
   void record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count) const;
   gpu::BufferRange args_range(const Workspace& workspace, int which) const;
   std::vector<gpu::SpecializationConstant> mlp_specialization() const;
+  // `kernel`, built from `shader` on first use.
+  gpu::KernelRef<shaders::FieldMlpPush>& mlp_kernel(gpu::KernelRef<shaders::FieldMlpPush>& kernel, const char* shader);
 
   gpu::Context& context_;
   FieldConfig config_;
