@@ -10,7 +10,10 @@ grep -qi "validation" "$work/bench.txt" && fail "validation messages: $(grep -i 
 for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 tracking_64_rays mapping_64_rays; do
   line=$(grep "\"iteration\": \"$row\"" "$work/bench.json")
   [ -n "$line" ] || { fail "no row $row"; continue; }
-  for kernel in field_encode field_mlp_forward composite_forward patch_loss adam; do
+  # Tracking holds the decoders fixed, so its forward pass keeps only the ReLU masks.
+  decoders=field_mlp_forward
+  [[ $row == tracking* ]] && decoders=field_mlp_forward_masks
+  for kernel in field_encode $decoders composite_forward patch_loss adam; do
     grep -q "{\"kernel\": \"$kernel\", \"ms\": [0-9.]*, \"dispatches\": [1-9]" <<< "$line" || fail "$row: no profile entry for $kernel"
   done
   # The stderr table's total device time is positive and fits inside the iteration's wall time
