@@ -10,7 +10,7 @@
 // Each invocation walks SAMPLES consecutive samples. Samples along a ray often fall into the
 // same cell of a level, or into a neighbouring one, so their table contributions are summed
 // in registers per corner and a corner is scattered once the walk leaves it behind: the
-// atomics dominate this kernel. Loops run to the constant SAMPLES (guarded by the sample
+// scatter is about half of this kernel's time. Loops run to the constant SAMPLES (guarded by the sample
 // count) so that they unroll and the per-sample arrays stay in registers; a loop bound read
 // at run time would put them in per-lane memory on llvmpipe.
 #include "common.glsl"

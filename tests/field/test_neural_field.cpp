@@ -11,10 +11,11 @@ using slaim::test::GpuTest;
 
 // A field whose table is far from its tiny initial values, so every layer carries signal.
 struct TestField {
-  FieldConfig config = small_config();
+  FieldConfig config;
   ParameterStore store;
   NeuralField field;
-  explicit TestField(gpu::Context& context) : store(context), field(context, config, store) {
+  explicit TestField(gpu::Context& context, FieldConfig c = small_config())
+      : config(c), store(context), field(context, config, store) {
     std::mt19937 rng(21);
     std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
     auto table = store.download(kHashGrid);
@@ -176,18 +177,26 @@ void check_backward(gpu::Context& context) {
 TEST_F(GpuTest, FieldBackwardMatchesReferenceAndFiniteDifferences) { check_backward(ctx()); }
 
 TEST_F(GpuTest, BackwardWithoutParameterGradientsLeavesThemAndStillGivesPositionGradients) {
-  TestField t(ctx());
-  auto points = test_points(t.config.grid, 100, 36);
-  Upstream u = random_upstream(points.size(), 37);
-  Outputs trained = run_field(ctx(), t, points, &u, true);
-  Outputs frozen = run_field(ctx(), t, points, &u, true, ParameterGradients::skip);
-  for (ParameterGroup g : kFieldGroups)
-    for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g.name();
-  // The frozen pair keeps only the ReLU masks, the colour and o0 (field_mlp_forward_masks),
-  // and its backward reads only those: the same outputs and position gradients, bit for bit.
-  EXPECT_EQ(trained.density, frozen.density);
-  EXPECT_EQ(trained.rgb, frozen.rgb);
-  EXPECT_EQ(trained.position_gradients, frozen.position_gradients);
+  // The default widths fill one word of each ReLU mask; the wider pair fills two and part of
+  // a second.
+  FieldConfig wide = small_config();
+  wide.geometry_hidden = 64;
+  wide.colour_hidden = 40;
+  for (const FieldConfig& config : {small_config(), wide}) {
+    SCOPED_TRACE("geometry_hidden " + std::to_string(config.geometry_hidden));
+    TestField t(ctx(), config);
+    auto points = test_points(t.config.grid, 100, 36);
+    Upstream u = random_upstream(points.size(), 37);
+    Outputs trained = run_field(ctx(), t, points, &u, true);
+    Outputs frozen = run_field(ctx(), t, points, &u, true, ParameterGradients::skip);
+    for (ParameterGroup g : kFieldGroups)
+      for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g.name();
+    // The frozen pair keeps only the ReLU masks, the colour and o0 (field_mlp_forward_masks),
+    // and its backward reads only those: the same outputs and position gradients, bit for bit.
+    EXPECT_EQ(trained.density, frozen.density);
+    EXPECT_EQ(trained.rgb, frozen.rgb);
+    EXPECT_EQ(trained.position_gradients, frozen.position_gradients);
+  }
 }
 
 TEST_F(GpuTest, ParameterGradientsNeedAForwardPassThatKeptEveryActivation) {
