@@ -28,7 +28,9 @@ void read_schedule(ConfigReader& reader, const std::string& prefix, slam::LevelS
   reader.read(prefix + ".translation_learning_rate_scale", s.translation_learning_rate_scale, Range::non_negative());
   reader.read(prefix + ".colour_weight", s.colour_weight, Range::non_negative());
   reader.read(prefix + ".depth_weight", s.depth_weight, Range::non_negative());
+  reader.read(prefix + ".kl_weight", s.kl_weight, Range::non_negative());
   read_counts(reader, prefix + ".pose_update_interval", s.pose_update_interval, Range{1, 10000});
+  read_counts(reader, prefix + ".rays", s.rays, Range{1, 1 << 20});
 }
 
 void read_tracking(ConfigReader& reader, slam::TrackingOptions& t) {

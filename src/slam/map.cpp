@@ -49,14 +49,14 @@ const SlamOptions& checked_against_device(const gpu::Context& context, const Sla
                                           const render::SceneBox& box) {
   const field::FieldConfig field = field_config_for_box(options.field, box, options.scene.cell_size);
   const uint64_t table = field::hash_grid_parameter_count(field.grid);
-  const uint64_t rays = std::max(options.tracking.rays, options.mapping.rays);
+  const uint64_t rays = options.max_rays();
   const uint64_t samples = rays * options.render.max_samples_per_ray;
   const uint64_t widest = std::max({uint64_t(field.grid.levels) * field.grid.features_per_level,
                                     uint64_t(field.geometry_hidden), uint64_t(field.colour_hidden)});
   const uint64_t cells = uint64_t(options.render.grid_resolution) * options.render.grid_resolution *
                          options.render.grid_resolution;
   const std::string samples_source = "render.max_samples_per_ray (" + std::to_string(options.render.max_samples_per_ray) +
-                                     ") x rays (" + std::to_string(rays) + ", the larger of tracking.rays and mapping.rays)";
+                                     ") x rays (" + std::to_string(rays) + ", the most of tracking.rays, mapping.rays and their schedules' rays)";
   gpu::check_device_demands(
       context.caps(),
       {// Parameters, gradients and two Adam moments.
@@ -101,7 +101,7 @@ Map::Map(gpu::Context& context, const SlamOptions& options, const render::SceneB
       store_(context),
       adam_(context, store_),
       field_(context, field_config_for_box(options.field, box, options.scene.cell_size), store_),
-      renderer_(context, options.render, options.loss, box, std::max(options.tracking.rays, options.mapping.rays),
+      renderer_(context, options.render, options.loss, box, options.max_rays(),
                 max_slots_, max_phase_iterations(options)),
       iteration_(renderer_, field_),
       occupancy_(context, options.render.grid_resolution),
@@ -200,7 +200,7 @@ uint32_t Map::schedule_level(uint32_t i, uint32_t n, uint32_t top) {
 void Map::apply_iteration(const IterationPlan& step, double lambda_kl) {
   field_.set_max_active_level(step.active_grid_levels);
   renderer_.set_term_weights(static_cast<float>(step.colour_weight), static_cast<float>(step.depth_weight),
-                             static_cast<float>(lambda_kl));
+                             static_cast<float>(lambda_kl * step.kl_weight));
 }
 
 void Map::end_planned_phase() {

@@ -95,7 +95,7 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
                               static_cast<float>(options_.rotation_learning_rate * step.rotation_learning_rate_scale),
                               static_cast<float>(options_.translation_learning_rate * step.translation_learning_rate_scale));
     const uint32_t side = loss::receptive_field_side(step.loss_level);
-    const uint32_t patches = std::max(1u, options_.rays / (side * side));
+    const uint32_t patches = std::max(1u, (step.rays ? step.rays : options_.rays) / (side * side));
     std::vector<uint32_t> per_slot(slots, 0);
     for (uint32_t p = 0; p < patches; ++p) ++per_slot[window[pick(map_.rng())]];
     renderer.set_batch(recorder, loss::sample_patches(pyramids, step.loss_level, per_slot, map_.rng()), intrinsics);

@@ -40,6 +40,13 @@ void SlamOptions::validate() const {
     if (levels > pyramid_level + 1)
       fail(key + " lists " + std::to_string(levels) + " levels, more than " + level_key + " (" +
            std::to_string(pyramid_level) + ") + 1");
+    // Stage s compares at pyramid level s (the coarsest mode), so its rays must hold one patch there.
+    for (uint32_t i = 0; i < schedule.rays.size(); ++i) {
+      const uint32_t stage = levels - 1 - i;
+      if (schedule.rays[i] < side(stage) * side(stage))
+        fail(key + ".rays: " + std::to_string(schedule.rays[i]) + " rays at level " + std::to_string(stage) +
+             " are fewer than one patch there (" + std::to_string(side(stage) * side(stage)) + ")");
+    }
   };
   check_schedule(tracking.schedule, "tracking.schedule", tracking.pyramid_level, "tracking.pyramid_level");
   check_schedule(mapping.local_schedule, "mapping.local_schedule", mapping.pyramid_level, "mapping.pyramid_level");
@@ -47,6 +54,13 @@ void SlamOptions::validate() const {
   if (tracking.lambda_kl && !(*tracking.lambda_kl >= 0)) fail("tracking.lambda_kl must not be negative");
   if (mapping.lambda_kl && !(*mapping.lambda_kl >= 0)) fail("mapping.lambda_kl must not be negative");
   field::validate(field);
+}
+
+uint32_t SlamOptions::max_rays() const {
+  uint32_t most = std::max(tracking.rays, mapping.rays);
+  for (const LevelSchedule* schedule : {&tracking.schedule, &mapping.local_schedule, &mapping.global_schedule})
+    for (uint32_t r : schedule->rays) most = std::max(most, r);
+  return most;
 }
 
 SlamOptions localisation_options(const SlamOptions& map, const SlamOptions& run) {

@@ -41,6 +41,8 @@ uint32_t schedule_levels(const LevelSchedule& s, const std::string& key) {
   check_length(s.translation_learning_rate_scale, "translation_learning_rate_scale", levels, key);
   check_length(s.colour_weight, "colour_weight", levels, key);
   check_length(s.depth_weight, "depth_weight", levels, key);
+  check_length(s.kl_weight, "kl_weight", levels, key);
+  check_length(s.rays, "rays", levels, key);
   check_length(s.pose_update_interval, "pose_update_interval", levels, key);
   if (levels > 4)
     throw std::invalid_argument(key + " lists " + std::to_string(levels) + " levels; at most 4 (pyramid levels 3..0)");
@@ -83,6 +85,8 @@ std::vector<IterationPlan> plan_phase(const PhaseShape& shape, const LevelSchedu
       p.translation_learning_rate_scale = at_stage(schedule.translation_learning_rate_scale, stage, 1.0);
       p.colour_weight = at_stage(schedule.colour_weight, stage, 1.0);
       p.depth_weight = at_stage(schedule.depth_weight, stage, 1.0);
+      p.kl_weight = at_stage(schedule.kl_weight, stage, 1.0);
+      p.rays = at_stage(schedule.rays, stage, 0u);
       if (schedule.pose_update_interval.empty())
         // The paper's k_p counts over the whole phase.
         p.step_pose = (plan.size() + 1) % interval == 0;

@@ -566,9 +566,12 @@ void System::load_map(std::unique_ptr<Map> map) {
   if (!map) throw std::invalid_argument("load_map: no map");
   localisation_options(map->options(), options_);
   const SlamOptions& built = map->options();
-  const uint32_t capacity = std::max(built.tracking.rays, built.mapping.rays);
-  if (options_.tracking.rays > capacity)
-    throw std::invalid_argument("tracking.rays (" + std::to_string(options_.tracking.rays) + ") exceeds the " +
+  const uint32_t capacity = built.max_rays();
+  uint32_t tracking_rays = options_.tracking.rays;
+  for (uint32_t r : options_.tracking.schedule.rays) tracking_rays = std::max(tracking_rays, r);
+  if (tracking_rays > capacity)
+    throw std::invalid_argument("tracking.rays (" + std::to_string(tracking_rays) +
+                                ", the most of tracking.rays and tracking.schedule.rays) exceeds the " +
                                 std::to_string(capacity) + " rays the map's renderer was built for");
   stop_worker();
   mapper_.reset();

@@ -54,7 +54,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
                             static_cast<float>(options_.rotation_learning_rate * step.rotation_learning_rate_scale),
                             static_cast<float>(options_.translation_learning_rate * step.translation_learning_rate_scale));
     const uint32_t side = loss::receptive_field_side(step.loss_level);
-    const uint32_t patches = std::max(1u, options_.rays / (side * side));
+    const uint32_t patches = std::max(1u, (step.rays ? step.rays : options_.rays) / (side * side));
     // The last iteration draws the finest level's first pixels again.
     const uint32_t draw = compare && i + 1 == n ? finest_first : i;
     const loss::PatchDraw pixels{step.loss_level, patches, options_.border_margin,

@@ -57,6 +57,47 @@ TEST(PhasePlan, MaxGridDropsLevelsPerStageAndNoneStaysAtTheFinest) {
   }
 }
 
+TEST(PhasePlan, AKlWeightPerLevelScalesTheKlTermOfItsIterationsOnly) {
+  LevelSchedule schedule;
+  schedule.kl_weight = {0.0, 0.25, 1.0};
+  const std::vector<IterationPlan> plan = plan_phase({6, 2, 1}, schedule, CoarseToFine::pyramid, 16, 4, "tracking.schedule");
+  ASSERT_EQ(plan.size(), 6u);
+  for (const IterationPlan& p : plan) {
+    EXPECT_DOUBLE_EQ(p.kl_weight, p.stage == 2 ? 0.0 : p.stage == 1 ? 0.25 : 1.0) << p.stage;
+    EXPECT_DOUBLE_EQ(p.colour_weight, 1.0);
+    EXPECT_DOUBLE_EQ(p.depth_weight, 1.0);
+  }
+  for (const IterationPlan& p : plan_phase({6, 2, 1}, {}, CoarseToFine::pyramid, 16, 4, "tracking.schedule"))
+    EXPECT_DOUBLE_EQ(p.kl_weight, 1.0) << "without a schedule the KL weight is the phase's";
+  schedule.kl_weight = {0.0, 1.0};
+  schedule.iterations = {1, 2, 3};
+  EXPECT_NE(error_of([&] { plan_phase({6, 2, 1}, schedule, CoarseToFine::pyramid, 16, 4, "tracking.schedule"); })
+                .find("tracking.schedule.kl_weight lists 2 levels"),
+            std::string::npos);
+}
+
+TEST(PhasePlan, RaysPerLevelReplaceThePhasesAndSizeTheRenderer) {
+  LevelSchedule schedule;
+  schedule.rays = {8192, 4096, 2048};
+  for (const IterationPlan& p : plan_phase({6, 2, 1}, schedule, CoarseToFine::pyramid, 16, 4, "tracking.schedule"))
+    EXPECT_EQ(p.rays, p.stage == 2 ? 8192u : p.stage == 1 ? 4096u : 2048u) << p.stage;
+  for (const IterationPlan& p : plan_phase({6, 2, 1}, {}, CoarseToFine::pyramid, 16, 4, "tracking.schedule"))
+    EXPECT_EQ(p.rays, 0u) << "without a schedule the phase's rays";
+  SlamOptions options;
+  options.tracking.pyramid_level = 2;
+  options.tracking.rays = 2048;
+  options.mapping.rays = 4096;
+  EXPECT_EQ(options.max_rays(), 4096u);
+  options.tracking.schedule = schedule;
+  options.validate();
+  EXPECT_EQ(options.max_rays(), 8192u);
+  options.mapping.global_schedule.rays = {16384};
+  EXPECT_EQ(options.max_rays(), 16384u);
+  options.tracking.schedule.rays = {100, 4096, 2048};
+  EXPECT_NE(error_of([&] { options.validate(); }).find("tracking.schedule.rays: 100 rays at level 2 are fewer than one patch there (169)"),
+            std::string::npos);
+}
+
 TEST(PhasePlan, TheAuthorsTrackingScheduleGivesEveryLevelItsIterationsAndFactors) {
   const SlamOptions options = read_options(io::Config::load(configs_folder() / "tum" / "authors_code.yaml"));
   const TrackingOptions& t = options.tracking;

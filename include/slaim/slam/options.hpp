@@ -26,10 +26,12 @@ struct LevelSchedule {
   std::vector<double> max_grid_fraction;  // share of the hash-grid levels active, rounded up
   std::vector<double> rotation_learning_rate_scale, translation_learning_rate_scale;
   std::vector<double> colour_weight, depth_weight;  // multiply the colour and the depth loss
+  std::vector<double> kl_weight;                    // multiplies the phase's KL weight (lambda_KL)
   std::vector<uint32_t> pose_update_interval;       // iterations of accumulated pose gradients per step, per level
+  std::vector<uint32_t> rays;                       // rays per iteration, in place of the phase's
   bool empty() const {
     return iterations.empty() && max_grid_fraction.empty() && rotation_learning_rate_scale.empty() &&
-           translation_learning_rate_scale.empty() && colour_weight.empty() && depth_weight.empty() &&
+           translation_learning_rate_scale.empty() && colour_weight.empty() && depth_weight.empty() && kl_weight.empty() && rays.empty() &&
            pose_update_interval.empty();
   }
 };
@@ -106,6 +108,8 @@ struct SlamOptions {
 
   // Throws std::invalid_argument naming the setting that is inconsistent.
   void validate() const;
+  // The most rays any iteration renders: tracking.rays, mapping.rays and their schedules' rays.
+  uint32_t max_rays() const;
 };
 
 // A map built with `map` options, to be tracked against with the settings of `run`: the map's

@@ -17,8 +17,9 @@ struct IterationPlan {
   uint32_t loss_level = 0;          // pyramid level of the loss
   uint32_t active_grid_levels = 0;  // hash-grid levels that contribute, coarsest first
   double rotation_learning_rate_scale = 1, translation_learning_rate_scale = 1;
-  double colour_weight = 1, depth_weight = 1;
+  double colour_weight = 1, depth_weight = 1, kl_weight = 1;
   bool step_pose = true;  // the pose steps from the gradients accumulated since its last step
+  uint32_t rays = 0;      // rays this iteration renders; 0: the phase's
 };
 
 struct PhaseShape {
