@@ -98,6 +98,23 @@ TEST(PhasePlan, RaysPerLevelReplaceThePhasesAndSizeTheRenderer) {
             std::string::npos);
 }
 
+TEST(PhasePlan, TheLargeMotionConfigKeepsTheKlTermAtTheFinestStageOnly) {
+  const SlamOptions options = read_options(io::Config::load(configs_folder() / "tum" / "large_motion.yaml"));
+  options.validate();
+  EXPECT_EQ(options.coarse_to_fine, CoarseToFine::none);
+  EXPECT_EQ(options.max_rays(), 8192u);
+  const TrackingOptions& t = options.tracking;
+  const std::vector<IterationPlan> plan =
+      plan_phase({t.iterations, t.pyramid_level, 1}, t.schedule, options.coarse_to_fine, 16, 4, "tracking.schedule");
+  ASSERT_EQ(plan.size(), 15u);
+  for (const IterationPlan& p : plan) {
+    EXPECT_EQ(p.loss_level, 0u);
+    EXPECT_DOUBLE_EQ(p.kl_weight, p.stage == 0 ? 1.0 : 0.0) << p.stage;
+    EXPECT_EQ(p.rays, p.stage == 2 ? 8192u : 2048u) << p.stage;
+    EXPECT_DOUBLE_EQ(p.translation_learning_rate_scale, p.stage == 2 ? 1.0 : p.stage == 1 ? 0.3 : 0.1) << p.stage;
+  }
+}
+
 TEST(PhasePlan, TheAuthorsTrackingScheduleGivesEveryLevelItsIterationsAndFactors) {
   const SlamOptions options = read_options(io::Config::load(configs_folder() / "tum" / "authors_code.yaml"));
   const TrackingOptions& t = options.tracking;

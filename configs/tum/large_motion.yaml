@@ -1,0 +1,22 @@
+# TUM RGB-D for large motion between frames: the TUM settings (tum.yaml) with a tracking schedule
+# that reaches further. Measured on every 5th frame of the fr1/xyz subset (30 frames, 5.6 cm and
+# 2.6 deg between frames): ATE 4.45 cm, where the TUM settings lose track (25-33 cm) and the
+# pyramid with this schedule reaches 9.93 cm. Not yet measured at every frame; with the pyramid
+# the same schedule gives 1.56 cm over the first 30 frames against 0.72 cm for tum.yaml, so use
+# tum.yaml for ordinary sequences.
+# - The KL term only at the finest level: at lambda_KL 10 it is 98 % of the tracking loss, and
+#   its well is a few centimetres wide.
+# - Learning rates 0.01 scaled 1 / 0.3 / 0.1 over the three stages (about 7 cm of reach).
+# - 8192 rays in the first stage.
+# Without coarse-to-fine: with it, the stride-5 run above tracks worse.
+inherit_from: tum.yaml
+coarse_to_fine: none
+tracking:
+  rotation_learning_rate: 0.01
+  translation_learning_rate: 0.01
+  schedule:
+    iterations: [5, 5, 5]
+    kl_weight: [0.0, 0.0, 1.0]
+    rays: [8192, 2048, 2048]
+    rotation_learning_rate_scale: [1.0, 0.3, 0.1]
+    translation_learning_rate_scale: [1.0, 0.3, 0.1]
