@@ -51,7 +51,7 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   const SlamOptions& options = map_.options();
   const std::vector<IterationPlan> plan = plan_phase(
       {iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level,
-       options_.pose_update_interval},
+       options_.pose_update_interval, options_.rays},
       schedule, options.coarse_to_fine, map_.field().config().grid.levels, options.max_grid_level_step, schedule_key);
   if (window.empty() || plan.empty()) return result;
   auto& keyframes = map_.keyframes();
@@ -95,7 +95,7 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
                               static_cast<float>(options_.rotation_learning_rate * step.rotation_learning_rate_scale),
                               static_cast<float>(options_.translation_learning_rate * step.translation_learning_rate_scale));
     const uint32_t side = loss::receptive_field_side(step.loss_level);
-    const uint32_t patches = std::max(1u, (step.rays ? step.rays : options_.rays) / (side * side));
+    const uint32_t patches = std::max(1u, step.rays / (side * side));
     std::vector<uint32_t> per_slot(slots, 0);
     for (uint32_t p = 0; p < patches; ++p) ++per_slot[window[pick(map_.rng())]];
     renderer.set_batch(recorder, loss::sample_patches(pyramids, step.loss_level, per_slot, map_.rng()), intrinsics);

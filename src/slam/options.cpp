@@ -1,5 +1,6 @@
 #include "slaim/slam/options.hpp"
 
+#include <algorithm>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -40,7 +41,7 @@ void SlamOptions::validate() const {
     if (levels > pyramid_level + 1)
       fail(key + " lists " + std::to_string(levels) + " levels, more than " + level_key + " (" +
            std::to_string(pyramid_level) + ") + 1");
-    // Stage s compares at pyramid level s (the coarsest mode), so its rays must hold one patch there.
+    // In pyramid mode stage s compares at level s, the largest patch the stage can need.
     for (uint32_t i = 0; i < schedule.rays.size(); ++i) {
       const uint32_t stage = levels - 1 - i;
       if (schedule.rays[i] < side(stage) * side(stage))
@@ -56,11 +57,15 @@ void SlamOptions::validate() const {
   field::validate(field);
 }
 
-uint32_t SlamOptions::max_rays() const {
-  uint32_t most = std::max(tracking.rays, mapping.rays);
-  for (const LevelSchedule* schedule : {&tracking.schedule, &mapping.local_schedule, &mapping.global_schedule})
-    for (uint32_t r : schedule->rays) most = std::max(most, r);
+uint32_t most_rays(uint32_t phase_rays, const LevelSchedule& schedule) {
+  uint32_t most = phase_rays;
+  for (uint32_t r : schedule.rays) most = std::max(most, r);
   return most;
+}
+
+uint32_t SlamOptions::max_rays() const {
+  return std::max({most_rays(tracking.rays, tracking.schedule), most_rays(mapping.rays, mapping.local_schedule),
+                   most_rays(mapping.rays, mapping.global_schedule)});
 }
 
 SlamOptions localisation_options(const SlamOptions& map, const SlamOptions& run) {

@@ -86,7 +86,7 @@ std::vector<IterationPlan> plan_phase(const PhaseShape& shape, const LevelSchedu
       p.colour_weight = at_stage(schedule.colour_weight, stage, 1.0);
       p.depth_weight = at_stage(schedule.depth_weight, stage, 1.0);
       p.kl_weight = at_stage(schedule.kl_weight, stage, 1.0);
-      p.rays = at_stage(schedule.rays, stage, 0u);
+      p.rays = at_stage(schedule.rays, stage, shape.rays);
       if (schedule.pose_update_interval.empty())
         // The paper's k_p counts over the whole phase.
         p.step_pose = (plan.size() + 1) % interval == 0;

@@ -567,8 +567,7 @@ void System::load_map(std::unique_ptr<Map> map) {
   localisation_options(map->options(), options_);
   const SlamOptions& built = map->options();
   const uint32_t capacity = built.max_rays();
-  uint32_t tracking_rays = options_.tracking.rays;
-  for (uint32_t r : options_.tracking.schedule.rays) tracking_rays = std::max(tracking_rays, r);
+  const uint32_t tracking_rays = most_rays(options_.tracking.rays, options_.tracking.schedule);
   if (tracking_rays > capacity)
     throw std::invalid_argument("tracking.rays (" + std::to_string(tracking_rays) +
                                 ", the most of tracking.rays and tracking.schedule.rays) exceeds the " +

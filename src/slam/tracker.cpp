@@ -26,7 +26,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
   store.upload(kTrackingPose, std::vector<float>(6, 0.0f));
   adam.reset(kTrackingPose);
   const std::vector<IterationPlan> plan = plan_phase(
-      {options_.iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level, 1},
+      {options_.iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level, 1, options_.rays},
       options_.schedule, options.coarse_to_fine, map_.field().config().grid.levels, options.max_grid_level_step,
       "tracking.schedule");
   Result result;
@@ -54,7 +54,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
                             static_cast<float>(options_.rotation_learning_rate * step.rotation_learning_rate_scale),
                             static_cast<float>(options_.translation_learning_rate * step.translation_learning_rate_scale));
     const uint32_t side = loss::receptive_field_side(step.loss_level);
-    const uint32_t patches = std::max(1u, (step.rays ? step.rays : options_.rays) / (side * side));
+    const uint32_t patches = std::max(1u, step.rays / (side * side));
     // The last iteration draws the finest level's first pixels again.
     const uint32_t draw = compare && i + 1 == n ? finest_first : i;
     const loss::PatchDraw pixels{step.loss_level, patches, options_.border_margin,

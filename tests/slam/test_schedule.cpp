@@ -81,8 +81,8 @@ TEST(PhasePlan, RaysPerLevelReplaceThePhasesAndSizeTheRenderer) {
   schedule.rays = {8192, 4096, 2048};
   for (const IterationPlan& p : plan_phase({6, 2, 1}, schedule, CoarseToFine::pyramid, 16, 4, "tracking.schedule"))
     EXPECT_EQ(p.rays, p.stage == 2 ? 8192u : p.stage == 1 ? 4096u : 2048u) << p.stage;
-  for (const IterationPlan& p : plan_phase({6, 2, 1}, {}, CoarseToFine::pyramid, 16, 4, "tracking.schedule"))
-    EXPECT_EQ(p.rays, 0u) << "without a schedule the phase's rays";
+  for (const IterationPlan& p : plan_phase({6, 2, 1, 1024}, {}, CoarseToFine::pyramid, 16, 4, "tracking.schedule"))
+    EXPECT_EQ(p.rays, 1024u) << "without a schedule the phase's rays";
   SlamOptions options;
   options.tracking.pyramid_level = 2;
   options.tracking.rays = 2048;
@@ -104,8 +104,8 @@ TEST(PhasePlan, TheLargeMotionConfigKeepsTheKlTermAtTheFinestStageOnly) {
   EXPECT_EQ(options.coarse_to_fine, CoarseToFine::none);
   EXPECT_EQ(options.max_rays(), 8192u);
   const TrackingOptions& t = options.tracking;
-  const std::vector<IterationPlan> plan =
-      plan_phase({t.iterations, t.pyramid_level, 1}, t.schedule, options.coarse_to_fine, 16, 4, "tracking.schedule");
+  const std::vector<IterationPlan> plan = plan_phase({t.iterations, t.pyramid_level, 1, t.rays}, t.schedule,
+                                                     options.coarse_to_fine, 16, 4, "tracking.schedule");
   ASSERT_EQ(plan.size(), 15u);
   for (const IterationPlan& p : plan) {
     EXPECT_EQ(p.loss_level, 0u);

@@ -31,10 +31,13 @@ struct LevelSchedule {
   std::vector<uint32_t> rays;                       // rays per iteration, in place of the phase's
   bool empty() const {
     return iterations.empty() && max_grid_fraction.empty() && rotation_learning_rate_scale.empty() &&
-           translation_learning_rate_scale.empty() && colour_weight.empty() && depth_weight.empty() && kl_weight.empty() && rays.empty() &&
-           pose_update_interval.empty();
+           translation_learning_rate_scale.empty() && colour_weight.empty() && depth_weight.empty() &&
+           kl_weight.empty() && pose_update_interval.empty() && rays.empty();
   }
 };
+
+// The most rays an iteration of a phase renders: its own rays or its schedule's.
+uint32_t most_rays(uint32_t phase_rays, const LevelSchedule& schedule);
 
 struct TrackingOptions {
   uint32_t iterations = 12;     // per frame, split evenly over pyramid levels pyramid_level..0

@@ -19,13 +19,14 @@ struct IterationPlan {
   double rotation_learning_rate_scale = 1, translation_learning_rate_scale = 1;
   double colour_weight = 1, depth_weight = 1, kl_weight = 1;
   bool step_pose = true;  // the pose steps from the gradients accumulated since its last step
-  uint32_t rays = 0;      // rays this iteration renders; 0: the phase's
+  uint32_t rays = 0;      // rays this iteration renders
 };
 
 struct PhaseShape {
   uint32_t iterations = 0;             // without LevelSchedule::iterations: split evenly over the levels
   uint32_t pyramid_level = 0;          // the coarsest level without a LevelSchedule
   uint32_t pose_update_interval = 1;   // without LevelSchedule::pose_update_interval, counted over the phase
+  uint32_t rays = 0;                   // without LevelSchedule::rays
 };
 
 // One entry per iteration. `key` names the schedule in errors (say "tracking.schedule").
