@@ -2,6 +2,8 @@
 #extension GL_GOOGLE_include_directive : require
 // Volume rendering of each ray's samples: alpha = 1 - exp(-sigma dt) with each sample's own dt,
 // w = alpha T; colour and depth are the w-weighted sums; stops once T falls below the floor.
+// The samples before the stop, a prefix of each ray's, are the only ones with a gradient: their
+// count goes to live_counts, from which the backward pass is compacted (live_samples.comp).
 #include "common.glsl"
 #include "render.h"
 
@@ -15,6 +17,7 @@ layout(std430, binding = 5) writeonly buffer RayColour { vec4 ray_colour[]; };
 layout(std430, binding = 6) readonly buffer Requests { vec4 requests[]; };
 layout(std430, binding = 7) writeonly buffer DepthCells { vec4 depth_cells[]; };
 layout(std430, binding = 8) readonly buffer SampleDt { float sample_dt[]; };
+layout(std430, binding = 9) writeonly buffer LiveCounts { uint live_counts[]; };
 
 void main() {
   uint ray = slaim_global_index();
@@ -40,4 +43,5 @@ void main() {
   ray_colour[ray] = vec4(colour, 1.0 - transmittance);
   float valid = requests[ray].w > 0.0 ? 1.0 : 0.0;
   depth_cells[ray] = vec4(depth, uintBitsToFloat(ray), valid, float(used));
+  live_counts[ray] = used;
 }

@@ -13,6 +13,9 @@
 // scatter is about half of this kernel's time. Loops run to the constant SAMPLES (guarded by the sample
 // count) so that they unroll and the per-sample arrays stay in registers; a loop bound read
 // at run time would put them in per-lane memory on llvmpipe.
+// INDEXED: item c is sample sample_index[c] (its position and position gradient sit there);
+// feature gradients are dense over the items. Consecutive live samples of a ray stay
+// consecutive, so the walk merges as before.
 #include "common.glsl"
 #include "atomic_float.glsl"
 #include "field.h"
@@ -23,6 +26,7 @@ layout(constant_id = SLAIM_FIELD_SPEC_FEATURES) const uint FEATURES = 2;
 layout(constant_id = SLAIM_FIELD_SPEC_TABLE_GRADIENTS) const bool TABLE_GRADIENTS = true;
 layout(constant_id = SLAIM_FIELD_SPEC_POSITION_GRADIENTS) const bool POSITION_GRADIENTS = false;
 layout(constant_id = SLAIM_FIELD_SPEC_ENCODE_SAMPLES) const uint SAMPLES = 4;
+layout(constant_id = SLAIM_FIELD_SPEC_INDEXED) const bool INDEXED = false;
 
 layout(push_constant) uniform Push { FieldEncodePush p; };
 layout(std140, binding = 0) uniform Levels { FieldLevel levels[SLAIM_FIELD_MAX_LEVELS]; };
@@ -32,6 +36,9 @@ layout(binding = 3) uniform samplerBuffer positions;          // one vec4 texel 
 layout(binding = 4) uniform samplerBuffer feature_gradients;  // one texel of FEATURES floats per level
 layout(std430, binding = 5) buffer TableGradients { SLAIM_ATOMIC_FLOAT table_gradients[]; };
 layout(std430, binding = 6) writeonly buffer PositionGradients { vec4 position_gradients[]; };
+layout(std430, binding = 7) readonly buffer SampleIndex { uint sample_index[]; };
+
+uint sample_of(uint item) { return INDEXED ? sample_index[item] : item; }
 
 uvec3 corner_offset(uint c) { return uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u); }
 
@@ -85,7 +92,7 @@ void main() {
   uint texels_per_sample = p.feature_stride / FEATURES;
   vec3 x[SAMPLES], dx[SAMPLES];
   for (uint k = 0; k < SAMPLES; ++k) {
-    x[k] = texelFetch(positions, int(min(first + k, n - 1))).xyz;
+    x[k] = texelFetch(positions, int(sample_of(min(first + k, n - 1)))).xyz;
     dx[k] = vec3(0.0);
   }
   uint active_levels = min(LEVELS, p.max_active_level);
@@ -128,5 +135,5 @@ void main() {
   }
   if (POSITION_GRADIENTS)
     for (uint k = 0; k < SAMPLES; ++k)
-      if (k < samples) position_gradients[first + k] = vec4(dx[k], 0.0);
+      if (k < samples) position_gradients[sample_of(first + k)] = vec4(dx[k], 0.0);
 }

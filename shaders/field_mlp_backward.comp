@@ -9,6 +9,8 @@
 // gradients at every layer's output for the weight-gradient reduction; field_mlp_backward_masks
 // reads only the ReLU masks, the colour and o0 (field_mlp_forward_masks), for a network held
 // fixed. Activations are read and results written through texel buffers four values a texel.
+// INDEXED: item c differentiates sample sample_index[c], whose activations and upstream
+// gradients sit at that index; the results are written at c, densely, for the kernels after.
 #include "common.glsl"
 #include "field.h"
 #include "field_mlp.glsl"
@@ -21,6 +23,7 @@ layout(binding = 4) uniform samplerBuffer grad_rgb;      // RGBA32F
 layout(binding = 5) uniform samplerBuffer colour_and_o0;  // RGBA32F: (rgb, o0)
 layout(binding = 6) uniform usamplerBuffer relu_masks;    // RGBA32UI: hidden1's, then hidden2's
 layout(rgba32f, binding = 7) uniform writeonly imageBuffer grad_features;
+layout(std430, binding = 8) readonly buffer SampleIndex { uint sample_index[]; };
 bool unit_active(uvec4 mask, uint unit) { return (mask[unit / 32] & (1u << (unit % 32))) != 0u; }
 #else
 layout(binding = 5) uniform samplerBuffer hidden1;       // RGBA32F
@@ -31,7 +34,11 @@ layout(rgba32f, binding = 9) uniform writeonly imageBuffer grad_geometry_out;
 layout(rgba32f, binding = 10) uniform writeonly imageBuffer grad_hidden2;
 layout(rgba32f, binding = 11) uniform writeonly imageBuffer grad_colour;
 layout(rgba32f, binding = 12) uniform writeonly imageBuffer grad_features;
+layout(std430, binding = 13) readonly buffer SampleIndex { uint sample_index[]; };
 #endif
+layout(constant_id = SLAIM_MLP_SPEC_INDEXED) const bool INDEXED = false;
+
+int saved_sample(uint item) { return int(INDEXED ? sample_index[item] : item); }
 
 void main() {
   uint n = min(count, p.max_samples);
@@ -42,7 +49,7 @@ void main() {
   float dh2[SAMPLES][COLOUR_HIDDEN];
   float dout[SAMPLES][GEOMETRY_OUTPUTS];
   for (uint k = 0; k < SAMPLES; ++k) {
-    int s = int(min(first + k, n - 1));
+    int s = saved_sample(min(first + k, n - 1));
 #ifdef FIELD_FROM_MASKS
     vec4 saved = texelFetch(colour_and_o0, s);
     vec3 c = saved.xyz;
@@ -63,7 +70,7 @@ void main() {
     for (uint j = 0; j < COLOUR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[j];
     vec3 c = 1.0 / (1.0 + exp(-z));
     vec3 dz = texelFetch(grad_rgb, s).xyz * c * (vec3(1.0) - c);
-    if (k < samples) imageStore(grad_colour, s, vec4(dz, 0.0));
+    if (k < samples) imageStore(grad_colour, int(first + k), vec4(dz, 0.0));
     for (uint j = 0; j < COLOUR_HIDDEN; ++j) {
       float d = dot(vec3(w4(0, j), w4(1, j), w4(2, j)), dz);
       dh2[k][j] = h2[j] > 0.0 ? d : 0.0;
@@ -85,7 +92,7 @@ void main() {
   for (uint j4 = 0; j4 < GEOMETRY_HIDDEN / 4; ++j4) {
     bvec4 live[SAMPLES];
     for (uint k = 0; k < SAMPLES; ++k) {
-      int s = int(min(first + k, n - 1));
+      int s = saved_sample(min(first + k, n - 1));
 #ifdef FIELD_FROM_MASKS
       uvec4 mask1 = texelFetch(relu_masks, 2 * s);
       live[k] = bvec4(unit_active(mask1, 4 * j4), unit_active(mask1, 4 * j4 + 1), unit_active(mask1, 4 * j4 + 2), unit_active(mask1, 4 * j4 + 3));

@@ -4,6 +4,8 @@
 // reduced over the SLAIM_FIELD_WEIGHT_GRAD_CHUNK samples of one workgroup: each invocation
 // accumulates a 4x4 tile in registers over a slice of the samples, the slices are summed in
 // shared memory in a fixed order, and the workgroup writes its partial sums once.
+// INDEXED: out_grad is dense over the items and item s's input is that of sample
+// sample_index[s] (the forward pass's activations stay where it wrote them).
 #include "common.glsl"
 #include "field.h"
 
@@ -14,6 +16,8 @@ layout(std430, binding = 0) readonly buffer Count { uint count; };
 layout(binding = 1) uniform samplerBuffer out_grad;  // RGBA32F
 layout(binding = 2) uniform samplerBuffer inputs;    // RGBA32F
 layout(std430, binding = 3) writeonly buffer Partials { float partials[]; };
+layout(std430, binding = 4) readonly buffer SampleIndex { uint sample_index[]; };
+layout(constant_id = SLAIM_WEIGHT_GRAD_SPEC_INDEXED) const bool INDEXED = false;
 
 const uint TILE = 4;
 shared float slice_sums[gl_WorkGroupSize.x * TILE * TILE];
@@ -41,8 +45,9 @@ void main() {
       const uint shift = p.input_offset % 4;
       for (uint s = chunk_begin + slice; s < chunk_end; s += slices) {
         vec4 g = texelFetch(out_grad, int((s * p.out_stride + r0) / 4));
-        uint first_input = s * p.input_stride + p.input_offset + c0;
-        uint last_texel = (s + 1) * (p.input_stride / 4) - 1;
+        uint input_sample = INDEXED ? sample_index[s] : s;
+        uint first_input = input_sample * p.input_stride + p.input_offset + c0;
+        uint last_texel = (input_sample + 1) * (p.input_stride / 4) - 1;
         vec4 low = texelFetch(inputs, int(first_input / 4));
         vec4 v = low;
         if (shift != 0) {

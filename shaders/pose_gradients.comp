@@ -16,12 +16,14 @@ layout(std430, binding = 1) readonly buffer Offsets { uint offsets[]; };
 layout(std430, binding = 2) readonly buffer Samples { vec4 samples[]; };
 layout(std430, binding = 3) readonly buffer PositionGrad { vec4 position_grad[]; };
 layout(std430, binding = 4) writeonly buffer RayGrad { vec4 ray_grad[]; };
+layout(std430, binding = 5) readonly buffer LiveCounts { uint live_counts[]; };
 
 void main() {
   uint ray = slaim_global_index();
   if (ray >= p.ray_count) return;
   vec3 g_origin = vec3(0.0), g_direction = vec3(0.0);
-  for (uint k = offsets[ray]; k < offsets[ray + 1]; ++k) {
+  // The compacted backward pass writes no position gradient past a ray's live samples.
+  for (uint k = offsets[ray]; k < offsets[ray] + live_counts[ray]; ++k) {
     vec3 g = position_grad[k].xyz * p.inverse_side;  // unit-cube gradient -> per metre
     g_origin += g;
     g_direction += samples[k].w * g;

@@ -190,9 +190,9 @@ void HashGrid::record_forward(gpu::Recorder& recorder, gpu::BufferRange table, g
                              push, args);
 }
 
-gpu::KernelRef<shaders::FieldEncodePush> HashGrid::encode_backward_kernel(bool table_gradients,
-                                                                         bool position_gradients) const {
-  auto& kernel = encode_backward_[(table_gradients ? 1 : 0) + (position_gradients ? 2 : 0)];
+gpu::KernelRef<shaders::FieldEncodePush> HashGrid::encode_backward_kernel(bool table_gradients, bool position_gradients,
+                                                                         bool indexed) const {
+  auto& kernel = encode_backward_[(table_gradients ? 1 : 0) + (position_gradients ? 2 : 0) + (indexed ? 4 : 0)];
   if (!kernel)
     kernel = context_.kernel<shaders::FieldEncodePush>(
         {context_.atomic_variant("field_encode_backward"),
@@ -201,26 +201,29 @@ gpu::KernelRef<shaders::FieldEncodePush> HashGrid::encode_backward_kernel(bool t
           {SLAIM_FIELD_SPEC_FEATURES, config_.features_per_level},
           {SLAIM_FIELD_SPEC_TABLE_GRADIENTS, table_gradients ? 1u : 0u},
           {SLAIM_FIELD_SPEC_POSITION_GRADIENTS, position_gradients ? 1u : 0u},
-          {SLAIM_FIELD_SPEC_ENCODE_SAMPLES, kEncodeBackwardSamples}}});
+          {SLAIM_FIELD_SPEC_ENCODE_SAMPLES, kEncodeBackwardSamples},
+          {SLAIM_FIELD_SPEC_INDEXED, indexed ? 1u : 0u}}});
   return kernel;
 }
 
 void HashGrid::record_backward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
                                gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange feature_gradients,
                                std::optional<gpu::BufferRange> table_gradients,
-                               std::optional<gpu::BufferRange> position_gradients) const {
+                               std::optional<gpu::BufferRange> position_gradients,
+                               std::optional<gpu::BufferRange> sample_index) const {
   if (!table_gradients && !position_gradients)
     throw std::invalid_argument("hash grid backward needs table gradients, position gradients or both");
   shaders::FieldEncodePush push{config_.max_active_level, output_width(),
                                 static_cast<uint32_t>(feature_gradients.size / (sizeof(float) * output_width()))};
   // The unused output binds a harmless stand-in: the kernel never touches it.
   gpu::BufferRange stand_in = levels_.range();
-  recorder.dispatch_indirect(encode_backward_kernel(table_gradients.has_value(), position_gradients.has_value()),
-                             {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
-                              positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
-                              feature_gradients.as_texels(table_format(config_.features_per_level)),
-                              table_gradients.value_or(stand_in), position_gradients.value_or(stand_in)},
-                             push, args);
+  recorder.dispatch_indirect(
+      encode_backward_kernel(table_gradients.has_value(), position_gradients.has_value(), sample_index.has_value()),
+      {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
+       positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
+       feature_gradients.as_texels(table_format(config_.features_per_level)), table_gradients.value_or(stand_in),
+       position_gradients.value_or(stand_in), sample_index.value_or(stand_in)},
+      push, args);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -261,19 +264,23 @@ void NeuralField::set_max_active_level(uint32_t level) {
 }
 
 gpu::KernelRef<shaders::FieldMlpPush>& NeuralField::mlp_kernel(gpu::KernelRef<shaders::FieldMlpPush>& kernel,
-                                                                const char* shader) {
-  if (!kernel) kernel = context_.kernel<shaders::FieldMlpPush>({shader, kMlpGroupSize, mlp_specialization()});
+                                                                const char* shader, bool indexed) {
+  if (!kernel) kernel = context_.kernel<shaders::FieldMlpPush>({shader, kMlpGroupSize, mlp_specialization(indexed)});
   return kernel;
 }
 
-std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization() const {
-  return {{SLAIM_MLP_SPEC_INPUTS, grid_.output_width()},
+std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization(bool indexed) const {
+  std::vector<gpu::SpecializationConstant> constants = {
+      {SLAIM_MLP_SPEC_INPUTS, grid_.output_width()},
           {SLAIM_MLP_SPEC_GEOMETRY_HIDDEN, config_.geometry_hidden},
           {SLAIM_MLP_SPEC_GEOMETRY_OUTPUTS, config_.geometry_outputs},
           {SLAIM_MLP_SPEC_COLOUR_HIDDEN, config_.colour_hidden},
           {SLAIM_MLP_SPEC_SAMPLES, kMlpForwardSamples},
           {SLAIM_MLP_SPEC_GEOMETRY_VEC4, vec4_count(geometry_parameter_count(config_))},
-          {SLAIM_MLP_SPEC_COLOUR_VEC4, vec4_count(colour_parameter_count(config_))}};
+      {SLAIM_MLP_SPEC_COLOUR_VEC4, vec4_count(colour_parameter_count(config_))}};
+  // Only the backward kernels declare the constant.
+  if (indexed) constants.push_back({SLAIM_MLP_SPEC_INDEXED, 1u});
+  return constants;
 }
 
 NeuralField::Workspace NeuralField::make_workspace(uint32_t max_samples) const {
@@ -349,8 +356,12 @@ void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::Buf
 void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
                                   gpu::BufferRange grad_density, gpu::BufferRange grad_rgb,
                                   ParameterGradients parameter_gradients,
-                                  std::optional<gpu::BufferRange> position_gradients) {
+                                  std::optional<gpu::BufferRange> position_gradients,
+                                  std::optional<gpu::BufferRange> sample_index) {
   const bool train = parameter_gradients == ParameterGradients::compute;
+  const bool indexed = sample_index.has_value();
+  // The unused index binds a harmless stand-in: the kernels never read it.
+  const gpu::BufferRange index = sample_index.value_or(count);
   if (!train && !position_gradients) return;
   record_args(recorder, w, count);
   mark(recorder, "args");
@@ -360,17 +371,17 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
   if (w.saved_for_ == ParameterGradients::compute) {
-    recorder.dispatch_indirect(mlp_kernel(mlp_backward_, "field_mlp_backward"),
+    recorder.dispatch_indirect(mlp_kernel(mlp_backward_[indexed], "field_mlp_backward", indexed),
                                {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
                                 vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
                                 vec4_texels(w.grad_hidden1), vec4_texels(w.grad_geometry_out), vec4_texels(w.grad_hidden2),
-                                vec4_texels(w.grad_colour), vec4_texels(w.grad_features)},
+                                vec4_texels(w.grad_colour), vec4_texels(w.grad_features), index},
                                shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   } else {
-    recorder.dispatch_indirect(mlp_kernel(mlp_backward_masks_, "field_mlp_backward_masks"),
+    recorder.dispatch_indirect(mlp_kernel(mlp_backward_masks_[indexed], "field_mlp_backward_masks", indexed),
                                {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
                                 vec4_texels(w.colour_and_o0), uvec4_texels(w.relu_masks),
-                                vec4_texels(w.grad_features)},
+                                vec4_texels(w.grad_features), index},
                                shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   }
   mark(recorder, "mlp backward");
@@ -380,15 +391,17 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
                    ch = config_.colour_hidden;
     const uint32_t geometry_count = static_cast<uint32_t>(geometry_parameter_count(config_));
     const uint32_t stride = geometry_count + static_cast<uint32_t>(colour_parameter_count(config_));
-    if (!weight_grad_) {
-      weight_grad_ = context_.kernel<shaders::FieldWeightGradPush>({"field_weight_grad", kWeightGradGroupSize});
+    auto& weight_grad = weight_grad_[indexed];
+    if (!weight_grad)
+      weight_grad = context_.kernel<shaders::FieldWeightGradPush>(
+          {"field_weight_grad", kWeightGradGroupSize, {{SLAIM_WEIGHT_GRAD_SPEC_INDEXED, indexed ? 1u : 0u}}});
+    if (!weight_reduce_)
       weight_reduce_ = context_.kernel<shaders::FieldWeightReducePush>({"field_weight_grad_reduce", kReduceGroupSize});
-    }
     auto layer = [&](const gpu::Buffer& out_grad, const gpu::Buffer& input, shaders::FieldWeightGradPush push) {
       push.group_stride = stride;
       push.max_samples = w.max_samples();
-      recorder.dispatch_indirect(weight_grad_,
-                                 {count, vec4_texels(out_grad), vec4_texels(input), w.partials},
+      recorder.dispatch_indirect(weight_grad,
+                                 {count, vec4_texels(out_grad), vec4_texels(input), w.partials, index},
                                  push, args_range(w, kArgsWeightGrad));
       mark(recorder, "weight grad layer");
     };
@@ -410,7 +423,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     std::optional<gpu::BufferRange> table_gradients;
     if (train) table_gradients = store_.gradients(kHashGrid);
     grid_.record_backward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample),
-                          w.grad_features, table_gradients, position_gradients);
+                          w.grad_features, table_gradients, position_gradients, sample_index);
     mark(recorder, "encode backward");
   }
 }

@@ -25,8 +25,11 @@ void FieldIteration::record(gpu::Recorder& recorder, gpu::BufferRange pose_offse
   record_render(recorder, pose_offsets, occupancy, loss_slot, parameter_gradients);
   std::optional<gpu::BufferRange> position_gradients;
   if (pose_offset_gradients) position_gradients = renderer_.position_gradients();
-  field_.record_backward(recorder, workspace_, renderer_.sample_positions(), renderer_.sample_count(),
-                         renderer_.grad_density(), renderer_.grad_rgb(), parameter_gradients, position_gradients);
+  // Samples past a ray's early stop have zero gradients: the backward pass skips them.
+  renderer_.record_live_samples(recorder);
+  field_.record_backward(recorder, workspace_, renderer_.sample_positions(), renderer_.live_sample_count(),
+                         renderer_.grad_density(), renderer_.grad_rgb(), parameter_gradients, position_gradients,
+                         renderer_.live_sample_index());
   if (pose_offset_gradients) renderer_.record_pose_gradients(recorder, *pose_offset_gradients);
 }
 

@@ -23,6 +23,7 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const los
       share_gather_forward_(context.kernel<shaders::ShareGatherPush>({"share_gather_forward", kGroup})),
       share_gather_backward_(context.kernel<shaders::ShareGatherPush>({"share_gather_backward", kGroup})),
       composite_backward_(context.kernel<shaders::CompositeBackwardPush>({"composite_backward", kGroup})),
+      live_samples_(context.kernel<shaders::LiveSamplesPush>({"live_samples", kGroup})),
       pose_ray_gradients_(context.kernel<shaders::PoseRayPush>({"pose_ray_gradients", kGroup})),
       pose_reduce_(context.kernel<shaders::PoseReducePush>({"pose_reduce", kGroup})),
       render_(render),
@@ -48,6 +49,10 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const los
   offsets_ = make((max_rays + 1) * 4ull, "sample offsets");
   scan_scratch_ = make(gpu::Primitives::scan_scratch_bytes(max_rays + 1), "scan scratch");
   sample_count_ = make(4, "sample count");
+  live_counts_ = make((max_rays + 1) * 4ull, "live sample counts");
+  live_offsets_ = make((max_rays + 1) * 4ull, "live sample offsets");
+  live_count_ = make(4, "live sample count");
+  live_index_ = make(samples * 4, "live sample index");
   samples_ = make(samples * 16, "samples");
   sample_dt_ = make(samples * 4, "sample dt");
   density_ = make(samples * 4, "density");
@@ -166,6 +171,8 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
   recorder.dispatch_items(march_count_, {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, counts_}, march,
                           ray_count_);
   primitives_.exclusive_scan(recorder, counts_, offsets_, ray_count_ + 1, scan_scratch_);
+  // Every sample is live until the compositing says otherwise (its trailing zero included).
+  recorder.copy(counts_.range(0, (ray_count_ + 1) * 4ull), live_counts_.range(0, (ray_count_ + 1) * 4ull));
   recorder.dispatch_items(march_write_,
                           {rays_, occupancy.bits(), occupancy.coarse_bits(), requests_, offsets_, samples_, sample_dt_},
                           march, ray_count_);
@@ -176,7 +183,8 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
 void Renderer::record_loss_and_backward(gpu::Recorder& recorder, uint32_t loss_slot) {
   shaders::CompositePush composite{ray_count_, render_.transmittance_floor};
   recorder.dispatch_items(composite_forward_,
-                          {offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_, sample_dt_},
+                          {offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_, sample_dt_,
+                           live_counts_},
                           composite, ray_count_);
 
   // The pyramid and the patch losses work on patch-major positions.
@@ -208,8 +216,15 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder, uint32_t loss_s
   loss_.record_sums(recorder, kl_loss_, ray_count_, loss_slot);
 }
 
+void Renderer::record_live_samples(gpu::Recorder& recorder) {
+  primitives_.exclusive_scan(recorder, live_counts_, live_offsets_, ray_count_ + 1, scan_scratch_);
+  recorder.copy(live_offsets_.range(uint64_t(ray_count_) * 4, 4), live_count_.range());
+  recorder.dispatch_items(live_samples_, {offsets_, live_counts_, live_offsets_, live_index_},
+                          shaders::LiveSamplesPush{ray_count_}, ray_count_);
+}
+
 void Renderer::record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients) {
-  recorder.dispatch_items(pose_ray_gradients_, {rays_, offsets_, samples_, position_grad_, ray_pose_grad_},
+  recorder.dispatch_items(pose_ray_gradients_, {rays_, offsets_, samples_, position_grad_, ray_pose_grad_, live_counts_},
                           shaders::PoseRayPush{ray_count_, float(1.0 / box_.side())}, ray_count_);
   recorder.dispatch(pose_reduce_, {ray_pose_grad_, slot_ranges_, pose_states_, pose_offset_gradients},
                     shaders::PoseReducePush{slot_count_}, slot_count_);

@@ -199,6 +199,71 @@ TEST_F(GpuTest, BackwardWithoutParameterGradientsLeavesThemAndStillGivesPosition
   }
 }
 
+// The renderer's compacted backward pass: listing only the samples with a gradient (as the
+// live samples before each ray's early stop are) changes no gradient, and writes no position
+// gradient for the samples left out.
+TEST_F(GpuTest, ABackwardPassOverListedSamplesEqualsTheFullPassWhereTheOthersHaveNone) {
+  for (ParameterGradients mode : {ParameterGradients::compute, ParameterGradients::skip}) {
+    SCOPED_TRACE(mode == ParameterGradients::compute ? "parameter gradients" : "network fixed");
+    TestField t(ctx());
+    auto points = test_points(t.config.grid, 300, 38);
+    const uint32_t n = static_cast<uint32_t>(points.size());
+    Upstream u = random_upstream(n, 39);
+    // Runs of four listed samples and three left out, like rays that stop early.
+    std::vector<uint32_t> listed;
+    for (uint32_t i = 0; i < n; ++i) {
+      if (i % 7 < 4) {
+        listed.push_back(i);
+      } else {
+        u.grad_density[i] = 0.0f;
+        for (int c = 0; c < 4; ++c) u.grad_rgb[4 * i + c] = 0.0f;
+      }
+    }
+    Outputs full = run_field(ctx(), t, points, &u, true, mode);
+    const std::vector<float> full_grid = t.store.download_gradients(kHashGrid);
+    const std::vector<float> full_geometry = t.store.download_gradients(kGeometryMlp);
+    const std::vector<float> full_colour = t.store.download_gradients(kColourMlp);
+
+    auto workspace = t.field.make_workspace(n);
+    gpu::Buffer positions = upload_floats(ctx(), as_vec4(points), "positions");
+    gpu::Buffer count = count_buffer(ctx(), n), listed_count = count_buffer(ctx(), static_cast<uint32_t>(listed.size()));
+    gpu::Buffer index(ctx(), listed.size() * 4, "sample index");
+    index.upload(listed);
+    gpu::Buffer density(ctx(), n * 4, "density"), rgb(ctx(), n * 16, "rgb");
+    gpu::Buffer dx = upload_floats(ctx(), std::vector<float>(n * 4, 7.0f), "dx");
+    gpu::Buffer gd = upload_floats(ctx(), u.grad_density, "grad density"), gc = upload_floats(ctx(), u.grad_rgb, "grad rgb");
+    gpu::Recorder recorder(ctx());
+    recorder.begin();
+    t.store.record_zero_gradients(recorder);
+    t.field.record_forward(recorder, workspace, positions, count, density, rgb, mode);
+    t.field.record_backward(recorder, workspace, positions, listed_count, gd, gc, mode, dx, index.range());
+    recorder.submit_and_wait();
+    const std::vector<float> got_dx = dx.download<float>();
+    for (uint32_t i = 0; i < n; ++i)
+      for (int c = 0; c < 3; ++c) {
+        if (i % 7 < 4)
+          EXPECT_EQ(got_dx[4 * i + c], full.position_gradients[4 * i + c]) << "sample " << i;
+        else
+          EXPECT_EQ(got_dx[4 * i + c], 7.0f) << "sample " << i << " was left out";
+      }
+    if (mode == ParameterGradients::compute) {
+      // The sums run in another order (the weight gradients' chunks hold other samples).
+      expect_close(t.store.download_gradients(kHashGrid), std::vector<double>(full_grid.begin(), full_grid.end()), 1e-5,
+                   "hash grid gradients");
+      expect_close(t.store.download_gradients(kGeometryMlp),
+                   std::vector<double>(full_geometry.begin(), full_geometry.end()), 1e-5, "geometry gradients");
+      expect_close(t.store.download_gradients(kColourMlp), std::vector<double>(full_colour.begin(), full_colour.end()),
+                   1e-5, "color gradients");
+      double largest = 0.0;
+      for (float v : full_geometry) largest = std::max(largest, double(std::abs(v)));
+      EXPECT_GT(largest, 1e-3) << "the comparison needs gradients";
+    } else {
+      for (ParameterGroup g : kFieldGroups)
+        for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g.name();
+    }
+  }
+}
+
 TEST_F(GpuTest, ParameterGradientsNeedAForwardPassThatKeptEveryActivation) {
   TestField t(ctx());
   auto workspace = t.field.make_workspace(8);

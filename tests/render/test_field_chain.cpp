@@ -68,10 +68,13 @@ struct HostChain {
   }
 };
 
-TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
+// transmittance_floor: the default, which no ray of this field reaches, or one that stops
+// every ray about halfway (their opacities are about 0.03), so that the compacted backward
+// pass over the live samples is what the double chain checks.
+void check_whole_chain(gpu::Context& context, float transmittance_floor) {
   field::FieldConfig config = field::test::small_config();
-  field::ParameterStore store(ctx());
-  field::NeuralField field(ctx(), config, store);
+  field::ParameterStore store(context);
+  field::NeuralField field(context, config, store);
   std::mt19937 rng(5);
   {
     std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
@@ -97,6 +100,7 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
   RenderOptions render;
   render.max_samples_per_ray = 40;
   render.grid_resolution = 32;
+  render.transmittance_floor = transmittance_floor;
   loss::LossOptions loss;
   loss.sharpness = 2000;  // a wider target, so FD steps resolve it
   SceneBox box;
@@ -104,13 +108,13 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
   base.linear() = exp_so3({0.1, -0.2, 0.05});
   base.translation() = Eigen::Vector3d(0.1, -0.05, -0.2);
 
-  Renderer renderer(ctx(), render, loss, box, 512, 2);
+  Renderer renderer(context, render, loss, box, 512, 2);
   renderer.set_base_pose(0, base);
-  OccupancyGrid occupancy(ctx(), render.grid_resolution);
+  OccupancyGrid occupancy(context, render.grid_resolution);
   occupancy.fill();
   occupancy.upload();
   FieldIteration iteration(renderer, field);
-  gpu::Recorder recorder(ctx());
+  gpu::Recorder recorder(context);
   recorder.begin();
   renderer.set_batch(recorder, batch, intrinsics);
   store.record_zero_gradients(recorder);
@@ -126,6 +130,31 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
     chain.depths.emplace_back();
     for (uint32_t k = ray_offsets[r]; k < ray_offsets[r + 1]; ++k) chain.depths.back().push_back(samples[4 * k + 3]);
   }
+  // The backward pass ran over the live samples only: each ray's samples before the
+  // compositing's early stop, in order.
+  const auto cells = renderer.depth_cell_buffer().download<float>(0, size_t(n) * 4);
+  const auto weights = renderer.weights_buffer().download<float>(0, ray_offsets[n]);
+  const uint32_t live = renderer.live_sample_count().buffer->download<uint32_t>(0, 1)[0];
+  const auto live_index = renderer.live_sample_index().buffer->download<uint32_t>(0, std::max(live, 1u));
+  std::vector<uint32_t> expected_live;
+  uint32_t stopped_rays = 0;
+  for (uint32_t r = 0; r < n; ++r) {
+    const uint32_t used = static_cast<uint32_t>(cells[4 * r + 3]);
+    ASSERT_LE(ray_offsets[r] + used, ray_offsets[r + 1]) << "ray " << r;
+    for (uint32_t k = ray_offsets[r]; k < ray_offsets[r + 1]; ++k) {
+      if (k < ray_offsets[r] + used) expected_live.push_back(k);
+      else EXPECT_EQ(weights[k], 0.0f) << "a sample past ray " << r << "'s stop has a weight";
+    }
+    if (ray_offsets[r] + used < ray_offsets[r + 1]) ++stopped_rays;
+  }
+  ASSERT_EQ(live, expected_live.size());
+  EXPECT_EQ(std::vector<uint32_t>(live_index.begin(), live_index.begin() + live), expected_live);
+  if (transmittance_floor > 0.5f)
+    EXPECT_EQ(stopped_rays, n) << "every ray should stop early, so that the compacted pass is exercised";
+  else
+    EXPECT_EQ(stopped_rays, 0u);
+  EXPECT_GT(live, 0u);
+
   field::FieldReference reference(config, store.download(field::kHashGrid), store.download(field::kGeometryMlp),
                                   store.download(field::kColourMlp));
   auto base_eval = chain.evaluate(reference, offset);
@@ -180,6 +209,10 @@ TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) {
     }
   }
 }
+
+TEST_F(GpuTest, WholeChainGradientsMatchTheDoubleChainAndFiniteDifferences) { check_whole_chain(ctx(), 1e-4f); }
+
+TEST_F(GpuTest, WholeChainGradientsOverRaysThatStopEarlyMatchTheDoubleChain) { check_whole_chain(ctx(), 0.97f); }
 
 }  // namespace
 }  // namespace slaim::render

@@ -62,21 +62,25 @@ class HashGrid {
   void record_forward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
                       gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange features) const;
   // From dL/d(features): adds dL/d(table) into table_gradients and/or writes dL/d(position)
-  // vec4[n]. At least one of the two must be given.
+  // vec4[n]. At least one of the two must be given. With sample_index (uint per item), item c
+  // of the `count` is sample sample_index[c]: its position and position gradient sit at that
+  // index, its feature gradient at c.
   void record_backward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
                        gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange feature_gradients,
                        std::optional<gpu::BufferRange> table_gradients,
-                       std::optional<gpu::BufferRange> position_gradients) const;
+                       std::optional<gpu::BufferRange> position_gradients,
+                       std::optional<gpu::BufferRange> sample_index = std::nullopt) const;
 
  private:
-  gpu::KernelRef<shaders::FieldEncodePush> encode_backward_kernel(bool table_gradients, bool position_gradients) const;
+  gpu::KernelRef<shaders::FieldEncodePush> encode_backward_kernel(bool table_gradients, bool position_gradients,
+                                                                 bool indexed) const;
 
   gpu::Context& context_;
   HashGridConfig config_;
   gpu::Buffer levels_;  // FieldLevel[SLAIM_FIELD_MAX_LEVELS], a uniform buffer
   // Pipelines are built on first use (a tracker never needs table gradients) and kept.
   mutable gpu::KernelRef<shaders::FieldEncodePush> encode_;
-  mutable std::array<gpu::KernelRef<shaders::FieldEncodePush>, 4> encode_backward_;  // by the two gradient flags
+  mutable std::array<gpu::KernelRef<shaders::FieldEncodePush>, 8> encode_backward_;  // by the three flags
 };
 
 // The field's parameter groups.
@@ -136,16 +140,23 @@ class NeuralField {
   // workspace and positions: adds the gradients of the field groups (with
   // ParameterGradients::compute, which needs a forward pass recorded with compute too) and,
   // when position_gradients is given, writes dL/d(position) vec4[n].
+  // With sample_index (uint per item) the pass differentiates only the samples it lists: `count`
+  // then counts the items, and item c is sample sample_index[c], whose position, upstream
+  // gradients, saved activations and position gradient sit at that index. Samples left out
+  // get no position gradient written; leaving out samples whose upstream gradients are zero
+  // changes no result (the renderer's live samples, Renderer::record_live_samples).
   void record_backward(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
                        gpu::BufferRange count, gpu::BufferRange grad_density, gpu::BufferRange grad_rgb,
-                       ParameterGradients parameter_gradients, std::optional<gpu::BufferRange> position_gradients);
+                       ParameterGradients parameter_gradients, std::optional<gpu::BufferRange> position_gradients,
+                       std::optional<gpu::BufferRange> sample_index = std::nullopt);
 
  private:
   void record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count) const;
   gpu::BufferRange args_range(const Workspace& workspace, int which) const;
-  std::vector<gpu::SpecializationConstant> mlp_specialization() const;
+  std::vector<gpu::SpecializationConstant> mlp_specialization(bool indexed = false) const;
   // `kernel`, built from `shader` on first use.
-  gpu::KernelRef<shaders::FieldMlpPush>& mlp_kernel(gpu::KernelRef<shaders::FieldMlpPush>& kernel, const char* shader);
+  gpu::KernelRef<shaders::FieldMlpPush>& mlp_kernel(gpu::KernelRef<shaders::FieldMlpPush>& kernel, const char* shader,
+                                                     bool indexed = false);
 
   gpu::Context& context_;
   FieldConfig config_;
@@ -155,8 +166,9 @@ class NeuralField {
   // Pipelines are built on first use (meshing needs only density, tracking no layer
   // gradients) and kept.
   gpu::KernelRef<shaders::FieldMlpPush> mlp_forward_, mlp_forward_masks_, mlp_density_;
-  gpu::KernelRef<shaders::FieldMlpPush> mlp_backward_, mlp_backward_masks_;
-  gpu::KernelRef<shaders::FieldWeightGradPush> weight_grad_;
+  // Backward pipelines by whether they read through a sample index.
+  std::array<gpu::KernelRef<shaders::FieldMlpPush>, 2> mlp_backward_, mlp_backward_masks_;
+  std::array<gpu::KernelRef<shaders::FieldWeightGradPush>, 2> weight_grad_;
   gpu::KernelRef<shaders::FieldWeightReducePush> weight_reduce_;
 };
 

@@ -84,8 +84,14 @@ class Renderer {
   // losses, the KL term and their gradients; fills grad_density() and grad_rgb() for the
   // field's backward pass. The loss values go to `loss_slot` (< loss_slots()).
   void record_loss_and_backward(gpu::Recorder& recorder, uint32_t loss_slot = 0);
-  // Phase 3 (after the field wrote position_gradients()): adds dL/d(pose offset) of every slot
-  // of the batch into `pose_offset_gradients` (6 floats per slot).
+  // Between phases 2 and 3: the live samples, those before each ray's early stop in the
+  // compositing (the others have exactly zero gradients), as live_sample_index() (uint each,
+  // ray by ray, in order along the ray) and their device-side count live_sample_count(), for a
+  // field backward pass over them alone (NeuralField::record_backward's sample_index).
+  void record_live_samples(gpu::Recorder& recorder);
+  // Phase 3 (after the field wrote position_gradients() for the live samples, or all):
+  // adds dL/d(pose offset) of every slot of the batch into `pose_offset_gradients` (6 floats
+  // per slot). Without a compositing since the march, every sample counts as live.
   void record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients);
 
   // After submission: one slot's losses, or those of slots 0..count-1 in one read.
@@ -101,6 +107,8 @@ class Renderer {
   gpu::BufferRange grad_density() const { return grad_density_; }
   gpu::BufferRange grad_rgb() const { return grad_rgb_; }
   gpu::BufferRange position_gradients() const { return position_grad_; }
+  gpu::BufferRange live_sample_index() const { return live_index_; }
+  gpu::BufferRange live_sample_count() const { return live_count_; }  // one uint32 on the device
 
   // Where a field (or a test) writes its outputs.
   gpu::Buffer& density_buffer() { return density_; }
@@ -128,6 +136,7 @@ class Renderer {
   gpu::KernelRef<shaders::CompositePush> composite_forward_;
   gpu::KernelRef<shaders::ShareGatherPush> share_gather_forward_, share_gather_backward_;
   gpu::KernelRef<shaders::CompositeBackwardPush> composite_backward_;
+  gpu::KernelRef<shaders::LiveSamplesPush> live_samples_;
   gpu::KernelRef<shaders::PoseRayPush> pose_ray_gradients_;
   gpu::KernelRef<shaders::PoseReducePush> pose_reduce_;
   RenderOptions render_;
@@ -140,6 +149,7 @@ class Renderer {
 
   gpu::Buffer base_poses_, pose_states_, requests_, slot_ranges_;
   gpu::Buffer rays_, counts_, offsets_, scan_scratch_, sample_count_;
+  gpu::Buffer live_counts_, live_offsets_, live_count_, live_index_;
   gpu::Buffer samples_, sample_dt_, density_, rgb_, weights_, grad_density_, grad_rgb_, position_grad_;
   gpu::Buffer ray_colour_, depth_cells_, grad_colour_, grad_depth_, kl_loss_, ray_pose_grad_;
   // Sharing: position -> ray, the inverse index (CSR: per ray its positions, increasing), the

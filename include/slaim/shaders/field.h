@@ -13,6 +13,10 @@
 #define SLAIM_FIELD_SPEC_TABLE_GRADIENTS 3     // backward: scatter dL/d(table)
 #define SLAIM_FIELD_SPEC_POSITION_GRADIENTS 4  // backward: write dL/d(position)
 #define SLAIM_FIELD_SPEC_ENCODE_SAMPLES 5      // backward: consecutive samples per invocation
+// Backward kernels (field_encode_backward, field_mlp_backward*, field_weight_grad): invocation
+// item c works on sample sample_index[c] (the live samples of a compacted batch) instead of c.
+#define SLAIM_FIELD_SPEC_INDEXED 6
+#define SLAIM_WEIGHT_GRAD_SPEC_INDEXED 1
 // Specialisation-constant ids of field_mlp_*.comp (lib/field_mlp.glsl): the decoder shapes.
 #define SLAIM_MLP_SPEC_INPUTS 1
 #define SLAIM_MLP_SPEC_GEOMETRY_HIDDEN 2
@@ -21,6 +25,7 @@
 #define SLAIM_MLP_SPEC_SAMPLES 5        // consecutive samples per invocation
 #define SLAIM_MLP_SPEC_GEOMETRY_VEC4 6  // vec4s of the geometry decoder's uniform buffer
 #define SLAIM_MLP_SPEC_COLOUR_VEC4 7
+#define SLAIM_MLP_SPEC_INDEXED 8        // backward: see SLAIM_FIELD_SPEC_INDEXED
 
 SLAIM_SHADER_NAMESPACE_BEGIN
 

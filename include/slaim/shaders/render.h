@@ -51,7 +51,7 @@ SLAIM_CHECK_PUSH(MarchPush, (ray_count, max_samples, grid_resolution, step, coar
 // composite_forward.comp: 0 offsets (ray_count + 1), 1 density, 2 rgb, 3 samples,
 // 4 per-sample weights, 5 per-ray colour (rgb, opacity), 6 requests,
 // 7 per-ray depth cells (depth, ray index as float bits, 1 if measured depth is valid, used samples),
-// 8 per-sample step lengths dt.
+// 8 per-sample step lengths dt, 9 per-ray live samples (uint: those before the early stop).
 struct CompositePush {
   uint ray_count;
   float transmittance_floor;
@@ -88,8 +88,16 @@ struct CompositeBackwardPush {
 SLAIM_CHECK_PUSH(CompositeBackwardPush, (ray_count, kl_weight, target, sharpness, sigma, integral_a,
                                          integral_b, log_epsilon, support, transmittance_floor))
 
+// live_samples.comp, per ray: 0 offsets, 1 live counts, 2 their exclusive scan, 3 the live
+// sample index (uint per live sample).
+struct LiveSamplesPush {
+  uint ray_count;
+};
+SLAIM_CHECK_PUSH(LiveSamplesPush, (ray_count))
+
 // pose_ray_gradients.comp: 0 ray states, 1 offsets, 2 samples, 3 position gradients (vec4),
-// 4 per-ray pose gradients (2 vec4: left rotation, translation).
+// 4 per-ray pose gradients (2 vec4: left rotation, translation), 5 per-ray live samples: only
+// those have position gradients.
 struct PoseRayPush {
   uint ray_count;
   float inverse_side;
