@@ -36,9 +36,9 @@ layout(binding = 3) uniform samplerBuffer positions;          // one vec4 texel 
 layout(binding = 4) uniform samplerBuffer feature_gradients;  // one texel of FEATURES floats per level
 layout(std430, binding = 5) buffer TableGradients { SLAIM_ATOMIC_FLOAT table_gradients[]; };
 layout(std430, binding = 6) writeonly buffer PositionGradients { vec4 position_gradients[]; };
-layout(std430, binding = 7) readonly buffer SampleIndex { uint sample_index[]; };
+layout(binding = 7) uniform usamplerBuffer sample_index;  // R32UI
 
-uint sample_of(uint item) { return INDEXED ? sample_index[item] : item; }
+uint sample_of(uint item) { return INDEXED ? texelFetch(sample_index, int(item)).x : item; }
 
 uvec3 corner_offset(uint c) { return uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u); }
 
@@ -91,8 +91,10 @@ void main() {
   uint samples = min(SAMPLES, n - first);
   uint texels_per_sample = p.feature_stride / FEATURES;
   vec3 x[SAMPLES], dx[SAMPLES];
+  uint sample_at[SAMPLES];
   for (uint k = 0; k < SAMPLES; ++k) {
-    x[k] = texelFetch(positions, int(sample_of(min(first + k, n - 1)))).xyz;
+    sample_at[k] = sample_of(min(first + k, n - 1));
+    x[k] = texelFetch(positions, int(sample_at[k])).xyz;
     dx[k] = vec3(0.0);
   }
   uint active_levels = min(LEVELS, p.max_active_level);
@@ -135,5 +137,5 @@ void main() {
   }
   if (POSITION_GRADIENTS)
     for (uint k = 0; k < SAMPLES; ++k)
-      if (k < samples) position_gradients[sample_of(first + k)] = vec4(dx[k], 0.0);
+      if (k < samples) position_gradients[sample_at[k]] = vec4(dx[k], 0.0);
 }

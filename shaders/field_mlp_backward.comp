@@ -23,7 +23,7 @@ layout(binding = 4) uniform samplerBuffer grad_rgb;      // RGBA32F
 layout(binding = 5) uniform samplerBuffer colour_and_o0;  // RGBA32F: (rgb, o0)
 layout(binding = 6) uniform usamplerBuffer relu_masks;    // RGBA32UI: hidden1's, then hidden2's
 layout(rgba32f, binding = 7) uniform writeonly imageBuffer grad_features;
-layout(std430, binding = 8) readonly buffer SampleIndex { uint sample_index[]; };
+layout(binding = 8) uniform usamplerBuffer sample_index;  // R32UI
 bool unit_active(uvec4 mask, uint unit) { return (mask[unit / 32] & (1u << (unit % 32))) != 0u; }
 #else
 layout(binding = 5) uniform samplerBuffer hidden1;       // RGBA32F
@@ -34,11 +34,11 @@ layout(rgba32f, binding = 9) uniform writeonly imageBuffer grad_geometry_out;
 layout(rgba32f, binding = 10) uniform writeonly imageBuffer grad_hidden2;
 layout(rgba32f, binding = 11) uniform writeonly imageBuffer grad_colour;
 layout(rgba32f, binding = 12) uniform writeonly imageBuffer grad_features;
-layout(std430, binding = 13) readonly buffer SampleIndex { uint sample_index[]; };
+layout(binding = 13) uniform usamplerBuffer sample_index;  // R32UI
 #endif
 layout(constant_id = SLAIM_MLP_SPEC_INDEXED) const bool INDEXED = false;
 
-int saved_sample(uint item) { return int(INDEXED ? sample_index[item] : item); }
+int saved_sample(uint item) { return INDEXED ? int(texelFetch(sample_index, int(item)).x) : int(item); }
 
 void main() {
   uint n = min(count, p.max_samples);
@@ -46,10 +46,12 @@ void main() {
   if (first >= n) return;
   uint samples = min(SAMPLES, n - first);
 
+  int saved[SAMPLES];
+  for (uint k = 0; k < SAMPLES; ++k) saved[k] = saved_sample(min(first + k, n - 1));
   float dh2[SAMPLES][COLOUR_HIDDEN];
   float dout[SAMPLES][GEOMETRY_OUTPUTS];
   for (uint k = 0; k < SAMPLES; ++k) {
-    int s = saved_sample(min(first + k, n - 1));
+    int s = saved[k];
 #ifdef FIELD_FROM_MASKS
     vec4 saved = texelFetch(colour_and_o0, s);
     vec3 c = saved.xyz;
@@ -92,7 +94,7 @@ void main() {
   for (uint j4 = 0; j4 < GEOMETRY_HIDDEN / 4; ++j4) {
     bvec4 live[SAMPLES];
     for (uint k = 0; k < SAMPLES; ++k) {
-      int s = saved_sample(min(first + k, n - 1));
+      int s = saved[k];
 #ifdef FIELD_FROM_MASKS
       uvec4 mask1 = texelFetch(relu_masks, 2 * s);
       live[k] = bvec4(unit_active(mask1, 4 * j4), unit_active(mask1, 4 * j4 + 1), unit_active(mask1, 4 * j4 + 2), unit_active(mask1, 4 * j4 + 3));

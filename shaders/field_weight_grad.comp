@@ -16,11 +16,13 @@ layout(std430, binding = 0) readonly buffer Count { uint count; };
 layout(binding = 1) uniform samplerBuffer out_grad;  // RGBA32F
 layout(binding = 2) uniform samplerBuffer inputs;    // RGBA32F
 layout(std430, binding = 3) writeonly buffer Partials { float partials[]; };
-layout(std430, binding = 4) readonly buffer SampleIndex { uint sample_index[]; };
+layout(binding = 4) uniform usamplerBuffer sample_index;  // R32UI
 layout(constant_id = SLAIM_WEIGHT_GRAD_SPEC_INDEXED) const bool INDEXED = false;
 
 const uint TILE = 4;
 shared float slice_sums[gl_WorkGroupSize.x * TILE * TILE];
+// The chunk's sample indices, read once by the workgroup rather than once per tile.
+shared uint chunk_samples[INDEXED ? SLAIM_FIELD_WEIGHT_GRAD_CHUNK : 1];
 
 void main() {
   uint local = gl_LocalInvocationID.x;
@@ -29,6 +31,11 @@ void main() {
   uint chunk_begin = group * SLAIM_FIELD_WEIGHT_GRAD_CHUNK;
   if (chunk_begin >= n) return;  // uniform across the workgroup
   uint chunk_end = min(chunk_begin + SLAIM_FIELD_WEIGHT_GRAD_CHUNK, n);
+  if (INDEXED) {
+    for (uint s = chunk_begin + local; s < chunk_end; s += gl_WorkGroupSize.x)
+      chunk_samples[s - chunk_begin] = texelFetch(sample_index, int(s)).x;
+    barrier();
+  }
   uint tile_rows = (p.rows + TILE - 1) / TILE, tile_cols = (p.cols + TILE - 1) / TILE;
   uint tiles = tile_rows * tile_cols;
   uint slices = max(1u, gl_WorkGroupSize.x / tiles);
@@ -45,7 +52,7 @@ void main() {
       const uint shift = p.input_offset % 4;
       for (uint s = chunk_begin + slice; s < chunk_end; s += slices) {
         vec4 g = texelFetch(out_grad, int((s * p.out_stride + r0) / 4));
-        uint input_sample = INDEXED ? sample_index[s] : s;
+        uint input_sample = INDEXED ? chunk_samples[s - chunk_begin] : s;
         uint first_input = input_sample * p.input_stride + p.input_offset + c0;
         uint last_texel = (input_sample + 1) * (p.input_stride / 4) - 1;
         vec4 low = texelFetch(inputs, int(first_input / 4));

@@ -124,9 +124,13 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
   static std::string target;
   static uint32_t repetitions = 5;
   static bool profile = false;
+  static uint32_t fitted_iterations = 0;
   command->add_option("target", target, "what to measure: field, render")->required();
   command->add_option("--repetitions", repetitions, "timed runs after one warm-up")->check(positive_number());
   command->add_flag("--profile", profile, "render: per-kernel device times (GPU timestamps) for each iteration kind");
+  command->add_option("--fitted-iterations", fitted_iterations,
+                      "render: mapping iterations that fit the field to the frame before the timed rows, so that rays "
+                      "turn opaque and stop early as on a map in use (0: the initial field, as the PyTorch peer runs)");
   command->callback([&global] {
     gpu::Context context(global.context_options());
     if (target == "field") {
@@ -134,7 +138,7 @@ void add_bench_command(CLI::App& app, const GlobalOptions& global) {
       return;
     }
     if (target == "render") {
-      std::fputs(bench_render_json(context, repetitions, profile).c_str(), stdout);
+      std::fputs(bench_render_json(context, repetitions, profile, fitted_iterations).c_str(), stdout);
       return;
     }
     throw std::invalid_argument("unknown bench target '" + target + "'; expected: field or render");

@@ -108,7 +108,7 @@ std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& s
 // Whole iterations as the tracker and mapper run them, on frame 0 of the synthetic room at
 // 320x240 with the occupancy of its depth: rays, marching, field forward and backward,
 // losses, pose gradients and Adam, one submission each.
-std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool profile) {
+std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool profile, uint32_t fitted_iterations) {
   io::SyntheticSceneOptions scene_options;
   scene_options.frames = 2;
   io::SyntheticScene scene(scene_options);
@@ -153,6 +153,13 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   };
 
+  // A field fitted to the frame, whose rays turn opaque and stop early as on a map in use: the
+  // backward pass then skips the samples past each ray's stop (live_fraction below).
+  // The camera stays where it is while the field fits.
+  adam.set_frozen(slam::kPoseOffsets, true);
+  for (uint32_t i = 0; i < fitted_iterations; ++i) run_iteration(loss::sample_patches({&pyramid}, 0, {max_rays}, rng));
+  adam.set_frozen(slam::kPoseOffsets, false);
+
   struct Row {
     const char* name;
     uint32_t rays, level;
@@ -174,7 +181,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
     parameter_gradients = row.mapping ? field::ParameterGradients::compute : field::ParameterGradients::skip;
     for (field::ParameterGroup g : field::kFieldGroups) adam.set_frozen(g, !row.mapping);
     uint32_t side = loss::receptive_field_side(row.level);
-    std::vector<double> device_ms, host_ms, samples_per_ray, duplicated_ms, shared_fraction, unique_rays;
+    std::vector<double> device_ms, host_ms, samples_per_ray, live_fraction, duplicated_ms, shared_fraction, unique_rays;
     KernelTotals kernel_totals, warm_up;
     loss::PatchBatch last_batch;
     for (uint32_t r = 0; r < repetitions + 1; ++r) {  // the first run warms up (pipeline compile)
@@ -190,6 +197,8 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
         host_ms.push_back(std::chrono::duration<double, std::milli>(start - host_start).count());
         uint32_t total = renderer.sample_count().buffer->download<uint32_t>(0, 1)[0];
         samples_per_ray.push_back(double(total) / batch.ray_count());
+        const uint32_t live = renderer.live_sample_count().buffer->download<uint32_t>(0, 1)[0];
+        live_fraction.push_back(total > 0 ? double(live) / total : 0.0);
         shared_fraction.push_back(batch.shared_fraction());
         unique_rays.push_back(batch.ray_count());
       }
@@ -223,10 +232,11 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
     std::vector<char> text(1024 + profile_field.size());
     std::snprintf(text.data(), text.size(),
                   "%s    {\"iteration\": \"%s\", \"rays\": %u, \"pyramid_level\": %u, \"network_frozen\": %s, "
-                  "\"ms\": %.2f, \"host_batch_ms\": %.2f, \"samples_per_ray\": %.1f, \"shared_fraction\": %.4f, "
+                  "\"ms\": %.2f, \"host_batch_ms\": %.2f, \"samples_per_ray\": %.1f, \"live_fraction\": %.3f, "
+                  "\"shared_fraction\": %.4f, "
                   "\"unique_rays\": %.0f, \"ms_without_sharing\": %.2f%s}",
                   rows.empty() ? "" : ",\n", row.name, (row.rays / (side * side)) * side * side, row.level,
-                  row.mapping ? "false" : "true", median(device_ms), median(host_ms), median(samples_per_ray),
+                  row.mapping ? "false" : "true", median(device_ms), median(host_ms), median(samples_per_ray), median(live_fraction),
                   median(shared_fraction), median(unique_rays), median(duplicated_ms), profile_field.c_str());
     rows += text.data();
   }
@@ -235,9 +245,10 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
   std::snprintf(head.data(), head.size(),
                 "{\n  \"target\": \"render\",\n  \"device\": \"%s\",\n  \"driver\": \"%s %s\",\n"
                 "  \"config\": {\"image\": \"synthetic room 320x240, frame 0\", \"max_samples_per_ray\": %u, "
-                "\"depth_band_m\": %.2f, \"cone_angle\": %.4f, \"guided_samples\": %u, \"fine_band_m\": %.2f, \"coarse_skip\": %s, \"grid_resolution\": %u, \"finest_resolution\": %u, \"repetitions\": %u, "
+                "\"depth_band_m\": %.2f, \"cone_angle\": %.4f, \"guided_samples\": %u, \"fine_band_m\": %.2f, \"coarse_skip\": %s, \"grid_resolution\": %u, \"finest_resolution\": %u, \"repetitions\": %u, \"fitted_iterations\": %u, "
                 "\"timing\": \"median wall time of submit_and_wait; host_batch_ms is patch sampling (the batch upload is part of the submission); "
-                "shared_fraction is 1 - unique rays / patch rays; ms_without_sharing runs the same patches duplicated\"},\n"
+                "shared_fraction is 1 - unique rays / patch rays; ms_without_sharing runs the same patches duplicated; "
+                "live_fraction is the share of samples before their ray's early stop, the ones the backward pass works on\"},\n"
                 "  \"peak_device_memory_mib\": %.1f,\n"
                 "  \"slowest_first_use\": {\"kernel\": \"%s\", \"ms\": %.1f, \"note\": \"first dispatch minus a later one: "
                 "the pipeline compile where the driver compiles on first use; near 0 with a warm shader cache\"},\n"
@@ -246,7 +257,8 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
                 context.caps().device_name.c_str(), context.caps().driver_name.c_str(), context.caps().driver_info.c_str(),
                 render_options.max_samples_per_ray, render_options.depth_band, render_options.cone_angle, render_options.guided_samples,
                 render_options.fine_band, render_options.coarse_skip ? "true" : "false", render_options.grid_resolution,
-                field_config.grid.finest_resolution, repetitions, context.peak_allocated_bytes() / double(1 << 20),
+                field_config.grid.finest_resolution, repetitions, fitted_iterations,
+                context.peak_allocated_bytes() / double(1 << 20),
                 slowest_first_use_kernel.c_str(), slowest_first_use_ms, phases.c_str());
   return std::string(head.data()) + rows + "\n  ]\n}\n";
 }

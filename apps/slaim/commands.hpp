@@ -43,8 +43,9 @@ void add_render_command(CLI::App& app, const GlobalOptions& global);
 double median(std::vector<double> values);
 // `slaim bench render`: JSON of tracking and mapping iterations on the synthetic room.
 // With `profile`, every timed iteration carries a timestamp per command and each row lists its
-// kernels' summed device time per iteration.
-std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool profile);
+// kernels' summed device time per iteration. `fitted_iterations` mapping iterations fit the
+// field to the frame first (untimed).
+std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool profile, uint32_t fitted_iterations = 0);
 
 // The `eval` group that several evaluations join; created by whichever registers first.
 CLI::App* eval_command(CLI::App& app);

@@ -222,7 +222,7 @@ void HashGrid::record_backward(gpu::Recorder& recorder, gpu::BufferRange table, 
       {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
        positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
        feature_gradients.as_texels(table_format(config_.features_per_level)), table_gradients.value_or(stand_in),
-       position_gradients.value_or(stand_in), sample_index.value_or(stand_in)},
+       position_gradients.value_or(stand_in), sample_index.value_or(count).as_texels(VK_FORMAT_R32_UINT)},
       push, args);
 }
 
@@ -361,7 +361,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   const bool train = parameter_gradients == ParameterGradients::compute;
   const bool indexed = sample_index.has_value();
   // The unused index binds a harmless stand-in: the kernels never read it.
-  const gpu::BufferRange index = sample_index.value_or(count);
+  const gpu::BufferRange index = sample_index.value_or(count).as_texels(VK_FORMAT_R32_UINT);
   if (!train && !position_gradients) return;
   record_args(recorder, w, count);
   mark(recorder, "args");

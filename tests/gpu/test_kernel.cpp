@@ -39,18 +39,18 @@ TEST(Reflection, BindingTypesComeFromTheSpirv) {
   EXPECT_EQ(backward.bindings, std::vector<BindingType>(14, B::Storage));
   EXPECT_EQ(backward.push_constant_bytes, sizeof(shaders::CompositeBackwardPush));
 
-  // The backward kernels end with the sample index of a compacted pass (a storage buffer).
+  // The backward kernels end with the sample index of a compacted pass (a texel buffer).
   ShaderInterface mlp = reflect("field_mlp_backward");
   ASSERT_EQ(mlp.bindings.size(), 14u);
   EXPECT_EQ(mlp.bindings[0], B::Uniform);
   EXPECT_EQ(mlp.bindings[2], B::Storage);
   EXPECT_EQ(mlp.bindings[3], B::UniformTexel);
   EXPECT_EQ(mlp.bindings[12], B::StorageTexel);
-  EXPECT_EQ(mlp.bindings[13], B::Storage);
+  EXPECT_EQ(mlp.bindings[13], B::UniformTexel);
   ShaderInterface frozen = reflect("field_mlp_backward_masks");
   EXPECT_EQ(frozen.bindings, (std::vector<BindingType>{B::Uniform, B::Uniform, B::Storage, B::UniformTexel,
                                                        B::UniformTexel, B::UniformTexel, B::UniformTexel,
-                                                       B::StorageTexel, B::Storage}));
+                                                       B::StorageTexel, B::UniformTexel}));
   EXPECT_EQ(frozen.specialization_ids, mlp.specialization_ids);
   EXPECT_NE(std::find(mlp.specialization_ids.begin(), mlp.specialization_ids.end(), uint32_t(SLAIM_MLP_SPEC_INDEXED)),
             mlp.specialization_ids.end());
