@@ -5,7 +5,8 @@
 // accumulates a 4x4 tile in registers over a slice of the samples, the slices are summed in
 // shared memory in a fixed order, and the workgroup writes its partial sums once.
 // INDEXED: out_grad is dense over the items and item s's input is that of sample
-// sample_index[s] (the forward pass's activations stay where it wrote them).
+// sample_index[s] (the forward pass's activations stay where it wrote them). Each slice walks
+// a contiguous run of the chunk, so one texel fetch gives it the indices of four items.
 #include "common.glsl"
 #include "field.h"
 
@@ -16,13 +17,11 @@ layout(std430, binding = 0) readonly buffer Count { uint count; };
 layout(binding = 1) uniform samplerBuffer out_grad;  // RGBA32F
 layout(binding = 2) uniform samplerBuffer inputs;    // RGBA32F
 layout(std430, binding = 3) writeonly buffer Partials { float partials[]; };
-layout(binding = 4) uniform usamplerBuffer sample_index;  // R32UI
+layout(binding = 4) uniform usamplerBuffer sample_index;  // RGBA32UI: four items' samples a texel
 layout(constant_id = SLAIM_WEIGHT_GRAD_SPEC_INDEXED) const bool INDEXED = false;
 
 const uint TILE = 4;
 shared float slice_sums[gl_WorkGroupSize.x * TILE * TILE];
-// The chunk's sample indices, read once by the workgroup rather than once per tile.
-shared uint chunk_samples[INDEXED ? SLAIM_FIELD_WEIGHT_GRAD_CHUNK : 1];
 
 void main() {
   uint local = gl_LocalInvocationID.x;
@@ -31,14 +30,11 @@ void main() {
   uint chunk_begin = group * SLAIM_FIELD_WEIGHT_GRAD_CHUNK;
   if (chunk_begin >= n) return;  // uniform across the workgroup
   uint chunk_end = min(chunk_begin + SLAIM_FIELD_WEIGHT_GRAD_CHUNK, n);
-  if (INDEXED) {
-    for (uint s = chunk_begin + local; s < chunk_end; s += gl_WorkGroupSize.x)
-      chunk_samples[s - chunk_begin] = texelFetch(sample_index, int(s)).x;
-    barrier();
-  }
   uint tile_rows = (p.rows + TILE - 1) / TILE, tile_cols = (p.cols + TILE - 1) / TILE;
   uint tiles = tile_rows * tile_cols;
   uint slices = max(1u, gl_WorkGroupSize.x / tiles);
+  // Items per slice, a multiple of 4 (chunks start at multiples of 4).
+  uint slice_length = ((SLAIM_FIELD_WEIGHT_GRAD_CHUNK + slices - 1) / slices + 3) & ~3u;
   for (uint tile_block = 0; tile_block < tiles; tile_block += gl_WorkGroupSize.x) {
     uint tile = tile_block + local % min(tiles, gl_WorkGroupSize.x);
     uint slice = local / min(tiles, gl_WorkGroupSize.x);
@@ -50,19 +46,26 @@ void main() {
     if (working) {
       // Columns beyond cols (and rows beyond rows) accumulate values that are never written.
       const uint shift = p.input_offset % 4;
-      for (uint s = chunk_begin + slice; s < chunk_end; s += slices) {
-        vec4 g = texelFetch(out_grad, int((s * p.out_stride + r0) / 4));
-        uint input_sample = INDEXED ? chunk_samples[s - chunk_begin] : s;
-        uint first_input = input_sample * p.input_stride + p.input_offset + c0;
-        uint last_texel = (input_sample + 1) * (p.input_stride / 4) - 1;
-        vec4 low = texelFetch(inputs, int(first_input / 4));
-        vec4 v = low;
-        if (shift != 0) {
-          vec4 high = texelFetch(inputs, int(min(first_input / 4 + 1, last_texel)));
-          v = shift == 1 ? vec4(low.yzw, high.x) : shift == 2 ? vec4(low.zw, high.xy) : vec4(low.w, high.xyz);
+      uint run_begin = chunk_begin + slice * slice_length;
+      uint run_end = min(run_begin + slice_length, chunk_end);
+      for (uint s4 = run_begin; s4 < run_end; s4 += 4) {
+        uvec4 samples4 = INDEXED ? texelFetch(sample_index, int(s4 / 4)) : uvec4(s4, s4 + 1, s4 + 2, s4 + 3);
+        for (uint q = 0; q < 4; ++q) {
+          uint s = s4 + q;
+          if (s >= run_end) break;
+          vec4 g = texelFetch(out_grad, int((s * p.out_stride + r0) / 4));
+          uint input_sample = samples4[q];
+          uint first_input = input_sample * p.input_stride + p.input_offset + c0;
+          uint last_texel = (input_sample + 1) * (p.input_stride / 4) - 1;
+          vec4 low = texelFetch(inputs, int(first_input / 4));
+          vec4 v = low;
+          if (shift != 0) {
+            vec4 high = texelFetch(inputs, int(min(first_input / 4 + 1, last_texel)));
+            v = shift == 1 ? vec4(low.yzw, high.x) : shift == 2 ? vec4(low.zw, high.xy) : vec4(low.w, high.xyz);
+          }
+          for (uint a = 0; a < TILE; ++a)
+            for (uint b = 0; b < TILE; ++b) acc[a][b] += g[a] * v[b];
         }
-        for (uint a = 0; a < TILE; ++a)
-          for (uint b = 0; b < TILE; ++b) acc[a][b] += g[a] * v[b];
       }
     }
     for (uint a = 0; a < TILE; ++a)

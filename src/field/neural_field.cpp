@@ -360,6 +360,9 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
                                   std::optional<gpu::BufferRange> sample_index) {
   const bool train = parameter_gradients == ParameterGradients::compute;
   const bool indexed = sample_index.has_value();
+  if (indexed && sample_index->size % 16 != 0)
+    throw std::invalid_argument("field backward: the sample index range must be whole 16-byte texels, got " +
+                                std::to_string(sample_index->size) + " bytes");
   // The unused index binds a harmless stand-in: the kernels never read it.
   const gpu::BufferRange index = sample_index.value_or(count).as_texels(VK_FORMAT_R32_UINT);
   if (!train && !position_gradients) return;
@@ -400,8 +403,11 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     auto layer = [&](const gpu::Buffer& out_grad, const gpu::Buffer& input, shaders::FieldWeightGradPush push) {
       push.group_stride = stride;
       push.max_samples = w.max_samples();
+      // Four items' sample indices a texel (the buffer holds whole texels: Renderer's index does).
+      const gpu::BufferRange index4 =
+          indexed ? sample_index->as_texels(VK_FORMAT_R32G32B32A32_UINT) : uvec4_texels(w.relu_masks);
       recorder.dispatch_indirect(weight_grad,
-                                 {count, vec4_texels(out_grad), vec4_texels(input), w.partials, index},
+                                 {count, vec4_texels(out_grad), vec4_texels(input), w.partials, index4},
                                  push, args_range(w, kArgsWeightGrad));
       mark(recorder, "weight grad layer");
     };

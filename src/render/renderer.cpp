@@ -52,7 +52,8 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const los
   live_counts_ = make((max_rays + 1) * 4ull, "live sample counts");
   live_offsets_ = make((max_rays + 1) * 4ull, "live sample offsets");
   live_count_ = make(4, "live sample count");
-  live_index_ = make(samples * 4, "live sample index");
+  // Whole 16-byte texels: the weight gradients read four indices at a time.
+  live_index_ = make((samples + 3) / 4 * 16, "live sample index");
   samples_ = make(samples * 16, "samples");
   sample_dt_ = make(samples * 4, "sample dt");
   density_ = make(samples * 4, "density");

@@ -227,7 +227,7 @@ TEST_F(GpuTest, ABackwardPassOverListedSamplesEqualsTheFullPassWhereTheOthersHav
     auto workspace = t.field.make_workspace(n);
     gpu::Buffer positions = upload_floats(ctx(), as_vec4(points), "positions");
     gpu::Buffer count = count_buffer(ctx(), n), listed_count = count_buffer(ctx(), static_cast<uint32_t>(listed.size()));
-    gpu::Buffer index(ctx(), listed.size() * 4, "sample index");
+    gpu::Buffer index(ctx(), (listed.size() + 3) / 4 * 16, "sample index");  // whole texels
     index.upload(listed);
     gpu::Buffer density(ctx(), n * 4, "density"), rgb(ctx(), n * 16, "rgb");
     gpu::Buffer dx = upload_floats(ctx(), std::vector<float>(n * 4, 7.0f), "dx");

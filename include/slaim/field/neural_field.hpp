@@ -144,7 +144,8 @@ class NeuralField {
   // then counts the items, and item c is sample sample_index[c], whose position, upstream
   // gradients, saved activations and position gradient sit at that index. Samples left out
   // get no position gradient written; leaving out samples whose upstream gradients are zero
-  // changes no result (the renderer's live samples, Renderer::record_live_samples).
+  // changes no result (the renderer's live samples, Renderer::record_live_samples). The index's
+  // range is whole 16-byte texels (the weight gradients read four indices at a time).
   void record_backward(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
                        gpu::BufferRange count, gpu::BufferRange grad_density, gpu::BufferRange grad_rgb,
                        ParameterGradients parameter_gradients, std::optional<gpu::BufferRange> position_gradients,
