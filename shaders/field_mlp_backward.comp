@@ -46,12 +46,12 @@ void main() {
   if (first >= n) return;
   uint samples = min(SAMPLES, n - first);
 
-  int saved[SAMPLES];
-  for (uint k = 0; k < SAMPLES; ++k) saved[k] = saved_sample(min(first + k, n - 1));
+  int sample_at[SAMPLES];
+  for (uint k = 0; k < SAMPLES; ++k) sample_at[k] = saved_sample(min(first + k, n - 1));
   float dh2[SAMPLES][COLOUR_HIDDEN];
   float dout[SAMPLES][GEOMETRY_OUTPUTS];
   for (uint k = 0; k < SAMPLES; ++k) {
-    int s = saved[k];
+    int s = sample_at[k];
 #ifdef FIELD_FROM_MASKS
     vec4 saved = texelFetch(colour_and_o0, s);
     vec3 c = saved.xyz;
@@ -94,7 +94,7 @@ void main() {
   for (uint j4 = 0; j4 < GEOMETRY_HIDDEN / 4; ++j4) {
     bvec4 live[SAMPLES];
     for (uint k = 0; k < SAMPLES; ++k) {
-      int s = saved[k];
+      int s = sample_at[k];
 #ifdef FIELD_FROM_MASKS
       uvec4 mask1 = texelFetch(relu_masks, 2 * s);
       live[k] = bvec4(unit_active(mask1, 4 * j4), unit_active(mask1, 4 * j4 + 1), unit_active(mask1, 4 * j4 + 2), unit_active(mask1, 4 * j4 + 3));
