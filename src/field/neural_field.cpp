@@ -400,12 +400,12 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
           {"field_weight_grad", kWeightGradGroupSize, {{SLAIM_WEIGHT_GRAD_SPEC_INDEXED, indexed ? 1u : 0u}}});
     if (!weight_reduce_)
       weight_reduce_ = context_.kernel<shaders::FieldWeightReducePush>({"field_weight_grad_reduce", kReduceGroupSize});
+    // Four items' sample indices a texel (the range is whole texels, checked above).
+    const gpu::BufferRange index4 =
+        indexed ? sample_index->as_texels(VK_FORMAT_R32G32B32A32_UINT) : uvec4_texels(w.relu_masks);
     auto layer = [&](const gpu::Buffer& out_grad, const gpu::Buffer& input, shaders::FieldWeightGradPush push) {
       push.group_stride = stride;
       push.max_samples = w.max_samples();
-      // Four items' sample indices a texel (the buffer holds whole texels: Renderer's index does).
-      const gpu::BufferRange index4 =
-          indexed ? sample_index->as_texels(VK_FORMAT_R32G32B32A32_UINT) : uvec4_texels(w.relu_masks);
       recorder.dispatch_indirect(weight_grad,
                                  {count, vec4_texels(out_grad), vec4_texels(input), w.partials, index4},
                                  push, args_range(w, kArgsWeightGrad));
