@@ -2,7 +2,8 @@
 #extension GL_GOOGLE_include_directive : require
 // Loss pixels drawn on the device from the counter-based generator of frames.h, each written
 // as its level-0 receptive field of rays (one per patch-major position, none shared) and its
-// level-l target; loss::sample_patches_on_counter is the host reference.
+// level-l target, after the first_patch patches of the batch that earlier draws wrote;
+// loss::sample_patches_on_counter is the host reference.
 #include "common.glsl"
 #include "frames.h"
 
@@ -24,11 +25,11 @@ void main() {
   int u = int(p.stride * x) + int(local % p.side) - half_side;
   int v = int(p.stride * y) + int(local / p.side) - half_side;
   float depth = level0[uint(v) * p.width0 + uint(u)].w;
-  requests[index] = vec4(float(u), float(v), uintBitsToFloat(p.slot), depth);
+  requests[p.first_patch * per_patch + index] = vec4(float(u), float(v), uintBitsToFloat(p.slot), depth);
   if (depth > 0.0) atomicAdd(valid_depth_positions, 1u);
   if (local == 0u) {
     vec4 target = level_l[y * p.width_l + x];
-    targets[patch_index] = target;
+    targets[p.first_patch + patch_index] = target;
     if (target.w > 0.0) atomicAdd(valid_depth_patches, 1u);
   }
 }

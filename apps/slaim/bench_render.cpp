@@ -65,7 +65,7 @@ std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& s
   const uint32_t levels = std::max(options.tracking.pyramid_level, options.mapping.pyramid_level);
   Frame first = scene.render(0), second = scene.render(1);
   slam::Map map(context, options, slam::scene_box_from_depth(first, scene.pose(0), options.scene.margin));
-  map.add_keyframe(first, scene.pose(0), loss::build_pyramid(first, levels));
+  map.add_keyframe(first, scene.pose(0), loss::DevicePyramid::built(context, first, levels));
   slam::Mapper mapper(map, options.mapping);
   slam::Tracker tracker(map, options.tracking);
   mapper.initialise(first.intrinsics);
@@ -88,7 +88,6 @@ std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& s
                   static_cast<unsigned long long>(recorder.staged_bytes()));
     return std::string(text);
   };
-  const auto pyramid = loss::build_pyramid(second, levels);
   // The frame's pyramid on the device, built before the phase as System builds it.
   loss::DevicePyramid device_pyramid(context, second.intrinsics.width, second.intrinsics.height, levels);
   recorder.begin();
@@ -99,7 +98,7 @@ std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& s
                                 [&] { pose = tracker.track(device_pyramid, second.intrinsics, pose, 1).pose; });
   std::string mapping = counts("mapping step (local + global BA)",
                                options.mapping.local_iterations + options.mapping.global_iterations,
-                               [&] { mapper.step(second.intrinsics, &pyramid, &pose); });
+                               [&] { mapper.step(second.intrinsics, &device_pyramid, &pose); });
   return "[" + tracking + ", " + mapping + "]";
 }
 

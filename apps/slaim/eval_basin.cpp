@@ -429,10 +429,11 @@ void run_eval_basin(const GlobalOptions& global, const BasinArguments& args) {
     fitted.map = std::make_unique<slam::Map>(context, o, box);
     slam::Mapper mapper(*fitted.map, o.mapping);
     fitted.map->add_keyframe(keyframes.front(), *keyframes.front().ground_truth,
-                             loss::build_pyramid(keyframes.front(), levels));
+                             loss::DevicePyramid::built(context, keyframes.front(), levels));
     fitted.first_frame = mapper.initialise(intrinsics);
     for (size_t k = 1; k < keyframes.size(); ++k)
-      fitted.map->add_keyframe(keyframes[k], *keyframes[k].ground_truth, loss::build_pyramid(keyframes[k], levels));
+      fitted.map->add_keyframe(keyframes[k], *keyframes[k].ground_truth,
+                               loss::DevicePyramid::built(context, keyframes[k], levels));
     for (uint32_t step = 0; step < args.fit_steps; ++step) {
       const slam::Mapper::StepResult result = mapper.step(intrinsics, nullptr, nullptr);
       fitted.last_step = result.global.iterations ? result.global : result.local;

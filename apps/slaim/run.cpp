@@ -433,7 +433,7 @@ std::string metrics_json(const Totals& totals, const RunMode& mode, const std::o
   j << "  \"tracking_lost\": {\"count\": " << system.lost_frames().size() << ", \"frames\": [";
   for (size_t i = 0; i < system.lost_frames().size(); ++i) j << (i ? ", " : "") << system.lost_frames()[i];
   j << "]},\n";
-  j << "  \"keyframe_host_bytes\": " << (system.map() ? system.map()->keyframe_bytes() : 0) << ",\n";
+  j << "  \"keyframe_device_bytes\": " << (system.map() ? system.map()->keyframe_bytes() : 0) << ",\n";
   j << "  \"mesh_faces\": " << mesh_faces << ",\n";
   j << "  \"view_quality\": " << view_quality_json(view_quality) << "\n}\n";
   return j.str();

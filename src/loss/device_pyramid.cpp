@@ -57,8 +57,15 @@ DevicePyramid::DevicePyramid(gpu::Context& context, uint32_t width, uint32_t hei
   levels_ = gpu::Buffer(context, bytes, "frame pyramid");
   // Read by the host after every frame's build: in memory it maps, so the read is no transfer.
   valid_depth_ = gpu::Buffer(context, 16, "frame valid depth", gpu::MemoryUsage::HostReadback);
-  host_colour_ = gpu::Buffer(context, (VkDeviceSize(width) * height * 3 + 3) / 4 * 4, "frame colour");
-  host_depth_ = gpu::Buffer(context, VkDeviceSize(width) * height * 4, "frame depth");
+}
+
+std::unique_ptr<DevicePyramid> DevicePyramid::built(gpu::Context& context, const Frame& frame, uint32_t max_level) {
+  auto pyramid = std::make_unique<DevicePyramid>(context, frame.intrinsics.width, frame.intrinsics.height, max_level);
+  gpu::Recorder recorder(context);
+  recorder.begin();
+  pyramid->record_build(recorder, frame);
+  recorder.submit_and_wait();
+  return pyramid;
 }
 
 gpu::BufferRange DevicePyramid::level(uint32_t level) const {
@@ -101,6 +108,10 @@ void DevicePyramid::record_build(gpu::Recorder& recorder, const Frame& frame) {
     throw std::invalid_argument("frame " + std::to_string(frame.index) + " (" + frame.rgb_path + ") is not " +
                                 std::to_string(widths_[0]) + "x" + std::to_string(heights_[0]) +
                                 " with colour and depth of that size");
+  if (!host_colour_) {
+    host_colour_ = gpu::Buffer(context_, (pixels * 3 + 3) / 4 * 4, "frame colour");
+    host_depth_ = gpu::Buffer(context_, pixels * 4, "frame depth");
+  }
   recorder.upload(host_colour_.range(0, frame.rgb.size()), frame.rgb.data(), frame.rgb.size());
   recorder.upload(host_depth_, frame.depth);
   DeviceImages images;
@@ -116,6 +127,16 @@ void DevicePyramid::record_levels(gpu::Recorder& recorder) {
     shaders::PyramidReducePush push{widths_[l - 1], heights_[l - 1], widths_[l], heights_[l]};
     recorder.dispatch_items(reduce_, {level(l - 1), level(l)}, push, uint64_t(widths_[l]) * heights_[l]);
   }
+}
+
+void DevicePyramid::record_copy(gpu::Recorder& recorder, const DevicePyramid& source) {
+  if (source.widths_ != widths_ || source.heights_ != heights_)
+    throw std::invalid_argument("pyramid copy from " + std::to_string(source.width()) + "x" + std::to_string(source.height()) +
+                                " with " + std::to_string(source.max_level() + 1) + " levels into " +
+                                std::to_string(width()) + "x" + std::to_string(height()) + " with " +
+                                std::to_string(max_level() + 1));
+  recorder.copy(source.levels_.range(), levels_.range());
+  recorder.copy(source.valid_depth_.range(0, 4), valid_depth_.range(0, 4));
 }
 
 uint32_t DevicePyramid::valid_depth_pixels() const { return valid_depth_.download<uint32_t>(0, 1)[0]; }
@@ -141,7 +162,7 @@ std::vector<ImageLevel> DevicePyramid::download() const {
 }
 
 void DevicePyramid::record_sample_patches(gpu::Recorder& recorder, const PatchDraw& draw, gpu::BufferRange requests,
-                                          gpu::BufferRange targets, gpu::BufferRange counts) const {
+                                          gpu::BufferRange targets, gpu::BufferRange counts, uint32_t first_patch) const {
   if (draw.level > max_level())
     throw std::invalid_argument("patch draw at pyramid level " + std::to_string(draw.level) + " of a pyramid built to " +
                                 std::to_string(max_level()));
@@ -149,9 +170,11 @@ void DevicePyramid::record_sample_patches(gpu::Recorder& recorder, const PatchDr
       patch_pixel_region(widths_[0], heights_[0], widths_[draw.level], heights_[draw.level], draw.level, draw.border);
   const uint32_t side = receptive_field_side(draw.level);
   const uint64_t positions = uint64_t(draw.patches) * side * side;
-  if (positions * 16 > requests.size || uint64_t(draw.patches) * 16 > targets.size || counts.size < 8)
-    throw std::invalid_argument("patch draw of " + std::to_string(draw.patches) + " patches at level " +
-                                std::to_string(draw.level) + " does not fit its buffers");
+  const uint64_t end_patch = uint64_t(first_patch) + draw.patches;
+  if (end_patch * side * side * 16 > requests.size || end_patch * 16 > targets.size || counts.size < 8)
+    throw std::invalid_argument("patch draw of " + std::to_string(draw.patches) + " patches after " +
+                                std::to_string(first_patch) + " at level " + std::to_string(draw.level) +
+                                " does not fit its buffers");
   shaders::PatchSamplePush push{draw.patches,
                                 side,
                                 1u << draw.level,
@@ -163,7 +186,8 @@ void DevicePyramid::record_sample_patches(gpu::Recorder& recorder, const PatchDr
                                 widths_[draw.level],
                                 draw.seed,
                                 draw.phase,
-                                draw.slot};
+                                draw.slot,
+                                first_patch};
   recorder.dispatch_items(sample_, {level(0), level(draw.level), requests, targets, counts}, push, positions);
 }
 

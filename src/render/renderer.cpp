@@ -125,22 +125,47 @@ void Renderer::set_batch(gpu::Recorder& recorder, const loss::PatchBatch& batch,
 
 void Renderer::set_device_batch(gpu::Recorder& recorder, const loss::DevicePyramid& pyramid, const loss::PatchDraw& draw,
                                 const Intrinsics& intrinsics) {
-  const uint32_t side = loss::receptive_field_side(draw.level);
-  const uint64_t positions = uint64_t(draw.patches) * side * side;
+  const SlotDraw only{&pyramid, draw};
+  set_device_batch(recorder, std::span<const SlotDraw>(&only, 1), intrinsics);
+}
+
+void Renderer::set_device_batch(gpu::Recorder& recorder, std::span<const SlotDraw> draws, const Intrinsics& intrinsics) {
+  if (draws.empty()) throw std::invalid_argument("empty ray batch");
+  const uint32_t level = draws.front().draw.level;
+  const uint32_t side = loss::receptive_field_side(level);
+  uint64_t patches = 0;
+  uint32_t slots = 0;
+  for (const SlotDraw& d : draws) {
+    if (!d.pyramid) throw std::invalid_argument("device batch: a draw without a pyramid");
+    if (d.draw.level != level)
+      throw std::invalid_argument("device batch: draws at pyramid levels " + std::to_string(level) + " and " +
+                                  std::to_string(d.draw.level));
+    if (d.draw.slot < slots) throw std::invalid_argument("device batch: draws must come in ascending slots, each once");
+    if (d.draw.slot >= max_slots_) throw std::invalid_argument("device batch uses more frame slots than allocated");
+    slots = d.draw.slot + 1;
+    patches += d.draw.patches;
+  }
+  const uint64_t positions = patches * side * side;
   if (positions == 0) throw std::invalid_argument("empty ray batch");
   if (positions > max_rays_)
     throw std::invalid_argument("device batch of " + std::to_string(positions) + " patch rays exceeds the renderer's " +
                                 std::to_string(max_rays_));
-  if (draw.slot >= max_slots_) throw std::invalid_argument("device batch uses more frame slots than allocated");
   intrinsics_ = intrinsics;
   ray_count_ = patch_ray_count_ = static_cast<uint32_t>(positions);
-  slot_count_ = draw.slot + 1;
+  slot_count_ = slots;
   shares_rays_ = false;
-  loss_.set_device_batch(recorder, draw.level, draw.patches);
-  pyramid.record_sample_patches(recorder, draw, requests_.range(0, positions * 16), loss_.targets(), loss_.counts());
+  loss_.set_device_batch(recorder, level, static_cast<uint32_t>(patches));
   // The slot ranges are the only host words: inline in the command buffer, no staging.
   std::vector<uint32_t> ranges(2 * size_t(slot_count_), 0u);
-  ranges[2 * draw.slot + 1] = ray_count_;
+  uint32_t first_patch = 0;
+  for (const SlotDraw& d : draws) {
+    if (d.draw.patches == 0) continue;
+    d.pyramid->record_sample_patches(recorder, d.draw, requests_.range(0, positions * 16), loss_.targets(), loss_.counts(),
+                                     first_patch);
+    ranges[2 * d.draw.slot] = first_patch * side * side;
+    first_patch += d.draw.patches;
+    ranges[2 * d.draw.slot + 1] = first_patch * side * side;
+  }
   recorder.update(slot_ranges_.range(0, ranges.size() * 4), ranges.data(), static_cast<uint32_t>(ranges.size() * 4));
   recorder.fill(multiplicity_.range(0, positions * 4), 1u);
 }

@@ -17,12 +17,6 @@ std::array<field::ParameterGroup, 5> checked_groups() {
 }
 }  // namespace
 
-size_t pyramid_bytes(const std::vector<loss::ImageLevel>& pyramid) {
-  size_t bytes = 0;
-  for (const auto& level : pyramid) bytes += (level.rgb.size() + level.depth.size()) * sizeof(float);
-  return bytes;
-}
-
 render::SceneBox scene_box_from_depth(const Frame& frame, const Eigen::Isometry3d& pose, double margin) {
   const Intrinsics& k = frame.intrinsics;
   Eigen::AlignedBox3d box(pose.translation());
@@ -168,7 +162,7 @@ void Map::mark_observed(const Frame& frame, const Eigen::Isometry3d& pose) {
   recorder_.submit_and_wait();
 }
 
-void Map::add_keyframe(const Frame& frame, const Eigen::Isometry3d& pose, std::vector<loss::ImageLevel> pyramid) {
+void Map::add_keyframe(const Frame& frame, const Eigen::Isometry3d& pose, std::unique_ptr<loss::DevicePyramid> pyramid) {
   if (keyframes_.size() + 1 >= max_slots_)
     throw std::runtime_error("more keyframes than mapping.max_keyframes (" + std::to_string(options_.mapping.max_keyframes) +
                              ") allows");
@@ -179,15 +173,13 @@ void Map::add_keyframe(const Frame& frame, const Eigen::Isometry3d& pose, std::v
   // optimisation; their poses stay as BA left them.
   const size_t window = options_.mapping.local_window;
   for (size_t i = 1; double(keyframe_bytes()) > budget && i + window < keyframes_.size(); ++i)
-    if (keyframes_[i].optimised()) {
-      keyframes_[i].pyramid.clear();
-      keyframes_[i].pyramid.shrink_to_fit();
-    }
+    if (keyframes_[i].optimised()) keyframes_[i].pyramid.reset();
 }
 
 size_t Map::keyframe_bytes() const {
   size_t bytes = 0;
-  for (const auto& k : keyframes_) bytes += pyramid_bytes(k.pyramid);
+  for (const auto& k : keyframes_)
+    if (k.pyramid) bytes += k.pyramid->bytes();
   return bytes;
 }
 

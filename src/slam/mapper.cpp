@@ -7,6 +7,11 @@
 #include "slaim/slam/schedule.hpp"
 
 namespace slaim::slam {
+namespace {
+// Mapping draws its pixels from the same counter-based generator as tracking, with the seed
+// moved so that the two never draw the same pixels.
+constexpr uint32_t kMappingDrawStream = 0x6d617070u;
+}  // namespace
 
 Mapper::Mapper(Map& map, const MappingOptions& options) : map_(map), options_(options) {}
 
@@ -15,7 +20,7 @@ PhaseLosses Mapper::initialise(const Intrinsics& intrinsics) {
                    "mapping.first_frame_iterations");
 }
 
-Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const std::vector<loss::ImageLevel>* current,
+Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const loss::DevicePyramid* current,
                                 Eigen::Isometry3d* current_pose) {
   const auto& keyframes = map_.keyframes();
   const uint32_t count = static_cast<uint32_t>(keyframes.size());
@@ -45,7 +50,7 @@ Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const std::vector<
 
 PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<uint32_t>& window, uint32_t iterations,
                               const LevelSchedule& schedule, bool optimise_poses, bool freeze_decoders,
-                              const std::vector<loss::ImageLevel>* current, Eigen::Isometry3d* current_pose,
+                              const loss::DevicePyramid* current, Eigen::Isometry3d* current_pose,
                               const char* schedule_key) {
   PhaseLosses result;
   const SlamOptions& options = map_.options();
@@ -61,13 +66,11 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   auto& recorder = map_.recorder();
   const uint32_t current_slot = static_cast<uint32_t>(keyframes.size());
   const uint32_t slots = *std::max_element(window.begin(), window.end()) + 1;
-  auto pyramid_of = [&](uint32_t slot) { return slot == current_slot ? current : &keyframes[slot].pyramid; };
+  auto pyramid_of = [&](uint32_t slot) { return slot == current_slot ? current : keyframes[slot].pyramid.get(); };
   auto pose_of = [&](uint32_t slot) -> Eigen::Isometry3d& {
     return slot == current_slot ? *current_pose : keyframes[slot].pose;
   };
-  // Slots outside the window get no patches; they still need a pyramid with enough levels.
-  const std::vector<loss::ImageLevel>* filler = pyramid_of(window.front());
-  std::vector<const std::vector<loss::ImageLevel>*> pyramids(slots, filler);
+  std::vector<const loss::DevicePyramid*> pyramids(slots, nullptr);
   std::vector<bool> active(slots, false);
   for (uint32_t slot : window) {
     pyramids[slot] = pyramid_of(slot);
@@ -98,7 +101,14 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
     const uint32_t patches = std::max(1u, step.rays / (side * side));
     std::vector<uint32_t> per_slot(slots, 0);
     for (uint32_t p = 0; p < patches; ++p) ++per_slot[window[pick(map_.rng())]];
-    renderer.set_batch(recorder, loss::sample_patches(pyramids, step.loss_level, per_slot, map_.rng()), intrinsics);
+    std::vector<render::Renderer::SlotDraw> draws;
+    for (uint32_t slot = 0; slot < slots; ++slot)
+      if (per_slot[slot] > 0)
+        draws.push_back({pyramids[slot],
+                         {step.loss_level, per_slot[slot], 0, static_cast<uint32_t>(options.seed) ^ kMappingDrawStream,
+                          map_.mapping_draw_phase(slot), slot}});
+    map_.advance_mapping_draws();
+    renderer.set_device_batch(recorder, draws, intrinsics);
     for (field::ParameterGroup group : field::kFieldGroups) store.record_zero_gradients(recorder, group);
     if (optimise_poses && zero_pose_gradients) store.record_zero_gradients(recorder, kPoseOffsets);
     zero_pose_gradients = false;

@@ -148,7 +148,7 @@ struct System::MappingWork {
   FrameResult result;
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  // as tracked
   Frame frame;
-  std::vector<loss::ImageLevel> pyramid;
+  std::unique_ptr<loss::DevicePyramid> pyramid;
 };
 
 struct System::Worker {
@@ -240,17 +240,21 @@ void System::build_frame_pyramid(const Intrinsics& intrinsics, const std::vector
   frame_recorder_->wait();
 }
 
-std::vector<loss::ImageLevel> System::fetch_images(StagedFrame& staged) const {
-  std::vector<loss::ImageLevel> pyramid = frame_pyramid_->download();
+std::unique_ptr<loss::DevicePyramid> System::keep_images(StagedFrame& staged) {
+  auto kept = std::make_unique<loss::DevicePyramid>(context_, frame_pyramid_->width(), frame_pyramid_->height(),
+                                                    frame_pyramid_->max_level());
+  frame_recorder_->begin();
+  kept->record_copy(*frame_recorder_, *frame_pyramid_);
+  frame_recorder_->submit_and_wait();
   if (!staged.caller && staged.fetched.depth.empty()) {
     // The device decoded 8-bit colour as byte / 255, which rounds back to the byte exactly.
-    const loss::ImageLevel& level0 = pyramid.front();
+    const loss::ImageLevel level0 = std::move(frame_pyramid_->download().front());
     staged.fetched.rgb.resize(level0.rgb.size());
     for (size_t i = 0; i < level0.rgb.size(); ++i)
       staged.fetched.rgb[i] = static_cast<uint8_t>(std::lround(std::clamp(level0.rgb[i], 0.0f, 1.0f) * 255.0f));
     staged.fetched.depth = level0.depth;
   }
-  return pyramid;
+  return kept;
 }
 
 FrameResult System::begin_frame(const Frame& frame) const {
@@ -262,7 +266,7 @@ FrameResult System::begin_frame(const Frame& frame) const {
   return result;
 }
 
-void System::start_map(const Frame& frame, std::vector<loss::ImageLevel> pyramid, FrameResult& result) {
+void System::start_map(const Frame& frame, std::unique_ptr<loss::DevicePyramid> pyramid, FrameResult& result) {
   intrinsics_ = frame.intrinsics;
   const Eigen::Isometry3d pose = frame.ground_truth.value_or(Eigen::Isometry3d::Identity());
   render::SceneBox box;
@@ -324,7 +328,7 @@ void System::schedule_mapping(FrameResult& result) const {
   result.mapped = usable && (result.keyframe || result.index % mapping.interval == 0);
 }
 
-void System::map_frame(const Frame& frame, std::vector<loss::ImageLevel> pyramid, Eigen::Isometry3d& pose,
+void System::map_frame(const Frame& frame, std::unique_ptr<loss::DevicePyramid> pyramid, Eigen::Isometry3d& pose,
                        FrameResult& result, FrameRecord& record) {
   if (localising_) {
     record.relative = pose;
@@ -340,7 +344,7 @@ void System::map_frame(const Frame& frame, std::vector<loss::ImageLevel> pyramid
     pose = map_->keyframes()[*record.keyframe].pose;
   } else if (result.mapped) {
     map_->mark_observed(frame, pose);
-    Mapper::StepResult step = mapper_->step(frame.intrinsics, &pyramid, &pose);
+    Mapper::StepResult step = mapper_->step(frame.intrinsics, pyramid.get(), &pose);
     result.local_ba = step.local;
     result.global_ba = step.global;
   }
@@ -383,8 +387,7 @@ FrameResult System::process_staged(StagedFrame& staged) {
   const Frame& frame = staged.frame();
   FrameResult result = begin_frame(frame);
   if (!map_) {
-    std::vector<loss::ImageLevel> pyramid = fetch_images(staged);
-    start_map(staged.frame(), std::move(pyramid), result);
+    start_map(staged.frame(), keep_images(staged), result);
     return result;
   }
   if (localising_ && frames_.empty()) {
@@ -394,8 +397,8 @@ FrameResult System::process_staged(StagedFrame& staged) {
   Eigen::Isometry3d pose = track_frame(frame.intrinsics, result);
   schedule_mapping(result);
   FrameRecord record{result.index, frame.timestamp, std::nullopt, std::nullopt, Eigen::Isometry3d::Identity()};
-  std::vector<loss::ImageLevel> pyramid;
-  if (result.mapped) pyramid = fetch_images(staged);
+  std::unique_ptr<loss::DevicePyramid> pyramid;
+  if (result.mapped) pyramid = keep_images(staged);
   map_frame(staged.frame(), std::move(pyramid), pose, result, record);
   frames_.push_back(record);
   result.pose = pose;
@@ -430,7 +433,7 @@ FrameResult System::track_staged(StagedFrame& staged, const DeviceFrame* device_
   const Frame& frame = staged.frame();
   FrameResult result;
   Eigen::Isometry3d pose;
-  std::vector<loss::ImageLevel> pyramid;
+  std::unique_ptr<loss::DevicePyramid> pyramid;
   {
     // The frame's build, its tracking and the fetch of its images use the queue too.
     Turn turn(*turns_, true);
@@ -442,7 +445,7 @@ FrameResult System::track_staged(StagedFrame& staged, const DeviceFrame* device_
     pose = track_frame(frame.intrinsics, result);
     schedule_mapping(result);
     frames_.push_back({result.index, frame.timestamp, std::nullopt, std::nullopt, pose});
-    if (result.mapped) pyramid = fetch_images(staged);
+    if (result.mapped) pyramid = keep_images(staged);
   }
   result.pose = pose;
   MappingWork work{result, pose, Frame{}, {}};

@@ -134,7 +134,7 @@ TEST_P(CheckpointTest, RestoredMapMatchesTheSavedOne) {
     EXPECT_EQ(b.frame_index, a.frame_index);
     EXPECT_EQ(b.timestamp, a.timestamp);
     EXPECT_EQ(b.pose.matrix(), a.pose.matrix()) << "keyframe " << i;
-    EXPECT_TRUE(b.pyramid.empty()) << "images are not stored";
+    EXPECT_FALSE(b.pyramid) << "images are not stored";
   }
 
   const Intrinsics &k = loaded.intrinsics, &expected = system_->intrinsics();

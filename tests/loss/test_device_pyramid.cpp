@@ -169,6 +169,53 @@ TEST_F(GpuTest, DevicePatchDrawEqualsItsHostReference) {
   }
 }
 
+// A draw after other patches of the batch writes after them and leaves them alone; a copy of a
+// pyramid is the pyramid, and a copy between pyramids of other shapes is refused.
+TEST_F(GpuTest, DrawsFollowTheirBatchsEarlierPatchesAndCopiesAreExact) {
+  const Frame frame = random_frame(64, 48, 4);
+  const std::unique_ptr<DevicePyramid> pyramid = DevicePyramid::built(ctx(), frame, 1);
+  DevicePyramid copy(ctx(), 64, 48, 1);
+  gpu::Buffer requests(ctx(), 4096 * 16, "requests"), targets(ctx(), 256 * 16, "targets"), counts(ctx(), 16, "counts");
+  const PatchDraw before{1, 20, 0, 3, 7, 0}, after{1, 12, 2, 3, 8, 1};
+  gpu::Recorder recorder(ctx());
+  recorder.begin();
+  copy.record_copy(recorder, *pyramid);
+  recorder.fill(requests.range(), 0u);
+  recorder.fill(counts.range(0, 8), 0u);
+  pyramid->record_sample_patches(recorder, before, requests.range(), targets.range(), counts.range(0, 8));
+  copy.record_sample_patches(recorder, after, requests.range(), targets.range(), counts.range(0, 8), before.patches);
+  recorder.submit_and_wait();
+  const std::vector<ImageLevel> host = pyramid->download();
+  const std::vector<ImageLevel> copied = copy.download();
+  for (size_t l = 0; l < host.size(); ++l) {
+    EXPECT_EQ(copied[l].rgb, host[l].rgb) << "level " << l;
+    EXPECT_EQ(copied[l].depth, host[l].depth) << "level " << l;
+  }
+  EXPECT_EQ(copy.valid_depth_pixels(), pyramid->valid_depth_pixels());
+  const PatchBatch a = sample_patches_on_counter(host, 1, before.patches, 0, before.seed, before.phase, 0);
+  const PatchBatch b = sample_patches_on_counter(host, 1, after.patches, after.border, after.seed, after.phase, 1);
+  std::vector<float> expected = a.requests;
+  expected.insert(expected.end(), b.requests.begin(), b.requests.end());
+  const std::vector<float> got = requests.download<float>(0, expected.size() + 4);
+  for (size_t i = 0; i < expected.size(); ++i) ASSERT_EQ(std::memcmp(&got[i], &expected[i], 4), 0) << "request float " << i;
+  for (size_t i = expected.size(); i < got.size(); ++i) EXPECT_EQ(got[i], 0.0f) << "nothing past the batch";
+  std::vector<float> expected_targets = a.targets;
+  expected_targets.insert(expected_targets.end(), b.targets.begin(), b.targets.end());
+  EXPECT_EQ(targets.download<float>(0, expected_targets.size()), expected_targets);
+  const std::vector<uint32_t> got_counts = counts.download<uint32_t>(0, 2);
+  EXPECT_EQ(got_counts[0], a.valid_depth_patches + b.valid_depth_patches);
+  EXPECT_EQ(got_counts[1], a.valid_depth_rays + b.valid_depth_rays);
+
+  recorder.begin();
+  // The buffers hold 4096 positions: 163 patches of 25 after 1 more do not fit.
+  EXPECT_THROW(pyramid->record_sample_patches(recorder, PatchDraw{1, 163, 0, 3, 9, 0}, requests.range(), targets.range(),
+                                              counts.range(0, 8), 1),
+               std::invalid_argument);
+  DevicePyramid other_shape(ctx(), 64, 48, 2);
+  EXPECT_THROW(other_shape.record_copy(recorder, *pyramid), std::invalid_argument);
+  recorder.submit_and_wait();
+}
+
 // Another phase draws other pixels; the same phase, the same ones; and the draw spreads over
 // the whole region rather than a corner of it.
 TEST(DevicePatchDraw, PhasesDrawIndependentUniformPixels) {

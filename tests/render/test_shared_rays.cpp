@@ -7,6 +7,7 @@
 
 #include "field/field_test_support.hpp"
 #include "slaim/field/parameter_store.hpp"
+#include "slaim/loss/device_pyramid.hpp"
 #include "slaim/render/field_iteration.hpp"
 #include "support/render_reference.hpp"
 #include "slaim/slam/se3.hpp"
@@ -90,14 +91,20 @@ struct SharedRig {
   }
 
   IterationOutput run(const loss::PatchBatch& batch) {
+    return run_with([&] { renderer.set_batch(recorder, batch, intrinsics); });
+  }
+
+  // The iteration on the batch that `set_batch` records.
+  template <class SetBatch>
+  IterationOutput run_with(SetBatch&& set_batch) {
     recorder.begin();
-    renderer.set_batch(recorder, batch, intrinsics);
+    set_batch();
     store.record_zero_gradients(recorder);
     iteration.record(recorder, store.parameters(kPoses), occupancy, field::ParameterGradients::compute,
                      store.gradients(kPoses));
     recorder.submit_and_wait();
     IterationOutput out;
-    const uint32_t n = batch.ray_count();
+    const uint32_t n = renderer.ray_count();
     out.loss = renderer.read_losses();
     out.colour = renderer.ray_colour_buffer().download<float>(0, size_t(n) * 4);
     out.cells = renderer.depth_cell_buffer().download<float>(0, size_t(n) * 4);
@@ -210,6 +217,82 @@ TEST_F(GpuTest, SharedRaysGiveTheLossAndGradientsOfTheDuplicatedBatch) {
         EXPECT_NEAR(a.pose_gradients[6 * slot + i], expected[i], 1e-3 * scale) << "slot " << slot << " component " << i;
     }
   }
+}
+
+// Mapping's batch: drawn on the device from each frame's pyramid, one draw after the other, it is
+// the host reference's draws laid end to end, with the same loss and the same field and
+// per-slot pose gradients (the device pyramids' colours differ from the host's by float
+// rounding). A slot without patches gets an empty range.
+TEST_F(GpuTest, ADeviceBatchOverTwoFramesIsTheirHostDrawsLaidEndToEnd) {
+  SharedRig rig(ctx());
+  Frame other = rig.frame;
+  std::mt19937 rng(5);
+  for (auto& c : other.rgb) c = rng() % 256;
+  const std::vector<loss::ImageLevel> other_pyramid = loss::build_pyramid(other, 2);
+  const std::unique_ptr<loss::DevicePyramid> first = loss::DevicePyramid::built(ctx(), rig.frame, 2);
+  const std::unique_ptr<loss::DevicePyramid> second = loss::DevicePyramid::built(ctx(), other, 2);
+  struct Case {
+    uint32_t level, patches_slot0, patches_slot1;
+  };
+  for (Case c : {Case{0, 700, 500}, Case{1, 30, 20}, Case{2, 5, 3}, Case{1, 0, 40}}) {
+    SCOPED_TRACE("level " + std::to_string(c.level) + ", " + std::to_string(c.patches_slot0) + " + " +
+                 std::to_string(c.patches_slot1) + " patches");
+    const loss::PatchDraw draw0{c.level, c.patches_slot0, 0, 9, 40 + c.level, 0};
+    const loss::PatchDraw draw1{c.level, c.patches_slot1, 0, 9, 50 + c.level, 1};
+    const Renderer::SlotDraw draws[] = {{first.get(), draw0}, {second.get(), draw1}};
+    IterationOutput device = rig.run_with([&] { rig.renderer.set_device_batch(rig.recorder, draws, rig.intrinsics); });
+
+    loss::PatchBatch host =
+        loss::sample_patches_on_counter(rig.pyramid, c.level, draw0.patches, 0, draw0.seed, draw0.phase, 0);
+    const loss::PatchBatch b =
+        loss::sample_patches_on_counter(other_pyramid, c.level, draw1.patches, 0, draw1.seed, draw1.phase, 1);
+    const uint32_t rays0 = host.ray_count();
+    host.requests.insert(host.requests.end(), b.requests.begin(), b.requests.end());
+    host.targets.insert(host.targets.end(), b.targets.begin(), b.targets.end());
+    host.slot_ranges = {{0u, rays0}, {rays0, host.ray_count()}};
+    host.valid_depth_patches += b.valid_depth_patches;
+    host.valid_depth_rays += b.valid_depth_rays;
+    IterationOutput expected = rig.run(host);
+
+    ASSERT_EQ(rig.renderer.ray_count(), host.ray_count());
+    ASSERT_EQ(device.offsets, expected.offsets) << "the same rays march the same samples";
+    EXPECT_EQ(device.samples, expected.samples);
+    EXPECT_GT(expected.loss.rgb, 0);
+    EXPECT_GT(expected.loss.kl, 0);
+    expect_relative(device.loss.rgb, expected.loss.rgb, 1e-5, "rgb loss");
+    expect_relative(device.loss.depth, expected.loss.depth, 1e-5, "depth loss");
+    expect_relative(device.loss.kl, expected.loss.kl, 1e-5, "kl loss");
+    for (field::ParameterGroup g : field::kFieldGroups) {
+      const auto& got = device.field_gradients[g.name()];
+      const auto& want = expected.field_gradients[g.name()];
+      ASSERT_EQ(got.size(), want.size());
+      const double scale = max_abs(want);
+      ASSERT_GT(scale, 0) << g.name();
+      for (size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], want[i], 1e-4 * scale) << g.name() << " " << i;
+    }
+    for (uint32_t slot = 0; slot < 2; ++slot) {
+      const bool drawn = (slot == 0 ? c.patches_slot0 : c.patches_slot1) > 0;
+      const std::vector<float> want(expected.pose_gradients.begin() + 6 * slot, expected.pose_gradients.begin() + 6 * slot + 6);
+      const double scale = max_abs(want);
+      if (!drawn) {
+        EXPECT_EQ(max_abs(std::vector<float>(device.pose_gradients.begin() + 6 * slot,
+                                             device.pose_gradients.begin() + 6 * slot + 6)),
+                  0.0)
+            << "slot " << slot << " has no rays";
+        continue;
+      }
+      ASSERT_GT(scale, 0) << "slot " << slot;
+      for (int i = 0; i < 6; ++i)
+        EXPECT_NEAR(device.pose_gradients[6 * slot + i], want[i], 1e-4 * scale) << "slot " << slot << " component " << i;
+    }
+  }
+  // Draws at two levels, or out of slot order, are refused.
+  const Renderer::SlotDraw mixed[] = {{first.get(), {0, 4, 0, 9, 1, 0}}, {second.get(), {1, 4, 0, 9, 2, 1}}};
+  const Renderer::SlotDraw unordered[] = {{second.get(), {0, 4, 0, 9, 2, 1}}, {first.get(), {0, 4, 0, 9, 1, 0}}};
+  rig.recorder.begin();
+  EXPECT_THROW(rig.renderer.set_device_batch(rig.recorder, mixed, rig.intrinsics), std::invalid_argument);
+  EXPECT_THROW(rig.renderer.set_device_batch(rig.recorder, unordered, rig.intrinsics), std::invalid_argument);
+  rig.recorder.submit_and_wait();
 }
 
 // The pose reduction over slot ranges of shared rays: with each shared sample's position

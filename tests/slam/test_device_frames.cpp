@@ -91,8 +91,9 @@ TEST_F(GpuTest, DeviceFramesTrackAndMapAsTheSameHostFrames) {
   // The keyframes kept for mapping hold the images the device decoded: the host's.
   ASSERT_EQ(from_device.map()->keyframes().size(), from_host.map()->keyframes().size());
   for (size_t k = 0; k < from_host.map()->keyframes().size(); ++k) {
-    const auto& a = from_host.map()->keyframes()[k].pyramid;
-    const auto& b = from_device.map()->keyframes()[k].pyramid;
+    ASSERT_TRUE(from_host.map()->keyframes()[k].pyramid && from_device.map()->keyframes()[k].pyramid) << "keyframe " << k;
+    const std::vector<loss::ImageLevel> a = from_host.map()->keyframes()[k].pyramid->download();
+    const std::vector<loss::ImageLevel> b = from_device.map()->keyframes()[k].pyramid->download();
     ASSERT_EQ(a.size(), b.size());
     for (size_t l = 0; l < a.size(); ++l) {
       EXPECT_EQ(a[l].rgb, b[l].rgb) << "keyframe " << k << " level " << l;

@@ -148,10 +148,18 @@ TEST(PhasePlan, TheAuthorsTrackingScheduleGivesEveryLevelItsIterationsAndFactors
   EXPECT_EQ(global[0].active_grid_levels, 2u);
   EXPECT_DOUBLE_EQ(global[0].colour_weight, 0.01);
   EXPECT_DOUBLE_EQ(global[0].depth_weight, 0.5);
+  EXPECT_DOUBLE_EQ(global[0].rotation_learning_rate_scale, 0.02);
+  EXPECT_DOUBLE_EQ(global[0].translation_learning_rate_scale, 0.01);
   EXPECT_DOUBLE_EQ(global[99].rotation_learning_rate_scale, 0.5);
   EXPECT_EQ(std::count_if(global.begin(), global.begin() + 40, [](const IterationPlan& p) { return p.step_pose; }), 2);
   EXPECT_EQ(std::count_if(global.begin() + 70, global.end(), [](const IterationPlan& p) { return p.step_pose; }), 6);
-  EXPECT_EQ(max_phase_iterations(options), 200u) << "the first frame's 200 iterations are the longest phase";
+  EXPECT_DOUBLE_EQ(t.translation_learning_rate, 5e-4);
+  EXPECT_DOUBLE_EQ(t.rotation_learning_rate, 2e-3);
+  EXPECT_EQ(m.rays, 4096u);
+  EXPECT_EQ(options.render.depth_band, 0.0f) << "the authors' code marches the whole ray";
+  EXPECT_EQ(options.render.guided_samples, 32u);
+  EXPECT_GT(options.render.occupancy_update_interval, 0u);
+  EXPECT_EQ(max_phase_iterations(options), 300u) << "the first frame's 300 iterations are the longest phase";
 }
 
 TEST(PhasePlan, InconsistentSchedulesAreNamed) {

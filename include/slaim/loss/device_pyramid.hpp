@@ -1,9 +1,12 @@
 #pragma once
 // A frame's Gaussian pyramid built and kept on the device, from host images or from buffers an
 // application already has on the device, and the loss pixels drawn from it on the device, so
-// that a tracking phase reads its frame without the host (paper Sec. 3.3; loss::build_pyramid
-// and loss::sample_patches_on_counter are the host references).
+// that tracking and mapping phases read their frames without the host (paper Sec. 3.3;
+// loss::build_pyramid and loss::sample_patches_on_counter are the host references). A keyframe
+// keeps a copy of its frame's pyramid here (record_copy), so mapping draws its pixels on the
+// device too.
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "slaim/frame.hpp"
@@ -52,6 +55,8 @@ struct PatchDraw {
 class DevicePyramid {
  public:
   DevicePyramid(gpu::Context& context, uint32_t width, uint32_t height, uint32_t max_level);
+  // A host frame's pyramid, built in a submission of its own that has finished on return.
+  static std::unique_ptr<DevicePyramid> built(gpu::Context& context, const Frame& frame, uint32_t max_level);
 
   uint32_t width(uint32_t level = 0) const { return widths_.at(level); }
   uint32_t height(uint32_t level = 0) const { return heights_.at(level); }
@@ -65,15 +70,22 @@ class DevicePyramid {
   void record_build(gpu::Recorder& recorder, const DeviceImages& images);
   void record_build(gpu::Recorder& recorder, const Frame& frame);
 
+  // Records a copy of another pyramid of the same size and levels, built or copied before it in
+  // the recording (valid_depth_pixels() included).
+  void record_copy(gpu::Recorder& recorder, const DevicePyramid& source);
+
   // After the recorded build has run.
   uint32_t valid_depth_pixels() const;
   std::vector<ImageLevel> download() const;
+  // Device bytes the levels take.
+  VkDeviceSize bytes() const { return levels_.size(); }
 
   // Records a draw of loss pixels into `requests` (vec4 per patch-major position), `targets`
   // (vec4 per patch) and `counts` (uint valid-depth patches, uint valid-depth positions,
-  // accumulated: zero them first), after a recorded build.
+  // accumulated: zero them first), after a recorded build. The draw's patches follow the
+  // `first_patch` patches that other draws of the batch write into the same buffers.
   void record_sample_patches(gpu::Recorder& recorder, const PatchDraw& draw, gpu::BufferRange requests,
-                             gpu::BufferRange targets, gpu::BufferRange counts) const;
+                             gpu::BufferRange targets, gpu::BufferRange counts, uint32_t first_patch = 0) const;
 
  private:
   void record_levels(gpu::Recorder& recorder);
@@ -84,7 +96,8 @@ class DevicePyramid {
   gpu::KernelRef<shaders::PatchSamplePush> sample_;
   std::vector<uint32_t> widths_, heights_;
   std::vector<VkDeviceSize> offsets_;  // of each level in levels_
-  gpu::Buffer levels_, valid_depth_, host_colour_, host_depth_;
+  gpu::Buffer levels_, valid_depth_;
+  gpu::Buffer host_colour_, host_depth_;  // made by the first build from a host frame
 };
 
 }  // namespace slaim::loss

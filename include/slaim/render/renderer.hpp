@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "slaim/frame.hpp"
@@ -70,6 +71,13 @@ class Renderer {
   // position, all in draw.slot): the batch never exists on the host.
   void set_device_batch(gpu::Recorder& recorder, const loss::DevicePyramid& pyramid, const loss::PatchDraw& draw,
                         const Intrinsics& intrinsics);
+  // A batch drawn on the device from several frames' pyramids, one draw each, at one level and
+  // in ascending slots; draws of no patches are skipped.
+  struct SlotDraw {
+    const loss::DevicePyramid* pyramid = nullptr;
+    loss::PatchDraw draw;
+  };
+  void set_device_batch(gpu::Recorder& recorder, std::span<const SlotDraw> draws, const Intrinsics& intrinsics);
   // Factors on the colour and depth losses and the KL weight for what is recorded next.
   void set_term_weights(float colour, float depth, float lambda_kl) { loss_.set_term_weights(colour, depth, lambda_kl); }
   // Host side, between submissions: the pose of a frame slot that offsets apply to.

@@ -56,9 +56,10 @@ struct PatchSamplePush {
   uint seed;
   uint phase;    // phase and iteration, packed by the caller
   uint slot;     // frame slot the rays belong to
+  uint first_patch;  // patches of the batch before this draw's: where its patches are written
 };
 SLAIM_CHECK_PUSH(PatchSamplePush, (patches, side, stride, x_min, x_count, y_min, y_count, width0, width_l, seed,
-                                   phase, slot))
+                                   phase, slot, first_patch))
 
 SLAIM_SHADER_NAMESPACE_END
 

@@ -1,6 +1,7 @@
 #pragma once
 // The state tracking and mapping share: the neural field and its parameter store, the
-// renderer, the occupancy grid and the keyframes with their ground-truth pyramids.
+// renderer, the occupancy grid and the keyframes with their ground-truth pyramids (on the
+// device, where mapping draws its pixels).
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <memory>
@@ -13,6 +14,7 @@
 #include "slaim/gpu/context.hpp"
 #include "slaim/gpu/primitives.hpp"
 #include "slaim/gpu/recorder.hpp"
+#include "slaim/loss/device_pyramid.hpp"
 #include "slaim/loss/pyramid.hpp"
 #include "slaim/render/field_iteration.hpp"
 #include "slaim/render/renderer.hpp"
@@ -26,12 +28,9 @@ struct Keyframe {
   uint32_t frame_index = 0;
   double timestamp = 0;
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();  // camera-to-world, refined by BA
-  std::vector<loss::ImageLevel> pyramid;                   // empty once released to stay within the budget
-  bool optimised() const { return !pyramid.empty(); }
+  std::unique_ptr<loss::DevicePyramid> pyramid;            // null once released to stay within the budget
+  bool optimised() const { return pyramid != nullptr; }
 };
-
-// Bytes a pyramid holds on the host.
-size_t pyramid_bytes(const std::vector<loss::ImageLevel>& pyramid);
 
 // The box of a frame's back-projected depth seen from `pose`, grown by `margin` metres.
 render::SceneBox scene_box_from_depth(const Frame& frame, const Eigen::Isometry3d& pose, double margin);
@@ -82,8 +81,10 @@ class Map {
   std::vector<Keyframe>& keyframes() { return keyframes_; }
   const std::vector<Keyframe>& keyframes() const { return keyframes_; }
   uint32_t max_slots() const { return max_slots_; }
-  // Adds a keyframe (marking the occupancy grid); releases older pyramids beyond the budget.
-  void add_keyframe(const Frame& frame, const Eigen::Isometry3d& pose, std::vector<loss::ImageLevel> pyramid);
+  // Adds a keyframe (marking the occupancy grid) with its pyramid, already built or copied on the
+  // device (null: a keyframe that stays out of the optimisation); releases older pyramids beyond
+  // the budget.
+  void add_keyframe(const Frame& frame, const Eigen::Isometry3d& pose, std::unique_ptr<loss::DevicePyramid> pyramid);
   // Forces the cells around a frame's depth occupied (and, with density updates, marks its
   // frustum seen) and brings the device grid up to date.
   void mark_observed(const Frame& frame, const Eigen::Isometry3d& pose);
@@ -91,7 +92,12 @@ class Map {
   bool density_driven_occupancy() const;
   // Records the occupancy update from the samples and densities of the iteration just recorded.
   void record_occupancy_update(gpu::Recorder& recorder);
+  // Device bytes the keyframes' pyramids hold (mapping.keyframe_memory_mb bounds them).
   size_t keyframe_bytes() const;
+  // The generator phase of mapping's next patch draw for `slot` (one per iteration and slot, in
+  // a stream of its own: see Mapper); advance_mapping_draws() moves on to the next iteration.
+  uint32_t mapping_draw_phase(uint32_t slot) const { return mapping_draws_ * max_slots_ + slot; }
+  void advance_mapping_draws() { ++mapping_draws_; }
   uint32_t occupancy_dilation() const;
 
   // Numerical health: records the sum of each parameter group (a NaN or an infinity anywhere
@@ -124,6 +130,7 @@ class Map {
   gpu::Buffer parameter_sums_, parameter_sum_scratch_;  // one sum per group, binding-aligned
   std::mt19937 rng_;
   std::vector<Keyframe> keyframes_;
+  uint32_t mapping_draws_ = 0;
 };
 
 }  // namespace slaim::slam

@@ -23,8 +23,7 @@ class Mapper {
   };
   // One mapping step. `current` is the current frame's pyramid and pose when the frame is not
   // the newest keyframe (its pose is refined by the local BA); keyframe poses are refined in place.
-  StepResult step(const Intrinsics& intrinsics, const std::vector<loss::ImageLevel>* current,
-                  Eigen::Isometry3d* current_pose);
+  StepResult step(const Intrinsics& intrinsics, const loss::DevicePyramid* current, Eigen::Isometry3d* current_pose);
 
   // Called by step() between its local and its global BA (empty: nothing), so that the system
   // can let tracking use the map's device resources between two phases of a step.
@@ -33,11 +32,11 @@ class Mapper {
  private:
   // Slots: keyframe i in slot i, the current frame in slot keyframes().size().
   // `iterations` split evenly over the levels unless `schedule` lists its own; with
-  // `freeze_decoders` only the hash grid (and the poses) step.
+  // `freeze_decoders` only the hash grid (and the poses) step. Each iteration draws its pixels on
+  // the device from the window's pyramids (how many from each frame drawn on the host).
   PhaseLosses run_phase(const Intrinsics& intrinsics, const std::vector<uint32_t>& window, uint32_t iterations,
                         const LevelSchedule& schedule, bool optimise_poses, bool freeze_decoders,
-                        const std::vector<loss::ImageLevel>* current, Eigen::Isometry3d* current_pose,
-                        const char* schedule_key);
+                        const loss::DevicePyramid* current, Eigen::Isometry3d* current_pose, const char* schedule_key);
 
   Map& map_;
   MappingOptions options_;

@@ -75,7 +75,7 @@ struct MappingOptions {
   double translation_learning_rate = 5e-4;
   float network_learning_rate = 1e-2f;
   uint32_t max_keyframes = 256;            // pose slots allocated on the device
-  double keyframe_memory_mb = 2048;        // host memory for keyframe pyramids; beyond it older keyframes are thinned
+  double keyframe_memory_mb = 2048;        // device memory for keyframe pyramids; beyond it older keyframes are thinned
   uint32_t occupancy_dilation = 2;         // cells around every back-projected depth sample
   LevelSchedule local_schedule, global_schedule;
   bool local_freeze_decoders = false;      // local BA steps the hash grid and the poses only

@@ -87,8 +87,8 @@ class System {
   // Waits for any asynchronous mapping still queued first (and rethrows its error).
   FrameResult process(const Frame& frame);
   // The same for a frame on the device: its pyramid is built there and tracking reads only
-  // the device; its level-0 images come to the host only when the frame is mapped (keyframes
-  // live in host memory).
+  // the device; its level-0 images come to the host only when the frame is mapped (the
+  // occupancy grid is marked from its depth on the host).
   FrameResult process(const DeviceFrame& frame);
 
   // With mapping.asynchronous: tracks the frame and returns its pose as tracked; the frame's
@@ -175,8 +175,10 @@ class System {
   void stage_device_frame(const DeviceFrame& frame);
   void build_frame_pyramid(const Intrinsics& intrinsics, const std::vector<gpu::SemaphoreWait>& ready,
                            const std::function<void(gpu::Recorder&)>& record_build);
-  // The staged frame's host pyramid; a device frame's level-0 images become its host images.
-  std::vector<loss::ImageLevel> fetch_images(StagedFrame& staged) const;
+  // A device copy of the staged frame's pyramid, for mapping to draw from after the next frame
+  // is staged; a device frame's level-0 images also become its host images (the occupancy
+  // grid is marked from them on the host).
+  std::unique_ptr<loss::DevicePyramid> keep_images(StagedFrame& staged);
   // process() and track() after staging.
   FrameResult process_staged(StagedFrame& staged);
   // track_staged stages the frame itself (host: staged.caller; device: device_frame).
@@ -184,7 +186,7 @@ class System {
   // The staged frame's result: index, timestamp and depth fraction.
   FrameResult begin_frame(const Frame& frame) const;
   // The first frame of a new map: box, map, tracker, mapper and the initial mapping.
-  void start_map(const Frame& frame, std::vector<loss::ImageLevel> pyramid, FrameResult& result);
+  void start_map(const Frame& frame, std::unique_ptr<loss::DevicePyramid> pyramid, FrameResult& result);
   // Tracks a frame after the first from the motion model against frame_pyramid_; sets the
   // result's tracking fields.
   Eigen::Isometry3d track_frame(const Intrinsics& intrinsics, FrameResult& result);
@@ -192,7 +194,7 @@ class System {
   void schedule_mapping(FrameResult& result) const;
   // Maps a tracked frame as scheduled and completes its record; `pose` becomes the pose after
   // mapping.
-  void map_frame(const Frame& frame, std::vector<loss::ImageLevel> pyramid, Eigen::Isometry3d& pose,
+  void map_frame(const Frame& frame, std::unique_ptr<loss::DevicePyramid> pyramid, Eigen::Isometry3d& pose,
                  FrameResult& result, FrameRecord& record);
   // The motion model and the lost-frame count after a frame; throws TrackingLost at the limit.
   void end_frame(const FrameResult& result, const Eigen::Isometry3d& pose, const Frame& frame);
