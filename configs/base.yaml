@@ -23,6 +23,7 @@ render:
   z_near: 0.05
   z_far: 12.0
   depth_band: 0.25          # rays with measured depth d march only d +- depth_band (metres); 0 = the whole ray from z_near
+  depth_band_behind: 0.0    # depth_band 0: rays with measured depth d end at d + depth_band_behind (metres); 0 = at z_far
   cone_angle: 0.0            # steps grow with distance: dt = clamp(distance * cone_angle, step, a cell's diagonal); 0 = fixed (authors: 0.004)
   guided_samples: 0          # samples evenly spaced within fine_band of the measured depth, reserved in the budget; 0 = off (authors: 32)
   fine_band: 0.05            # metres either side of the measured depth (authors: 0.05, ScanNet 0.1)

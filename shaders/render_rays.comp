@@ -1,7 +1,8 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 // Pixel + pose + intrinsics -> a unit-cube ray parametrised by depth z along the camera
-// axis, clipped to the cube, to [z_near, z_far] and to the band around a measured depth.
+// axis, clipped to the cube, to [z_near, z_far] and to the band around a measured depth (or,
+// marching the whole ray, to the band behind it).
 #include "common.glsl"
 #include "render.h"
 
@@ -28,6 +29,8 @@ void main() {
   if (p.depth_band > 0.0 && request.w > 0.0) {
     z0 = max(z0, request.w - p.depth_band);
     z1 = min(z1, request.w + p.depth_band);
+  } else if (p.depth_band_behind > 0.0 && request.w > 0.0) {
+    z1 = min(z1, request.w + p.depth_band_behind);
   }
   for (int axis = 0; axis < 3; ++axis) {
     if (abs(d[axis]) < 1e-12) {

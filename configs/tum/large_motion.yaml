@@ -9,8 +9,17 @@
 # - Learning rates 0.01 scaled 1 / 0.3 / 0.1 over the three stages (about 7 cm of reach).
 # - 8192 rays in the first stage.
 # Without coarse-to-fine: with it, the stride-5 run above tracks worse.
+# Measured with the band march (before tum.yaml marched the whole ray), which this file keeps.
 inherit_from: tum.yaml
 coarse_to_fine: none
+render:
+  depth_band: 0.25
+  depth_band_behind: 0.0
+  cone_angle: 0.0
+  guided_samples: 0
+  occupancy_update_interval: 0
+mapping:
+  lambda_kl: 10.0
 tracking:
   rotation_learning_rate: 0.01
   translation_learning_rate: 0.01

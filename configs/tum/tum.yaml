@@ -1,6 +1,19 @@
 # TUM RGB-D with the supplement's settings: 15 tracking iterations over GPL 2, 15 local + 15
 # global mapping iterations, 2048 rays, S = 10000, sigma_d = 2 cm, lambda_KL = 10, 2 cm cells.
+# Marching as the paper does: the whole ray through the occupancy grid, its cells from the
+# field's density, cone steps of 0.004 and 32 samples within 5 cm of the measured depth (the
+# authors' code's), ending 25 cm behind the depth. Departure from the text: lambda_KL 0.5 in
+# mapping (the authors' code's), since at 10 the whole-ray march turns the colour white. Measured
+# on the 150-frame fr1/xyz subset against the band march (depth_band 0.25, lambda_KL 10 in
+# mapping): see the README's Marching and free space.
 inherit_from: ../base.yaml
+render:
+  depth_band: 0.0
+  depth_band_behind: 0.25
+  cone_angle: 0.004
+  guided_samples: 32
+  fine_band: 0.05
+  occupancy_update_interval: 5
 dataset:
   type: tum
   crop: 8
@@ -15,6 +28,7 @@ tracking:
   rays: 2048
   pyramid_level: 2
 mapping:
+  lambda_kl: 0.5
   rays: 2048
   local_iterations: 15
   global_iterations: 15

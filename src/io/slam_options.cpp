@@ -104,6 +104,7 @@ void read_slam_options(ConfigReader& reader, slam::SlamOptions& o) {
   reader.read("render.z_near", o.render.z_near, Range::non_negative());
   reader.read("render.z_far", o.render.z_far, Range::positive());
   reader.read("render.depth_band", o.render.depth_band, Range::non_negative());
+  reader.read("render.depth_band_behind", o.render.depth_band_behind, Range::non_negative());
   reader.read("render.cone_angle", o.render.cone_angle, Range{0.0, 1.0});
   reader.read("render.guided_samples", o.render.guided_samples, Range{0, 4096});
   reader.read("render.fine_band", o.render.fine_band, Range::non_negative());

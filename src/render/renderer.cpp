@@ -32,8 +32,10 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const los
       max_rays_(max_rays),
       max_slots_(max_slots) {
   if (max_rays == 0 || max_slots == 0) throw std::invalid_argument("renderer needs at least one ray and one slot");
-  if (!(render.depth_band >= 0) || !(render.cone_angle >= 0) || !(render.fine_band >= 0))
-    throw std::invalid_argument("render.depth_band, render.cone_angle and render.fine_band must not be negative");
+  if (!(render.depth_band >= 0) || !(render.depth_band_behind >= 0) || !(render.cone_angle >= 0) ||
+      !(render.fine_band >= 0))
+    throw std::invalid_argument(
+        "render.depth_band, render.depth_band_behind, render.cone_angle and render.fine_band must not be negative");
   uint64_t samples = uint64_t(max_rays) * render.max_samples_per_ray;
   gpu::check_device_demands(context.caps(), {{"the renderer's samples (" + std::to_string(max_rays) + " rays x " +
                                                    std::to_string(render.max_samples_per_ray) +
@@ -180,7 +182,8 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
   shaders::RaysPush ray_push{ray_count_,
                              float(intrinsics_.fx), float(intrinsics_.fy), float(intrinsics_.cx), float(intrinsics_.cy),
                              float(box_.minimum.x()), float(box_.minimum.y()), float(box_.minimum.z()),
-                             float(inverse_side), render_.z_near, render_.z_far, render_.depth_band};
+                             float(inverse_side), render_.z_near, render_.z_far, render_.depth_band,
+                             render_.depth_band_behind};
   recorder.dispatch_items(render_rays_, {requests_, pose_states_, rays_}, ray_push, ray_count_);
 
   const uint32_t coarse_block = render_.coarse_skip ? occupancy.coarse_block() : 0u;

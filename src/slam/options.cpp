@@ -108,6 +108,7 @@ SlamOptions localisation_options(const SlamOptions& map, const SlamOptions& run)
   same("render.z_near", r.z_near, s.z_near);
   same("render.z_far", r.z_far, s.z_far);
   same("render.depth_band", r.depth_band, s.depth_band);
+  same("render.depth_band_behind", r.depth_band_behind, s.depth_band_behind);
   same("render.cone_angle", r.cone_angle, s.cone_angle);
   same("render.guided_samples", r.guided_samples, s.guided_samples);
   same("render.fine_band", r.fine_band, s.fine_band);

@@ -12,6 +12,7 @@ namespace {
 render::RenderOptions view_render_options(render::RenderOptions options, const ViewOptions& view) {
   // A view has no measured depth to band around: rays march over every occupied cell.
   options.depth_band = 0.0f;
+  options.depth_band_behind = 0.0f;
   options.max_samples_per_ray = view.max_samples_per_ray;
   return options;
 }

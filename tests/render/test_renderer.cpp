@@ -157,6 +157,8 @@ void host_ray(const Harness& h, uint32_t r, Eigen::Vector3d& o, Eigen::Vector3d&
   if (measured > 0 && h.render.depth_band > 0) {
     z0 = std::max(z0, measured - double(h.render.depth_band));
     z1 = std::min(z1, measured + double(h.render.depth_band));
+  } else if (measured > 0 && h.render.depth_band_behind > 0) {
+    z1 = std::min(z1, measured + double(h.render.depth_band_behind));
   }
   for (int a = 0; a < 3; ++a) {
     double t0 = -o[a] / d[a], t1 = (1 - o[a]) / d[a];
@@ -287,6 +289,36 @@ TEST_F(GpuTest, ConeStepsGrowWithDistanceAndMatchTheHostWalk) {
   EXPECT_GT(smallest, 0u);
   EXPECT_GT(growing, smallest);
   EXPECT_GT(largest, 0u);
+}
+
+// The whole ray in front of the measured depth, a band behind it: rays with a depth end there (and
+// keep their guided samples), rays without one march to the far end, as the host walk does.
+TEST_F(GpuTest, WholeRaysEndABandBehindTheirMeasuredDepth) {
+  RenderOptions options = cone_render();
+  options.depth_band_behind = 0.05f;
+  Harness h(ctx(), 0, 64, {}, options);
+  carve_every_third_cell(h.occupancy);
+  MarchOutput got = run_march(h, ctx());
+  expect_march_matches_reference(h, got, h.batch.ray_count() * 10u, 1e-5);
+  Harness whole(ctx(), 0, 64, {}, cone_render());
+  carve_every_third_cell(whole.occupancy);
+  MarchOutput all = run_march(whole, ctx());
+  size_t measured_rays = 0, shortened = 0;
+  for (uint32_t r = 0; r < h.batch.ray_count(); ++r) {
+    const double measured = h.batch.requests[4 * r + 3];
+    const uint32_t count = got.offsets[r + 1] - got.offsets[r], whole_count = all.offsets[r + 1] - all.offsets[r];
+    if (!(measured > 0)) {
+      EXPECT_EQ(count, whole_count) << "ray " << r << " has no depth: the whole ray";
+      continue;
+    }
+    ++measured_rays;
+    shortened += count < whole_count;
+    for (uint32_t k = got.offsets[r]; k < got.offsets[r + 1]; ++k)
+      ASSERT_LE(got.samples[4 * k + 3], measured + options.depth_band_behind + 1e-5) << r << " " << k;
+    EXPECT_EQ(guided_count(h, got, r), guided_count(whole, all, r)) << r;
+  }
+  EXPECT_GT(measured_rays, h.batch.ray_count() / 2);
+  EXPECT_GT(shortened, measured_rays / 2);
 }
 
 // The ray begins inside occupied cells, and the steps before the band would use up the budget:

@@ -32,6 +32,10 @@ struct RenderOptions {
   // whole ray from z_near through the grid. A band must cover the KL target's support (about
   // 10 sigma_d in front of the depth); density outside it is never trained.
   float depth_band = 0.25f;
+  // With depth_band 0, rays with a measured depth d stop at d + depth_band_behind (metres; 0 =
+  // the whole ray): in a map in use a ray has turned opaque by then, so what lies further only
+  // costs field evaluations; in front of the depth the whole ray is marched.
+  float depth_band_behind = 0.0f;
   // Steps grow with the unit-cube distance t from the camera: dt = clamp(t * cone_angle, step,
   // cone_max_step(grid_resolution)); 0 = fixed steps.
   float cone_angle = 0.0f;

@@ -27,9 +27,10 @@ struct RaysPush {
   float inverse_side;  // unit-cube units per metre
   float z_near, z_far;  // metres along the camera axis
   float depth_band;     // rays with a measured depth d march only [d - band, d + band]; 0 = whole ray
+  float depth_band_behind;  // depth_band 0: rays with a measured depth d end at d + this; 0 = whole ray
 };
 SLAIM_CHECK_PUSH(RaysPush, (ray_count, fx, fy, cx, cy, box_min_x, box_min_y, box_min_z,
-                            inverse_side, z_near, z_far, depth_band))
+                            inverse_side, z_near, z_far, depth_band, depth_band_behind))
 
 // march.comp (variants march_count, march_write): 0 ray states, 1 occupancy bits, 2 coarse
 // occupancy bits, 3 requests, 4 counts (count) or offsets (write), 5 samples and 6 per-sample
