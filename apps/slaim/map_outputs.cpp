@@ -44,7 +44,7 @@ Mesh extract_mesh(slam::Map& map, const Intrinsics& intrinsics, double voxel_siz
   // frustum alone: cull_mesh skips the occlusion test for views with no depth.
   std::vector<eval::CullView> views;
   for (const auto& k : map.keyframes())
-    views.push_back({k.pose, k.optimised() ? std::move(k.pyramid->download().front().depth) : std::vector<float>{}});
+    views.push_back({k.pose, k.optimised() ? k.pyramid->download_level(0).depth : std::vector<float>{}});
   eval::CullOptions cull;
   cull.occlusion_tolerance = 0.05;
   mesh = eval::cull_mesh(mesh, views, map.keyframes().empty() ? Intrinsics{} : intrinsics, cull);

@@ -141,24 +141,36 @@ void DevicePyramid::record_copy(gpu::Recorder& recorder, const DevicePyramid& so
 
 uint32_t DevicePyramid::valid_depth_pixels() const { return valid_depth_.download<uint32_t>(0, 1)[0]; }
 
+namespace {
+// A level's vec4 texels (r, g, b, depth) as a host image.
+ImageLevel image_of_texels(const float* texels, uint32_t width, uint32_t height) {
+  const size_t pixels = size_t(width) * height;
+  ImageLevel out;
+  out.width = width;
+  out.height = height;
+  out.rgb.resize(pixels * 3);
+  out.depth.resize(pixels);
+  for (size_t i = 0; i < pixels; ++i) {
+    for (int c = 0; c < 3; ++c) out.rgb[3 * i + c] = texels[4 * i + c];
+    out.depth[i] = texels[4 * i + 3];
+  }
+  return out;
+}
+}  // namespace
+
 std::vector<ImageLevel> DevicePyramid::download() const {
   // One transfer for every level.
   const std::vector<float> all = levels_.download<float>();
-  std::vector<ImageLevel> pyramid(widths_.size());
-  for (uint32_t l = 0; l < pyramid.size(); ++l) {
-    const size_t pixels = size_t(widths_[l]) * heights_[l];
-    const float* texels = all.data() + offsets_[l] / 4;
-    ImageLevel& out = pyramid[l];
-    out.width = widths_[l];
-    out.height = heights_[l];
-    out.rgb.resize(pixels * 3);
-    out.depth.resize(pixels);
-    for (size_t i = 0; i < pixels; ++i) {
-      for (int c = 0; c < 3; ++c) out.rgb[3 * i + c] = texels[4 * i + c];
-      out.depth[i] = texels[4 * i + 3];
-    }
-  }
+  std::vector<ImageLevel> pyramid;
+  for (uint32_t l = 0; l <= max_level(); ++l)
+    pyramid.push_back(image_of_texels(all.data() + offsets_[l] / 4, widths_[l], heights_[l]));
   return pyramid;
+}
+
+ImageLevel DevicePyramid::download_level(uint32_t level) const {
+  const size_t pixels = size_t(widths_.at(level)) * heights_[level];
+  const std::vector<float> texels = levels_.download<float>(offsets_[level] / 4, pixels * 4);
+  return image_of_texels(texels.data(), widths_[level], heights_[level]);
 }
 
 void DevicePyramid::record_sample_patches(gpu::Recorder& recorder, const PatchDraw& draw, gpu::BufferRange requests,

@@ -106,8 +106,8 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
       if (per_slot[slot] > 0)
         draws.push_back({pyramids[slot],
                          {step.loss_level, per_slot[slot], 0, static_cast<uint32_t>(options.seed) ^ kMappingDrawStream,
-                          map_.mapping_draw_phase(slot), slot}});
-    map_.advance_mapping_draws();
+                          iterations_drawn_ * map_.max_slots() + slot, slot}});
+    ++iterations_drawn_;
     renderer.set_device_batch(recorder, draws, intrinsics);
     for (field::ParameterGroup group : field::kFieldGroups) store.record_zero_gradients(recorder, group);
     if (optimise_poses && zero_pose_gradients) store.record_zero_gradients(recorder, kPoseOffsets);

@@ -248,7 +248,7 @@ std::unique_ptr<loss::DevicePyramid> System::keep_images(StagedFrame& staged) {
   frame_recorder_->submit_and_wait();
   if (!staged.caller && staged.fetched.depth.empty()) {
     // The device decoded 8-bit colour as byte / 255, which rounds back to the byte exactly.
-    const loss::ImageLevel level0 = std::move(frame_pyramid_->download().front());
+    const loss::ImageLevel level0 = frame_pyramid_->download_level(0);
     staged.fetched.rgb.resize(level0.rgb.size());
     for (size_t i = 0; i < level0.rgb.size(); ++i)
       staged.fetched.rgb[i] = static_cast<uint8_t>(std::lround(std::clamp(level0.rgb[i], 0.0f, 1.0f) * 255.0f));

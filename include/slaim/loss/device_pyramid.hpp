@@ -77,6 +77,7 @@ class DevicePyramid {
   // After the recorded build has run.
   uint32_t valid_depth_pixels() const;
   std::vector<ImageLevel> download() const;
+  ImageLevel download_level(uint32_t level) const;
   // Device bytes the levels take.
   VkDeviceSize bytes() const { return levels_.size(); }
 

@@ -94,10 +94,6 @@ class Map {
   void record_occupancy_update(gpu::Recorder& recorder);
   // Device bytes the keyframes' pyramids hold (mapping.keyframe_memory_mb bounds them).
   size_t keyframe_bytes() const;
-  // The generator phase of mapping's next patch draw for `slot` (one per iteration and slot, in
-  // a stream of its own: see Mapper); advance_mapping_draws() moves on to the next iteration.
-  uint32_t mapping_draw_phase(uint32_t slot) const { return mapping_draws_ * max_slots_ + slot; }
-  void advance_mapping_draws() { ++mapping_draws_; }
   uint32_t occupancy_dilation() const;
 
   // Numerical health: records the sum of each parameter group (a NaN or an infinity anywhere
@@ -130,7 +126,6 @@ class Map {
   gpu::Buffer parameter_sums_, parameter_sum_scratch_;  // one sum per group, binding-aligned
   std::mt19937 rng_;
   std::vector<Keyframe> keyframes_;
-  uint32_t mapping_draws_ = 0;
 };
 
 }  // namespace slaim::slam

@@ -41,6 +41,7 @@ class Mapper {
   Map& map_;
   MappingOptions options_;
   std::function<void()> phase_boundary_;
+  uint32_t iterations_drawn_ = 0;  // the generator phase of a draw: this count * slots + slot
 };
 
 }  // namespace slaim::slam
