@@ -317,6 +317,7 @@ std::optional<ViewQualityMeans> view_quality_means(const ViewQuality& quality) {
 
 struct Totals {
   double tracking = 0, mapping = 0, wall = 0;
+  double frame_read_wait = 0;  // seconds the run waited for a frame still being read from disk
   size_t frames = 0, keyframes = 0;
   std::vector<double> latencies;  // seconds from a frame handed to the system to its pose returned
 };
@@ -419,7 +420,8 @@ std::string metrics_json(const Totals& totals, const RunMode& mode, const std::o
   j << "  \"error\": " << (error.empty() ? "null" : json_string(error)) << ",\n";
   j << "  \"timings\": {\"wall_s\": " << totals.wall << ", \"tracking_s\": " << totals.tracking
     << ", \"mapping_s\": " << totals.mapping << ", \"tracking_per_frame_s\": " << totals.tracking / frames
-    << ", \"mapping_per_frame_s\": " << totals.mapping / frames << ", \"fps\": " << totals.frames / std::max(1e-9, totals.wall)
+    << ", \"mapping_per_frame_s\": " << totals.mapping / frames << ", \"frame_read_wait_s\": " << totals.frame_read_wait
+    << ", \"fps\": " << totals.frames / std::max(1e-9, totals.wall)
     << "},\n";
   // Frame in to pose out: the whole of process() when sequential, tracking (and any wait for the
   // mapping phase in flight or for room in the queue) when asynchronous.
@@ -513,11 +515,13 @@ void run(const GlobalOptions& global, const RunArguments& args) {
     }
     return true;
   };
+  io::FrameReader frame_reader(*dataset);
   for (size_t i = 0; i < n && !interrupt.interrupted(); ++i) {
     slam::FrameResult result;
     std::vector<slam::FrameResult> mapped;
     try {
-      Frame frame = dataset->frame(i);
+      Frame frame = frame_reader.next();
+      totals.frame_read_wait = frame_reader.waited_seconds();
       if (i == 0) mode.first_pose_from_truth = frame.ground_truth.has_value();
       const auto handed = std::chrono::steady_clock::now();
       result = mode.asynchronous ? system.track(frame) : system.process(frame);

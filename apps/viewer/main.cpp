@@ -160,8 +160,9 @@ int run(const Arguments& args) {
     std::vector<slam::TrajectoryPose> poses;
     cv::Mat picture;
     const auto start = std::chrono::steady_clock::now();
+    io::FrameReader reader(*dataset);
     for (size_t i = 0; i < dataset->size() && !g_interrupted; ++i) {
-      const Frame frame = dataset->frame(i);
+      const Frame frame = reader.next();
       const slam::FrameResult result = track_and_map(system, application, frame);
       if (!result.pose.matrix().allFinite()) {
         error = "frame " + std::to_string(i) + ": the tracked pose is not finite (the optimisation diverged)";

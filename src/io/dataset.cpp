@@ -1,6 +1,7 @@
 #include "slaim/io/dataset.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <stdexcept>
 
 #include "dataset_sequence.hpp"
@@ -111,6 +112,31 @@ TumCamera tum_camera(std::string_view camera) {
   if (camera == "fr2") return make(520.9, 521.0, 325.1, 249.7, {0.2312, -0.7849, -0.0033, -0.0001, 0.9172});
   if (camera == "fr3") return make(535.4, 539.2, 320.1, 247.6, {});
   throw std::invalid_argument("unknown TUM camera '" + std::string(camera) + "': expected fr1, fr2 or fr3");
+}
+
+FrameReader::FrameReader(const Dataset& dataset) : dataset_(dataset) { start_reading(); }
+
+// A read still going when the caller stops early is waited for (its frame and any error
+// dropped): it uses the dataset, which may go right after the reader.
+FrameReader::~FrameReader() {
+  if (reading_.valid()) reading_.wait();
+}
+
+void FrameReader::start_reading() {
+  if (done()) return;
+  reading_ = std::async(std::launch::async, [this, i = next_] { return dataset_.frame(i); });
+}
+
+Frame FrameReader::next() {
+  if (done()) throw std::out_of_range("FrameReader::next: all " + std::to_string(dataset_.size()) + " frames were read");
+  if (!reading_.valid()) throw std::logic_error("FrameReader::next: frame " + std::to_string(next_) + " failed to read");
+  const auto start = std::chrono::steady_clock::now();
+  // get() leaves the future empty, so a frame that failed is not read again.
+  Frame frame = reading_.get();
+  waited_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ++next_;
+  start_reading();
+  return frame;
 }
 
 }  // namespace slaim::io

@@ -273,6 +273,40 @@ TEST_F(TumFixture, RejectsCorruptCopies) {
   expect_error([&] { open_dataset(o); }, {(folder / "depth.txt").string()});
 }
 
+TEST_F(TumFixture, AFrameReaderGivesTheFramesInOrderAndStopsAtTheOneThatFails) {
+  fs::path folder = root_ / "rgbd_dataset_freiburg1_reader";
+  write_tum(folder);
+  auto dataset = open_dataset(options(folder));
+  ASSERT_GE(dataset->size(), 3u);
+  {
+    FrameReader reader(*dataset);
+    for (size_t i = 0; i < dataset->size(); ++i) {
+      ASSERT_FALSE(reader.done());
+      const Frame read = reader.next();
+      const Frame direct = dataset->frame(i);
+      EXPECT_EQ(read.index, direct.index);
+      EXPECT_EQ(read.timestamp, direct.timestamp);
+      EXPECT_EQ(read.rgb, direct.rgb) << "frame " << i;
+      EXPECT_EQ(read.depth, direct.depth) << "frame " << i;
+    }
+    EXPECT_TRUE(reader.done());
+    EXPECT_GE(reader.waited_seconds(), 0.0);
+    EXPECT_THROW(reader.next(), std::out_of_range);
+  }
+
+  const fs::path third_colour = folder / "rgb" / (fixed(t0 + 2 / 30.0) + ".png");
+  scramble_middle(third_colour);
+  auto damaged = open_dataset(options(folder));
+  FrameReader reader(*damaged);
+  EXPECT_NO_THROW(reader.next());
+  EXPECT_NO_THROW(reader.next());
+  expect_error([&] { reader.next(); }, {third_colour.string(), "cannot decode"});
+  expect_error([&] { reader.next(); }, {"frame 2 failed to read"});
+  // A reader left with a read in flight waits for it before the dataset goes.
+  FrameReader abandoned(*damaged);
+  EXPECT_NO_THROW(abandoned.next());
+}
+
 TEST_F(TumFixture, WrongDepthFormatIsNamed) {
   fs::path folder = root_ / "rgbd_dataset_freiburg3_fixture";
   write_tum(folder);

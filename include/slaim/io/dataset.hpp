@@ -8,6 +8,7 @@
 // images are undistorted once (Frame::intrinsics is a pinhole camera), poses are
 // camera-to-world with the OpenCV camera axes (x right, y down, z forward).
 #include <filesystem>
+#include <future>
 #include <memory>
 #include <optional>
 #include <string>
@@ -75,6 +76,32 @@ class Dataset {
 
 // Opens the dataset the options describe; throws naming the first missing or corrupt file.
 std::unique_ptr<Dataset> open_dataset(const DatasetOptions& options);
+
+// A dataset's frames in order, each decoded on a thread of its own while the caller works on
+// the one before, so that reading images from disk overlaps the device's work instead of
+// adding to it. The dataset must outlive the reader and stay unused by others while it reads.
+class FrameReader {
+ public:
+  explicit FrameReader(const Dataset& dataset);
+  ~FrameReader();
+  FrameReader(const FrameReader&) = delete;
+  FrameReader& operator=(const FrameReader&) = delete;
+
+  bool done() const { return next_ >= dataset_.size(); }
+  // The next frame of the sequence, and the read of the one after it started. Throws the
+  // loader's error (naming the file) for the frame that has it; the frames before it come first.
+  Frame next();
+  // Seconds next() has waited for a frame still being decoded, in all.
+  double waited_seconds() const { return waited_seconds_; }
+
+ private:
+  void start_reading();
+
+  const Dataset& dataset_;
+  size_t next_ = 0;
+  std::future<Frame> reading_;  // frame next_, when next_ < size()
+  double waited_seconds_ = 0;
+};
 
 // Pose at `timestamp`, interpolated (linear translation, slerp rotation) between the two
 // samples of a time-sorted trajectory around it; nullopt outside the trajectory or when those
