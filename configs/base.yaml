@@ -46,6 +46,7 @@ tracking:
   rotation_learning_rate: 0.001
   translation_learning_rate: 0.001
   constant_velocity: true
+  keep_best_pose: false      # true: the finest level's lowest-loss pose, not the last step's (the authors' code)
   # A frame after the first is lost when its depth is valid on fewer than this share of its
   # pixels (it is then neither tracked nor mapped), or when tracking makes its loss worse: more
   # than lost_loss_rise above the finest level's first loss, on the same rays.

@@ -3,7 +3,8 @@
 # Tracking: 20 iterations at pyramid level 2, 20 at level 1, 10 at level 0, the hash grid
 # limited to 30 % and 50 % of its levels at the coarse ones, the translation learning rate
 # scaled 0.2 / 0.4 / 1, the pose stepped every 5 / 5 / 1 iterations from accumulated gradients,
-# loss pixels at least 40 px from the border, KL weight 0.001.
+# loss pixels at least 40 px from the border, KL weight 0.001, and the pose returned is the
+# finest level's lowest-loss one (their tracker's "IF loss").
 # Mapping, every frame: 16 iterations over the recent window with the decoders fixed, then
 # 40 + 30 + 30 over all keyframes at levels 2..0 (grid levels 10 % / 50 % / 100 %, colour
 # weighted 0.01 / 0.01 / 1 and depth 0.5 / 0.5 / 1, pose learning rates scaled 0.01 / 0.01 / 0.5,
@@ -28,6 +29,7 @@ loss:
 tracking:
   pyramid_level: 2
   border_margin: 40
+  keep_best_pose: true
   lambda_kl: 0.001
   translation_learning_rate: 0.0005
   rotation_learning_rate: 0.002

@@ -23,6 +23,7 @@ PatchLoss::PatchLoss(gpu::Context& context, const LossOptions& options, uint32_t
       depth_reduce_(context.kernel<shaders::DepthReducePush>({"depth_reduce", kGroup})),
       patch_loss_(context.kernel<shaders::PatchPush>({"patch_loss", kGroup})),
       patch_backward_(context.kernel<shaders::PatchPush>({"patch_backward", kGroup})),
+      keep_lowest_(context.kernel<shaders::KeepLowestPush>({"keep_lowest", 1})),
       options_(options),
       sech2_(options.sharpness, options.sigma),
       max_positions_(max_positions),
@@ -139,6 +140,21 @@ void PatchLoss::record_sums(gpu::Recorder& recorder, gpu::BufferRange kl_per_ray
   primitives_.reduce_sum(recorder, rgb_losses_, patch_count_, loss_sums_.range(base, 4), reduce_scratch_);
   primitives_.reduce_sum(recorder, depth_losses_, patch_count_, loss_sums_.range(base + a, 4), reduce_scratch_);
   primitives_.reduce_sum(recorder, kl_per_ray, ray_count, loss_sums_.range(base + 2 * a, 4), reduce_scratch_);
+}
+
+void PatchLoss::record_keep_lowest(gpu::Recorder& recorder, uint32_t slot, gpu::BufferRange source, uint32_t count,
+                                   gpu::BufferRange kept, bool reset) {
+  if (slot >= loss_slots_)
+    throw std::out_of_range("loss slot " + std::to_string(slot) + " of " + std::to_string(loss_slots_));
+  if (count == 0 || count > kMaxKeptFloats)
+    throw std::invalid_argument("keep_lowest copies 1 to " + std::to_string(kMaxKeptFloats) + " floats, not " +
+                                std::to_string(count));
+  if (source.size < 4ull * count || kept.size < 4ull * (count + 1))
+    throw std::invalid_argument("keep_lowest of " + std::to_string(count) + " floats needs a source of " +
+                                std::to_string(count) + " and a kept range of " + std::to_string(count + 1) + " floats");
+  const uint32_t a = static_cast<uint32_t>(gpu::kBindingAlignment / 4);
+  recorder.dispatch_items(keep_lowest_, {loss_sums_, source, kept},
+                          shaders::KeepLowestPush{3 * a * slot, a, count, reset ? 1u : 0u}, 1);
 }
 
 LossValues PatchLoss::read_values(uint32_t slot) const {

@@ -8,7 +8,8 @@
 
 namespace slaim::slam {
 
-Tracker::Tracker(Map& map, const TrackingOptions& options) : map_(map), options_(options) {}
+Tracker::Tracker(Map& map, const TrackingOptions& options)
+    : map_(map), options_(options), best_pose_(map.context(), 7 * sizeof(float), "best tracking pose") {}
 
 namespace {
 // Iterations a phase may have before two phases' draws could meet (phase * this + iteration).
@@ -44,6 +45,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
   const bool compare = finest_first + 1 < n;
   const double lambda_kl = options_.lambda_kl.value_or(options.loss.lambda_kl);
   bool zero_gradients = true;
+  const bool keep_best = options_.keep_best_pose && finest_first < n;
   // The whole phase is one recording: each iteration draws its batch on the device at its point
   // of the recording and sums its losses into its own slot, read once after the submission.
   recorder.begin();
@@ -59,12 +61,17 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
     const uint32_t draw = compare && i + 1 == n ? finest_first : i;
     const loss::PatchDraw pixels{step.loss_level, patches, options_.border_margin,
                                  static_cast<uint32_t>(options.seed), phase * kDrawsPerPhase + draw, 0};
+    const bool last = i + 1 == n;
+    // The same-rays iteration evaluates the kept pose, which is then the phase's result.
+    if (keep_best && compare && last) recorder.copy(best_pose_.range(4, 24), store.parameters(kTrackingPose));
     renderer.set_device_batch(recorder, pyramid, pixels, intrinsics);
     if (zero_gradients) store.record_zero_gradients(recorder, kTrackingPose);
     // The network stays fixed: no parameter gradients, no field step.
     map_.iteration().record(recorder, store.parameters(kTrackingPose), map_.occupancy(), field::ParameterGradients::skip,
                             store.gradients(kTrackingPose), i);
-    if (step.step_pose) adam.record_step(recorder, kTrackingPose);
+    if (keep_best && step.stage == 0 && !(compare && last))
+      renderer.record_keep_lowest_loss(recorder, i, store.parameters(kTrackingPose), 6, best_pose_, i == finest_first);
+    if (step.step_pose && !(keep_best && last)) adam.record_step(recorder, kTrackingPose);
     zero_gradients = step.step_pose;
   }
   recorder.submit_and_wait();
@@ -76,7 +83,12 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
     result.losses.iterations = n;
   }
   if (compare) result.same_rays.emplace(losses[finest_first], losses.back());
-  const std::vector<float> offset = store.download(kTrackingPose);
+  std::vector<float> offset = store.download(kTrackingPose);
+  if (keep_best) {
+    const std::vector<float> kept = best_pose_.download<float>(0, 7);
+    offset.assign(kept.begin() + 1, kept.end());
+    result.kept_loss = kept[0];
+  }
   result.pose = apply_offset(initial, {offset[0], offset[1], offset[2], offset[3], offset[4], offset[5]});
   return result;
 }

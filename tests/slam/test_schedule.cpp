@@ -133,6 +133,7 @@ TEST(PhasePlan, TheAuthorsTrackingScheduleGivesEveryLevelItsIterationsAndFactors
     EXPECT_EQ(plan[i].step_pose, stage == 0 || (j + 1) % 5 == 0) << i;
   }
   EXPECT_EQ(t.border_margin, 40u);
+  EXPECT_TRUE(t.keep_best_pose) << "their tracker returns the lowest-loss pose of the finest level";
   EXPECT_DOUBLE_EQ(*t.lambda_kl, 0.001);
   const MappingOptions& m = options.mapping;
   EXPECT_TRUE(m.local_freeze_decoders);

@@ -75,6 +75,13 @@ class PatchLoss {
   // Sums the colour and depth losses of record() and the per-ray KL terms (float[ray_count])
   // into `slot`, which read_values(slot) returns after submission.
   void record_sums(gpu::Recorder& recorder, gpu::BufferRange kl_per_ray, uint32_t ray_count, uint32_t slot = 0);
+  // After record_sums(slot): when the slot's total (colour + depth + KL) is finite and below the
+  // total in kept[0], or when `reset`, writes the total to kept[0] and copies `count` floats of
+  // `source` (what the iteration was evaluated at) to kept[1..count]. `kept` holds 1 + count
+  // floats; count is at most kMaxKeptFloats.
+  static constexpr uint32_t kMaxKeptFloats = 64;
+  void record_keep_lowest(gpu::Recorder& recorder, uint32_t slot, gpu::BufferRange source, uint32_t count,
+                          gpu::BufferRange kept, bool reset);
   uint32_t loss_slots() const { return loss_slots_; }
   LossValues read_values(uint32_t slot = 0) const;
   // Slots 0..count-1 in one read.
@@ -89,6 +96,7 @@ class PatchLoss {
   gpu::Primitives primitives_;
   gpu::KernelRef<shaders::DepthReducePush> depth_reduce_;
   gpu::KernelRef<shaders::PatchPush> patch_loss_, patch_backward_;
+  gpu::KernelRef<shaders::KeepLowestPush> keep_lowest_;
   LossOptions options_;
   Sech2Target sech2_;
   uint32_t max_positions_, loss_slots_;

@@ -107,6 +107,11 @@ class Renderer {
   void record_pose_gradients(gpu::Recorder& recorder, gpu::BufferRange pose_offset_gradients);
 
   // After submission: one slot's losses, or those of slots 0..count-1 in one read.
+  // loss::PatchLoss::record_keep_lowest over this renderer's loss slots.
+  void record_keep_lowest_loss(gpu::Recorder& recorder, uint32_t loss_slot, gpu::BufferRange source, uint32_t count,
+                               gpu::BufferRange kept, bool reset) {
+    loss_.record_keep_lowest(recorder, loss_slot, source, count, kept, reset);
+  }
   uint32_t loss_slots() const { return loss_.loss_slots(); }
   loss::LossValues read_losses(uint32_t loss_slot = 0) const { return loss_.read_values(loss_slot); }
   std::vector<loss::LossValues> read_losses_of_slots(uint32_t count) const { return loss_.read_values_of_slots(count); }

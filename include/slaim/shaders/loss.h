@@ -37,6 +37,16 @@ struct PatchPush {
 };
 SLAIM_CHECK_PUSH(PatchPush, (patch_count, side, rgb_scale, depth_weight))
 
+// keep_lowest.comp: 0 loss sums (colour, depth and KL of a slot, `stride` floats apart from
+// `first`), 1 source floats, 2 kept (the lowest total, then the source's floats as they were).
+struct KeepLowestPush {
+  uint first;   // the slot's colour sum, in floats from the start of binding 0
+  uint stride;  // floats between a slot's colour, depth and KL sums
+  uint count;   // source floats copied
+  uint reset;   // 1: keep this slot whatever was kept before
+};
+SLAIM_CHECK_PUSH(KeepLowestPush, (first, stride, count, reset))
+
 SLAIM_SHADER_NAMESPACE_END
 
 #endif

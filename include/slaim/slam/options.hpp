@@ -59,6 +59,10 @@ struct TrackingOptions {
   // Level-0 pixels kept between a loss pixel's receptive field and the image border.
   uint32_t border_margin = 0;
   std::optional<double> lambda_kl;  // the KL weight while tracking; absent: loss.lambda_kl
+  // The pose returned is the one of the finest level's iterations whose loss was lowest (the
+  // authors' code), not the pose after the last step; the last iteration then evaluates it on
+  // the finest level's first rays, for the lost check.
+  bool keep_best_pose = false;
 };
 
 struct MappingOptions {

@@ -22,6 +22,8 @@ class Tracker {
     // poses, so unlike the losses of different batches or levels they show whether the pose
     // improved. (The last iteration reuses the first one's rays for it.)
     std::optional<std::pair<loss::LossValues, loss::LossValues>> same_rays;
+    // keep_best_pose: the lowest loss of the finest level, the one of the pose returned.
+    std::optional<double> kept_loss;
     // Whether tracking made the pose worse: the loss on the same rays rose by more than
     // `allowed_rise` (a fraction). A pose that converged at the coarse levels moves the finest
     // level's loss up or down by a few per cent, so "did not fall" alone is no sign of failure.
@@ -38,6 +40,7 @@ class Tracker {
  private:
   Map& map_;
   TrackingOptions options_;
+  gpu::Buffer best_pose_;  // keep_best_pose: the lowest loss, then the pose offset it was evaluated at
 };
 
 }  // namespace slaim::slam

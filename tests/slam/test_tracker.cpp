@@ -1,0 +1,73 @@
+// Tracking's keep_best_pose (the authors' code): the pose returned is the finest level's
+// lowest-loss one, and keeping it leaves the optimisation's path as it was.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "slam_test_support.hpp"
+#include "slaim/loss/device_pyramid.hpp"
+#include "slaim/slam/tracker.hpp"
+#include "support/gpu_test.hpp"
+
+namespace slaim::slam {
+namespace {
+
+using ::slaim::test::GpuTest;
+
+TEST_F(GpuTest, KeepingTheBestPoseReturnsTheFinestLevelsLowestLossPoseOnAnUnchangedPath) {
+  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
+  SlamOptions options = test::tiny_options();
+  options.tracking.iterations = 8;
+  options.tracking.pyramid_level = 1;  // 4 iterations at level 1, then 4 at level 0
+  options.tracking.rays = 256;
+  options.tracking.translation_learning_rate = 0.01;  // steps large enough to overshoot
+  System system(ctx(), options);
+  system.process(scene.render(0));
+  Map& map = *system.map();
+
+  const Frame frame = scene.render(2);
+  const auto pyramid = loss::DevicePyramid::built(ctx(), frame, 2);
+  Eigen::Isometry3d initial = *frame.ground_truth;
+  initial.translation() += Eigen::Vector3d(0.03, -0.02, 0.01);
+  const uint32_t n = 8, finest_first = 4, phase = 7;
+
+  struct Run {
+    Tracker::Result result;
+    std::vector<loss::LossValues> losses;
+  };
+  auto track = [&](const Eigen::Isometry3d& start, bool keep, double learning_rate_scale) {
+    TrackingOptions t = options.tracking;
+    t.keep_best_pose = keep;
+    t.translation_learning_rate *= learning_rate_scale;
+    t.rotation_learning_rate *= learning_rate_scale;
+    Tracker tracker(map, t);
+    Run run;
+    run.result = tracker.track(*pyramid, frame.intrinsics, start, phase);
+    run.losses = map.renderer().read_losses_of_slots(n);
+    return run;
+  };
+  const Run plain = track(initial, false, 1.0);
+  const Run kept = track(initial, true, 1.0);
+  ASSERT_FALSE(plain.result.kept_loss.has_value());
+  ASSERT_TRUE(kept.result.kept_loss.has_value());
+
+  // Every iteration before the last saw the same pose and rays: keeping changes nothing there.
+  for (uint32_t i = 0; i + 1 < n; ++i)
+    EXPECT_NEAR(kept.losses[i].total(), plain.losses[i].total(), 1e-6 * plain.losses[i].total()) << "iteration " << i;
+  double lowest = kept.losses[finest_first].total();
+  for (uint32_t i = finest_first; i + 1 < n; ++i) lowest = std::min(lowest, kept.losses[i].total());
+  EXPECT_NEAR(*kept.result.kept_loss, lowest, 1e-6 * lowest);
+
+  // The last iteration evaluated the kept pose on the finest level's first rays; the pose
+  // returned is that pose: tracked from it without moving, those rays give the same loss.
+  ASSERT_TRUE(kept.result.same_rays.has_value());
+  const Run check = track(kept.result.pose, false, 0.0);
+  EXPECT_NEAR(check.losses[finest_first].total(), kept.result.same_rays->second.total(),
+              1e-4 * kept.result.same_rays->second.total());
+  EXPECT_TRUE(kept.result.pose.matrix().allFinite());
+}
+
+}  // namespace
+}  // namespace slaim::slam
