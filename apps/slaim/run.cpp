@@ -254,6 +254,9 @@ double write_views(slam::System& system, const io::Dataset& dataset, const Outpu
 struct ViewQuality {
   std::vector<uint32_t> frames;  // stream indices
   std::vector<eval::ViewErrors> errors;
+  // The same frames with the input's depth guiding each pixel's samples as it guides mapping's
+  // rays: the map as training sees it, against `errors`, what a camera without depth sees.
+  std::vector<eval::ViewErrors> guided_errors;
   double seconds = 0;
 };
 
@@ -275,13 +278,17 @@ ViewQuality measure_view_quality(slam::System& system, const io::Dataset& datase
   for (size_t i = 0; i < chosen.size(); ++i) {
     const slam::TrajectoryPose& pose = *candidates[chosen[i]];
     const Frame input = dataset.frame(pose.index);
-    const loss::ImageLevel view = renderer.render(pose.pose, input.intrinsics);
-    const std::optional<eval::ViewErrors> errors = eval::view_errors(input.rgb, input.depth, view.rgb, view.depth);
-    if (errors) {
-      if (!std::isfinite(errors->colour_psnr_db) || (errors->depth_l1_m && !std::isfinite(*errors->depth_l1_m)))
+    auto measured = [&](std::span<const float> guide) {
+      const loss::ImageLevel view = renderer.render(pose.pose, input.intrinsics, guide);
+      std::optional<eval::ViewErrors> errors = eval::view_errors(input.rgb, input.depth, view.rgb, view.depth);
+      if (errors && (!std::isfinite(errors->colour_psnr_db) || (errors->depth_l1_m && !std::isfinite(*errors->depth_l1_m))))
         throw std::runtime_error("the rendering of frame " + std::to_string(pose.index) + " is not finite");
+      return errors;
+    };
+    if (const std::optional<eval::ViewErrors> errors = measured({})) {
       quality.frames.push_back(pose.index);
       quality.errors.push_back(*errors);
+      quality.guided_errors.push_back(*measured(input.depth));
     }
     progress.show("view quality " + std::to_string(i + 1) + "/" + std::to_string(chosen.size()));
   }
@@ -296,12 +303,12 @@ struct ViewQualityMeans {
   std::optional<double> depth_l1_m;
 };
 
-std::optional<ViewQualityMeans> view_quality_means(const ViewQuality& quality) {
-  if (quality.errors.empty()) return std::nullopt;
+std::optional<ViewQualityMeans> view_quality_means(const std::vector<eval::ViewErrors>& errors) {
+  if (errors.empty()) return std::nullopt;
   ViewQualityMeans means;
   double depth_sum = 0;
   size_t depth_frames = 0;
-  for (const eval::ViewErrors& e : quality.errors) {
+  for (const eval::ViewErrors& e : errors) {
     means.colour_psnr_db += e.colour_psnr_db;
     means.depth_missing_fraction += e.depth_missing_fraction;
     if (e.depth_l1_m) {
@@ -309,8 +316,8 @@ std::optional<ViewQualityMeans> view_quality_means(const ViewQuality& quality) {
       ++depth_frames;
     }
   }
-  means.colour_psnr_db /= double(quality.errors.size());
-  means.depth_missing_fraction /= double(quality.errors.size());
+  means.colour_psnr_db /= double(errors.size());
+  means.depth_missing_fraction /= double(errors.size());
   if (depth_frames) means.depth_l1_m = depth_sum / double(depth_frames);
   return means;
 }
@@ -361,16 +368,21 @@ std::string view_quality_json(const std::optional<ViewQuality>& quality) {
   j << "{\"frames\": [";
   for (size_t i = 0; i < quality->frames.size(); ++i) j << (i ? ", " : "") << quality->frames[i];
   j << "]";
-  if (const std::optional<ViewQualityMeans> means = view_quality_means(*quality)) {
+  if (const std::optional<ViewQualityMeans> means = view_quality_means(quality->errors)) {
+    const std::optional<ViewQualityMeans> guided = view_quality_means(quality->guided_errors);
     j << ", \"colour_psnr_db\": " << json_number(means->colour_psnr_db)
       << ", \"depth_l1_m\": " << json_number(means->depth_l1_m)
-      << ", \"depth_missing_fraction\": " << json_number(means->depth_missing_fraction) << ", \"per_frame\": [";
+      << ", \"depth_missing_fraction\": " << json_number(means->depth_missing_fraction)
+      << ", \"guided_colour_psnr_db\": " << json_number(guided->colour_psnr_db)
+      << ", \"guided_depth_l1_m\": " << json_number(guided->depth_l1_m) << ", \"per_frame\": [";
     for (size_t i = 0; i < quality->errors.size(); ++i) {
       const eval::ViewErrors& e = quality->errors[i];
+      const eval::ViewErrors& g = quality->guided_errors[i];
       j << (i ? ",\n    " : "\n    ") << "{\"frame\": " << quality->frames[i]
         << ", \"colour_psnr_db\": " << json_number(e.colour_psnr_db) << ", \"depth_l1_m\": " << json_number(e.depth_l1_m)
-        << ", \"depth_missing_fraction\": " << json_number(e.depth_missing_fraction) << ", \"pixels\": " << e.pixels
-        << "}";
+        << ", \"depth_missing_fraction\": " << json_number(e.depth_missing_fraction)
+        << ", \"guided_colour_psnr_db\": " << json_number(g.colour_psnr_db)
+        << ", \"guided_depth_l1_m\": " << json_number(g.depth_l1_m) << ", \"pixels\": " << e.pixels << "}";
     }
     j << "], \"seconds\": " << json_number(quality->seconds);
   }
@@ -647,10 +659,14 @@ void run(const GlobalOptions& global, const RunArguments& args) {
               totals.keyframes, totals.wall, totals.frames / std::max(1e-9, totals.wall),
               totals.tracking / std::max<size_t>(1, totals.frames), totals.mapping / std::max<size_t>(1, totals.frames));
   if (ate) std::printf("; ATE RMSE %.2f cm", ate->translation.rmse * 100);
-  if (const std::optional<ViewQualityMeans> means = view_quality ? view_quality_means(*view_quality) : std::nullopt) {
+  if (const std::optional<ViewQualityMeans> means = view_quality ? view_quality_means(view_quality->errors) : std::nullopt) {
     std::printf("; non-keyframe views: PSNR %.2f dB", means->colour_psnr_db);
     if (means->depth_l1_m) std::printf(", depth L1 %.2f cm", *means->depth_l1_m * 100);
     std::printf(", %.1f%% depth missing", means->depth_missing_fraction * 100);
+    const std::optional<ViewQualityMeans> guided = view_quality_means(view_quality->guided_errors);
+    std::printf(" (guided by the input's depth: %.2f dB", guided->colour_psnr_db);
+    if (guided->depth_l1_m) std::printf(", %.2f cm", *guided->depth_l1_m * 100);
+    std::printf(")");
   }
   std::printf("; outputs in %s\n", out.string().c_str());
   if (!error.empty()) throw std::runtime_error(error + " (what was computed before it is in " + out.string() + ")");

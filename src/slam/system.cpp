@@ -246,6 +246,11 @@ std::unique_ptr<loss::DevicePyramid> System::keep_images(StagedFrame& staged) {
   frame_recorder_->begin();
   kept->record_copy(*frame_recorder_, *frame_pyramid_);
   frame_recorder_->submit_and_wait();
+  fetch_host_images(staged);
+  return kept;
+}
+
+void System::fetch_host_images(StagedFrame& staged) {
   if (!staged.caller && staged.fetched.depth.empty()) {
     // The device decoded 8-bit colour as byte / 255, which rounds back to the byte exactly.
     const loss::ImageLevel level0 = frame_pyramid_->download_level(0);
@@ -254,7 +259,6 @@ std::unique_ptr<loss::DevicePyramid> System::keep_images(StagedFrame& staged) {
       staged.fetched.rgb[i] = static_cast<uint8_t>(std::lround(std::clamp(level0.rgb[i], 0.0f, 1.0f) * 255.0f));
     staged.fetched.depth = level0.depth;
   }
-  return kept;
 }
 
 FrameResult System::begin_frame(const Frame& frame) const {
@@ -344,7 +348,7 @@ void System::map_frame(const Frame& frame, std::unique_ptr<loss::DevicePyramid> 
     pose = map_->keyframes()[*record.keyframe].pose;
   } else if (result.mapped) {
     map_->mark_observed(frame, pose);
-    Mapper::StepResult step = mapper_->step(frame.intrinsics, pyramid.get(), &pose);
+    Mapper::StepResult step = mapper_->step(frame.intrinsics, pyramid ? pyramid.get() : frame_pyramid_.get(), &pose);
     result.local_ba = step.local;
     result.global_ba = step.global;
   }
@@ -397,8 +401,13 @@ FrameResult System::process_staged(StagedFrame& staged) {
   Eigen::Isometry3d pose = track_frame(frame.intrinsics, result);
   schedule_mapping(result);
   FrameRecord record{result.index, frame.timestamp, std::nullopt, std::nullopt, Eigen::Isometry3d::Identity()};
+  // Mapping runs before the next frame is staged: a frame that does not become a keyframe is
+  // mapped from frame_pyramid_ itself.
   std::unique_ptr<loss::DevicePyramid> pyramid;
-  if (result.mapped) pyramid = keep_images(staged);
+  if (result.keyframe)
+    pyramid = keep_images(staged);
+  else if (result.mapped)
+    fetch_host_images(staged);
   map_frame(staged.frame(), std::move(pyramid), pose, result, record);
   frames_.push_back(record);
   result.pose = pose;

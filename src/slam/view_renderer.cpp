@@ -9,10 +9,9 @@
 namespace slaim::slam {
 namespace {
 
+// The map's march: a pixel given a measured depth marches as the map's training rays do (band
+// or end behind the depth, guided samples); a pixel without one, every occupied cell of its ray.
 render::RenderOptions view_render_options(render::RenderOptions options, const ViewOptions& view) {
-  // A view has no measured depth to band around: rays march over every occupied cell.
-  options.depth_band = 0.0f;
-  options.depth_band_behind = 0.0f;
   options.max_samples_per_ray = view.max_samples_per_ray;
   return options;
 }
@@ -33,6 +32,14 @@ const ViewOptions& validated(const ViewOptions& options) {
   return options;
 }
 
+const render::RenderOptions& same_grid(const render::RenderOptions& render, const render::RenderOptions& map) {
+  if (render.grid_resolution != map.grid_resolution)
+    throw std::invalid_argument("a view's render options walk the map's occupancy grid of " +
+                                std::to_string(map.grid_resolution) + " cells a side, not " +
+                                std::to_string(render.grid_resolution));
+  return render;
+}
+
 }  // namespace
 
 Intrinsics scale_intrinsics(const Intrinsics& intrinsics, double factor) {
@@ -51,30 +58,39 @@ Intrinsics scale_intrinsics(const Intrinsics& intrinsics, double factor) {
   return scaled;
 }
 
-ViewRenderer::ViewRenderer(Map& map, const ViewOptions& options)
+ViewRenderer::ViewRenderer(Map& map, const ViewOptions& options) : ViewRenderer(map, options, map.options().render) {}
+
+ViewRenderer::ViewRenderer(Map& map, const ViewOptions& options, const render::RenderOptions& render)
     : map_(map),
       options_(validated(options)),
-      renderer_(map.context(), view_render_options(map.options().render, options), view_loss_options(map.options().loss),
-                map.box(), options.rays_per_batch, 1),
+      renderer_(map.context(), view_render_options(same_grid(render, map.options().render), options),
+                view_loss_options(map.options().loss), map.box(), options.rays_per_batch, 1),
       iteration_(renderer_, map.field()),
       zero_offsets_(map.context(), 6 * sizeof(float), "view pose offsets") {
   zero_offsets_.upload(std::vector<float>(6, 0.0f));
 }
 
-loss::ImageLevel ViewRenderer::render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics) {
+loss::ImageLevel ViewRenderer::render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics,
+                                      std::span<const float> measured_depth) {
   gpu::Recorder& recorder = map_.recorder();
   if (recorder.recording()) throw std::logic_error("the map's recorder is recording; a view cannot be rendered now");
-  return render(camera_to_world, intrinsics, [&recorder](const std::function<void(gpu::Recorder&)>& record, bool) {
-    recorder.begin();
-    record(recorder);
-    recorder.submit_and_wait();
-  });
+  return render(
+      camera_to_world, intrinsics,
+      [&recorder](const std::function<void(gpu::Recorder&)>& record, bool) {
+        recorder.begin();
+        record(recorder);
+        recorder.submit_and_wait();
+      },
+      measured_depth);
 }
 
 loss::ImageLevel ViewRenderer::render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics,
-                                      const BatchSubmitter& submit) {
+                                      const BatchSubmitter& submit, std::span<const float> measured_depth) {
   if (intrinsics.width == 0 || intrinsics.height == 0) throw std::invalid_argument("cannot render a view of 0 pixels");
   const size_t pixels = size_t(intrinsics.width) * intrinsics.height;
+  if (!measured_depth.empty() && measured_depth.size() != pixels)
+    throw std::invalid_argument("a view of " + std::to_string(pixels) + " pixels was given " +
+                                std::to_string(measured_depth.size()) + " measured depths");
   loss::ImageLevel view;
   view.width = intrinsics.width;
   view.height = intrinsics.height;
@@ -95,7 +111,8 @@ loss::ImageLevel ViewRenderer::render(const Eigen::Isometry3d& camera_to_world, 
     for (uint32_t i = 0; i < count; ++i) {
       const size_t pixel = first + i;
       const float u = float(pixel % intrinsics.width), v = float(pixel / intrinsics.width);
-      batch.requests.insert(batch.requests.end(), {u, v, slot_float, 0.0f});
+      const float depth = measured_depth.empty() ? 0.0f : measured_depth[pixel];
+      batch.requests.insert(batch.requests.end(), {u, v, slot_float, std::isfinite(depth) && depth > 0 ? depth : 0.0f});
     }
     batch.targets.assign(size_t(count) * 4, 0.0f);
     batch.slot_ranges.push_back({0u, count});

@@ -63,8 +63,10 @@ struct HostPixel {
 };
 
 // render_rays + march + composite_forward for one pixel in double, with the field reference.
+// `measured`: the pixel's measured depth (0: none), which clips the ray as render_rays.comp does
+// and places the march's guided samples.
 HostPixel host_pixel(Map& map, const field::FieldReference& field, const render::RenderOptions& render,
-                     const Eigen::Isometry3d& pose, const Intrinsics& k, uint32_t u, uint32_t v) {
+                     const Eigen::Isometry3d& pose, const Intrinsics& k, uint32_t u, uint32_t v, double measured = 0) {
   const render::SceneBox& box = map.box();
   const Eigen::Vector3d camera((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
   const Eigen::Vector3d d = pose.linear() * camera / box.side();
@@ -74,6 +76,12 @@ HostPixel host_pixel(Map& map, const field::FieldReference& field, const render:
     const double t0 = -o[a] / d[a], t1 = (1 - o[a]) / d[a];
     z0 = std::max(z0, std::min(t0, t1));
     z1 = std::min(z1, std::max(t0, t1));
+  }
+  if (measured > 0 && render.depth_band > 0) {
+    z0 = std::max(z0, measured - render.depth_band);
+    z1 = std::min(z1, measured + render.depth_band);
+  } else if (measured > 0 && render.depth_band_behind > 0) {
+    z1 = std::min(z1, measured + render.depth_band_behind);
   }
   HostPixel out;
   const uint32_t resolution = render.grid_resolution;
@@ -93,7 +101,7 @@ HostPixel host_pixel(Map& map, const field::FieldReference& field, const render:
     every_step.max_samples_per_ray = std::numeric_limits<uint32_t>::max();
     const std::vector<uint32_t> all(bits.size(), ~0u);
     for (const render::reference::MarchSample& step :
-         render::reference::march(o, d, z0, z1 + 2 * render.max_cone_step() / d.norm(), 0.0, all, every_step)) {
+         render::reference::march(o, d, z0, z1 + 2 * render.max_cone_step() / d.norm(), measured, all, every_step)) {
       const double z = step.z;
       if (std::abs(z - z1) < 1e-4 * step.dt / d.norm()) out.ambiguous = true;
       const Eigen::Vector3d grid = (o + z * d) * resolution;
@@ -104,7 +112,7 @@ HostPixel host_pixel(Map& map, const field::FieldReference& field, const render:
           if (occupied(g) != occupied(grid)) out.ambiguous = true;
         }
     }
-    for (const render::reference::MarchSample& sample : render::reference::march(o, d, z0, z1, 0.0, bits, render)) {
+    for (const render::reference::MarchSample& sample : render::reference::march(o, d, z0, z1, measured, bits, render)) {
       ++out.samples;
       if (transmittance < render.transmittance_floor) continue;
       const field::FieldReference::Sample f = field.forward({sample.x.x(), sample.x.y(), sample.x.z()});
@@ -120,6 +128,14 @@ HostPixel host_pixel(Map& map, const field::FieldReference& field, const render:
   out.opacity = 1 - transmittance;
   out.depth = out.opacity >= 0.5 ? out.depth / out.opacity : 0.0;
   return out;
+}
+
+void expect_pixel(const loss::ImageLevel& view, const std::vector<float>& opacity, size_t p, const HostPixel& expected) {
+  EXPECT_NEAR(view.rgb[3 * p], expected.r, 1e-4);
+  EXPECT_NEAR(view.rgb[3 * p + 1], expected.g, 1e-4);
+  EXPECT_NEAR(view.rgb[3 * p + 2], expected.b, 1e-4);
+  EXPECT_NEAR(opacity[p], expected.opacity, 1e-4);
+  EXPECT_NEAR(view.depth[p], expected.depth, 1e-4);
 }
 
 double colour_psnr(const loss::ImageLevel& view, const Frame& frame) {
@@ -259,11 +275,7 @@ TEST_F(GpuTest, PixelsMatchAHostMarchWithTheFieldReference) {
       if (expected.ambiguous) continue;
       const size_t p = size_t(v) * k.width + u;
       SCOPED_TRACE("pixel " + std::to_string(u) + ", " + std::to_string(v));
-      EXPECT_NEAR(view.rgb[3 * p], expected.r, 1e-4);
-      EXPECT_NEAR(view.rgb[3 * p + 1], expected.g, 1e-4);
-      EXPECT_NEAR(view.rgb[3 * p + 2], expected.b, 1e-4);
-      EXPECT_NEAR(views.last_opacity()[p], expected.opacity, 1e-4);
-      EXPECT_NEAR(view.depth[p], expected.depth, 1e-4);
+      expect_pixel(view, views.last_opacity(), p, expected);
       EXPECT_GT(expected.samples, 0u);
       EXPECT_LT(expected.samples, views.render_options().max_samples_per_ray) << "the cap would cut the march";
       ++compared;
@@ -272,6 +284,51 @@ TEST_F(GpuTest, PixelsMatchAHostMarchWithTheFieldReference) {
   std::printf("%u of 25 pixels compared, %u opaque\n", compared, opaque);
   EXPECT_GE(compared, 16u);
   EXPECT_GE(opaque, compared * 3 / 4) << "the fitted walls should be opaque";
+}
+
+// Pixels given a measured depth march as the map's training rays do: within the band around it
+// (the room's settings) or ending behind it, with the guided samples there.
+TEST_F(GpuTest, PixelsGivenAMeasuredDepthMarchAsTheTrainingRaysDo) {
+  FittedRoom& room = fitted_room(ctx());
+  Map& map = room.map();
+  const Keyframe& keyframe = map.keyframes().back();
+  const Intrinsics k = room.scene.intrinsics();
+  const Frame input = room.scene.render(keyframe.frame_index);
+  const auto& store = map.store();
+  const field::FieldReference field(map.field().config(), store.download(field::kHashGrid),
+                                    store.download(field::kGeometryMlp), store.download(field::kColourMlp));
+  for (const bool band : {true, false}) {
+    SCOPED_TRACE(band ? "band march" : "whole ray ending behind the depth, guided samples");
+    ViewRenderer views(map);
+    ASSERT_GT(views.render_options().depth_band, 0.0f) << "the room marches a band";
+    std::unique_ptr<ViewRenderer> whole;
+    if (!band) {
+      // The same map rendered with the TUM settings' march.
+      SlamOptions options = map.options();
+      options.render.depth_band = 0;
+      options.render.depth_band_behind = 0.1f;
+      options.render.guided_samples = 8;
+      options.render.fine_band = 0.05f;
+      whole = std::make_unique<ViewRenderer>(map, ViewOptions{}, options.render);
+    }
+    ViewRenderer& renderer = band ? views : *whole;
+    std::vector<float> measured = input.depth;
+    measured[0] = 0;  // one pixel without: its whole ray
+    const loss::ImageLevel view = renderer.render(keyframe.pose, k, measured);
+    uint32_t compared = 0;
+    for (uint32_t v = 0; v < k.height; v += 7)
+      for (uint32_t u = 0; u < k.width; u += 9) {
+        const size_t p = size_t(v) * k.width + u;
+        const HostPixel expected = host_pixel(map, field, renderer.render_options(), keyframe.pose, k, u, v, measured[p]);
+        if (expected.ambiguous) continue;
+        SCOPED_TRACE("pixel " + std::to_string(u) + ", " + std::to_string(v));
+        expect_pixel(view, renderer.last_opacity(), p, expected);
+        ++compared;
+      }
+    EXPECT_GE(compared, 16u);
+  }
+  ViewRenderer views(map);
+  EXPECT_THROW(views.render(keyframe.pose, k, std::vector<float>(3, 1.0f)), std::invalid_argument);
 }
 
 // Batches of any size, recorded into the map's recorder or into an application's command buffer,

@@ -179,6 +179,8 @@ class System {
   // is staged; a device frame's level-0 images also become its host images (the occupancy
   // grid is marked from them on the host).
   std::unique_ptr<loss::DevicePyramid> keep_images(StagedFrame& staged);
+  // A device frame's level-0 images as its host images, once (keep_images does it too).
+  void fetch_host_images(StagedFrame& staged);
   // process() and track() after staging.
   FrameResult process_staged(StagedFrame& staged);
   // track_staged stages the frame itself (host: staged.caller; device: device_frame).
@@ -193,7 +195,8 @@ class System {
   // Chooses whether the frame becomes a keyframe and is mapped.
   void schedule_mapping(FrameResult& result) const;
   // Maps a tracked frame as scheduled and completes its record; `pose` becomes the pose after
-  // mapping.
+  // mapping. `pyramid` is its kept copy; null for a frame that is no keyframe and is mapped
+  // before the next is staged, from frame_pyramid_.
   void map_frame(const Frame& frame, std::unique_ptr<loss::DevicePyramid> pyramid, Eigen::Isometry3d& pose,
                  FrameResult& result, FrameRecord& record);
   // The motion model and the lost-frame count after a frame; throws TrackingLost at the limit.

@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <functional>
+#include <span>
 
 #include "slaim/loss/pyramid.hpp"
 #include "slaim/slam/map.hpp"
@@ -27,9 +28,11 @@ Intrinsics scale_intrinsics(const Intrinsics& intrinsics, double factor);
 
 class ViewRenderer {
  public:
-  // Its own renderer (the map's render options without the depth band, with the larger
-  // sample cap) and field iteration on the map's field; it records into the map's recorder.
+  // Its own renderer (the map's render options with the larger sample cap) and field iteration on the map's field; it records into the map's recorder.
   explicit ViewRenderer(Map& map, const ViewOptions& options = {});
+  // The same with a march of its own: `render` in place of the map's render options (its
+  // grid_resolution must be the map's, whose occupancy it walks).
+  ViewRenderer(Map& map, const ViewOptions& options, const render::RenderOptions& render);
 
   const ViewOptions& options() const { return options_; }
   const render::RenderOptions& render_options() const { return renderer_.render_options(); }
@@ -37,7 +40,11 @@ class ViewRenderer {
   // Every pixel's ray through the map's occupancy: colour 0..1 composited over black and
   // depth in metres, the expected termination depth of the ray's opaque part (the weighted
   // depth sum over the opacity), 0 where the opacity is below the threshold.
-  loss::ImageLevel render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics);
+  // `measured_depth` (row-major metres, 0 = none; empty: none at all) has the pixels that carry
+  // one march as the map's training rays do around it: the map as mapping sees it, where a
+  // pixel without one shows what it holds along the whole ray.
+  loss::ImageLevel render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics,
+                          std::span<const float> measured_depth = {});
 
   // How one batch of a view reaches the queue: `record` records the batch into a recorder that
   // is recording (slaim's own command buffer or, through gpu::Recorder::begin(VkCommandBuffer),
@@ -48,7 +55,7 @@ class ViewRenderer {
   // that an application records it into its own command buffers and submits them with its own
   // semaphores and fences.
   loss::ImageLevel render(const Eigen::Isometry3d& camera_to_world, const Intrinsics& intrinsics,
-                          const BatchSubmitter& submit);
+                          const BatchSubmitter& submit, std::span<const float> measured_depth = {});
 
   // Per-pixel opacity of the last render (row-major), for diagnostics.
   const std::vector<float>& last_opacity() const { return opacity_; }
