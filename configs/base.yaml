@@ -80,3 +80,4 @@ output:
   view_width: 320            # pixels; never above the input width
   quality_views: 8           # non-keyframes rendered against their input for metrics.json's view_quality (0 = off);
                              # at the input resolution, (width / view_width)^2 times a view's cost each
+  guided_quality_views: false  # true: each also rendered with its input depth guiding the samples, as mapping's rays are (twice the cost)

@@ -112,6 +112,7 @@ struct OutputOptions {
   uint32_t views = 4;         // keyframes rendered into views/, evenly spaced; 0 = none
   uint32_t view_width = 320;  // pixels; views are never rendered larger than the input
   uint32_t quality_views = 8; // frames that were not keyframes measured against their input; 0 = none
+  bool guided_quality_views = false;  // each also rendered with the input's depth guiding its samples
 };
 
 struct RunArguments {
@@ -256,6 +257,7 @@ struct ViewQuality {
   std::vector<eval::ViewErrors> errors;
   // The same frames with the input's depth guiding each pixel's samples as it guides mapping's
   // rays: the map as training sees it, against `errors`, what a camera without depth sees.
+  // Empty unless output.guided_quality_views.
   std::vector<eval::ViewErrors> guided_errors;
   double seconds = 0;
 };
@@ -265,7 +267,7 @@ struct ViewQuality {
 // and at the input resolution, against the input frame. A frame without valid input depth is
 // left out.
 ViewQuality measure_view_quality(slam::System& system, const io::Dataset& dataset,
-                                 const std::vector<slam::TrajectoryPose>& poses, size_t count) {
+                                 const std::vector<slam::TrajectoryPose>& poses, size_t count, bool guided) {
   const auto start = std::chrono::steady_clock::now();
   std::vector<const slam::TrajectoryPose*> candidates;
   for (const auto& p : poses)
@@ -288,7 +290,7 @@ ViewQuality measure_view_quality(slam::System& system, const io::Dataset& datase
     if (const std::optional<eval::ViewErrors> errors = measured({})) {
       quality.frames.push_back(pose.index);
       quality.errors.push_back(*errors);
-      quality.guided_errors.push_back(*measured(input.depth));
+      if (guided) quality.guided_errors.push_back(*measured(input.depth));
     }
     progress.show("view quality " + std::to_string(i + 1) + "/" + std::to_string(chosen.size()));
   }
@@ -372,17 +374,22 @@ std::string view_quality_json(const std::optional<ViewQuality>& quality) {
     const std::optional<ViewQualityMeans> guided = view_quality_means(quality->guided_errors);
     j << ", \"colour_psnr_db\": " << json_number(means->colour_psnr_db)
       << ", \"depth_l1_m\": " << json_number(means->depth_l1_m)
-      << ", \"depth_missing_fraction\": " << json_number(means->depth_missing_fraction)
-      << ", \"guided_colour_psnr_db\": " << json_number(guided->colour_psnr_db)
-      << ", \"guided_depth_l1_m\": " << json_number(guided->depth_l1_m) << ", \"per_frame\": [";
+      << ", \"depth_missing_fraction\": " << json_number(means->depth_missing_fraction);
+    if (guided)
+      j << ", \"guided_colour_psnr_db\": " << json_number(guided->colour_psnr_db)
+        << ", \"guided_depth_l1_m\": " << json_number(guided->depth_l1_m);
+    j << ", \"per_frame\": [";
     for (size_t i = 0; i < quality->errors.size(); ++i) {
       const eval::ViewErrors& e = quality->errors[i];
-      const eval::ViewErrors& g = quality->guided_errors[i];
       j << (i ? ",\n    " : "\n    ") << "{\"frame\": " << quality->frames[i]
         << ", \"colour_psnr_db\": " << json_number(e.colour_psnr_db) << ", \"depth_l1_m\": " << json_number(e.depth_l1_m)
-        << ", \"depth_missing_fraction\": " << json_number(e.depth_missing_fraction)
-        << ", \"guided_colour_psnr_db\": " << json_number(g.colour_psnr_db)
-        << ", \"guided_depth_l1_m\": " << json_number(g.depth_l1_m) << ", \"pixels\": " << e.pixels << "}";
+        << ", \"depth_missing_fraction\": " << json_number(e.depth_missing_fraction);
+      if (guided) {
+        const eval::ViewErrors& g = quality->guided_errors[i];
+        j << ", \"guided_colour_psnr_db\": " << json_number(g.colour_psnr_db)
+          << ", \"guided_depth_l1_m\": " << json_number(g.depth_l1_m);
+      }
+      j << ", \"pixels\": " << e.pixels << "}";
     }
     j << "], \"seconds\": " << json_number(quality->seconds);
   }
@@ -474,6 +481,7 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   reader.read("output.views", output.views, io::Range{0, 100000});
   reader.read("output.view_width", output.view_width, io::Range{1, 16384});
   reader.read("output.quality_views", output.quality_views, io::Range{0, 100000});
+  reader.read("output.guided_quality_views", output.guided_quality_views);
   reader.reject_unknown_keys();
 
   // Nothing is written before the configuration, the dataset and the map have been checked.
@@ -649,7 +657,7 @@ void run(const GlobalOptions& global, const RunArguments& args) {
     });
     if (output.quality_views > 0)
       attempt("the view quality", [&] {
-        view_quality = measure_view_quality(system, *dataset, poses, output.quality_views);
+        view_quality = measure_view_quality(system, *dataset, poses, output.quality_views, output.guided_quality_views);
         std::fprintf(stderr, "view quality of %zu frames in %.2f s\n", view_quality->frames.size(),
                      view_quality->seconds);
       });
@@ -663,10 +671,11 @@ void run(const GlobalOptions& global, const RunArguments& args) {
     std::printf("; non-keyframe views: PSNR %.2f dB", means->colour_psnr_db);
     if (means->depth_l1_m) std::printf(", depth L1 %.2f cm", *means->depth_l1_m * 100);
     std::printf(", %.1f%% depth missing", means->depth_missing_fraction * 100);
-    const std::optional<ViewQualityMeans> guided = view_quality_means(view_quality->guided_errors);
-    std::printf(" (guided by the input's depth: %.2f dB", guided->colour_psnr_db);
-    if (guided->depth_l1_m) std::printf(", %.2f cm", *guided->depth_l1_m * 100);
-    std::printf(")");
+    if (const std::optional<ViewQualityMeans> guided = view_quality_means(view_quality->guided_errors)) {
+      std::printf(" (guided by the input's depth: %.2f dB", guided->colour_psnr_db);
+      if (guided->depth_l1_m) std::printf(", %.2f cm", *guided->depth_l1_m * 100);
+      std::printf(")");
+    }
   }
   std::printf("; outputs in %s\n", out.string().c_str());
   if (!error.empty()) throw std::runtime_error(error + " (what was computed before it is in " + out.string() + ")");
