@@ -1,14 +1,15 @@
 # TUM RGB-D for large motion between frames: the TUM settings (tum.yaml, its whole-ray march
 # included) with a tracking schedule that reaches further. Measured on every 5th frame of the
-# fr1/xyz subset (30 frames, 5.6 cm and 2.6 deg between frames): ATE 4.49 cm, where the TUM
-# settings lose track (17-27 cm) and the pyramid with this schedule reaches 5.22 cm (with the
-# band march of before: 4.45 and 9.93 cm). Not yet measured at every frame; with the pyramid and
+# fr1/xyz subset (30 frames, 5.6 cm and 2.6 deg between frames): ATE 4.23 cm, where the TUM
+# settings lose track (17-27 cm) and the pyramid with this schedule reaches 4.71 cm (without
+# keep_best_pose: 4.49 and 5.22 cm; with the band march of before: 4.45 and 9.93 cm). Not yet measured at every frame; with the pyramid and
 # the band march the same schedule gave 1.56 cm over the first 30 frames against 0.72 cm for
 # tum.yaml then, so use tum.yaml for ordinary sequences.
 # - The KL term only at the finest level: at lambda_KL 10 it is 98 % of the tracking loss, and
 #   its well is a few centimetres wide.
 # - Learning rates 0.01 scaled 1 / 0.3 / 0.1 over the three stages (about 7 cm of reach).
 # - 8192 rays in the first stage.
+# - The finest level's lowest-loss pose is returned (keep_best_pose, the authors' tracker's).
 # Without coarse-to-fine: with it, the stride-5 run above tracks worse.
 inherit_from: tum.yaml
 coarse_to_fine: none
@@ -21,3 +22,4 @@ tracking:
     rays: [8192, 2048, 2048]
     rotation_learning_rate_scale: [1.0, 0.3, 0.1]
     translation_learning_rate_scale: [1.0, 0.3, 0.1]
+  keep_best_pose: true

@@ -104,6 +104,8 @@ TEST(PhasePlan, TheLargeMotionConfigKeepsTheKlTermAtTheFinestStageOnly) {
   EXPECT_EQ(options.coarse_to_fine, CoarseToFine::none);
   EXPECT_EQ(options.max_rays(), 8192u);
   const TrackingOptions& t = options.tracking;
+  EXPECT_TRUE(t.keep_best_pose);
+  EXPECT_EQ(options.render.depth_band, 0.0f) << "the TUM settings' whole-ray march";
   const std::vector<IterationPlan> plan = plan_phase({t.iterations, t.pyramid_level, 1, t.rays}, t.schedule,
                                                      options.coarse_to_fine, 16, 4, "tracking.schedule");
   ASSERT_EQ(plan.size(), 15u);
