@@ -11,6 +11,8 @@ namespace slaim::slam {
 Tracker::Tracker(Map& map, const TrackingOptions& options)
     : map_(map), options_(options), best_pose_(map.context(), 7 * sizeof(float), "best tracking pose") {}
 
+gpu::BufferRange Tracker::kept_pose_offset() const { return best_pose_.range(sizeof(float), 6 * sizeof(float)); }
+
 namespace {
 // Iterations a phase may have before two phases' draws could meet (phase * this + iteration).
 constexpr uint32_t kDrawsPerPhase = 1u << 10;
@@ -63,13 +65,14 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
                                  static_cast<uint32_t>(options.seed), phase * kDrawsPerPhase + draw, 0};
     const bool last = i + 1 == n;
     // The same-rays iteration evaluates the kept pose, which is then the phase's result.
-    if (keep_best && compare && last) recorder.copy(best_pose_.range(4, 24), store.parameters(kTrackingPose));
+    const bool evaluates_kept = keep_best && compare && last;
+    if (evaluates_kept) recorder.copy(kept_pose_offset(), store.parameters(kTrackingPose));
     renderer.set_device_batch(recorder, pyramid, pixels, intrinsics);
     if (zero_gradients) store.record_zero_gradients(recorder, kTrackingPose);
     // The network stays fixed: no parameter gradients, no field step.
     map_.iteration().record(recorder, store.parameters(kTrackingPose), map_.occupancy(), field::ParameterGradients::skip,
                             store.gradients(kTrackingPose), i);
-    if (keep_best && step.stage == 0 && !(compare && last))
+    if (keep_best && step.stage == 0 && !evaluates_kept)
       renderer.record_keep_lowest_loss(recorder, i, store.parameters(kTrackingPose), 6, best_pose_, i == finest_first);
     if (step.step_pose && !(keep_best && last)) adam.record_step(recorder, kTrackingPose);
     zero_gradients = step.step_pose;

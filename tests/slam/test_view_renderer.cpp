@@ -297,25 +297,21 @@ TEST_F(GpuTest, PixelsGivenAMeasuredDepthMarchAsTheTrainingRaysDo) {
   const auto& store = map.store();
   const field::FieldReference field(map.field().config(), store.download(field::kHashGrid),
                                     store.download(field::kGeometryMlp), store.download(field::kColourMlp));
-  for (const bool band : {true, false}) {
-    SCOPED_TRACE(band ? "band march" : "whole ray ending behind the depth, guided samples");
-    ViewRenderer views(map);
-    ASSERT_GT(views.render_options().depth_band, 0.0f) << "the room marches a band";
-    std::unique_ptr<ViewRenderer> whole;
-    if (!band) {
-      // The same map rendered with the TUM settings' march.
-      SlamOptions options = map.options();
-      options.render.depth_band = 0;
-      options.render.depth_band_behind = 0.1f;
-      options.render.guided_samples = 8;
-      options.render.fine_band = 0.05f;
-      whole = std::make_unique<ViewRenderer>(map, ViewOptions{}, options.render);
-    }
-    ViewRenderer& renderer = band ? views : *whole;
+  render::RenderOptions band = map.options().render;
+  ASSERT_GT(band.depth_band, 0.0f) << "the room marches a band";
+  // The same map rendered with the TUM settings' march.
+  render::RenderOptions whole = band;
+  whole.depth_band = 0;
+  whole.depth_band_behind = 0.1f;
+  whole.guided_samples = 8;
+  whole.fine_band = 0.05f;
+  for (const render::RenderOptions& march : {band, whole}) {
+    SCOPED_TRACE(march.depth_band > 0 ? "band march" : "whole ray ending behind the depth, guided samples");
+    ViewRenderer renderer(map, ViewOptions{}, march);
     std::vector<float> measured = input.depth;
     measured[0] = 0;  // one pixel without: its whole ray
     const loss::ImageLevel view = renderer.render(keyframe.pose, k, measured);
-    uint32_t compared = 0;
+    uint32_t compared = 0, guided_differs = 0;
     for (uint32_t v = 0; v < k.height; v += 7)
       for (uint32_t u = 0; u < k.width; u += 9) {
         const size_t p = size_t(v) * k.width + u;
@@ -324,9 +320,15 @@ TEST_F(GpuTest, PixelsGivenAMeasuredDepthMarchAsTheTrainingRaysDo) {
         SCOPED_TRACE("pixel " + std::to_string(u) + ", " + std::to_string(v));
         expect_pixel(view, renderer.last_opacity(), p, expected);
         ++compared;
+        const HostPixel unguided = host_pixel(map, field, renderer.render_options(), keyframe.pose, k, u, v);
+        guided_differs += std::abs(unguided.r - expected.r) + std::abs(unguided.depth - expected.depth) > 1e-3 ? 1 : 0;
       }
     EXPECT_GE(compared, 16u);
+    EXPECT_GT(guided_differs, 0u) << "the measured depth changed no compared pixel: the check could not see it ignored";
   }
+  render::RenderOptions other_grid = band;
+  other_grid.grid_resolution *= 2;
+  EXPECT_THROW(ViewRenderer(map, ViewOptions{}, other_grid), std::invalid_argument);
   ViewRenderer views(map);
   EXPECT_THROW(views.render(keyframe.pose, k, std::vector<float>(3, 1.0f)), std::invalid_argument);
 }

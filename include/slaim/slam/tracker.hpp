@@ -41,6 +41,7 @@ class Tracker {
   Map& map_;
   TrackingOptions options_;
   gpu::Buffer best_pose_;  // keep_best_pose: the lowest loss, then the pose offset it was evaluated at
+  gpu::BufferRange kept_pose_offset() const;  // the pose offset part of best_pose_
 };
 
 }  // namespace slaim::slam
