@@ -81,3 +81,4 @@ output:
   quality_views: 8           # non-keyframes rendered against their input for metrics.json's view_quality (0 = off);
                              # at the input resolution, (width / view_width)^2 times a view's cost each
   guided_quality_views: false  # true: each also rendered with its input depth guiding the samples, as mapping's rays are (twice the cost)
+  kernel_profile: false        # true: metrics.json gets each phase's device time per kernel (GPU timestamps; a timestamp after every command)

@@ -19,14 +19,7 @@ namespace {
 // Per-kernel device times summed over several submissions.
 struct KernelTotals {
   std::vector<gpu::Recorder::KernelTime> kernels;
-  void add(const std::vector<gpu::Recorder::KernelTime>& profile) {
-    for (const auto& k : profile) {
-      auto it = std::find_if(kernels.begin(), kernels.end(), [&](const auto& t) { return t.kernel == k.kernel; });
-      if (it == kernels.end()) it = kernels.insert(kernels.end(), {k.kernel, 0.0, 0});
-      it->ms += k.ms;
-      it->dispatches += k.dispatches;
-    }
-  }
+  void add(const std::vector<gpu::Recorder::KernelTime>& profile) { gpu::Recorder::add_kernel_times(kernels, profile); }
   double ms(const std::string& kernel) const {
     for (const auto& k : kernels)
       if (k.kernel == kernel) return k.ms;

@@ -113,6 +113,7 @@ struct OutputOptions {
   uint32_t view_width = 320;  // pixels; views are never rendered larger than the input
   uint32_t quality_views = 8; // frames that were not keyframes measured against their input; 0 = none
   bool guided_quality_views = false;  // each also rendered with the input's depth guiding its samples
+  bool kernel_profile = false;        // metrics.json's kernel_profile: device time per kernel and phase
 };
 
 struct RunArguments {
@@ -397,6 +398,32 @@ std::string view_quality_json(const std::optional<ViewQuality>& quality) {
   return j.str();
 }
 
+// Per phase (gpu::Recorder::section_profiles), kernels by descending device time, with the
+// phase's device time per frame; null when output.kernel_profile is off.
+std::string kernel_profile_json(const slam::System& system, size_t frames) {
+  if (!system.kernel_profiles_enabled()) return "null";
+  std::ostringstream j;
+  j.precision(6);
+  j << "{\"frames\": " << frames << ", \"phases\": [";
+  bool first_section = true;
+  for (gpu::Recorder::SectionProfile section : system.kernel_profiles()) {
+    std::sort(section.kernels.begin(), section.kernels.end(), [](const auto& a, const auto& b) { return a.ms > b.ms; });
+    double total = 0;
+    for (const auto& k : section.kernels) total += k.ms;
+    j << (first_section ? "\n    " : ",\n    ") << "{\"phase\": " << json_string(section.section.empty() ? "other" : section.section)
+      << ", \"submissions\": " << section.submissions << ", \"device_ms\": " << total
+      << ", \"device_ms_per_frame\": " << total / double(std::max<size_t>(1, frames))
+      << ", \"untimed_commands\": " << section.untimed_commands << ", \"kernels\": [";
+    for (size_t i = 0; i < section.kernels.size(); ++i)
+      j << (i ? ", " : "") << "{\"kernel\": " << json_string(section.kernels[i].kernel) << ", \"ms\": " << section.kernels[i].ms
+        << ", \"dispatches\": " << section.kernels[i].dispatches << "}";
+    j << "]}";
+    first_section = false;
+  }
+  j << "]}";
+  return j.str();
+}
+
 std::string latency_json(const std::vector<double>& per_frame) {
   if (per_frame.empty()) return "null";
   std::vector<double> latencies = per_frame;
@@ -456,7 +483,8 @@ std::string metrics_json(const Totals& totals, const RunMode& mode, const std::o
   j << "]},\n";
   j << "  \"keyframe_device_bytes\": " << (system.map() ? system.map()->keyframe_bytes() : 0) << ",\n";
   j << "  \"mesh_faces\": " << mesh_faces << ",\n";
-  j << "  \"view_quality\": " << view_quality_json(view_quality) << "\n}\n";
+  j << "  \"view_quality\": " << view_quality_json(view_quality) << ",\n";
+  j << "  \"kernel_profile\": " << kernel_profile_json(system, totals.frames) << "\n}\n";
   return j.str();
 }
 
@@ -482,12 +510,14 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   reader.read("output.view_width", output.view_width, io::Range{1, 16384});
   reader.read("output.quality_views", output.quality_views, io::Range{0, 100000});
   reader.read("output.guided_quality_views", output.guided_quality_views);
+  reader.read("output.kernel_profile", output.kernel_profile);
   reader.reject_unknown_keys();
 
   // Nothing is written before the configuration, the dataset and the map have been checked.
   const std::unique_ptr<io::Dataset> dataset = io::open_dataset(dataset_options);
   gpu::Context context(global.context_options());
   slam::System system(context, options);
+  system.set_kernel_profiling(output.kernel_profile);
   RunMode mode;
   mode.asynchronous = options.mapping.asynchronous;
   if (!args.map.empty()) {

@@ -16,6 +16,7 @@ Adam::Adam(gpu::Context& context, ParameterStore& store)
     : context_(context),
       store_(store),
       adam_(context.kernel<shaders::AdamPush>({"adam", kAdamGroupSize})),
+      adam_vec4_(context.kernel<shaders::AdamPush>({"adam_vec4", kAdamGroupSize})),
       stand_in_(context, sizeof(uint32_t), "adam stand-in") {}
 
 void Adam::add_group(ParameterGroup handle, const AdamSettings& settings) {
@@ -89,6 +90,14 @@ void Adam::record_group_step(gpu::Recorder& recorder, const Group& g) {
   push.split = s.split;
   push.tail_learning_rate = s.tail_learning_rate;
   const gpu::BufferRange active = s.block > 0 ? g.active_blocks.range() : stand_in_.range();
+  if (s.block == 0 && push.count % 4 == 0) {
+    push.count /= 4;
+    recorder.dispatch_items(adam_vec4_,
+                            {store_.parameters(g.handle), store_.gradients(g.handle), store_.first_moments(g.handle),
+                             store_.second_moments(g.handle), active},
+                            push, push.count);
+    return;
+  }
   recorder.dispatch_items(adam_,
                           {store_.parameters(g.handle), store_.gradients(g.handle), store_.first_moments(g.handle),
                            store_.second_moments(g.handle), active},

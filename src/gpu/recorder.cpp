@@ -10,7 +10,6 @@ namespace slaim::gpu {
 namespace {
 constexpr uint32_t kSetsPerPool = 256;
 // Room for the timestamps of a profiled recording: one per command.
-constexpr uint32_t kProfilingTimestamps = 8192;
 // The first staging chunk of upload(): a tracking phase's batches fit several times over.
 constexpr VkDeviceSize kStagingChunk = 1 << 20;
 
@@ -88,6 +87,9 @@ void Recorder::forget_previous_recording() {
   timestamp_labels_.clear();
   profiled_label_.clear();
   timings_.clear();
+  untimed_commands_ = 0;
+  recording_section_ = profile_section_;
+  recording_profiled_ = profiling_;
 }
 
 void Recorder::begin() {
@@ -109,6 +111,10 @@ void Recorder::begin() {
 
 void Recorder::profile_after_command(const std::string& label) {
   if (!profiling_) return;
+  if (queries_ && !application_commands_ && timestamp_labels_.size() >= max_timestamps_) {
+    ++untimed_commands_;
+    return;
+  }
   const size_t before = timestamp_labels_.size();
   timestamp(label);
   if (timestamp_labels_.size() > before) profiled_label_.back() = true;
@@ -384,6 +390,26 @@ void Recorder::wait() {
     double period_ms = context_.caps().timestamp_period_ns * 1e-6;
     for (size_t i = 0; i < ticks.size(); ++i)
       timings_.emplace_back(timestamp_labels_[i], static_cast<double>(ticks[i] - ticks[0]) * period_ms);
+  }
+  if (recording_profiled_) add_to_section_profile();
+}
+
+void Recorder::add_to_section_profile() {
+  auto section = std::find_if(section_profiles_.begin(), section_profiles_.end(),
+                              [&](const SectionProfile& s) { return s.section == recording_section_; });
+  if (section == section_profiles_.end())
+    section = section_profiles_.insert(section_profiles_.end(), SectionProfile{recording_section_});
+  ++section->submissions;
+  section->untimed_commands += untimed_commands_;
+  add_kernel_times(section->kernels, kernel_profile());
+}
+
+void Recorder::add_kernel_times(std::vector<KernelTime>& totals, const std::vector<KernelTime>& more) {
+  for (const KernelTime& k : more) {
+    auto total = std::find_if(totals.begin(), totals.end(), [&](const KernelTime& t) { return t.kernel == k.kernel; });
+    if (total == totals.end()) total = totals.insert(totals.end(), KernelTime{k.kernel});
+    total->ms += k.ms;
+    total->dispatches += k.dispatches;
   }
 }
 

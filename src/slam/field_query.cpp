@@ -36,6 +36,7 @@ void FieldQuery::density(const std::vector<Eigen::Vector3f>& world_points, std::
   for (size_t first = 0; first < world_points.size(); first += batch_size_) {
     const size_t count = std::min<size_t>(batch_size_, world_points.size() - first);
     upload_positions(world_points, first, count);
+    recorder.set_profile_section("field queries");
     recorder.begin();
     map_.field().record_density(recorder, workspace_, positions_, count_, density_);
     recorder.submit_and_wait();
@@ -54,6 +55,7 @@ void FieldQuery::colour(const std::vector<Eigen::Vector3f>& world_points, std::v
   for (size_t first = 0; first < world_points.size(); first += batch_size_) {
     const size_t count = std::min<size_t>(batch_size_, world_points.size() - first);
     upload_positions(world_points, first, count);
+    recorder.set_profile_section("field queries");
     recorder.begin();
     map_.field().record_forward(recorder, workspace_, positions_, count_, density_, rgb_, field::ParameterGradients::skip);
     recorder.submit_and_wait();

@@ -157,6 +157,7 @@ void Map::mark_observed(const Frame& frame, const Eigen::Isometry3d& pose) {
   }
   occupancy_.mark_frustum(frame.intrinsics, pose, box_, options_.render.z_near, options_.render.z_far);
   occupancy_.upload();
+  recorder_.set_profile_section("occupancy refresh");
   recorder_.begin();
   occupancy_.record_refresh(recorder_, options_.render.occupancy);
   recorder_.submit_and_wait();

@@ -17,7 +17,7 @@ Mapper::Mapper(Map& map, const MappingOptions& options) : map_(map), options_(op
 
 PhaseLosses Mapper::initialise(const Intrinsics& intrinsics) {
   return run_phase(intrinsics, {0}, options_.first_frame_iterations, LevelSchedule{}, false, false, nullptr, nullptr,
-                   "mapping.first_frame_iterations");
+                   "mapping.first_frame_iterations", "first frame mapping");
 }
 
 Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const loss::DevicePyramid* current,
@@ -35,7 +35,7 @@ Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const loss::Device
       if (keyframes[k].optimised()) window.push_back(k);
     if (current) window.push_back(count);
     result.local = run_phase(intrinsics, window, options_.local_iterations, options_.local_schedule, true,
-                             options_.local_freeze_decoders, current, current_pose, "mapping.local_schedule");
+                             options_.local_freeze_decoders, current, current_pose, "mapping.local_schedule", "local BA");
   }
   if (phase_boundary_ && local_iterations > 0 && global_iterations > 0) phase_boundary_();
   if (global_iterations > 0) {
@@ -43,7 +43,7 @@ Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const loss::Device
     for (uint32_t k = 0; k < count; ++k)
       if (keyframes[k].optimised()) window.push_back(k);
     result.global = run_phase(intrinsics, window, options_.global_iterations, options_.global_schedule, true, false,
-                              nullptr, nullptr, "mapping.global_schedule");
+                              nullptr, nullptr, "mapping.global_schedule", "global BA");
   }
   return result;
 }
@@ -51,7 +51,7 @@ Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const loss::Device
 PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<uint32_t>& window, uint32_t iterations,
                               const LevelSchedule& schedule, bool optimise_poses, bool freeze_decoders,
                               const loss::DevicePyramid* current, Eigen::Isometry3d* current_pose,
-                              const char* schedule_key) {
+                              const char* schedule_key, const char* profile_section) {
   PhaseLosses result;
   const SlamOptions& options = map_.options();
   const std::vector<IterationPlan> plan = plan_phase(
@@ -89,6 +89,7 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   bool zero_pose_gradients = true;
   // The whole phase is one recording: each iteration uploads its batch at its point of the
   // recording and sums its losses into its own slot, read once after the submission.
+  recorder.set_profile_section(profile_section);
   recorder.begin();
   for (uint32_t i = 0; i < plan.size(); ++i) {
     const IterationPlan& step = plan[i];

@@ -230,7 +230,11 @@ void System::build_frame_pyramid(const Intrinsics& intrinsics, const std::vector
   if (!frame_pyramid_ || frame_pyramid_->width() != intrinsics.width || frame_pyramid_->height() != intrinsics.height)
     frame_pyramid_ = std::make_unique<loss::DevicePyramid>(context_, intrinsics.width, intrinsics.height,
                                                            pyramid_levels_needed(options_));
-  if (!frame_recorder_) frame_recorder_ = std::make_unique<gpu::Recorder>(context_);
+  if (!frame_recorder_) {
+    frame_recorder_ = std::make_unique<gpu::Recorder>(context_);
+    frame_recorder_->set_profiling(kernel_profiling_);
+  }
+  frame_recorder_->set_profile_section("frame pyramid");
   frame_recorder_->begin();
   record_build(*frame_recorder_);
   frame_recorder_->end();
@@ -243,6 +247,7 @@ void System::build_frame_pyramid(const Intrinsics& intrinsics, const std::vector
 std::unique_ptr<loss::DevicePyramid> System::keep_images(StagedFrame& staged) {
   auto kept = std::make_unique<loss::DevicePyramid>(context_, frame_pyramid_->width(), frame_pyramid_->height(),
                                                     frame_pyramid_->max_level());
+  frame_recorder_->set_profile_section("keyframe copy");
   frame_recorder_->begin();
   kept->record_copy(*frame_recorder_, *frame_pyramid_);
   frame_recorder_->submit_and_wait();
@@ -281,6 +286,7 @@ void System::start_map(const Frame& frame, std::unique_ptr<loss::DevicePyramid> 
     box = first_frame_box(frame, pose, options_.scene);
   }
   map_ = std::make_unique<Map>(context_, options_, box);
+  map_->recorder().set_profiling(kernel_profiling_);
   tracker_ = std::make_unique<Tracker>(*map_, options_.tracking);
   mapper_ = std::make_unique<Mapper>(*map_, options_.mapping);
   const auto start = std::chrono::steady_clock::now();
@@ -588,6 +594,7 @@ void System::load_map(std::unique_ptr<Map> map) {
   mapper_.reset();
   tracker_.reset();
   map_ = std::move(map);
+  map_->recorder().set_profiling(kernel_profiling_);
   tracker_ = std::make_unique<Tracker>(*map_, options_.tracking);
   localising_ = true;
   clear_stream();
@@ -610,6 +617,22 @@ void System::reset() {
     map_.reset();
   }
   clear_stream();
+}
+
+void System::set_kernel_profiling(bool enabled) {
+  Turn turn(*turns_, true);
+  kernel_profiling_ = enabled;
+  if (map_) map_->recorder().set_profiling(enabled);
+  if (frame_recorder_) frame_recorder_->set_profiling(enabled);
+}
+
+std::vector<gpu::Recorder::SectionProfile> System::kernel_profiles() const {
+  Turn turn(*turns_, true);
+  std::vector<gpu::Recorder::SectionProfile> sections;
+  if (map_) sections = map_->recorder().section_profiles();
+  if (frame_recorder_)
+    sections.insert(sections.end(), frame_recorder_->section_profiles().begin(), frame_recorder_->section_profiles().end());
+  return sections;
 }
 
 std::vector<TrajectoryPose> System::trajectory() const {

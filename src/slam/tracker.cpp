@@ -50,6 +50,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
   const bool keep_best = options_.keep_best_pose && finest_first < n;
   // The whole phase is one recording: each iteration draws its batch on the device at its point
   // of the recording and sums its losses into its own slot, read once after the submission.
+  recorder.set_profile_section("tracking");
   recorder.begin();
   for (uint32_t i = 0; i < n; ++i) {
     const IterationPlan& step = plan[i];

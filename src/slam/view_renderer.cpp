@@ -77,6 +77,7 @@ loss::ImageLevel ViewRenderer::render(const Eigen::Isometry3d& camera_to_world, 
   return render(
       camera_to_world, intrinsics,
       [&recorder](const std::function<void(gpu::Recorder&)>& record, bool) {
+        recorder.set_profile_section("views");
         recorder.begin();
         record(recorder);
         recorder.submit_and_wait();

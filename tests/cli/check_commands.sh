@@ -36,7 +36,7 @@ run="$work/run"
 # More first-frame iterations than the other runs: at 40 the tiny map renders about one flat
 # colour, as far from the input as black is; at 150 its views are measurably better than that.
 "$slaim" run "$work/tiny.yaml" --out "$run" --set mapping.first_frame_iterations=150 \
-  --set output.guided_quality_views=true > "$work/run.txt" 2>&1 ||
+  --set output.guided_quality_views=true --set output.kernel_profile=true > "$work/run.txt" 2>&1 ||
   fail "slaim run: $(tail -3 "$work/run.txt")"
 for f in trajectory.txt keyframes.txt config.yaml metrics.json mesh.ply trajectory.png camera.yaml groundtruth.txt \
          checkpoint/map.yaml checkpoint/parameters.bin checkpoint/occupancy.bin views/view_0.png views/view_2.png; do
@@ -57,6 +57,11 @@ guided=$(view_quality_value "$run/metrics.json" guided_colour_psnr_db)
 awk -v p="$guided" 'BEGIN { exit !(p != "" && p + 0 > 10) }' || fail "guided view colour PSNR '$guided' dB is not above 10"
 grep -q "guided by the input's depth: " "$work/run.txt" || fail "slaim run printed no guided view quality"
 grep -q '"frame_read_wait_s": [0-9]' "$run/metrics.json" || fail "metrics.json has no frame_read_wait_s"
+grep -q '"kernel_profile": {"frames": 4, "phases": \[' "$run/metrics.json" || fail "metrics.json has no kernel_profile"
+for phase in "first frame mapping" tracking "local BA" "global BA" "frame pyramid"; do
+  grep -q "{\"phase\": \"$phase\", \"submissions\": [1-9]" "$run/metrics.json" || fail "kernel_profile has no phase '$phase'"
+done
+grep -q '{"kernel": "field_encode_backward_[a-z]*", "ms": [0-9]' "$run/metrics.json" || fail "kernel_profile has no hash-grid backward"
 
 "$slaim" mesh "$run/checkpoint" --out "$work/restored.ply" > "$work/mesh.txt" 2>&1 || fail "slaim mesh: $(cat "$work/mesh.txt")"
 expect_file "$work/restored.ply"

@@ -21,13 +21,18 @@ std::vector<float> random_values(size_t n, uint32_t seed) {
 
 const ParameterGroup kDense{"dense"}, kSparse{"sparse"}, kFrozen{"frozen"};
 
-TEST_F(GpuTest, AdamMatchesHostReferenceAndSkipsFrozenGroups) {
+// Groups of a multiple of 4 floats step four an invocation (adam_vec4), others one; zero
+// gradients are spread so that a sparse step leaves some of a vec4's entries alone and moves the others.
+class AdamSizes : public GpuTest, public ::testing::WithParamInterface<size_t> {};
+INSTANTIATE_TEST_SUITE_P(FourAnInvocationAndOne, AdamSizes, ::testing::Values(1000, 1001));
+
+TEST_P(AdamSizes, AdamMatchesHostReferenceAndSkipsFrozenGroups) {
   ParameterStore store(ctx());
   Adam adam(ctx(), store);
   AdamSettings sparse;
   sparse.skip_zero_gradients = true;
   sparse.learning_rate = 3e-2f;
-  const size_t n = 1000;
+  const size_t n = GetParam();
   auto initial = random_values(n, 1);
   for (ParameterGroup g : {kDense, kSparse, kFrozen}) store.add_group(g, initial);
   adam.add_group(kDense, {});
@@ -38,7 +43,10 @@ TEST_F(GpuTest, AdamMatchesHostReferenceAndSkipsFrozenGroups) {
   gpu::Recorder recorder(ctx());
   for (int step = 1; step <= 3; ++step) {
     auto grads = random_values(n, 10 + step);
-    for (size_t i = 0; i < n; i += 3) grads[i] = 0.0f;
+    // Every third entry is never touched; others skip a step now and then, so a step that
+    // moved an untouched entry's moments would show in the steps after.
+    for (size_t i = 0; i < n; ++i)
+      if (i % 3 == 0 || i % 5 == size_t(step)) grads[i] = 0.0f;
     for (ParameterGroup g : {kDense, kSparse, kFrozen}) store.upload_gradients(g, grads);
     recorder.begin();
     adam.record_step(recorder);

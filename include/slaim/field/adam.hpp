@@ -66,7 +66,7 @@ class Adam {
 
   gpu::Context& context_;
   ParameterStore& store_;
-  gpu::KernelRef<shaders::AdamPush> adam_;
+  gpu::KernelRef<shaders::AdamPush> adam_, adam_vec4_;
   std::vector<Group> groups_;
   std::map<std::string, size_t, std::less<>> index_;
   gpu::Buffer stand_in_;  // bound as the active flags of groups without blocks, never read

@@ -123,6 +123,8 @@ class Recorder {
   // of the caller's own still work alongside.
   void set_profiling(bool enabled);
   bool profiling() const { return profiling_; }
+  // Timestamps a profiled recording holds, its begin() included.
+  static constexpr uint32_t kProfilingTimestamps = 8192;
   struct KernelTime {
     std::string kernel;
     double ms = 0.0;  // summed over the kernel's dispatches in the submission
@@ -131,6 +133,20 @@ class Recorder {
   // Per kernel, in order of first dispatch, from the last profiled submission: the time from
   // the previous timestamp to the one after each of its commands.
   std::vector<KernelTime> kernel_profile() const;
+  // Profiles summed over every profiled submission waited for, per section: the section is the
+  // one set when the submission's recording began (a phase: "tracking", "mapping"). A
+  // recording that runs out of timestamps stops timing its later commands; they are counted in
+  // its section's untimed_commands.
+  struct SectionProfile {
+    std::string section;
+    uint32_t submissions = 0;
+    uint64_t untimed_commands = 0;
+    std::vector<KernelTime> kernels;
+  };
+  // Adds `more` into `totals`, kernel by kernel (kernels new to `totals` go at its end).
+  static void add_kernel_times(std::vector<KernelTime>& totals, const std::vector<KernelTime>& more);
+  void set_profile_section(std::string section) { profile_section_ = std::move(section); }
+  const std::vector<SectionProfile>& section_profiles() const { return section_profiles_; }
 
   uint64_t ceil_div(uint64_t a, uint64_t b) const { return (a + b - 1) / b; }
   std::pair<uint32_t, uint32_t> fold_groups(uint64_t groups) const;
@@ -142,6 +158,7 @@ class Recorder {
                                 uint32_t push_bytes, BufferRange args);
   void barrier_before_command();
   void profile_after_command(const std::string& label);
+  void add_to_section_profile();
   void ensure_query_capacity(uint32_t timestamps);
   void bind(const Kernel& kernel, std::initializer_list<BufferRange> bindings, const void* push,
             uint32_t push_bytes);
@@ -170,6 +187,10 @@ class Recorder {
   bool profiling_ = false;
   uint64_t submissions_ = 0, host_waits_ = 0;
   std::vector<bool> profiled_label_;  // per timestamp: written by profiling, not by the caller
+  std::string profile_section_, recording_section_;
+  uint64_t untimed_commands_ = 0;  // of the current recording
+  bool recording_profiled_ = false;
+  std::vector<SectionProfile> section_profiles_;
   std::vector<std::string> timestamp_labels_;
   std::vector<std::pair<std::string, double>> timings_;
 };

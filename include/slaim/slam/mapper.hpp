@@ -36,7 +36,8 @@ class Mapper {
   // the device from the window's pyramids (how many from each frame drawn on the host).
   PhaseLosses run_phase(const Intrinsics& intrinsics, const std::vector<uint32_t>& window, uint32_t iterations,
                         const LevelSchedule& schedule, bool optimise_poses, bool freeze_decoders,
-                        const loss::DevicePyramid* current, Eigen::Isometry3d* current_pose, const char* schedule_key);
+                        const loss::DevicePyramid* current, Eigen::Isometry3d* current_pose, const char* schedule_key,
+                        const char* profile_section);
 
   Map& map_;
   MappingOptions options_;

@@ -146,6 +146,14 @@ class System {
   Map* map() { return map_.get(); }
   const Map* map() const { return map_.get(); }
   const SlamOptions& options() const { return options_; }
+  // Per-kernel device times (GPU timestamps) of every submission from now on, summed per
+  // section: "tracking", "local BA", "global BA", "frame pyramid", ... (see
+  // gpu::Recorder::section_profiles). A timestamp follows every command while it is on. A map
+  // made later (the first frame's, a loaded one) is profiled too, its sums starting from zero.
+  void set_kernel_profiling(bool enabled);
+  bool kernel_profiles_enabled() const { return kernel_profiling_; }
+  // The sections of the map's recorder, then the frame recorder's.
+  std::vector<gpu::Recorder::SectionProfile> kernel_profiles() const;
   // The camera of the stream (the first frame's).
   const Intrinsics& intrinsics() const { return intrinsics_; }
   // Stream indices of the lost frames, in order, and how many of the latest frames in a row were lost.
@@ -219,6 +227,7 @@ class System {
   // The current frame's pyramid on the device, and the recorder that builds it.
   std::unique_ptr<loss::DevicePyramid> frame_pyramid_;
   std::unique_ptr<gpu::Recorder> frame_recorder_;
+  bool kernel_profiling_ = false;
   std::unique_ptr<Map> map_;
   std::unique_ptr<Tracker> tracker_;
   std::unique_ptr<Mapper> mapper_;
