@@ -16,14 +16,17 @@ namespace slaim::field {
 namespace {
 
 constexpr uint32_t kMlpGroupSize = 64;
-constexpr uint32_t kMlpForwardSamples = 4;  // samples per invocation of the forward MLP
+// Samples per invocation of the decoders. Measured on lavapipe (a mapping iteration of the
+// benchmark): forward 4 -> 8 took 45 to 71 ms, backward 4 -> 8 took 58 to 48 ms.
+constexpr uint32_t kMlpForwardSamples = 4;
+constexpr uint32_t kMlpBackwardSamples = 8;
 constexpr uint32_t kReduceGroupSize = 64;
 constexpr uint32_t kWeightGradGroupSize = 64;
 // Consecutive samples one invocation of the hash-grid backward walks (a divisor of
 // HashGrid::kGroupSize): their table contributions merge while they share a cell.
 constexpr uint32_t kEncodeBackwardSamples = 8;
 // Indirect-argument slots of a workspace, one per items-per-workgroup in use.
-enum ArgsSlot { kArgsPerSample = 0, kArgsMlpForward = 1, kArgsWeightGrad = 2, kArgsSlots = 3 };
+enum ArgsSlot { kArgsPerSample = 0, kArgsMlpForward = 1, kArgsWeightGrad = 2, kArgsMlpBackward = 3, kArgsSlots = 4 };
 
 void require(bool ok, const std::string& message) {
   if (!ok) throw std::invalid_argument(message);
@@ -264,18 +267,18 @@ void NeuralField::set_max_active_level(uint32_t level) {
 }
 
 gpu::KernelRef<shaders::FieldMlpPush>& NeuralField::mlp_kernel(gpu::KernelRef<shaders::FieldMlpPush>& kernel,
-                                                                const char* shader, bool indexed) {
-  if (!kernel) kernel = context_.kernel<shaders::FieldMlpPush>({shader, kMlpGroupSize, mlp_specialization(indexed)});
+                                                                const char* shader, uint32_t samples, bool indexed) {
+  if (!kernel) kernel = context_.kernel<shaders::FieldMlpPush>({shader, kMlpGroupSize, mlp_specialization(samples, indexed)});
   return kernel;
 }
 
-std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization(bool indexed) const {
+std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization(uint32_t samples, bool indexed) const {
   std::vector<gpu::SpecializationConstant> constants = {
       {SLAIM_MLP_SPEC_INPUTS, grid_.output_width()},
           {SLAIM_MLP_SPEC_GEOMETRY_HIDDEN, config_.geometry_hidden},
           {SLAIM_MLP_SPEC_GEOMETRY_OUTPUTS, config_.geometry_outputs},
           {SLAIM_MLP_SPEC_COLOUR_HIDDEN, config_.colour_hidden},
-          {SLAIM_MLP_SPEC_SAMPLES, kMlpForwardSamples},
+          {SLAIM_MLP_SPEC_SAMPLES, samples},
           {SLAIM_MLP_SPEC_GEOMETRY_VEC4, vec4_count(geometry_parameter_count(config_))},
       {SLAIM_MLP_SPEC_COLOUR_VEC4, vec4_count(colour_parameter_count(config_))}};
   // Only the backward kernels declare the constant.
@@ -318,6 +321,7 @@ void NeuralField::record_args(gpu::Recorder& recorder, Workspace& workspace, gpu
   primitives_.dispatch_args(recorder, count, 0, HashGrid::kGroupSize, args_range(workspace, kArgsPerSample));
   primitives_.dispatch_args(recorder, count, 0, kMlpGroupSize * kMlpForwardSamples, args_range(workspace, kArgsMlpForward));
   primitives_.dispatch_args(recorder, count, 0, SLAIM_FIELD_WEIGHT_GRAD_CHUNK, args_range(workspace, kArgsWeightGrad));
+  primitives_.dispatch_args(recorder, count, 0, kMlpGroupSize * kMlpBackwardSamples, args_range(workspace, kArgsMlpBackward));
 }
 
 void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
@@ -329,12 +333,12 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
   if (backward == ParameterGradients::compute) {
-    recorder.dispatch_indirect(mlp_kernel(mlp_forward_, "field_mlp_forward"),
+    recorder.dispatch_indirect(mlp_kernel(mlp_forward_, "field_mlp_forward", kMlpForwardSamples),
                                {geometry, colour, count, vec4_texels(w.features), density, rgb, vec4_texels(w.hidden1),
                                 vec4_texels(w.geometry_out), vec4_texels(w.hidden2)},
                                shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
   } else {
-    recorder.dispatch_indirect(mlp_kernel(mlp_forward_masks_, "field_mlp_forward_masks"),
+    recorder.dispatch_indirect(mlp_kernel(mlp_forward_masks_, "field_mlp_forward_masks", kMlpForwardSamples),
                                {geometry, colour, count, vec4_texels(w.features), density, rgb,
                                 vec4_texels(w.colour_and_o0), uvec4_texels(w.relu_masks)},
                                shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
@@ -347,7 +351,7 @@ void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::Buf
                                  gpu::BufferRange density) {
   record_args(recorder, w, count);
   grid_.record_forward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample), w.features);
-  recorder.dispatch_indirect(mlp_kernel(mlp_density_, "field_mlp_density"),
+  recorder.dispatch_indirect(mlp_kernel(mlp_density_, "field_mlp_density", kMlpForwardSamples),
                              {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
                               count, vec4_texels(w.features), density},
                              shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
@@ -374,18 +378,18 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
   if (w.saved_for_ == ParameterGradients::compute) {
-    recorder.dispatch_indirect(mlp_kernel(mlp_backward_[indexed], "field_mlp_backward", indexed),
+    recorder.dispatch_indirect(mlp_kernel(mlp_backward_[indexed], "field_mlp_backward", kMlpBackwardSamples, indexed),
                                {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
                                 vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
                                 vec4_texels(w.grad_hidden1), vec4_texels(w.grad_geometry_out), vec4_texels(w.grad_hidden2),
                                 vec4_texels(w.grad_colour), vec4_texels(w.grad_features), index},
-                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpBackward));
   } else {
-    recorder.dispatch_indirect(mlp_kernel(mlp_backward_masks_[indexed], "field_mlp_backward_masks", indexed),
+    recorder.dispatch_indirect(mlp_kernel(mlp_backward_masks_[indexed], "field_mlp_backward_masks", kMlpBackwardSamples, indexed),
                                {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
                                 vec4_texels(w.colour_and_o0), uvec4_texels(w.relu_masks),
                                 vec4_texels(w.grad_features), index},
-                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpBackward));
   }
   mark(recorder, "mlp backward");
 

@@ -154,10 +154,10 @@ class NeuralField {
  private:
   void record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count) const;
   gpu::BufferRange args_range(const Workspace& workspace, int which) const;
-  std::vector<gpu::SpecializationConstant> mlp_specialization(bool indexed = false) const;
-  // `kernel`, built from `shader` on first use.
+  std::vector<gpu::SpecializationConstant> mlp_specialization(uint32_t samples, bool indexed) const;
+  // `kernel`, built from `shader` on first use, each invocation on `samples` consecutive samples.
   gpu::KernelRef<shaders::FieldMlpPush>& mlp_kernel(gpu::KernelRef<shaders::FieldMlpPush>& kernel, const char* shader,
-                                                     bool indexed = false);
+                                                     uint32_t samples, bool indexed = false);
 
   gpu::Context& context_;
   FieldConfig config_;
