@@ -9,7 +9,6 @@
 namespace slaim::gpu {
 namespace {
 constexpr uint32_t kSetsPerPool = 256;
-// Room for the timestamps of a profiled recording: one per command.
 // The first staging chunk of upload(): a tracking phase's batches fit several times over.
 constexpr VkDeviceSize kStagingChunk = 1 << 20;
 
