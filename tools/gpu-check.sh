@@ -74,7 +74,8 @@ run_tum() {  # name driver... -> metrics.json in $out/tum-name
   local name=$1; shift
   rm -rf "$out/tum-$name"
   timeout "$1" "${@:2}" "$root/build/slaim" run "$root/configs/tum/fr1_xyz.yaml" --set dataset.path="$tum" \
-    --set dataset.max_frames=$tum_frames --set output.views=0 --set output.quality_views=0 --out "$out/tum-$name" \
+    --set dataset.max_frames=$tum_frames --set output.views=0 --set output.quality_views=0 \
+    --set output.kernel_profile=true --out "$out/tum-$name" \
     > "$out/tum-$name.log" 2>&1
 }
 metric() { grep -o "\"$2\": [0-9.eE+-]*" "$1" 2>/dev/null | head -1 | sed 's/.*: //'; }
@@ -98,6 +99,9 @@ for name in gpu lavapipe; do
   if [ -f "$m" ]; then
     echo "TUM $tum_frames frames, $name: fps $(metric "$m" fps), tracking $(metric "$m" tracking_per_frame_s) s/frame," \
       "mapping $(metric "$m" mapping_per_frame_s) s/frame, ATE rmse $(metric "$m" rmse_m) m"
+    echo "  device time per phase (metrics.json kernel_profile):"
+    grep -o '{"phase": "[^"]*", "submissions": [0-9]*, "device_ms": [0-9.eE+-]*, "device_ms_per_frame": [0-9.eE+-]*' "$m" |
+      sed 's/{"phase": "\([^"]*\)", "submissions": \([0-9]*\), "device_ms": \([0-9.eE+-]*\), "device_ms_per_frame": \([0-9.eE+-]*\)/    \1: \3 ms in \2 submissions, \4 ms a frame/'
   elif [ -f "$out/tum-$name.log" ]; then
     echo "TUM $tum_frames frames, $name: no metrics.json (stopped or failed): $(tail -c 300 "$out/tum-$name.log" | tr '\r' '\n' | tail -2)"
   fi
