@@ -66,8 +66,10 @@ void main() {
           uint input_sample = samples4[q];
           uint first_input = (input_sample * p.input_stride + p.input_offset + c0) / 4;
           uint last_texel = (input_sample + 1) * (p.input_stride / 4) - 1;
+          // The texel past the tile's is needed only to shift the columns.
           vec4 fetched[COL_TEXELS + 1];
-          for (uint t = 0; t <= COL_TEXELS; ++t) fetched[t] = texelFetch(inputs, int(min(first_input + t, last_texel)));
+          for (uint t = 0; t < COL_TEXELS; ++t) fetched[t] = texelFetch(inputs, int(min(first_input + t, last_texel)));
+          fetched[COL_TEXELS] = shift == 0 ? vec4(0.0) : texelFetch(inputs, int(min(first_input + COL_TEXELS, last_texel)));
           vec4 v[COL_TEXELS];
           for (uint t = 0; t < COL_TEXELS; ++t) {
             vec4 low = fetched[t], high = fetched[t + 1];

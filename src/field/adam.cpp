@@ -90,15 +90,10 @@ void Adam::record_group_step(gpu::Recorder& recorder, const Group& g) {
   push.split = s.split;
   push.tail_learning_rate = s.tail_learning_rate;
   const gpu::BufferRange active = s.block > 0 ? g.active_blocks.range() : stand_in_.range();
-  if (s.block == 0 && push.count % 4 == 0) {
-    push.count /= 4;
-    recorder.dispatch_items(adam_vec4_,
-                            {store_.parameters(g.handle), store_.gradients(g.handle), store_.first_moments(g.handle),
-                             store_.second_moments(g.handle), active},
-                            push, push.count);
-    return;
-  }
-  recorder.dispatch_items(adam_,
+  // adam_vec4 counts in vec4s.
+  const bool four_an_invocation = s.block == 0 && push.count % 4 == 0;
+  if (four_an_invocation) push.count /= 4;
+  recorder.dispatch_items(four_an_invocation ? adam_vec4_ : adam_,
                           {store_.parameters(g.handle), store_.gradients(g.handle), store_.first_moments(g.handle),
                            store_.second_moments(g.handle), active},
                           push, push.count);

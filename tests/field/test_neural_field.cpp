@@ -112,7 +112,11 @@ TEST_F(GpuTest, DensityOnlyMatchesFullForward) {
 
 void check_backward(gpu::Context& context) {
   TestField t(context);
-  auto points = test_points(t.config.grid, 120, 33);
+  // Enough points for several workgroups of every kernel (512 samples a decoder-backward
+  // workgroup, SLAIM_FIELD_WEIGHT_GRAD_CHUNK a weight-gradient one) and a last invocation with
+  // fewer samples than it walks; the finite differences use the first 120.
+  auto points = test_points(t.config.grid, 1100, 33);
+  const size_t finite_difference_points = 120;
   Upstream u = random_upstream(points.size(), 34);
   Outputs out = run_field(context, t, points, &u, true);
   FieldReference ref = t.reference();
@@ -123,7 +127,9 @@ void check_backward(gpu::Context& context) {
   for (size_t i = 0; i < points.size(); ++i) {
     ref.backward(points[i], u.grad_density[i], {u.grad_rgb[i * 4], u.grad_rgb[i * 4 + 1], u.grad_rgb[i * 4 + 2]}, grads);
     for (int d = 0; d < 3; ++d) device_dx.push_back(out.position_gradients[i * 4 + d]), reference_dx.push_back(grads.position[d]);
-    if (ref.forward(points[i]).min_preactivation > 1e-4 && ref.min_face_distance(points[i]) > 1e-4) smooth.push_back(i);
+    if (i < finite_difference_points && ref.forward(points[i]).min_preactivation > 1e-4 &&
+        ref.min_face_distance(points[i]) > 1e-4)
+      smooth.push_back(i);
   }
   expect_close(t.store.download_gradients(kHashGrid), grads.hash_grid, 1e-5, "hash grid gradients");
   expect_close(t.store.download_gradients(kGeometryMlp), grads.geometry_mlp, 1e-5, "geometry gradients");
