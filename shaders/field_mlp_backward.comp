@@ -4,7 +4,9 @@
 //! variant field_mlp_backward_masks -DFIELD_FROM_MASKS
 // Both decoders backward, SAMPLES consecutive samples per invocation so that every weight read
 // feeds SAMPLES multiply-adds; every loop over the samples runs to the constant SAMPLES so that
-// the per-sample arrays stay in registers. Writes dL/d(features).
+// the per-sample arrays stay in registers. Writes dL/d(features). Each layer's gradients are
+// stored as soon as they are complete: held to the end, every layer's were live at once, which
+// took lavapipe's compiler a third longer.
 // field_mlp_backward reads every layer's activations (field_mlp_forward) and also writes the
 // gradients at every layer's output for the weight-gradient reduction; field_mlp_backward_masks
 // reads only the ReLU masks, the colour and o0 (field_mlp_forward_masks), for a network held
@@ -77,6 +79,10 @@ void main() {
       float d = dot(vec3(w4(0, j), w4(1, j), w4(2, j)), dz);
       dh2[k][j] = h2[j] > 0.0 ? d : 0.0;
     }
+    if (k < samples)
+      for (uint j = 0; j < COLOUR_HIDDEN / 4; ++j)
+        imageStore(grad_hidden2, int(first + k) * int(COLOUR_HIDDEN / 4) + int(j),
+                   vec4(dh2[k][4 * j], dh2[k][4 * j + 1], dh2[k][4 * j + 2], dh2[k][4 * j + 3]));
     float o0 = texelFetch(geometry_out, s * int(GEOMETRY_OUTPUTS / 4)).x;
 #endif
     dout[k][0] = texelFetch(grad_density, s).x * exp(min(o0, FIELD_DENSITY_GRAD_MAX_LOG));
@@ -90,6 +96,12 @@ void main() {
     }
     for (uint k = 0; k < SAMPLES; ++k) dout[k][i + 1] = acc[k];
   }
+#ifndef FIELD_FROM_MASKS
+  for (uint k = 0; k < SAMPLES; ++k)
+    for (uint m = 0; m < GEOMETRY_OUTPUTS / 4 && k < samples; ++m)
+      imageStore(grad_geometry_out, int(first + k) * int(GEOMETRY_OUTPUTS / 4) + int(m),
+                 vec4(dout[k][4 * m], dout[k][4 * m + 1], dout[k][4 * m + 2], dout[k][4 * m + 3]));
+#endif
   float dh1[SAMPLES][GEOMETRY_HIDDEN];
   for (uint j4 = 0; j4 < GEOMETRY_HIDDEN / 4; ++j4) {
     bvec4 live[SAMPLES];
@@ -112,6 +124,12 @@ void main() {
       }
       for (uint k = 0; k < SAMPLES; ++k) dh1[k][j] = live[k][c] ? acc[k] : 0.0;
     }
+#ifndef FIELD_FROM_MASKS
+    for (uint k = 0; k < SAMPLES; ++k)
+      if (k < samples)
+        imageStore(grad_hidden1, int(first + k) * int(GEOMETRY_HIDDEN / 4) + int(j4),
+                   vec4(dh1[k][4 * j4], dh1[k][4 * j4 + 1], dh1[k][4 * j4 + 2], dh1[k][4 * j4 + 3]));
+#endif
   }
   for (uint i4 = 0; i4 < INPUTS / 4; ++i4) {
     vec4 acc[SAMPLES];
@@ -123,19 +141,4 @@ void main() {
     for (uint k = 0; k < SAMPLES; ++k)
       if (k < samples) imageStore(grad_features, int((first + k) * (INPUTS / 4) + i4), acc[k]);
   }
-#ifndef FIELD_FROM_MASKS
-  for (uint k = 0; k < SAMPLES; ++k) {
-    if (k >= samples) continue;
-    int s = int(first + k);
-    for (uint j = 0; j < COLOUR_HIDDEN / 4; ++j)
-      imageStore(grad_hidden2, s * int(COLOUR_HIDDEN / 4) + int(j),
-                 vec4(dh2[k][4 * j], dh2[k][4 * j + 1], dh2[k][4 * j + 2], dh2[k][4 * j + 3]));
-    for (uint m = 0; m < GEOMETRY_OUTPUTS / 4; ++m)
-      imageStore(grad_geometry_out, s * int(GEOMETRY_OUTPUTS / 4) + int(m),
-                 vec4(dout[k][4 * m], dout[k][4 * m + 1], dout[k][4 * m + 2], dout[k][4 * m + 3]));
-    for (uint j = 0; j < GEOMETRY_HIDDEN / 4; ++j)
-      imageStore(grad_hidden1, s * int(GEOMETRY_HIDDEN / 4) + int(j),
-                 vec4(dh1[k][4 * j], dh1[k][4 * j + 1], dh1[k][4 * j + 2], dh1[k][4 * j + 3]));
-  }
-#endif
 }

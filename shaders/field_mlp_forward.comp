@@ -1,5 +1,6 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 //! variant field_mlp_forward
 //! variant field_mlp_forward_masks -DFIELD_SAVE_MASKS
 //! variant field_mlp_density -DFIELD_DENSITY_ONLY
@@ -29,85 +30,104 @@ layout(rgba32f, binding = 7) uniform writeonly imageBuffer geometry_out;
 layout(rgba32f, binding = 8) uniform writeonly imageBuffer hidden2;
 #endif
 
+// Each decoder runs as one loop over its hidden units, four at a time: a group of hidden units
+// is computed from the layer's inputs and at once added into the next layer's sums, so no
+// activation is indexed by a loop variable and the loop bodies stay small (fully unrolled, the
+// decoders took lavapipe five to six seconds to compile).
 void main() {
   uint n = min(count, p.max_samples);
   uint first = slaim_global_index() * SAMPLES;
   if (first >= n) return;
   uint last = n - 1;
 
-  float x[SAMPLES][INPUTS];
-  for (uint k = 0; k < SAMPLES; ++k) {
-    uint s = min(first + k, last);
-    for (uint i = 0; i < INPUTS / 4; ++i) {
-      vec4 v = texelFetch(features, int(s * (INPUTS / 4) + i));
-      for (uint c = 0; c < 4; ++c) x[k][4 * i + c] = v[c];
+  vec4 x[SAMPLES][INPUTS / 4];
+  for (uint k = 0; k < SAMPLES; ++k)
+    for (uint i = 0; i < INPUTS / 4; ++i) x[k][i] = texelFetch(features, int(min(first + k, last) * (INPUTS / 4) + i));
+#ifdef FIELD_DENSITY_ONLY
+  const uint OUTPUTS = 1;
+#else
+  const uint OUTPUTS = GEOMETRY_OUTPUTS;
+#endif
+  float o[SAMPLES][OUTPUTS];
+  for (uint k = 0; k < SAMPLES; ++k)
+    for (uint m = 0; m < OUTPUTS; ++m) o[k][m] = 0.0;
+#if defined(FIELD_SAVE_MASKS)
+  uvec4 mask1[SAMPLES], mask2[SAMPLES];
+  for (uint k = 0; k < SAMPLES; ++k) mask1[k] = mask2[k] = uvec4(0);
+#endif
+  [[dont_unroll]] for (uint j4 = 0; j4 < GEOMETRY_HIDDEN / 4; ++j4) {
+    vec4 h[SAMPLES];
+    for (uint c = 0; c < 4; ++c) {
+      uint w = (4 * j4 + c) * INPUTS;
+      for (uint k = 0; k < SAMPLES; ++k) {
+        float acc = 0.0;
+        for (uint i = 0; i < INPUTS / 4; ++i) acc += dot(geometry_weights[(w >> 2) + i], x[k][i]);
+        h[k][c] = max(acc, 0.0);
+      }
     }
-  }
-  float h1[SAMPLES][GEOMETRY_HIDDEN];
-  for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) {
-    float acc[SAMPLES];
-    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
-    for (uint i = 0; i < INPUTS; ++i) {
-      float w = w1(j, i);
-      for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * x[k][i];
+    for (uint c = 0; c < 4; ++c)
+      for (uint m = 0; m < OUTPUTS; ++m) {
+        float w = w2(m, 4 * j4 + c);
+        for (uint k = 0; k < SAMPLES; ++k) o[k][m] += w * h[k][c];
+      }
+    for (uint k = 0; k < SAMPLES; ++k) {
+      uint s = first + k;
+#if defined(FIELD_SAVE_MASKS)
+      // Bit j % 32 of word j / 32 is set where unit j is active (widths are at most 128).
+      uvec4 on = uvec4(greaterThan(h[k], vec4(0.0)));
+      uint bits = (on.x | (on.y << 1) | (on.z << 2) | (on.w << 3)) << (4 * j4 % 32);
+      mask1[k] |= uvec4(equal(uvec4(0, 1, 2, 3), uvec4(j4 / 8))) * bits;
+#elif !defined(FIELD_DENSITY_ONLY)
+      if (s < n) imageStore(hidden1, int(s * (GEOMETRY_HIDDEN / 4) + j4), h[k]);
+#endif
     }
-    for (uint k = 0; k < SAMPLES; ++k) h1[k][j] = max(acc[k], 0.0);
   }
 #ifdef FIELD_DENSITY_ONLY
-  for (uint k = 0; k < SAMPLES; ++k) {
-    float o0 = 0.0;
-    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) o0 += w2(0, j) * h1[k][j];
-    if (first + k < n) density[first + k] = exp(min(o0, FIELD_DENSITY_MAX_LOG));
-  }
+  for (uint k = 0; k < SAMPLES; ++k)
+    if (first + k < n) density[first + k] = exp(min(o[k][0], FIELD_DENSITY_MAX_LOG));
 #else
-  float o[SAMPLES][GEOMETRY_OUTPUTS];
-  for (uint m = 0; m < GEOMETRY_OUTPUTS; ++m) {
-    float acc[SAMPLES];
-    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
-    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j) {
-      float w = w2(m, j);
-      for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * h1[k][j];
+  vec3 z[SAMPLES];
+  for (uint k = 0; k < SAMPLES; ++k) z[k] = vec3(0.0);
+  [[dont_unroll]] for (uint j4 = 0; j4 < COLOUR_HIDDEN / 4; ++j4) {
+    vec4 h[SAMPLES];
+    for (uint c = 0; c < 4; ++c) {
+      uint j = 4 * j4 + c;
+      for (uint k = 0; k < SAMPLES; ++k) {
+        float acc = 0.0;
+        for (uint i = 0; i < COLOUR_INPUTS; ++i) acc += w3(j, i) * o[k][i + 1];
+        h[k][c] = max(acc, 0.0);
+      }
     }
-    for (uint k = 0; k < SAMPLES; ++k) o[k][m] = acc[k];
-  }
-  float h2[SAMPLES][COLOUR_HIDDEN];
-  for (uint j = 0; j < COLOUR_HIDDEN; ++j) {
-    float acc[SAMPLES];
-    for (uint k = 0; k < SAMPLES; ++k) acc[k] = 0.0;
-    for (uint i = 0; i < COLOUR_INPUTS; ++i) {
-      float w = w3(j, i);
-      for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * o[k][i + 1];
+    for (uint c = 0; c < 4; ++c) {
+      uint j = 4 * j4 + c;
+      vec3 w = vec3(w4(0, j), w4(1, j), w4(2, j));
+      for (uint k = 0; k < SAMPLES; ++k) z[k] += w * h[k][c];
     }
-    for (uint k = 0; k < SAMPLES; ++k) h2[k][j] = max(acc[k], 0.0);
+    for (uint k = 0; k < SAMPLES; ++k) {
+      uint s = first + k;
+#if defined(FIELD_SAVE_MASKS)
+      uvec4 on = uvec4(greaterThan(h[k], vec4(0.0)));
+      uint bits = (on.x | (on.y << 1) | (on.z << 2) | (on.w << 3)) << (4 * j4 % 32);
+      mask2[k] |= uvec4(equal(uvec4(0, 1, 2, 3), uvec4(j4 / 8))) * bits;
+#else
+      if (s < n) imageStore(hidden2, int(s * (COLOUR_HIDDEN / 4) + j4), h[k]);
+#endif
+    }
   }
   for (uint k = 0; k < SAMPLES; ++k) {
     uint s = first + k;
     if (s >= n) break;
-    vec3 z = vec3(0.0);
-    for (uint j = 0; j < COLOUR_HIDDEN; ++j) z += vec3(w4(0, j), w4(1, j), w4(2, j)) * h2[k][j];
     density[s] = exp(min(o[k][0], FIELD_DENSITY_MAX_LOG));
-    vec3 colour = 1.0 / (1.0 + exp(-z));
+    vec3 colour = 1.0 / (1.0 + exp(-z[k]));
     rgb[s] = vec4(colour, 0.0);
 #ifdef FIELD_SAVE_MASKS
-    // Bit j % 32 of word j / 32 is set where unit j is active (widths are at most 128).
-    uvec4 mask1 = uvec4(0), mask2 = uvec4(0);
-    for (uint j = 0; j < GEOMETRY_HIDDEN; ++j)
-      if (h1[k][j] > 0.0) mask1[j / 32] |= 1u << (j % 32);
-    for (uint j = 0; j < COLOUR_HIDDEN; ++j)
-      if (h2[k][j] > 0.0) mask2[j / 32] |= 1u << (j % 32);
     imageStore(colour_and_o0, int(s), vec4(colour, o[k][0]));
-    imageStore(relu_masks, int(2 * s), mask1);
-    imageStore(relu_masks, int(2 * s + 1), mask2);
+    imageStore(relu_masks, int(2 * s), mask1[k]);
+    imageStore(relu_masks, int(2 * s + 1), mask2[k]);
 #else
-    for (uint j = 0; j < GEOMETRY_HIDDEN / 4; ++j)
-      imageStore(hidden1, int(s * (GEOMETRY_HIDDEN / 4) + j),
-                 vec4(h1[k][4 * j], h1[k][4 * j + 1], h1[k][4 * j + 2], h1[k][4 * j + 3]));
     for (uint m = 0; m < GEOMETRY_OUTPUTS / 4; ++m)
       imageStore(geometry_out, int(s * (GEOMETRY_OUTPUTS / 4) + m),
                  vec4(o[k][4 * m], o[k][4 * m + 1], o[k][4 * m + 2], o[k][4 * m + 3]));
-    for (uint j = 0; j < COLOUR_HIDDEN / 4; ++j)
-      imageStore(hidden2, int(s * (COLOUR_HIDDEN / 4) + j),
-                 vec4(h2[k][4 * j], h2[k][4 * j + 1], h2[k][4 * j + 2], h2[k][4 * j + 3]));
 #endif
   }
 #endif

@@ -160,8 +160,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
   std::string rows;
   // The warm-up of every row is profiled: a kernel's first dispatch there includes the
   // driver's pipeline compile where the driver compiles lazily (lavapipe does).
-  std::string slowest_first_use_kernel;
-  double slowest_first_use_ms = 0.0;
+  std::vector<std::pair<std::string, double>> first_uses;  // kernel, first dispatch minus a later one
   std::vector<std::string> seen_kernels;
   // Each repetition samples one batch and runs it twice: with overlapping patches sharing rays
   // (as the tracker and mapper run) and with the same patches duplicated (every patch-major
@@ -211,10 +210,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
       if (std::find(seen_kernels.begin(), seen_kernels.end(), k.kernel) != seen_kernels.end()) continue;
       seen_kernels.push_back(k.kernel);
       double first_use = k.ms - steady.ms(k.kernel) / steady_runs;
-      if (first_use > slowest_first_use_ms) {
-        slowest_first_use_ms = first_use;
-        slowest_first_use_kernel = k.kernel;
-      }
+      first_uses.emplace_back(k.kernel, first_use);
     }
     std::string profile_field;
     if (profile) {
@@ -233,7 +229,16 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
     rows += text.data();
   }
   const std::string phases = phase_counts_json(context, scene);
-  std::vector<char> head(2048 + phases.size());
+  std::sort(first_uses.begin(), first_uses.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+  std::string slowest_first_uses;
+  for (size_t i = 0; i < std::min<size_t>(first_uses.size(), 5); ++i) {
+    char entry[160];
+    std::snprintf(entry, sizeof entry, "%s{\"kernel\": \"%s\", \"ms\": %.1f}", i ? ", " : "", first_uses[i].first.c_str(),
+                  first_uses[i].second);
+    slowest_first_uses += entry;
+  }
+  const auto slowest = first_uses.empty() ? std::pair<std::string, double>{"", 0.0} : first_uses.front();
+  std::vector<char> head(2048 + phases.size() + slowest_first_uses.size());
   std::snprintf(head.data(), head.size(),
                 "{\n  \"target\": \"render\",\n  \"device\": \"%s\",\n  \"driver\": \"%s %s\",\n"
                 "  \"config\": {\"image\": \"synthetic room 320x240, frame 0\", \"max_samples_per_ray\": %u, "
@@ -244,6 +249,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
                 "  \"peak_device_memory_mib\": %.1f,\n"
                 "  \"slowest_first_use\": {\"kernel\": \"%s\", \"ms\": %.1f, \"note\": \"first dispatch minus a later one: "
                 "the pipeline compile where the driver compiles on first use; near 0 with a warm shader cache\"},\n"
+                "  \"slowest_first_uses\": [%s],\n"
                 "  \"phases\": %s,\n"
                 "  \"results\": [\n",
                 context.caps().device_name.c_str(), context.caps().driver_name.c_str(), context.caps().driver_info.c_str(),
@@ -251,7 +257,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
                 render_options.fine_band, render_options.coarse_skip ? "true" : "false", render_options.grid_resolution,
                 field_config.grid.finest_resolution, repetitions, fitted_iterations,
                 context.peak_allocated_bytes() / double(1 << 20),
-                slowest_first_use_kernel.c_str(), slowest_first_use_ms, phases.c_str());
+                slowest.first.c_str(), slowest.second, slowest_first_uses.c_str(), phases.c_str());
   return std::string(head.data()) + rows + "\n  ]\n}\n";
 }
 

@@ -26,5 +26,9 @@ done
 grep -q "\"phase\": \"tracking\", \"iterations\": [0-9]*, \"submissions\": [1-9]" "$work/bench.json" || fail "no tracking phase counts"
 grep -q "\"phase\": \"mapping step (local + global BA)\"" "$work/bench.json" || fail "no mapping phase counts"
 grep -q "\"slowest_first_use\": {\"kernel\": \"[a-z_]*\", \"ms\": [0-9.]*" "$work/bench.json" || fail "no slowest first use"
+# The five slowest first uses, slowest first: the one above leads them.
+slowest=$(sed -n 's/.*"slowest_first_use": {"kernel": "\([a-z_0-9]*\)".*/\1/p' "$work/bench.json")
+grep -q "\"slowest_first_uses\": \[{\"kernel\": \"$slowest\", \"ms\": [0-9.-]*}\(, {\"kernel\": \"[a-z_0-9]*\", \"ms\": [0-9.-]*}\)\{4\}\]" "$work/bench.json" ||
+  fail "no list of the slowest first uses led by $slowest"
 
 finish "all bench checks passed"

@@ -29,6 +29,15 @@ inline FieldConfig small_config() {
   return c;
 }
 
+// Decoders wider than the default: two words of the first ReLU mask, part of a second of the
+// other's, and hidden widths that are not a multiple of 8.
+inline FieldConfig wide_config() {
+  FieldConfig c = small_config();
+  c.geometry_hidden = 64;
+  c.colour_hidden = 40;
+  return c;
+}
+
 inline float to_float(double v) { return static_cast<float>(v); }
 
 // Random points plus points on cell faces of every level, on the cube's faces and corners.

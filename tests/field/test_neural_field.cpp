@@ -75,8 +75,8 @@ double objective(const FieldReference& ref, const std::vector<Point>& points, co
   return total;
 }
 
-void check_forward(gpu::Context& context) {
-  TestField t(context);
+void check_forward(gpu::Context& context, const FieldConfig& config) {
+  TestField t(context, config);
   auto points = test_points(t.config.grid, 400, 31);
   Outputs out = run_field(context, t, points, nullptr, false);
   FieldReference ref = t.reference();
@@ -91,7 +91,12 @@ void check_forward(gpu::Context& context) {
   expect_close(device_rgb, rgb, 1e-5, "rgb");
 }
 
-TEST_F(GpuTest, FieldForwardMatchesReference) { check_forward(ctx()); }
+TEST_F(GpuTest, FieldForwardMatchesReference) {
+  for (const FieldConfig& config : {small_config(), wide_config()}) {
+    SCOPED_TRACE("geometry_hidden " + std::to_string(config.geometry_hidden));
+    check_forward(ctx(), config);
+  }
+}
 
 TEST_F(GpuTest, DensityOnlyMatchesFullForward) {
   TestField t(ctx());
@@ -110,8 +115,8 @@ TEST_F(GpuTest, DensityOnlyMatchesFullForward) {
   expect_close(d, std::vector<double>(full.density.begin(), full.density.end()), 1e-6, "density only");
 }
 
-void check_backward(gpu::Context& context) {
-  TestField t(context);
+void check_backward(gpu::Context& context, const FieldConfig& config) {
+  TestField t(context, config);
   // Enough points for several workgroups of every kernel (512 samples a decoder-backward
   // workgroup, SLAIM_FIELD_WEIGHT_GRAD_CHUNK a weight-gradient one) and a last invocation with
   // fewer samples than it walks; the finite differences use the first 120.
@@ -180,15 +185,15 @@ void check_backward(gpu::Context& context) {
   }
 }
 
-TEST_F(GpuTest, FieldBackwardMatchesReferenceAndFiniteDifferences) { check_backward(ctx()); }
+TEST_F(GpuTest, FieldBackwardMatchesReferenceAndFiniteDifferences) {
+  for (const FieldConfig& config : {small_config(), wide_config()}) {
+    SCOPED_TRACE("geometry_hidden " + std::to_string(config.geometry_hidden));
+    check_backward(ctx(), config);
+  }
+}
 
 TEST_F(GpuTest, BackwardWithoutParameterGradientsLeavesThemAndStillGivesPositionGradients) {
-  // The default widths fill one word of each ReLU mask; the wider pair fills two and part of
-  // a second.
-  FieldConfig wide = small_config();
-  wide.geometry_hidden = 64;
-  wide.colour_hidden = 40;
-  for (const FieldConfig& config : {small_config(), wide}) {
+  for (const FieldConfig& config : {small_config(), wide_config()}) {
     SCOPED_TRACE("geometry_hidden " + std::to_string(config.geometry_hidden));
     TestField t(ctx(), config);
     auto points = test_points(t.config.grid, 100, 36);
