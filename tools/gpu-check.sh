@@ -94,6 +94,9 @@ for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 tracking_64
   printf '%-28s %11s ms %11s ms\n' "bench $row" "$(row_ms "$out/bench-gpu.json" $row)" \
     "$(row_ms "$out/bench-lavapipe.json" $row)"
 done
+slowest_first_use() { grep -o '"slowest_first_use": {"kernel": "[a-z_0-9]*", "ms": [0-9.-]*' "$1" 2>/dev/null | sed 's/.*"kernel": "\([^"]*\)", "ms": \(.*\)/\2 ms (\1)/'; }
+printf '%-28s %14s %14s\n' "slowest pipeline first use" "$(slowest_first_use "$out/bench-gpu.json")" \
+  "$(slowest_first_use "$out/bench-lavapipe.json")"
 for name in gpu lavapipe; do
   m="$out/tum-$name/metrics.json"
   if [ -f "$m" ]; then
