@@ -72,32 +72,51 @@ gpu::BufferRange DevicePyramid::level(uint32_t level) const {
   return levels_.range(offsets_.at(level), VkDeviceSize(widths_[level]) * heights_[level] * 16);
 }
 
-void DevicePyramid::record_build(gpu::Recorder& recorder, const DeviceImages& images) {
-  const uint32_t w = widths_[0], h = heights_[0];
-  const uint32_t colour_pitch = images.colour_row_pitch ? images.colour_row_pitch : w * bytes_per_pixel(images.colour_layout);
-  const uint32_t depth_pitch = images.depth_row_pitch ? images.depth_row_pitch : w * bytes_per_pixel(images.depth_layout);
-  if (colour_pitch < w * bytes_per_pixel(images.colour_layout) || depth_pitch < w * bytes_per_pixel(images.depth_layout))
+namespace {
+// A device frame's images as the decode reads them; throws std::invalid_argument for images it
+// cannot read.
+struct DecodeSetup {
+  uint32_t colour_pitch = 0, depth_pitch = 0;
+  AlignedImage colour, depth;
+};
+
+DecodeSetup decode_setup(const gpu::Context& context, uint32_t w, uint32_t h, const DeviceImages& images) {
+  DecodeSetup setup;
+  setup.colour_pitch = images.colour_row_pitch ? images.colour_row_pitch : w * bytes_per_pixel(images.colour_layout);
+  setup.depth_pitch = images.depth_row_pitch ? images.depth_row_pitch : w * bytes_per_pixel(images.depth_layout);
+  if (setup.colour_pitch < w * bytes_per_pixel(images.colour_layout) ||
+      setup.depth_pitch < w * bytes_per_pixel(images.depth_layout))
     throw std::invalid_argument("device frame: a row pitch is shorter than a row of " + std::to_string(w) + " pixels");
   if (images.depth_layout == DepthLayout::uint16 && !(images.depth_scale > 0))
     throw std::invalid_argument("device frame: uint16 depth needs a positive depth_scale (metres per unit)");
-  const AlignedImage colour =
-      aligned_image(context_, images.colour, image_bytes(w, h, colour_pitch, bytes_per_pixel(images.colour_layout)), "colour");
-  const AlignedImage depth =
-      aligned_image(context_, images.depth, image_bytes(w, h, depth_pitch, bytes_per_pixel(images.depth_layout)), "depth");
-  if (images.depth_layout == DepthLayout::uint16 ? depth.first_byte % 2 || depth_pitch % 2
-                                                 : depth.first_byte % 4 || depth_pitch % 4)
+  setup.colour = aligned_image(context, images.colour,
+                               image_bytes(w, h, setup.colour_pitch, bytes_per_pixel(images.colour_layout)), "colour");
+  setup.depth = aligned_image(context, images.depth,
+                              image_bytes(w, h, setup.depth_pitch, bytes_per_pixel(images.depth_layout)), "depth");
+  if (images.depth_layout == DepthLayout::uint16 ? setup.depth.first_byte % 2 || setup.depth_pitch % 2
+                                                 : setup.depth.first_byte % 4 || setup.depth_pitch % 4)
     throw std::invalid_argument("device frame: depth offset and row pitch must be multiples of its pixel size");
+  return setup;
+}
+}  // namespace
+
+void DevicePyramid::check_build(const DeviceImages& images) const { decode_setup(context_, widths_[0], heights_[0], images); }
+
+void DevicePyramid::record_build(gpu::Recorder& recorder, const DeviceImages& images) {
+  const uint32_t w = widths_[0], h = heights_[0];
+  const DecodeSetup setup = decode_setup(context_, w, h, images);
   recorder.fill(valid_depth_.range(0, 4), 0u);
   shaders::FrameDecodePush push{w,
                                 h,
                                 static_cast<uint32_t>(images.colour_layout),
-                                colour.first_byte,
-                                colour_pitch,
+                                setup.colour.first_byte,
+                                setup.colour_pitch,
                                 static_cast<uint32_t>(images.depth_layout),
-                                depth.first_byte,
-                                depth_pitch,
+                                setup.depth.first_byte,
+                                setup.depth_pitch,
                                 images.depth_scale};
-  recorder.dispatch_items(decode_, {colour.range, depth.range, level(0), valid_depth_.range(0, 4)}, push, uint64_t(w) * h);
+  recorder.dispatch_items(decode_, {setup.colour.range, setup.depth.range, level(0), valid_depth_.range(0, 4)}, push,
+                          uint64_t(w) * h);
   record_levels(recorder);
 }
 

@@ -184,45 +184,53 @@ struct System::StagedFrame {
   const Frame& frame() const { return caller ? *caller : fetched; }
 };
 
-void System::stage_host_frame(const Frame& frame) {
+PhasePrologue System::stage_host_frame(const Frame& frame) {
   if (frame.depth.size() != size_t(frame.intrinsics.width) * frame.intrinsics.height ||
       frame.rgb.size() != frame.depth.size() * 3)
     throw std::invalid_argument("frame " + std::to_string(frame.index) + " (" + frame.rgb_path +
                                 "): colour and depth do not match its intrinsics");
-  build_frame_pyramid(frame.intrinsics, {}, [&](gpu::Recorder& recorder) { frame_pyramid_->record_build(recorder, frame); });
+  prepare_frame_pyramid(frame.intrinsics);
+  return {[this, &frame](gpu::Recorder& recorder) { frame_pyramid_->record_build(recorder, frame); }, {}};
 }
 
-void System::stage_device_frame(const DeviceFrame& frame) {
+PhasePrologue System::stage_device_frame(const DeviceFrame& frame) {
   const std::string name = frame.name.empty() ? "device frame " + std::to_string(frame.index) : frame.name;
   const Intrinsics& k = frame.intrinsics;
   if (k.width == 0 || k.height == 0 || !(k.fx > 0) || !(k.fy > 0))
     throw std::invalid_argument(name + ": intrinsics need a width, a height and positive focal lengths");
-  // The images' buffers as far as slaim reads them: to the word after each image.
+  // The images' buffers as far as slaim reads them: to the word after each image. They stay
+  // adopted until the build is recorded, which may be later, into the tracking phase.
   auto end_of = [&](VkDeviceSize offset, uint32_t pitch, uint32_t pixel_bytes) {
     return (offset + loss::image_bytes(k.width, k.height, pitch, pixel_bytes) + 3) / 4 * 4;
   };
   const VkDeviceSize colour_end =
       end_of(frame.colour_offset, frame.colour_row_pitch, loss::bytes_per_pixel(frame.colour_layout));
   const VkDeviceSize depth_end = end_of(frame.depth_offset, frame.depth_row_pitch, loss::bytes_per_pixel(frame.depth_layout));
-  const gpu::Buffer colour = gpu::Buffer::adopted(context_, frame.colour, colour_end, name + " colour");
-  const gpu::Buffer depth = gpu::Buffer::adopted(context_, frame.depth, depth_end, name + " depth");
-  loss::DeviceImages images;
-  images.colour = colour.range(frame.colour_offset);
+  struct Adopted {
+    gpu::Buffer colour, depth;
+    loss::DeviceImages images;
+  };
+  auto adopted = std::make_shared<Adopted>(Adopted{gpu::Buffer::adopted(context_, frame.colour, colour_end, name + " colour"),
+                                                   gpu::Buffer::adopted(context_, frame.depth, depth_end, name + " depth"),
+                                                   {}});
+  loss::DeviceImages& images = adopted->images;
+  images.colour = adopted->colour.range(frame.colour_offset);
   images.colour_layout = frame.colour_layout;
   images.colour_row_pitch = frame.colour_row_pitch;
-  images.depth = depth.range(frame.depth_offset);
+  images.depth = adopted->depth.range(frame.depth_offset);
   images.depth_layout = frame.depth_layout;
   images.depth_row_pitch = frame.depth_row_pitch;
   images.depth_scale = frame.depth_scale;
   try {
-    build_frame_pyramid(k, frame.ready, [&](gpu::Recorder& recorder) { frame_pyramid_->record_build(recorder, images); });
+    prepare_frame_pyramid(k);
+    frame_pyramid_->check_build(images);
   } catch (const std::invalid_argument& error) {
     throw std::invalid_argument(name + ": " + error.what());
   }
+  return {[this, adopted](gpu::Recorder& recorder) { frame_pyramid_->record_build(recorder, adopted->images); }, frame.ready};
 }
 
-void System::build_frame_pyramid(const Intrinsics& intrinsics, const std::vector<gpu::SemaphoreWait>& ready,
-                                 const std::function<void(gpu::Recorder&)>& record_build) {
+void System::prepare_frame_pyramid(const Intrinsics& intrinsics) {
   if (!frames_.empty() && (intrinsics.width != intrinsics_.width || intrinsics.height != intrinsics_.height))
     throw std::invalid_argument("frame of " + std::to_string(intrinsics.width) + "x" + std::to_string(intrinsics.height) +
                                 " pixels in a stream of " + std::to_string(intrinsics_.width) + "x" +
@@ -234,12 +242,15 @@ void System::build_frame_pyramid(const Intrinsics& intrinsics, const std::vector
     frame_recorder_ = std::make_unique<gpu::Recorder>(context_);
     frame_recorder_->set_profiling(kernel_profiling_);
   }
+}
+
+void System::build_frame_pyramid(const PhasePrologue& build) {
   frame_recorder_->set_profile_section("frame pyramid");
   frame_recorder_->begin();
-  record_build(*frame_recorder_);
+  build.record(*frame_recorder_);
   frame_recorder_->end();
   gpu::SubmitInfo submit;
-  submit.wait = ready;
+  submit.wait = build.wait;
   frame_recorder_->submit(submit);
   frame_recorder_->wait();
 }
@@ -270,9 +281,12 @@ FrameResult System::begin_frame(const Frame& frame) const {
   FrameResult result;
   result.index = static_cast<uint32_t>(frames_.size());
   result.timestamp = frame.timestamp;
-  const double pixels = double(frame.intrinsics.width) * frame.intrinsics.height;
-  result.valid_depth_fraction = pixels > 0 ? frame_pyramid_->valid_depth_pixels() / pixels : 0.0;
   return result;
+}
+
+double System::valid_depth_fraction(const Intrinsics& intrinsics) const {
+  const double pixels = double(intrinsics.width) * intrinsics.height;
+  return pixels > 0 ? frame_pyramid_->valid_depth_pixels() / pixels : 0.0;
 }
 
 void System::start_map(const Frame& frame, std::unique_ptr<loss::DevicePyramid> pyramid, FrameResult& result) {
@@ -306,18 +320,22 @@ void System::place_first_localised_frame(const Frame& frame, FrameResult& result
   previous_ = before_previous_ = result.pose;
 }
 
-Eigen::Isometry3d System::track_frame(const Intrinsics& intrinsics, FrameResult& result) {
+Eigen::Isometry3d System::track_frame(const Intrinsics& intrinsics, FrameResult& result, const PhasePrologue& build) {
   const Eigen::Isometry3d initial =
       options_.tracking.constant_velocity && frames_.size() >= 2 ? constant_velocity(previous_, before_previous_) : previous_;
+  // The frame's pyramid is built in the tracking phase's submission, so its depth is counted
+  // only after tracking; a frame with too little of it is tracked for nothing, a rare waste
+  // that saves every other frame a submission and a host wait.
+  const auto start = std::chrono::steady_clock::now();
+  Tracker::Result tracked = tracker_->track(*frame_pyramid_, intrinsics, initial, result.index, &build);
+  result.tracking_seconds = seconds_since(start);
+  result.valid_depth_fraction = valid_depth_fraction(intrinsics);
   if (result.valid_depth_fraction < options_.tracking.min_depth_fraction) {
     // Nothing to track against, and a keyframe without depth would only thin the map out.
     result.state = TrackingState::lost;
     result.lost_reason = LostReason::too_little_depth;
     return initial;
   }
-  const auto start = std::chrono::steady_clock::now();
-  Tracker::Result tracked = tracker_->track(*frame_pyramid_, intrinsics, initial, result.index);
-  result.tracking_seconds = seconds_since(start);
   result.tracking = tracked.losses;
   if (tracked.same_rays) {
     result.same_rays_loss_before = tracked.same_rays->first.total();
@@ -381,30 +399,31 @@ void System::end_frame(const FrameResult& result, const Eigen::Isometry3d& pose,
 
 FrameResult System::process(const Frame& frame) {
   wait_until_mapped();
-  stage_host_frame(frame);
+  const PhasePrologue build = stage_host_frame(frame);
   StagedFrame staged{&frame, {}};
-  return process_staged(staged);
+  return process_staged(staged, build);
 }
 
 FrameResult System::process(const DeviceFrame& frame) {
   wait_until_mapped();
-  stage_device_frame(frame);
+  const PhasePrologue build = stage_device_frame(frame);
   StagedFrame staged{nullptr, metadata_of(frame)};
-  return process_staged(staged);
+  return process_staged(staged, build);
 }
 
-FrameResult System::process_staged(StagedFrame& staged) {
+FrameResult System::process_staged(StagedFrame& staged, const PhasePrologue& build) {
   const Frame& frame = staged.frame();
   FrameResult result = begin_frame(frame);
-  if (!map_) {
-    start_map(staged.frame(), keep_images(staged), result);
+  if (!map_ || (localising_ && frames_.empty())) {
+    build_frame_pyramid(build);
+    result.valid_depth_fraction = valid_depth_fraction(frame.intrinsics);
+    if (!map_)
+      start_map(staged.frame(), keep_images(staged), result);
+    else
+      place_first_localised_frame(frame, result);
     return result;
   }
-  if (localising_ && frames_.empty()) {
-    place_first_localised_frame(frame, result);
-    return result;
-  }
-  Eigen::Isometry3d pose = track_frame(frame.intrinsics, result);
+  Eigen::Isometry3d pose = track_frame(frame.intrinsics, result, build);
   schedule_mapping(result);
   FrameRecord record{result.index, frame.timestamp, std::nullopt, std::nullopt, Eigen::Isometry3d::Identity()};
   // Mapping runs before the next frame is staged: a frame that does not become a keyframe is
@@ -452,12 +471,9 @@ FrameResult System::track_staged(StagedFrame& staged, const DeviceFrame* device_
   {
     // The frame's build, its tracking and the fetch of its images use the queue too.
     Turn turn(*turns_, true);
-    if (device_frame)
-      stage_device_frame(*device_frame);
-    else
-      stage_host_frame(frame);
+    const PhasePrologue build = device_frame ? stage_device_frame(*device_frame) : stage_host_frame(frame);
     result = begin_frame(frame);
-    pose = track_frame(frame.intrinsics, result);
+    pose = track_frame(frame.intrinsics, result, build);
     schedule_mapping(result);
     frames_.push_back({result.index, frame.timestamp, std::nullopt, std::nullopt, pose});
     if (result.mapped) pyramid = keep_images(staged);

@@ -19,7 +19,7 @@ constexpr uint32_t kDrawsPerPhase = 1u << 10;
 }  // namespace
 
 Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrinsics& intrinsics,
-                               const Eigen::Isometry3d& initial, uint32_t phase) {
+                               const Eigen::Isometry3d& initial, uint32_t phase, const PhasePrologue* prologue) {
   auto& store = map_.store();
   auto& adam = map_.adam();
   auto& renderer = map_.renderer();
@@ -52,6 +52,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
   // of the recording and sums its losses into its own slot, read once after the submission.
   recorder.set_profile_section("tracking");
   recorder.begin();
+  if (prologue && prologue->record) prologue->record(recorder);
   for (uint32_t i = 0; i < n; ++i) {
     const IterationPlan& step = plan[i];
     map_.apply_iteration(step, lambda_kl);
@@ -78,7 +79,11 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
     if (step.step_pose && !(keep_best && last)) adam.record_step(recorder, kTrackingPose);
     zero_gradients = step.step_pose;
   }
-  recorder.submit_and_wait();
+  recorder.end();
+  gpu::SubmitInfo submit;
+  if (prologue) submit.wait = prologue->wait;
+  recorder.submit(submit);
+  recorder.wait();
   map_.end_planned_phase();
   const std::vector<loss::LossValues> losses = renderer.read_losses_of_slots(n);
   if (n > 0) {

@@ -4,7 +4,9 @@
 // atomics add (two runs of the same frames differ at that level too).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
+#include <map>
 #include <string>
 
 #include "slam_test_support.hpp"
@@ -104,6 +106,36 @@ TEST_F(GpuTest, DeviceFramesTrackAndMapAsTheSameHostFrames) {
   EXPECT_LT(ate.translation.rmse, 0.03);
 }
 
+// A tracked frame's pyramid is built in its tracking phase's submission: one submission (and
+// one host wait) for both, from the host as from the device; only the first frame, which is
+// not tracked, builds it alone.
+TEST_F(GpuTest, ATrackedFramesPyramidIsBuiltInItsTrackingSubmission) {
+  const uint32_t frames = 4;
+  const io::SyntheticScene scene = test::synthetic_room(64, 48, frames);
+  for (bool device : {false, true}) {
+    SCOPED_TRACE(device ? "device frames" : "host frames");
+    System system(ctx(), pyramid_options());
+    system.set_kernel_profiling(true);
+    for (uint32_t i = 0; i < frames; ++i) {
+      const Frame frame = scene.render(i);
+      ApplicationImages images(ctx(), frame);
+      const FrameResult result = device ? system.process(images.frame) : system.process(frame);
+      EXPECT_EQ(result.state, TrackingState::tracking) << "frame " << i;
+      EXPECT_GT(result.valid_depth_fraction, 0.9) << "frame " << i;
+    }
+    std::map<std::string, gpu::Recorder::SectionProfile> sections;
+    for (const auto& section : system.kernel_profiles()) sections[section.section] = section;
+    ASSERT_TRUE(sections.count("frame pyramid") && sections.count("tracking"));
+    EXPECT_EQ(sections["frame pyramid"].submissions, 1u);
+    EXPECT_EQ(sections["tracking"].submissions, frames - 1);
+    for (const char* kernel : {"frame_decode", "pyramid_reduce", "patch_sample"}) {
+      const auto& kernels = sections["tracking"].kernels;
+      EXPECT_TRUE(std::any_of(kernels.begin(), kernels.end(), [&](const auto& k) { return k.kernel == kernel; }))
+          << "the tracking submissions ran no " << kernel;
+    }
+  }
+}
+
 TEST_F(GpuTest, DeviceFramesStreamThroughAsynchronousMapping) {
   SlamOptions options = pyramid_options();
   options.mapping.asynchronous = true;
@@ -148,6 +180,15 @@ TEST_F(GpuTest, ADeviceFrameThatCannotBeReadIsRefusedByName) {
   // The stream goes on with a good frame.
   EXPECT_NO_THROW(system.process(images.frame));
   EXPECT_EQ(system.frames_processed(), 1u);
+  // A frame to be tracked is refused before its tracking phase is recorded (the phase would
+  // have built its pyramid), and the next good one is tracked.
+  frame = images.frame;
+  frame.depth_row_pitch = 1;
+  EXPECT_THROW(system.process(frame), std::invalid_argument);
+  EXPECT_EQ(system.frames_processed(), 1u);
+  const FrameResult tracked = system.process(images.frame);
+  EXPECT_EQ(tracked.state, TrackingState::tracking);
+  EXPECT_EQ(system.frames_processed(), 2u);
 }
 
 }  // namespace

@@ -69,6 +69,9 @@ class DevicePyramid {
   // counts the level-0 pixels with valid depth (valid_depth_pixels()).
   void record_build(gpu::Recorder& recorder, const DeviceImages& images);
   void record_build(gpu::Recorder& recorder, const Frame& frame);
+  // Throws std::invalid_argument, as record_build would, for images the build cannot read;
+  // records nothing, so a build recorded later into a longer recording cannot fail there.
+  void check_build(const DeviceImages& images) const;
 
   // Records a copy of another pyramid of the same size and levels, built or copied before it in
   // the recording (valid_depth_pixels() included).

@@ -177,12 +177,16 @@ class System {
 
   struct StagedFrame;
 
-  // Builds the frame's pyramid on the device (frame_pyramid_) in a submission of its own that
-  // waits for `ready`.
-  void stage_host_frame(const Frame& frame);
-  void stage_device_frame(const DeviceFrame& frame);
-  void build_frame_pyramid(const Intrinsics& intrinsics, const std::vector<gpu::SemaphoreWait>& ready,
-                           const std::function<void(gpu::Recorder&)>& record_build);
+  // Checks the frame and sizes frame_pyramid_ for it; returns the build of its pyramid, which
+  // the tracking phase records into its own submission (a device frame's `ready` semaphores
+  // with it), or build_frame_pyramid() runs for a frame that is not tracked.
+  PhasePrologue stage_host_frame(const Frame& frame);
+  PhasePrologue stage_device_frame(const DeviceFrame& frame);
+  void prepare_frame_pyramid(const Intrinsics& intrinsics);
+  // Runs a staged build in a submission of its own.
+  void build_frame_pyramid(const PhasePrologue& build);
+  // The share of the built frame's pixels with valid depth.
+  double valid_depth_fraction(const Intrinsics& intrinsics) const;
   // A device copy of the staged frame's pyramid, for mapping to draw from after the next frame
   // is staged; a device frame's level-0 images also become its host images (the occupancy
   // grid is marked from them on the host).
@@ -190,16 +194,16 @@ class System {
   // A device frame's level-0 images as its host images, once (keep_images does it too).
   void fetch_host_images(StagedFrame& staged);
   // process() and track() after staging.
-  FrameResult process_staged(StagedFrame& staged);
+  FrameResult process_staged(StagedFrame& staged, const PhasePrologue& build);
   // track_staged stages the frame itself (host: staged.caller; device: device_frame).
   FrameResult track_staged(StagedFrame& staged, const DeviceFrame* device_frame = nullptr);
-  // The staged frame's result: index, timestamp and depth fraction.
+  // The staged frame's result: index and timestamp.
   FrameResult begin_frame(const Frame& frame) const;
   // The first frame of a new map: box, map, tracker, mapper and the initial mapping.
   void start_map(const Frame& frame, std::unique_ptr<loss::DevicePyramid> pyramid, FrameResult& result);
-  // Tracks a frame after the first from the motion model against frame_pyramid_; sets the
-  // result's tracking fields.
-  Eigen::Isometry3d track_frame(const Intrinsics& intrinsics, FrameResult& result);
+  // Tracks a frame after the first from the motion model against frame_pyramid_, which
+  // `build` builds in the same submission; sets the result's tracking fields and depth fraction.
+  Eigen::Isometry3d track_frame(const Intrinsics& intrinsics, FrameResult& result, const PhasePrologue& build);
   // Chooses whether the frame becomes a keyframe and is mapped.
   void schedule_mapping(FrameResult& result) const;
   // Maps a tracked frame as scheduled and completes its record; `pose` becomes the pose after

@@ -2,13 +2,22 @@
 // Per-frame camera tracking (paper Sec. 3.3): Adam on the 6-vector pose offset with the network
 // frozen, the iterations split evenly over the levels of the coarse-to-fine schedule (or as
 // its schedule says).
+#include <functional>
 #include <optional>
 #include <utility>
+#include <vector>
 
 #include "slaim/loss/device_pyramid.hpp"
 #include "slaim/slam/map.hpp"
 
 namespace slaim::slam {
+
+// Work that a phase's submission runs before the phase (a frame's pyramid build), and the
+// semaphores that submission waits for, so that the two take one submission and one host wait.
+struct PhasePrologue {
+  std::function<void(gpu::Recorder&)> record;
+  std::vector<gpu::SemaphoreWait> wait;
+};
 
 class Tracker {
  public:
@@ -34,8 +43,10 @@ class Tracker {
   // Refines `initial` (camera-to-world) against the frame's pyramid on the device. The loss
   // pixels are drawn on the device from the generator at (options seed, phase, iteration), so
   // the phase's recording holds no host data; `phase` (the frame's index) keeps draws apart.
+  // `prologue`, when given, is recorded first into the phase's submission (the pyramid it
+  // builds may be `pyramid`).
   Result track(const loss::DevicePyramid& pyramid, const Intrinsics& intrinsics, const Eigen::Isometry3d& initial,
-               uint32_t phase);
+               uint32_t phase, const PhasePrologue* prologue = nullptr);
 
  private:
   Map& map_;
