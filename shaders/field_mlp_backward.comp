@@ -98,9 +98,10 @@ void main() {
   }
 #ifndef FIELD_FROM_MASKS
   for (uint k = 0; k < SAMPLES; ++k)
-    for (uint m = 0; m < GEOMETRY_OUTPUTS / 4 && k < samples; ++m)
-      imageStore(grad_geometry_out, int(first + k) * int(GEOMETRY_OUTPUTS / 4) + int(m),
-                 vec4(dout[k][4 * m], dout[k][4 * m + 1], dout[k][4 * m + 2], dout[k][4 * m + 3]));
+    if (k < samples)
+      for (uint m = 0; m < GEOMETRY_OUTPUTS / 4; ++m)
+        imageStore(grad_geometry_out, int(first + k) * int(GEOMETRY_OUTPUTS / 4) + int(m),
+                   vec4(dout[k][4 * m], dout[k][4 * m + 1], dout[k][4 * m + 2], dout[k][4 * m + 3]));
 #endif
   float dh1[SAMPLES][GEOMETRY_HIDDEN];
   for (uint j4 = 0; j4 < GEOMETRY_HIDDEN / 4; ++j4) {

@@ -34,6 +34,17 @@ layout(rgba32f, binding = 8) uniform writeonly imageBuffer hidden2;
 // is computed from the layer's inputs and at once added into the next layer's sums, so no
 // activation is indexed by a loop variable and the loop bodies stay small (fully unrolled, the
 // decoders took lavapipe five to six seconds to compile).
+#if defined(FIELD_SAVE_MASKS)
+// The ReLU mask bits of hidden units 4 * group .. 4 * group + 3, activations h: bit j % 32 of
+// word j / 32 is set where unit j is active (widths are at most 128). The word is chosen
+// without indexing by the loop variable.
+uvec4 active_units(vec4 h, uint group) {
+  uvec4 on = uvec4(greaterThan(h, vec4(0.0)));
+  uint bits = (on.x | (on.y << 1) | (on.z << 2) | (on.w << 3)) << (4 * group % 32);
+  return uvec4(equal(uvec4(0, 1, 2, 3), uvec4(group / 8))) * bits;
+}
+#endif
+
 void main() {
   uint n = min(count, p.max_samples);
   uint first = slaim_global_index() * SAMPLES;
@@ -70,17 +81,12 @@ void main() {
         float w = w2(m, 4 * j4 + c);
         for (uint k = 0; k < SAMPLES; ++k) o[k][m] += w * h[k][c];
       }
-    for (uint k = 0; k < SAMPLES; ++k) {
-      uint s = first + k;
 #if defined(FIELD_SAVE_MASKS)
-      // Bit j % 32 of word j / 32 is set where unit j is active (widths are at most 128).
-      uvec4 on = uvec4(greaterThan(h[k], vec4(0.0)));
-      uint bits = (on.x | (on.y << 1) | (on.z << 2) | (on.w << 3)) << (4 * j4 % 32);
-      mask1[k] |= uvec4(equal(uvec4(0, 1, 2, 3), uvec4(j4 / 8))) * bits;
+    for (uint k = 0; k < SAMPLES; ++k) mask1[k] |= active_units(h[k], j4);
 #elif !defined(FIELD_DENSITY_ONLY)
-      if (s < n) imageStore(hidden1, int(s * (GEOMETRY_HIDDEN / 4) + j4), h[k]);
+    for (uint k = 0; k < SAMPLES; ++k)
+      if (first + k < n) imageStore(hidden1, int((first + k) * (GEOMETRY_HIDDEN / 4) + j4), h[k]);
 #endif
-    }
   }
 #ifdef FIELD_DENSITY_ONLY
   for (uint k = 0; k < SAMPLES; ++k)
@@ -103,16 +109,12 @@ void main() {
       vec3 w = vec3(w4(0, j), w4(1, j), w4(2, j));
       for (uint k = 0; k < SAMPLES; ++k) z[k] += w * h[k][c];
     }
-    for (uint k = 0; k < SAMPLES; ++k) {
-      uint s = first + k;
 #if defined(FIELD_SAVE_MASKS)
-      uvec4 on = uvec4(greaterThan(h[k], vec4(0.0)));
-      uint bits = (on.x | (on.y << 1) | (on.z << 2) | (on.w << 3)) << (4 * j4 % 32);
-      mask2[k] |= uvec4(equal(uvec4(0, 1, 2, 3), uvec4(j4 / 8))) * bits;
+    for (uint k = 0; k < SAMPLES; ++k) mask2[k] |= active_units(h[k], j4);
 #else
-      if (s < n) imageStore(hidden2, int(s * (COLOUR_HIDDEN / 4) + j4), h[k]);
+    for (uint k = 0; k < SAMPLES; ++k)
+      if (first + k < n) imageStore(hidden2, int((first + k) * (COLOUR_HIDDEN / 4) + j4), h[k]);
 #endif
-    }
   }
   for (uint k = 0; k < SAMPLES; ++k) {
     uint s = first + k;

@@ -161,7 +161,6 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
   // The warm-up of every row is profiled: a kernel's first dispatch there includes the
   // driver's pipeline compile where the driver compiles lazily (lavapipe does).
   std::vector<std::pair<std::string, double>> first_uses;  // kernel, first dispatch minus a later one
-  std::vector<std::string> seen_kernels;
   // Each repetition samples one batch and runs it twice: with overlapping patches sharing rays
   // (as the tracker and mapper run) and with the same patches duplicated (every patch-major
   // position its own ray), so both timings see the same patches.
@@ -207,8 +206,8 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
     }
     recorder.set_profiling(false);
     for (const auto& k : warm_up.kernels) {
-      if (std::find(seen_kernels.begin(), seen_kernels.end(), k.kernel) != seen_kernels.end()) continue;
-      seen_kernels.push_back(k.kernel);
+      if (std::any_of(first_uses.begin(), first_uses.end(), [&](const auto& seen) { return seen.first == k.kernel; }))
+        continue;
       double first_use = k.ms - steady.ms(k.kernel) / steady_runs;
       first_uses.emplace_back(k.kernel, first_use);
     }
