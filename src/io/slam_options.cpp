@@ -46,6 +46,7 @@ void read_tracking(ConfigReader& reader, slam::TrackingOptions& t) {
   reader.read("tracking.lost_loss_rise", t.lost_loss_rise, Range::non_negative());
   read_schedule(reader, "tracking.schedule", t.schedule);
   reader.read("tracking.border_margin", t.border_margin, Range{0, 1000});
+  reader.read("tracking.loss_tile", t.loss_tile, Range{1, 64});
   reader.read("tracking.lambda_kl", t.lambda_kl, Range::non_negative());
 }
 
@@ -58,6 +59,7 @@ void read_mapping(ConfigReader& reader, slam::MappingOptions& m) {
   reader.read("mapping.local_window", m.local_window, Range{1, 1000});
   reader.read("mapping.rays", m.rays, Range{1, 1 << 20});
   reader.read("mapping.pyramid_level", m.pyramid_level, Range{0, 3});
+  reader.read("mapping.loss_tile", m.loss_tile, Range{1, 64});
   reader.read("mapping.pose_update_interval", m.pose_update_interval, Range{1, 10000});
   reader.read("mapping.rotation_learning_rate", m.rotation_learning_rate, Range::non_negative());
   reader.read("mapping.translation_learning_rate", m.translation_learning_rate, Range::non_negative());

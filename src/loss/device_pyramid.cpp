@@ -193,22 +193,33 @@ ImageLevel DevicePyramid::download_level(uint32_t level) const {
 }
 
 void DevicePyramid::record_sample_patches(gpu::Recorder& recorder, const PatchDraw& draw, gpu::BufferRange requests,
-                                          gpu::BufferRange targets, gpu::BufferRange counts, uint32_t first_patch) const {
+                                          gpu::BufferRange multiplicity, gpu::BufferRange targets,
+                                          gpu::BufferRange counts, uint32_t first_patch) const {
   if (draw.level > max_level())
     throw std::invalid_argument("patch draw at pyramid level " + std::to_string(draw.level) + " of a pyramid built to " +
                                 std::to_string(max_level()));
+  const TileLayout layout = tile_layout(draw.level, draw.tile);
+  if (draw.patches % layout.patches_per_tile() != 0 || first_patch % layout.patches_per_tile() != 0)
+    throw std::invalid_argument("patch draw of " + std::to_string(draw.patches) + " patches after " +
+                                std::to_string(first_patch) + " in tiles of " + std::to_string(draw.tile) + " x " +
+                                std::to_string(draw.tile) + ": both must be whole tiles");
   const PatchPixelRegion region =
-      patch_pixel_region(widths_[0], heights_[0], widths_[draw.level], heights_[draw.level], draw.level, draw.border);
-  const uint32_t side = receptive_field_side(draw.level);
-  const uint64_t positions = uint64_t(draw.patches) * side * side;
+      tile_origin_region(widths_[0], heights_[0], widths_[draw.level], heights_[draw.level], layout, draw.border);
+  const uint32_t tiles = draw.patches / layout.patches_per_tile();
+  const uint32_t first_tile = first_patch / layout.patches_per_tile();
+  const uint64_t rays = uint64_t(tiles) * layout.rays_per_tile();
+  const uint64_t end_rays = uint64_t(first_tile + tiles) * layout.rays_per_tile();
   const uint64_t end_patch = uint64_t(first_patch) + draw.patches;
-  if (end_patch * side * side * 16 > requests.size || end_patch * 16 > targets.size || counts.size < 8)
+  if (end_rays * 16 > requests.size || end_rays * 4 > multiplicity.size || end_patch * 16 > targets.size ||
+      counts.size < 8)
     throw std::invalid_argument("patch draw of " + std::to_string(draw.patches) + " patches after " +
                                 std::to_string(first_patch) + " at level " + std::to_string(draw.level) +
                                 " does not fit its buffers");
-  shaders::PatchSamplePush push{draw.patches,
-                                side,
-                                1u << draw.level,
+  shaders::PatchSamplePush push{tiles,
+                                layout.tile,
+                                layout.side,
+                                layout.ray_side,
+                                layout.stride,
                                 uint32_t(region.x_min),
                                 uint32_t(region.x_max - region.x_min + 1),
                                 uint32_t(region.y_min),
@@ -218,8 +229,8 @@ void DevicePyramid::record_sample_patches(gpu::Recorder& recorder, const PatchDr
                                 draw.seed,
                                 draw.phase,
                                 draw.slot,
-                                first_patch};
-  recorder.dispatch_items(sample_, {level(0), level(draw.level), requests, targets, counts}, push, positions);
+                                first_tile};
+  recorder.dispatch_items(sample_, {level(0), level(draw.level), requests, targets, counts, multiplicity}, push, rays);
 }
 
 }  // namespace slaim::loss

@@ -40,6 +40,17 @@ void append_patch(PatchBatch& batch, const ImageLevel& base, const ImageLevel& t
 
 uint32_t receptive_field_side(uint32_t level) { return (1u << (level + 2)) - 3; }
 
+TileLayout tile_layout(uint32_t level, uint32_t tile) {
+  if (tile == 0) throw std::invalid_argument("a tile of loss pixels needs at least one pixel a side");
+  TileLayout layout;
+  layout.level = level;
+  layout.tile = tile;
+  layout.side = receptive_field_side(level);
+  layout.stride = 1u << level;
+  layout.ray_side = (tile - 1) * layout.stride + layout.side;
+  return layout;
+}
+
 std::vector<double> composed_kernel(uint32_t level) {
   std::vector<double> weights{1.0};
   for (uint32_t l = 0; l < level; ++l) {
@@ -150,6 +161,17 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
   return sharing == RaySharing::Shared ? batch : expand_shared_rays(batch);
 }
 
+PatchPixelRegion tile_origin_region(uint32_t width0, uint32_t height0, uint32_t width_l, uint32_t height_l,
+                                    const TileLayout& layout, uint32_t border) {
+  PatchPixelRegion region = patch_pixel_region(width0, height0, width_l, height_l, layout.level, border);
+  region.x_max -= int(layout.tile) - 1;
+  region.y_max -= int(layout.tile) - 1;
+  if (region.x_max < region.x_min || region.y_max < region.y_min)
+    throw std::invalid_argument("image too small for tiles of " + std::to_string(layout.tile) + " x " +
+                                std::to_string(layout.tile) + " loss pixels at pyramid level " + std::to_string(layout.level));
+  return region;
+}
+
 PatchPixelRegion patch_pixel_region(uint32_t width0, uint32_t height0, uint32_t width_l, uint32_t height_l,
                                     uint32_t level, uint32_t border) {
   // Level-l pixel x has its level-0 centre at stride * x; its field must fit the image.
@@ -167,23 +189,48 @@ PatchPixelRegion patch_pixel_region(uint32_t width0, uint32_t height0, uint32_t 
 }
 
 PatchBatch sample_patches_on_counter(const std::vector<ImageLevel>& pyramid, uint32_t level, uint32_t patches,
-                                     uint32_t border, uint32_t seed, uint32_t phase, uint32_t slot) {
+                                     uint32_t border, uint32_t seed, uint32_t phase, uint32_t slot, uint32_t tile) {
   if (pyramid.size() <= level) throw std::invalid_argument("pyramid has too few levels");
+  const TileLayout layout = tile_layout(level, tile);
+  if (patches % layout.patches_per_tile() != 0)
+    throw std::invalid_argument(std::to_string(patches) + " loss pixels do not make whole tiles of " +
+                                std::to_string(tile) + " x " + std::to_string(tile));
   const ImageLevel& base = pyramid[0];
   const ImageLevel& target = pyramid[level];
-  const PatchPixelRegion region = patch_pixel_region(base.width, base.height, target.width, target.height, level, border);
+  const PatchPixelRegion region = tile_origin_region(base.width, base.height, target.width, target.height, layout, border);
   PatchBatch batch;
   batch.level = level;
-  batch.side = receptive_field_side(level);
+  batch.side = layout.side;
   const uint32_t x_count = uint32_t(region.x_max - region.x_min + 1), y_count = uint32_t(region.y_max - region.y_min + 1);
   float slot_float;
   std::memcpy(&slot_float, &slot, 4);
-  for (uint32_t n = 0; n < patches; ++n) {
+  const uint32_t tiles = patches / layout.patches_per_tile();
+  const int half = int(layout.side / 2), stride = int(layout.stride);
+  for (uint32_t n = 0; n < tiles; ++n) {
     const int x = region.x_min + int(shaders::slaim_counter_draw(seed, phase, 2 * n) % x_count);
     const int y = region.y_min + int(shaders::slaim_counter_draw(seed, phase, 2 * n + 1) % y_count);
-    append_patch(batch, base, target, x, y, [&](int u, int v, float d) {
-      batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});
-    });
+    if (tile == 1) {
+      append_patch(batch, base, target, x, y, [&](int u, int v, float d) {
+        batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});
+      });
+      continue;
+    }
+    const uint32_t first_ray = batch.ray_count();
+    for (uint32_t ry = 0; ry < layout.ray_side; ++ry)
+      for (uint32_t rx = 0; rx < layout.ray_side; ++rx) {
+        const int u = stride * x + int(rx) - half, v = stride * y + int(ry) - half;
+        batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, base.depth[size_t(v) * base.width + u]});
+        batch.ray_multiplicity.push_back(layout.covering(rx) * layout.covering(ry));
+      }
+    for (uint32_t j = 0; j < tile; ++j)
+      for (uint32_t i = 0; i < tile; ++i) {
+        uint32_t local = 0;
+        append_patch(batch, base, target, x + int(i), y + int(j), [&](int, int, float) {
+          const uint32_t a = local % layout.side, b = local / layout.side;
+          batch.patch_rays.push_back(first_ray + (j * layout.stride + b) * layout.ray_side + i * layout.stride + a);
+          ++local;
+        });
+      }
   }
   batch.slot_ranges.push_back({0, batch.ray_count()});
   return batch;

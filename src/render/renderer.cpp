@@ -13,7 +13,8 @@ constexpr uint32_t kGroup = 64;
 }  // namespace
 
 Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const loss::LossOptions& loss,
-                   const SceneBox& box, uint32_t max_rays, uint32_t max_slots, uint32_t loss_slots)
+                   const SceneBox& box, uint32_t max_rays, uint32_t max_slots, uint32_t loss_slots,
+                   uint32_t max_positions)
     : primitives_(context),
       pose_compose_(context.kernel<shaders::PoseComposePush>({"pose_compose", kGroup})),
       render_rays_(context.kernel<shaders::RaysPush>({"render_rays", kGroup})),
@@ -22,15 +23,18 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const los
       composite_forward_(context.kernel<shaders::CompositePush>({"composite_forward", kGroup})),
       share_gather_forward_(context.kernel<shaders::ShareGatherPush>({"share_gather_forward", kGroup})),
       share_gather_backward_(context.kernel<shaders::ShareGatherPush>({"share_gather_backward", kGroup})),
+      share_gather_tiled_forward_(context.kernel<shaders::ShareGatherTiledPush>({"share_gather_tiled_forward", kGroup})),
+      share_gather_tiled_backward_(context.kernel<shaders::ShareGatherTiledPush>({"share_gather_tiled_backward", kGroup})),
       composite_backward_(context.kernel<shaders::CompositeBackwardPush>({"composite_backward", kGroup})),
       live_samples_(context.kernel<shaders::LiveSamplesPush>({"live_samples", kGroup})),
       pose_ray_gradients_(context.kernel<shaders::PoseRayPush>({"pose_ray_gradients", kGroup})),
       pose_reduce_(context.kernel<shaders::PoseReducePush>({"pose_reduce", kGroup})),
       render_(render),
-      loss_(context, loss, std::max(max_rays, 1u), loss_slots),
+      loss_(context, loss, std::max({max_rays, max_positions, 1u}), loss_slots),
       box_(box),
       max_rays_(max_rays),
-      max_slots_(max_slots) {
+      max_slots_(max_slots),
+      max_positions_(std::max(max_rays, max_positions)) {
   if (max_rays == 0 || max_slots == 0) throw std::invalid_argument("renderer needs at least one ray and one slot");
   if (!(render.depth_band >= 0) || !(render.depth_band_behind >= 0) || !(render.cone_angle >= 0) ||
       !(render.fine_band >= 0))
@@ -70,14 +74,14 @@ Renderer::Renderer(gpu::Context& context, const RenderOptions& render, const los
   grad_depth_ = make(max_rays * 4ull, "grad depth");
   kl_loss_ = make(max_rays * 4ull, "kl loss");
   ray_pose_grad_ = make(max_rays * 32ull, "ray pose gradients");
-  patch_rays_ = make(max_rays * 4ull, "patch rays");
+  patch_rays_ = make(max_positions_ * 4ull, "patch rays");
   inverse_offsets_ = make((max_rays + 1) * 4ull, "shared ray position offsets");
-  inverse_positions_ = make(max_rays * 4ull, "shared ray positions");
+  inverse_positions_ = make(max_positions_ * 4ull, "shared ray positions");
   multiplicity_ = make(max_rays * 4ull, "ray multiplicity");
-  patch_colour_ = make(max_rays * 16ull, "patch-major colour");
-  patch_cells_ = make(max_rays * 16ull, "patch-major depth cells");
-  patch_grad_colour_ = make(max_rays * 16ull, "patch-major grad colour");
-  patch_grad_depth_ = make(max_rays * 4ull, "patch-major grad depth");
+  patch_colour_ = make(max_positions_ * 16ull, "patch-major colour");
+  patch_cells_ = make(max_positions_ * 16ull, "patch-major depth cells");
+  patch_grad_colour_ = make(max_positions_ * 16ull, "patch-major grad colour");
+  patch_grad_depth_ = make(max_positions_ * 4ull, "patch-major grad depth");
 }
 
 
@@ -93,9 +97,10 @@ void Renderer::set_base_pose(uint32_t slot, const Eigen::Isometry3d& camera_to_w
 
 void Renderer::set_batch(gpu::Recorder& recorder, const loss::PatchBatch& batch, const Intrinsics& intrinsics) {
   if (batch.ray_count() == 0) throw std::invalid_argument("empty ray batch");
-  if (batch.patch_ray_count() > max_rays_)
-    throw std::invalid_argument("batch of " + std::to_string(batch.patch_ray_count()) +
-                                " patch rays exceeds the renderer's " + std::to_string(max_rays_));
+  if (batch.ray_count() > max_rays_ || batch.patch_ray_count() > max_positions_)
+    throw std::invalid_argument("batch of " + std::to_string(batch.ray_count()) + " rays and " +
+                                std::to_string(batch.patch_ray_count()) + " patch-major positions exceeds the renderer's " +
+                                std::to_string(max_rays_) + " and " + std::to_string(max_positions_));
   if (batch.slot_ranges.size() > max_slots_) throw std::invalid_argument("batch uses more frame slots than allocated");
   const std::vector<uint32_t> multiplicity = loss::ray_multiplicities(batch);
   intrinsics_ = intrinsics;
@@ -108,6 +113,7 @@ void Renderer::set_batch(gpu::Recorder& recorder, const loss::PatchBatch& batch,
   recorder.upload(slot_ranges_, ranges);
 
   patch_ray_count_ = batch.patch_ray_count();
+  tiles_.reset();
   shares_rays_ = patch_ray_count_ != ray_count_;
   bool identity = !shares_rays_;
   for (uint32_t position = 0; identity && position < patch_ray_count_; ++position) identity = batch.ray_of(position) == position;
@@ -133,43 +139,51 @@ void Renderer::set_device_batch(gpu::Recorder& recorder, const loss::DevicePyram
 
 void Renderer::set_device_batch(gpu::Recorder& recorder, std::span<const SlotDraw> draws, const Intrinsics& intrinsics) {
   if (draws.empty()) throw std::invalid_argument("empty ray batch");
-  const uint32_t level = draws.front().draw.level;
-  const uint32_t side = loss::receptive_field_side(level);
+  const loss::TileLayout layout = loss::tile_layout(draws.front().draw.level, draws.front().draw.tile);
   uint64_t patches = 0;
   uint32_t slots = 0;
   for (const SlotDraw& d : draws) {
     if (!d.pyramid) throw std::invalid_argument("device batch: a draw without a pyramid");
-    if (d.draw.level != level)
-      throw std::invalid_argument("device batch: draws at pyramid levels " + std::to_string(level) + " and " +
-                                  std::to_string(d.draw.level));
+    if (d.draw.level != layout.level || d.draw.tile != layout.tile)
+      throw std::invalid_argument("device batch: draws at pyramid levels " + std::to_string(layout.level) + " and " +
+                                  std::to_string(d.draw.level) + ", tiles of " + std::to_string(layout.tile) + " and " +
+                                  std::to_string(d.draw.tile));
     if (d.draw.slot < slots) throw std::invalid_argument("device batch: draws must come in ascending slots, each once");
     if (d.draw.slot >= max_slots_) throw std::invalid_argument("device batch uses more frame slots than allocated");
+    if (d.draw.patches % layout.patches_per_tile() != 0)
+      throw std::invalid_argument("device batch: a draw of " + std::to_string(d.draw.patches) +
+                                  " loss pixels is not whole tiles of " + std::to_string(layout.patches_per_tile()));
     slots = d.draw.slot + 1;
     patches += d.draw.patches;
   }
-  const uint64_t positions = patches * side * side;
+  const uint64_t tiles = patches / layout.patches_per_tile();
+  const uint64_t rays = tiles * layout.rays_per_tile();
+  const uint64_t positions = patches * layout.side * layout.side;
   if (positions == 0) throw std::invalid_argument("empty ray batch");
-  if (positions > max_rays_)
-    throw std::invalid_argument("device batch of " + std::to_string(positions) + " patch rays exceeds the renderer's " +
-                                std::to_string(max_rays_));
+  if (rays > max_rays_ || positions > max_positions_)
+    throw std::invalid_argument("device batch of " + std::to_string(rays) + " rays and " + std::to_string(positions) +
+                                " patch-major positions exceeds the renderer's " + std::to_string(max_rays_) + " and " +
+                                std::to_string(max_positions_));
   intrinsics_ = intrinsics;
-  ray_count_ = patch_ray_count_ = static_cast<uint32_t>(positions);
+  ray_count_ = static_cast<uint32_t>(rays);
+  patch_ray_count_ = static_cast<uint32_t>(positions);
   slot_count_ = slots;
-  shares_rays_ = false;
-  loss_.set_device_batch(recorder, level, static_cast<uint32_t>(patches));
+  shares_rays_ = layout.tile > 1;
+  if (shares_rays_) tiles_ = layout;
+  else tiles_.reset();
+  loss_.set_device_batch(recorder, layout.level, static_cast<uint32_t>(patches));
   // The slot ranges are the only host words: inline in the command buffer, no staging.
   std::vector<uint32_t> ranges(2 * size_t(slot_count_), 0u);
   uint32_t first_patch = 0;
   for (const SlotDraw& d : draws) {
     if (d.draw.patches == 0) continue;
-    d.pyramid->record_sample_patches(recorder, d.draw, requests_.range(0, positions * 16), loss_.targets(), loss_.counts(),
-                                     first_patch);
-    ranges[2 * d.draw.slot] = first_patch * side * side;
+    d.pyramid->record_sample_patches(recorder, d.draw, requests_.range(0, rays * 16), multiplicity_.range(0, rays * 4),
+                                     loss_.targets(), loss_.counts(), first_patch);
+    ranges[2 * d.draw.slot] = first_patch / layout.patches_per_tile() * layout.rays_per_tile();
     first_patch += d.draw.patches;
-    ranges[2 * d.draw.slot + 1] = first_patch * side * side;
+    ranges[2 * d.draw.slot + 1] = first_patch / layout.patches_per_tile() * layout.rays_per_tile();
   }
   recorder.update(slot_ranges_.range(0, ranges.size() * 4), ranges.data(), static_cast<uint32_t>(ranges.size() * 4));
-  recorder.fill(multiplicity_.range(0, positions * 4), 1u);
 }
 
 void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
@@ -221,13 +235,22 @@ void Renderer::record_loss_and_backward(gpu::Recorder& recorder, uint32_t loss_s
   const gpu::Buffer& patch_cells = shares_rays_ ? patch_cells_ : depth_cells_;
   const gpu::Buffer& patch_grad_colour = shares_rays_ ? patch_grad_colour_ : grad_colour_;
   const gpu::Buffer& patch_grad_depth = shares_rays_ ? patch_grad_depth_ : grad_depth_;
-  if (shares_rays_) {
+  auto tiled_push = [&](uint32_t count) {
+    return shaders::ShareGatherTiledPush{count, tiles_->tile, tiles_->side, tiles_->stride, tiles_->ray_side};
+  };
+  if (tiles_) {
+    recorder.dispatch_items(share_gather_tiled_forward_, {ray_colour_, depth_cells_, patch_colour_, patch_cells_},
+                            tiled_push(patch_ray_count_), patch_ray_count_);
+  } else if (shares_rays_) {
     recorder.dispatch_items(share_gather_forward_, {patch_rays_, ray_colour_, depth_cells_, patch_colour_, patch_cells_},
                             shaders::ShareGatherPush{patch_ray_count_}, patch_ray_count_);
   }
 
   loss_.record(recorder, patch_colour, patch_cells, patch_grad_colour, patch_grad_depth);
-  if (shares_rays_) {
+  if (tiles_) {
+    recorder.dispatch_items(share_gather_tiled_backward_, {patch_grad_colour_, patch_grad_depth_, grad_colour_, grad_depth_},
+                            tiled_push(ray_count_), ray_count_);
+  } else if (shares_rays_) {
     recorder.dispatch_items(share_gather_backward_,
                             {inverse_offsets_, inverse_positions_, patch_grad_colour_, patch_grad_depth_, grad_colour_, grad_depth_},
                             shaders::ShareGatherPush{ray_count_}, ray_count_);

@@ -96,7 +96,7 @@ Map::Map(gpu::Context& context, const SlamOptions& options, const render::SceneB
       adam_(context, store_),
       field_(context, field_config_for_box(options.field, box, options.scene.cell_size), store_),
       renderer_(context, options.render, options.loss, box, options.max_rays(),
-                max_slots_, max_phase_iterations(options)),
+                max_slots_, max_phase_iterations(options), options.max_patch_positions()),
       iteration_(renderer_, field_),
       occupancy_(context, options.render.grid_resolution),
       recorder_(context),

@@ -98,16 +98,17 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
       adam.set_learning_rates(kPoseOffsets,
                               static_cast<float>(options_.rotation_learning_rate * step.rotation_learning_rate_scale),
                               static_cast<float>(options_.translation_learning_rate * step.translation_learning_rate_scale));
-    const uint32_t side = loss::receptive_field_side(step.loss_level);
-    const uint32_t patches = std::max(1u, step.rays / (side * side));
+    const loss::TileLayout layout = loss::tile_layout(step.loss_level, step.loss_level > 0 ? options_.loss_tile : 1);
+    const uint32_t tiles = layout.tiles_for(step.rays);
     std::vector<uint32_t> per_slot(slots, 0);
-    for (uint32_t p = 0; p < patches; ++p) ++per_slot[window[pick(map_.rng())]];
+    for (uint32_t t = 0; t < tiles; ++t) ++per_slot[window[pick(map_.rng())]];
     std::vector<render::Renderer::SlotDraw> draws;
     for (uint32_t slot = 0; slot < slots; ++slot)
       if (per_slot[slot] > 0)
         draws.push_back({pyramids[slot],
-                         {step.loss_level, per_slot[slot], 0, static_cast<uint32_t>(options.seed) ^ kMappingDrawStream,
-                          iterations_drawn_ * map_.max_slots() + slot, slot}});
+                         {step.loss_level, per_slot[slot] * layout.patches_per_tile(), 0,
+                          static_cast<uint32_t>(options.seed) ^ kMappingDrawStream,
+                          iterations_drawn_ * map_.max_slots() + slot, slot, layout.tile}});
     ++iterations_drawn_;
     renderer.set_device_batch(recorder, draws, intrinsics);
     for (field::ParameterGroup group : field::kFieldGroups) store.record_zero_gradients(recorder, group);

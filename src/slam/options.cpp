@@ -49,6 +49,25 @@ void SlamOptions::validate() const {
              " are fewer than one patch there (" + std::to_string(side(stage) * side(stage)) + ")");
     }
   };
+  // A tile's rays must fit every coarse level's budget.
+  auto check_tiles = [&](uint32_t tile, const char* tile_key, uint32_t phase_rays, const LevelSchedule& schedule,
+                         uint32_t pyramid_level) {
+    if (tile == 0) fail(std::string(tile_key) + " must be at least 1");
+    const uint32_t levels = std::max(schedule_levels(schedule, tile_key), pyramid_level + 1);
+    for (uint32_t level = 1; tile > 1 && level < levels; ++level) {
+      const uint32_t rays = schedule.rays.empty() || schedule.rays.size() <= level
+                                ? phase_rays
+                                : schedule.rays[schedule.rays.size() - 1 - level];
+      const uint32_t needed = loss::tile_layout(level, tile).rays_per_tile();
+      if (rays < needed)
+        fail(std::string(tile_key) + " (" + std::to_string(tile) + ") needs " + std::to_string(needed) +
+             " rays for one tile at pyramid level " + std::to_string(level) + ", where an iteration has " +
+             std::to_string(rays));
+    }
+  };
+  check_tiles(tracking.loss_tile, "tracking.loss_tile", tracking.rays, tracking.schedule, tracking.pyramid_level);
+  check_tiles(mapping.loss_tile, "mapping.loss_tile", mapping.rays, mapping.local_schedule, mapping.pyramid_level);
+  check_tiles(mapping.loss_tile, "mapping.loss_tile", mapping.rays, mapping.global_schedule, mapping.pyramid_level);
   check_schedule(tracking.schedule, "tracking.schedule", tracking.pyramid_level, "tracking.pyramid_level");
   check_schedule(mapping.local_schedule, "mapping.local_schedule", mapping.pyramid_level, "mapping.pyramid_level");
   check_schedule(mapping.global_schedule, "mapping.global_schedule", mapping.pyramid_level, "mapping.pyramid_level");
@@ -66,6 +85,22 @@ uint32_t most_rays(uint32_t phase_rays, const LevelSchedule& schedule) {
 uint32_t SlamOptions::max_rays() const {
   return std::max({most_rays(tracking.rays, tracking.schedule), most_rays(mapping.rays, mapping.local_schedule),
                    most_rays(mapping.rays, mapping.global_schedule)});
+}
+
+uint32_t SlamOptions::max_patch_positions() const {
+  uint32_t most = max_rays();
+  auto phase = [&](uint32_t tile, uint32_t phase_rays, const LevelSchedule& schedule, uint32_t pyramid_level) {
+    const uint32_t rays = most_rays(phase_rays, schedule);
+    const uint32_t levels = std::max<uint32_t>(uint32_t(schedule.rays.size()), pyramid_level + 1);
+    for (uint32_t level = 0; level < levels; ++level) {
+      const loss::TileLayout layout = loss::tile_layout(level, level > 0 ? tile : 1);
+      most = std::max<uint32_t>(most, layout.tiles_for(rays) * layout.positions_per_tile());
+    }
+  };
+  phase(tracking.loss_tile, tracking.rays, tracking.schedule, tracking.pyramid_level);
+  phase(mapping.loss_tile, mapping.rays, mapping.local_schedule, mapping.pyramid_level);
+  phase(mapping.loss_tile, mapping.rays, mapping.global_schedule, mapping.pyramid_level);
+  return most;
 }
 
 SlamOptions localisation_options(const SlamOptions& map, const SlamOptions& run) {

@@ -59,12 +59,12 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
     adam.set_learning_rates(kTrackingPose,
                             static_cast<float>(options_.rotation_learning_rate * step.rotation_learning_rate_scale),
                             static_cast<float>(options_.translation_learning_rate * step.translation_learning_rate_scale));
-    const uint32_t side = loss::receptive_field_side(step.loss_level);
-    const uint32_t patches = std::max(1u, step.rays / (side * side));
+    const loss::TileLayout layout = loss::tile_layout(step.loss_level, step.loss_level > 0 ? options_.loss_tile : 1);
+    const uint32_t patches = layout.tiles_for(step.rays) * layout.patches_per_tile();
     // The last iteration draws the finest level's first pixels again.
     const uint32_t draw = compare && i + 1 == n ? finest_first : i;
     const loss::PatchDraw pixels{step.loss_level, patches, options_.border_margin,
-                                 static_cast<uint32_t>(options.seed), phase * kDrawsPerPhase + draw, 0};
+                                 static_cast<uint32_t>(options.seed), phase * kDrawsPerPhase + draw, 0, layout.tile};
     const bool last = i + 1 == n;
     // The same-rays iteration evaluates the kept pose, which is then the phase's result.
     const bool evaluates_kept = keep_best && compare && last;

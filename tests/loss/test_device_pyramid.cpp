@@ -141,21 +141,32 @@ TEST_F(GpuTest, DevicePatchDrawEqualsItsHostReference) {
   const Frame frame = random_frame(64, 48, 9);
   DevicePyramid pyramid(ctx(), 64, 48, 2);
   gpu::Buffer requests(ctx(), 4096 * 16, "requests"), targets(ctx(), 256 * 16, "targets"), counts(ctx(), 16, "counts");
+  gpu::Buffer multiplicity(ctx(), 4096 * 4, "multiplicity");
   gpu::Recorder recorder(ctx());
-  for (const PatchDraw draw : {PatchDraw{0, 200, 0, 11, 1, 0}, PatchDraw{1, 30, 3, 11, 2, 3}, PatchDraw{2, 7, 4, 12, 1, 0}}) {
+  // Lone pixels at each level, then tiles (level 1: 3 x 3, level 2: 2 x 2 and 3 x 3; their fields
+  // overlap, so a tile's rays are fewer than its positions).
+  for (const PatchDraw draw : {PatchDraw{0, 200, 0, 11, 1, 0}, PatchDraw{1, 30, 3, 11, 2, 3}, PatchDraw{2, 7, 4, 12, 1, 0},
+                               PatchDraw{1, 45, 2, 11, 3, 1, 3}, PatchDraw{2, 12, 0, 13, 1, 0, 2},
+                               PatchDraw{2, 9, 1, 13, 2, 2, 3}}) {
+    SCOPED_TRACE("level " + std::to_string(draw.level) + ", tiles of " + std::to_string(draw.tile));
     recorder.begin();
     pyramid.record_build(recorder, frame);
     recorder.fill(counts.range(0, 8), 0u);
-    pyramid.record_sample_patches(recorder, draw, requests.range(), targets.range(), counts.range(0, 8));
+    pyramid.record_sample_patches(recorder, draw, requests.range(), multiplicity.range(), targets.range(), counts.range(0, 8));
     recorder.submit_and_wait();
     const std::vector<ImageLevel> host = pyramid.download();
-    const PatchBatch expected = sample_patches_on_counter(host, draw.level, draw.patches, draw.border, draw.seed, draw.phase, draw.slot);
+    const PatchBatch expected =
+        sample_patches_on_counter(host, draw.level, draw.patches, draw.border, draw.seed, draw.phase, draw.slot, draw.tile);
     ASSERT_EQ(expected.patch_count(), draw.patches);
+    const TileLayout layout = tile_layout(draw.level, draw.tile);
+    ASSERT_EQ(expected.ray_count(), draw.patches / layout.patches_per_tile() * layout.rays_per_tile());
+    ASSERT_EQ(expected.patch_ray_count(), draw.patches * layout.side * layout.side);
     const std::vector<float> got_requests = requests.download<float>(0, expected.requests.size());
     const std::vector<float> got_targets = targets.download<float>(0, expected.targets.size());
     for (size_t i = 0; i < expected.requests.size(); ++i)
-      ASSERT_EQ(std::memcmp(&got_requests[i], &expected.requests[i], 4), 0) << "level " << draw.level << " request float " << i;
-    EXPECT_EQ(got_targets, expected.targets) << "level " << draw.level;
+      ASSERT_EQ(std::memcmp(&got_requests[i], &expected.requests[i], 4), 0) << "request float " << i;
+    EXPECT_EQ(got_targets, expected.targets);
+    EXPECT_EQ(multiplicity.download<uint32_t>(0, expected.ray_count()), ray_multiplicities(expected));
     const std::vector<uint32_t> got_counts = counts.download<uint32_t>(0, 2);
     EXPECT_EQ(got_counts[0], expected.valid_depth_patches);
     EXPECT_EQ(got_counts[1], expected.valid_depth_rays);
@@ -169,6 +180,42 @@ TEST_F(GpuTest, DevicePatchDrawEqualsItsHostReference) {
   }
 }
 
+// The host reference's tiles are the loss pixels they hold, each with its own receptive field:
+// expanded, a tile of 3 x 3 at level 1 is nine lone pixels at its neighbouring positions, and
+// each of its rays is used by as many positions as the pixels whose fields cover it.
+TEST(DevicePatchDraw, ATileIsItsAdjacentPixelsSharingRays) {
+  const std::vector<ImageLevel> pyramid = build_pyramid(random_frame(64, 48, 2), 2);
+  for (const uint32_t level : {1u, 2u}) {
+    SCOPED_TRACE("level " + std::to_string(level));
+    const TileLayout layout = tile_layout(level, 3);
+    const PatchBatch tiled = sample_patches_on_counter(pyramid, level, 18, 0, 5, 7, 0, 3);
+    const PatchBatch expanded = expand_shared_rays(tiled);
+    const uint32_t per_patch = layout.side * layout.side;
+    for (uint32_t t = 0; t < 2; ++t) {
+      const float* origin = &expanded.requests[4 * size_t(9 * t) * per_patch];
+      for (uint32_t j = 0; j < 3; ++j)
+        for (uint32_t i = 0; i < 3; ++i) {
+          const float* field = &expanded.requests[4 * size_t(9 * t + 3 * j + i) * per_patch];
+          for (uint32_t k = 0; k < per_patch; ++k) {
+            ASSERT_EQ(field[4 * k], origin[4 * k] + float(i * layout.stride)) << t << " " << j << " " << i << " " << k;
+            ASSERT_EQ(field[4 * k + 1], origin[4 * k + 1] + float(j * layout.stride)) << t << " " << j << " " << i << " " << k;
+          }
+          const int x = int(origin[4 * (per_patch / 2)] / layout.stride) + int(i);
+          const int y = int(origin[4 * (per_patch / 2) + 1] / layout.stride) + int(j);
+          const size_t target = size_t(y) * pyramid[level].width + x;
+          ASSERT_EQ(tiled.targets[4 * (9 * t + 3 * j + i)], pyramid[level].rgb[3 * target]);
+          ASSERT_EQ(tiled.targets[4 * (9 * t + 3 * j + i) + 3], pyramid[level].depth[target]);
+        }
+    }
+    EXPECT_EQ(tiled.ray_count(), 2 * layout.rays_per_tile());
+    const std::vector<uint32_t> uses = ray_multiplicities(tiled);  // also checks every ray is used
+    // The centre ray of a tile of 3 lies in all nine fields at level 1 (stride 2, side 5).
+    if (level == 1) EXPECT_EQ(uses[layout.ray_side * (layout.ray_side / 2) + layout.ray_side / 2], 9u);
+  }
+  EXPECT_THROW(sample_patches_on_counter(pyramid, 1, 10, 0, 5, 7, 0, 3), std::invalid_argument) << "not whole tiles";
+  EXPECT_THROW(sample_patches_on_counter(pyramid, 2, 100, 0, 5, 7, 0, 10), std::invalid_argument) << "tile taller than the image";
+}
+
 // A draw after other patches of the batch writes after them and leaves them alone; a copy of a
 // pyramid is the pyramid, and a copy between pyramids of other shapes is refused.
 TEST_F(GpuTest, DrawsFollowTheirBatchsEarlierPatchesAndCopiesAreExact) {
@@ -176,14 +223,16 @@ TEST_F(GpuTest, DrawsFollowTheirBatchsEarlierPatchesAndCopiesAreExact) {
   const std::unique_ptr<DevicePyramid> pyramid = DevicePyramid::built(ctx(), frame, 1);
   DevicePyramid copy(ctx(), 64, 48, 1);
   gpu::Buffer requests(ctx(), 4096 * 16, "requests"), targets(ctx(), 256 * 16, "targets"), counts(ctx(), 16, "counts");
+  gpu::Buffer multiplicity(ctx(), 4096 * 4, "multiplicity");
   const PatchDraw before{1, 20, 0, 3, 7, 0}, after{1, 12, 2, 3, 8, 1};
   gpu::Recorder recorder(ctx());
   recorder.begin();
   copy.record_copy(recorder, *pyramid);
   recorder.fill(requests.range(), 0u);
   recorder.fill(counts.range(0, 8), 0u);
-  pyramid->record_sample_patches(recorder, before, requests.range(), targets.range(), counts.range(0, 8));
-  copy.record_sample_patches(recorder, after, requests.range(), targets.range(), counts.range(0, 8), before.patches);
+  pyramid->record_sample_patches(recorder, before, requests.range(), multiplicity.range(), targets.range(), counts.range(0, 8));
+  copy.record_sample_patches(recorder, after, requests.range(), multiplicity.range(), targets.range(), counts.range(0, 8),
+                             before.patches);
   recorder.submit_and_wait();
   const std::vector<ImageLevel> host = pyramid->download();
   const std::vector<ImageLevel> copied = copy.download();
@@ -208,8 +257,8 @@ TEST_F(GpuTest, DrawsFollowTheirBatchsEarlierPatchesAndCopiesAreExact) {
 
   recorder.begin();
   // The buffers hold 4096 positions: 163 patches of 25 after 1 more do not fit.
-  EXPECT_THROW(pyramid->record_sample_patches(recorder, PatchDraw{1, 163, 0, 3, 9, 0}, requests.range(), targets.range(),
-                                              counts.range(0, 8), 1),
+  EXPECT_THROW(pyramid->record_sample_patches(recorder, PatchDraw{1, 163, 0, 3, 9, 0}, requests.range(), multiplicity.range(),
+                                              targets.range(), counts.range(0, 8), 1),
                std::invalid_argument);
   DevicePyramid other_shape(ctx(), 64, 48, 2);
   EXPECT_THROW(other_shape.record_copy(recorder, *pyramid), std::invalid_argument);

@@ -61,7 +61,7 @@ struct SharedRig {
         field(ctx, field::test::small_config(), store),
         render(render_options()),
         loss(loss_options()),
-        renderer(ctx, render, loss, SceneBox{}, 2048, 2),
+        renderer(ctx, render, loss, SceneBox{}, 2048, 2, 1, 4096),
         occupancy(ctx, render.grid_resolution),
         iteration(renderer, field),
         recorder(ctx) {
@@ -222,7 +222,8 @@ TEST_F(GpuTest, SharedRaysGiveTheLossAndGradientsOfTheDuplicatedBatch) {
 // Mapping's batch: drawn on the device from each frame's pyramid, one draw after the other, it is
 // the host reference's draws laid end to end, with the same loss and the same field and
 // per-slot pose gradients (the device pyramids' colours differ from the host's by float
-// rounding). A slot without patches gets an empty range.
+// rounding). A slot without patches gets an empty range. Tiles of loss pixels (their rays
+// shared by the layout) give what the host's shared batch gives through its index.
 TEST_F(GpuTest, ADeviceBatchOverTwoFramesIsTheirHostDrawsLaidEndToEnd) {
   SharedRig rig(ctx());
   Frame other = rig.frame;
@@ -232,21 +233,25 @@ TEST_F(GpuTest, ADeviceBatchOverTwoFramesIsTheirHostDrawsLaidEndToEnd) {
   const std::unique_ptr<loss::DevicePyramid> first = loss::DevicePyramid::built(ctx(), rig.frame, 2);
   const std::unique_ptr<loss::DevicePyramid> second = loss::DevicePyramid::built(ctx(), other, 2);
   struct Case {
-    uint32_t level, patches_slot0, patches_slot1;
+    uint32_t level, patches_slot0, patches_slot1, tile = 1;
   };
-  for (Case c : {Case{0, 700, 500}, Case{1, 30, 20}, Case{2, 5, 3}, Case{1, 0, 40}}) {
+  for (Case c : {Case{0, 700, 500}, Case{1, 30, 20}, Case{2, 5, 3}, Case{1, 0, 40}, Case{1, 18, 27, 3},
+                 Case{2, 8, 4, 2}}) {
     SCOPED_TRACE("level " + std::to_string(c.level) + ", " + std::to_string(c.patches_slot0) + " + " +
-                 std::to_string(c.patches_slot1) + " patches");
-    const loss::PatchDraw draw0{c.level, c.patches_slot0, 0, 9, 40 + c.level, 0};
-    const loss::PatchDraw draw1{c.level, c.patches_slot1, 0, 9, 50 + c.level, 1};
+                 std::to_string(c.patches_slot1) + " patches in tiles of " + std::to_string(c.tile));
+    const loss::PatchDraw draw0{c.level, c.patches_slot0, 0, 9, 40 + c.level, 0, c.tile};
+    const loss::PatchDraw draw1{c.level, c.patches_slot1, 0, 9, 50 + c.level, 1, c.tile};
     const Renderer::SlotDraw draws[] = {{first.get(), draw0}, {second.get(), draw1}};
     IterationOutput device = rig.run_with([&] { rig.renderer.set_device_batch(rig.recorder, draws, rig.intrinsics); });
+    EXPECT_EQ(rig.renderer.shares_rays(), c.tile > 1);
 
     loss::PatchBatch host =
-        loss::sample_patches_on_counter(rig.pyramid, c.level, draw0.patches, 0, draw0.seed, draw0.phase, 0);
+        loss::sample_patches_on_counter(rig.pyramid, c.level, draw0.patches, 0, draw0.seed, draw0.phase, 0, c.tile);
     const loss::PatchBatch b =
-        loss::sample_patches_on_counter(other_pyramid, c.level, draw1.patches, 0, draw1.seed, draw1.phase, 1);
+        loss::sample_patches_on_counter(other_pyramid, c.level, draw1.patches, 0, draw1.seed, draw1.phase, 1, c.tile);
     const uint32_t rays0 = host.ray_count();
+    for (uint32_t ray : b.patch_rays) host.patch_rays.push_back(rays0 + ray);
+    host.ray_multiplicity.insert(host.ray_multiplicity.end(), b.ray_multiplicity.begin(), b.ray_multiplicity.end());
     host.requests.insert(host.requests.end(), b.requests.begin(), b.requests.end());
     host.targets.insert(host.targets.end(), b.targets.begin(), b.targets.end());
     host.slot_ranges = {{0u, rays0}, {rays0, host.ray_count()}};

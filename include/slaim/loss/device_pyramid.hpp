@@ -42,7 +42,9 @@ struct DeviceImages {
 };
 
 // One loss-pixel draw of record_sample_patches: `patches` pixels at pyramid `level`, at least
-// `border` level-0 pixels from the edges, from the generator at (seed, phase), as rays of `slot`.
+// `border` level-0 pixels from the edges, from the generator at (seed, phase), as rays of `slot`,
+// in tiles of `tile` x `tile` adjacent pixels that share their rays (loss::TileLayout; patches
+// a multiple of tile^2).
 struct PatchDraw {
   uint32_t level = 0;
   uint32_t patches = 0;
@@ -50,6 +52,7 @@ struct PatchDraw {
   uint32_t seed = 0;
   uint32_t phase = 0;
   uint32_t slot = 0;
+  uint32_t tile = 1;
 };
 
 class DevicePyramid {
@@ -84,12 +87,15 @@ class DevicePyramid {
   // Device bytes the levels take.
   VkDeviceSize bytes() const { return levels_.size(); }
 
-  // Records a draw of loss pixels into `requests` (vec4 per patch-major position), `targets`
-  // (vec4 per patch) and `counts` (uint valid-depth patches, uint valid-depth positions,
-  // accumulated: zero them first), after a recorded build. The draw's patches follow the
-  // `first_patch` patches that other draws of the batch write into the same buffers.
+  // Records a draw of loss pixels into `requests` (vec4 per ray: the tiles' rays, tile by
+  // tile), `multiplicity` (uint per ray: the patch-major positions that use it), `targets` (vec4
+  // per patch) and `counts` (uint valid-depth patches, uint valid-depth positions, accumulated:
+  // zero them first), after a recorded build. The draw's tiles follow the `first_patch`
+  // patches (whole tiles of the same layout) that other draws of the batch write into the same
+  // buffers.
   void record_sample_patches(gpu::Recorder& recorder, const PatchDraw& draw, gpu::BufferRange requests,
-                             gpu::BufferRange targets, gpu::BufferRange counts, uint32_t first_patch = 0) const;
+                             gpu::BufferRange multiplicity, gpu::BufferRange targets, gpu::BufferRange counts,
+                             uint32_t first_patch = 0) const;
 
  private:
   void record_levels(gpu::Recorder& recorder);

@@ -2,6 +2,7 @@
 // The Gaussian pyramid of SLAIM's coarse-to-fine loss (paper Sec. 3.3): reduce = 5-tap
 // [1,4,6,4,1]/16 separable blur then every second pixel; depth by the median of the valid
 // values of each 5x5 window. A loss pixel at level l covers a (2^(l+2)-3)^2 patch at level 0.
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <random>
@@ -12,6 +13,28 @@
 namespace slaim::loss {
 
 uint32_t receptive_field_side(uint32_t level);
+
+// Loss pixels drawn in square tiles of `tile` x `tile` adjacent level-l pixels, whose receptive
+// fields overlap: a tile renders the (ray_side x ray_side) level-0 rays its fields cover once,
+// instead of each field's side^2 rays (at level 2, tiles of 4 make 16 loss pixels of 625 rays
+// where 16 lone ones take 2704). A tile of 1 is a lone loss pixel. Rays of a tile are row-major
+// over its ray_side^2 grid; its loss pixels are row-major over the tile.
+struct TileLayout {
+  uint32_t level = 0, tile = 1;
+  uint32_t side = 1;      // receptive field side at level 0
+  uint32_t stride = 1;    // 2^level: level-0 pixels between neighbouring loss pixels
+  uint32_t ray_side = 1;  // (tile - 1) * stride + side
+  uint32_t rays_per_tile() const { return ray_side * ray_side; }
+  uint32_t patches_per_tile() const { return tile * tile; }
+  uint32_t positions_per_tile() const { return patches_per_tile() * side * side; }
+  // Tiles for a budget of `rays` (at least one), and the patch-major positions they make.
+  uint32_t tiles_for(uint32_t rays) const { return std::max(1u, rays / rays_per_tile()); }
+  // Of ray coordinate r (0..ray_side-1) along one axis: the first and the count of the tile's
+  // loss pixels whose receptive fields cover it.
+  uint32_t first_covering(uint32_t r) const { return r >= side ? (r - side) / stride + 1 : 0; }
+  uint32_t covering(uint32_t r) const { return std::min(tile - 1, r / stride) + 1 - first_covering(r); }
+};
+TileLayout tile_layout(uint32_t level, uint32_t tile);
 // The level-0 weights that give a level-l pixel from its patch: the 1-D composition of the
 // 5-tap kernel through l reductions (length receptive_field_side(level)); the 2-D weights are
 // its outer product.
@@ -77,10 +100,19 @@ PatchPixelRegion patch_pixel_region(uint32_t width0, uint32_t height0, uint32_t 
                                     uint32_t level, uint32_t border);
 
 // The device sampler's draw (DevicePyramid::record_sample_patches), on the host: `patches`
-// loss pixels of one frame slot from the counter-based generator at (seed, phase), one ray per
-// patch-major position (nothing shared). The reference the device sampler is tested against.
+// loss pixels of one frame slot from the counter-based generator at (seed, phase), in tiles of
+// `tile` x `tile` (patches a multiple of tile^2; tile n's top-left loss pixel from the draws
+// 2n and 2n + 1). Tiles of 1: one ray per patch-major position, nothing shared; larger tiles
+// share their rays (patch_rays, ray_multiplicity), however their tiles overlap. The reference
+// the device sampler is tested against.
 PatchBatch sample_patches_on_counter(const std::vector<ImageLevel>& pyramid, uint32_t level, uint32_t patches,
-                                     uint32_t border, uint32_t seed, uint32_t phase, uint32_t slot = 0);
+                                     uint32_t border, uint32_t seed, uint32_t phase, uint32_t slot = 0,
+                                     uint32_t tile = 1);
+
+// The level-l pixels where a tile's top-left loss pixel may lie so that the whole tile's
+// fields fit (patch_pixel_region shrunk by tile - 1); throws when none does.
+PatchPixelRegion tile_origin_region(uint32_t width0, uint32_t height0, uint32_t width_l, uint32_t height_l,
+                                    const TileLayout& layout, uint32_t border);
 
 // Per ray, the number of patch-major positions that use it, counted from patch_rays. Throws
 // when a position names no ray of the batch, a ray is unused, or a stored ray_multiplicity

@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -58,9 +59,11 @@ struct RenderOptions {
 
 class Renderer {
  public:
-  // loss_slots: iterations one recording can keep the losses of (see record_loss_and_backward).
+  // loss_slots: iterations one recording can keep the losses of (see record_loss_and_backward);
+  // max_positions: the most patch-major positions of a batch (0: max_rays), more than its rays
+  // when overlapping patches share them (tiles of loss pixels, see loss::TileLayout).
   Renderer(gpu::Context& context, const RenderOptions& render, const loss::LossOptions& loss, const SceneBox& box,
-           uint32_t max_rays, uint32_t max_slots, uint32_t loss_slots = 1);
+           uint32_t max_rays, uint32_t max_slots, uint32_t loss_slots = 1, uint32_t max_positions = 0);
 
   const RenderOptions& render_options() const { return render_; }
   const loss::LossOptions& loss_options() const { return loss_.options(); }
@@ -71,12 +74,12 @@ class Renderer {
   // phases recorded after it, so that every iteration of a phase can have its own batch in one
   // submission. max_rays bounds the batch's patch-major positions; shared rays are rendered once.
   void set_batch(gpu::Recorder& recorder, const loss::PatchBatch& batch, const Intrinsics& intrinsics);
-  // The same for a batch drawn on the device from a frame's pyramid (one ray per patch-major
-  // position, all in draw.slot): the batch never exists on the host.
+  // The same for a batch drawn on the device from a frame's pyramid (all in draw.slot; one ray
+  // per patch-major position, or a tile's shared rays): the batch never exists on the host.
   void set_device_batch(gpu::Recorder& recorder, const loss::DevicePyramid& pyramid, const loss::PatchDraw& draw,
                         const Intrinsics& intrinsics);
   // A batch drawn on the device from several frames' pyramids, one draw each, at one level and
-  // in ascending slots; draws of no patches are skipped.
+  // tile and in ascending slots; draws of no patches are skipped.
   struct SlotDraw {
     const loss::DevicePyramid* pyramid = nullptr;
     loss::PatchDraw draw;
@@ -152,6 +155,7 @@ class Renderer {
   gpu::KernelRef<shaders::MarchPush> march_count_, march_write_;
   gpu::KernelRef<shaders::CompositePush> composite_forward_;
   gpu::KernelRef<shaders::ShareGatherPush> share_gather_forward_, share_gather_backward_;
+  gpu::KernelRef<shaders::ShareGatherTiledPush> share_gather_tiled_forward_, share_gather_tiled_backward_;
   gpu::KernelRef<shaders::CompositeBackwardPush> composite_backward_;
   gpu::KernelRef<shaders::LiveSamplesPush> live_samples_;
   gpu::KernelRef<shaders::PoseRayPush> pose_ray_gradients_;
@@ -159,10 +163,12 @@ class Renderer {
   RenderOptions render_;
   loss::PatchLoss loss_;
   SceneBox box_;
-  uint32_t max_rays_, max_slots_;
+  uint32_t max_rays_, max_slots_, max_positions_;
   Intrinsics intrinsics_;
   uint32_t ray_count_ = 0, slot_count_ = 0, patch_ray_count_ = 0;
   bool shares_rays_ = false;
+  // A device batch of tiles larger than one pixel: its rays are shared by the layout, not an index.
+  std::optional<loss::TileLayout> tiles_;
 
   gpu::Buffer base_poses_, pose_states_, requests_, slot_ranges_;
   gpu::Buffer rays_, counts_, offsets_, scan_scratch_, sample_count_;

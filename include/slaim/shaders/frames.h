@@ -41,25 +41,28 @@ struct PyramidReducePush {
 };
 SLAIM_CHECK_PUSH(PyramidReducePush, (width_in, height_in, width_out, height_out))
 
-// patch_sample.comp, one invocation per patch-major position: 0 level-0 pixels, 1 level-l
-// pixels, 2 ray requests (vec4 u, v, slot bits, measured depth), 3 patch targets (vec4 rgb,
-// depth at level l), 4 counts (uint valid-depth patches, uint valid-depth positions;
-// accumulated). Patch p takes the level-l pixel (x_min + draw(0) % ..., ...) of the generator
-// at (seed, phase, 2 p) and (seed, phase, 2 p + 1).
+// patch_sample.comp, one invocation per ray of a tile (loss::TileLayout): 0 level-0 pixels,
+// 1 level-l pixels, 2 ray requests (vec4 u, v, slot bits, measured depth), 3 patch targets
+// (vec4 rgb, depth at level l), 4 counts (uint valid-depth patches, uint valid-depth
+// patch-major positions; accumulated), 5 ray multiplicities (uint: the tile's loss pixels
+// whose fields cover the ray). Tile t's top-left loss pixel is (x_min + draw(2 t) % x_count,
+// y_min + draw(2 t + 1) % y_count) of the generator at (seed, phase).
 struct PatchSamplePush {
-  uint patches;
-  uint side;     // receptive field side at level 0
-  uint stride;   // 2^level
-  uint x_min, x_count, y_min, y_count;  // the level-l pixels whose field fits the image
+  uint tiles;
+  uint tile;      // loss pixels per tile side
+  uint side;      // receptive field side at level 0
+  uint ray_side;  // rays per tile side
+  uint stride;    // 2^level
+  uint x_min, x_count, y_min, y_count;  // the level-l pixels where a tile may start
   uint width0;   // level-0 row length
   uint width_l;  // level-l row length
   uint seed;
   uint phase;    // phase and iteration, packed by the caller
   uint slot;     // frame slot the rays belong to
-  uint first_patch;  // patches of the batch before this draw's: where its patches are written
+  uint first_tile;  // tiles of the batch before this draw's: where its rays and patches are written
 };
-SLAIM_CHECK_PUSH(PatchSamplePush, (patches, side, stride, x_min, x_count, y_min, y_count, width0, width_l, seed,
-                                   phase, slot, first_patch))
+SLAIM_CHECK_PUSH(PatchSamplePush, (tiles, tile, side, ray_side, stride, x_min, x_count, y_min, y_count, width0,
+                                   width_l, seed, phase, slot, first_tile))
 
 SLAIM_SHADER_NAMESPACE_END
 

@@ -70,6 +70,20 @@ struct ShareGatherPush {
 };
 SLAIM_CHECK_PUSH(ShareGatherPush, (count))
 
+// share_gather_tiled_forward / _backward, for a batch of whole tiles of loss pixels
+// (loss::TileLayout), whose maps follow from the layout. Forward, per patch-major position:
+// 0 per-ray colour, 1 per-ray depth cells, 2 patch-major colour, 3 patch-major depth cells.
+// Backward, per ray: 0 patch-major grad colour, 1 patch-major grad depth, 2 per-ray grad
+// colour, 3 per-ray grad depth.
+struct ShareGatherTiledPush {
+  uint count;  // positions (forward) or rays (backward)
+  uint tile;
+  uint side;
+  uint stride;
+  uint ray_side;
+};
+SLAIM_CHECK_PUSH(ShareGatherTiledPush, (count, tile, side, stride, ray_side))
+
 // composite_backward.comp: 0 offsets, 1 density, 2 rgb, 3 samples, 4 weights, 5 requests,
 // 6 grad colour, 7 grad depth, 8 grad density, 9 grad rgb (vec4), 10 per-ray KL loss,
 // 11 per-sample step lengths dt, 12 per-ray multiplicity (patch-major positions using the ray,

@@ -58,6 +58,10 @@ struct TrackingOptions {
   LevelSchedule schedule;
   // Level-0 pixels kept between a loss pixel's receptive field and the image border.
   uint32_t border_margin = 0;
+  // Above pyramid level 0, loss pixels are drawn in tiles of loss_tile x loss_tile adjacent
+  // pixels whose receptive fields share rays (loss::TileLayout): at level 2 and 2048 rays,
+  // tiles of 4 give 48 loss pixels where lone pixels give 12. 1: each pixel alone.
+  uint32_t loss_tile = 1;
   std::optional<double> lambda_kl;  // the KL weight while tracking; absent: loss.lambda_kl
   // The pose returned is the one of the finest level's iterations whose loss was lowest (the
   // authors' code), not the pose after the last step; the last iteration then evaluates it on
@@ -83,6 +87,7 @@ struct MappingOptions {
   uint32_t occupancy_dilation = 2;         // cells around every back-projected depth sample
   LevelSchedule local_schedule, global_schedule;
   bool local_freeze_decoders = false;      // local BA steps the hash grid and the poses only
+  uint32_t loss_tile = 1;                  // as TrackingOptions::loss_tile, for mapping's draws
   std::optional<double> lambda_kl;         // the KL weight while mapping; absent: loss.lambda_kl
   // System::track returns once a frame is tracked and its mapping runs on the system's worker
   // thread (System::process stays sequential); off: track maps before it returns, as process.
@@ -117,6 +122,9 @@ struct SlamOptions {
   void validate() const;
   // The most rays any iteration renders: tracking.rays, mapping.rays and their schedules' rays.
   uint32_t max_rays() const;
+  // The most patch-major positions (loss pixels x their receptive fields) of any iteration's
+  // batch: more than its rays where tiles of loss pixels share them.
+  uint32_t max_patch_positions() const;
 };
 
 // A map built with `map` options, to be tracked against with the settings of `run`: the map's
