@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 
 #include "slam_test_support.hpp"
 #include "slaim/io/synthetic.hpp"
@@ -210,6 +211,39 @@ TEST_F(GpuTest, AScheduledRunFreezesTheDecodersInLocalBaOnly) {
   EXPECT_EQ(store.download(field::kGeometryMlp), geometry) << "local BA stepped the geometry decoder";
   EXPECT_EQ(store.download(field::kColourMlp), colour) << "local BA stepped the colour decoder";
   EXPECT_NE(store.download(field::kHashGrid), grid) << "local BA left the hash grid alone";
+  EXPECT_LT((second.pose.translation() - scene.pose(1).translation()).norm(), 0.05);
+}
+
+// Tiles of loss pixels: read from the configuration, refused where a coarse level's rays cannot
+// hold one tile, counted in the renderer's patch-major positions, and tracked and mapped with.
+TEST_F(GpuTest, TiledLossPixelsAreCheckedSizedAndTrackedWith) {
+  io::Config config = io::Config::parse("tracking:\n  loss_tile: 4\nmapping:\n  loss_tile: 2\n", "tiles.yaml");
+  const SlamOptions read = read_options(config);
+  EXPECT_EQ(read.tracking.loss_tile, 4u);
+  EXPECT_EQ(read.mapping.loss_tile, 2u);
+  config.set("tracking.loss_tile", "0");
+  EXPECT_NE(error_of([&] { read_options(config); }).find("tracking.loss_tile': expected a non-negative integer in [1, 64]"),
+            std::string::npos);
+
+  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
+  SlamOptions options = test::tiny_options();
+  options.tracking.pyramid_level = 1;
+  options.tracking.loss_tile = 5;  // 13 x 13 rays a tile at level 1
+  EXPECT_NE(error_of([&] { options.validate(); })
+                .find("tracking.loss_tile (5) needs 169 rays for one tile at pyramid level 1, where an iteration has 128"),
+            std::string::npos);
+  options.tracking.loss_tile = 4;  // 11 x 11 rays for 16 loss pixels of 5 x 5 rays
+  options.validate();
+  EXPECT_EQ(options.max_patch_positions(), 400u);
+  options.mapping.pyramid_level = 1;
+  options.mapping.loss_tile = 2;  // 7 x 7 rays for 4 loss pixels: 5 tiles of 256 rays
+  options.mapping.first_frame_iterations = 10;
+  EXPECT_EQ(options.max_patch_positions(), 500u);
+  System system(ctx(), options);
+  system.process(scene.render(0));
+  const FrameResult second = system.process(scene.render(1));
+  EXPECT_EQ(second.tracking.iterations, 4u);
+  EXPECT_TRUE(std::isfinite(second.tracking.last.total()));
   EXPECT_LT((second.pose.translation() - scene.pose(1).translation()).norm(), 0.05);
 }
 
