@@ -2,7 +2,7 @@
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_control_flow_attributes : require
 //! variant field_mlp_forward
-//! variant field_mlp_forward_masks -DFIELD_SAVE_MASKS -DGROUPS_PER_PASS=2
+//! variant field_mlp_forward_masks -DFIELD_SAVE_MASKS
 //! variant field_mlp_density -DFIELD_DENSITY_ONLY
 // Both decoders per sample: features -> density (and rgb plus what the backward pass needs).
 // field_mlp_forward keeps every layer's activations, which the weight gradients need;
@@ -45,12 +45,6 @@ uvec4 active_units(vec4 h, uint group) {
 }
 #endif
 
-#ifndef GROUPS_PER_PASS
-#define GROUPS_PER_PASS 1
-#endif
-// Passes of a kept loop over `units` hidden units, GROUPS_PER_PASS groups of four a pass.
-uint passes(uint units) { return (units / 4 + GROUPS_PER_PASS - 1) / GROUPS_PER_PASS; }
-
 void main() {
   uint n = min(count, p.max_samples);
   uint first = slaim_global_index() * SAMPLES;
@@ -72,10 +66,7 @@ void main() {
   uvec4 mask1[SAMPLES], mask2[SAMPLES];
   for (uint k = 0; k < SAMPLES; ++k) mask1[k] = mask2[k] = uvec4(0);
 #endif
-  [[dont_unroll]] for (uint pass = 0; pass < passes(GEOMETRY_HIDDEN); ++pass)
-  for (uint g = 0; g < GROUPS_PER_PASS; ++g) {
-    uint j4 = pass * GROUPS_PER_PASS + g;
-    if (j4 >= GEOMETRY_HIDDEN / 4) break;
+  [[dont_unroll]] for (uint j4 = 0; j4 < GEOMETRY_HIDDEN / 4; ++j4) {
     vec4 h[SAMPLES];
     for (uint c = 0; c < 4; ++c) {
       uint w = (4 * j4 + c) * INPUTS;
@@ -103,10 +94,7 @@ void main() {
 #else
   vec3 z[SAMPLES];
   for (uint k = 0; k < SAMPLES; ++k) z[k] = vec3(0.0);
-  [[dont_unroll]] for (uint pass = 0; pass < passes(COLOUR_HIDDEN); ++pass)
-  for (uint g = 0; g < GROUPS_PER_PASS; ++g) {
-    uint j4 = pass * GROUPS_PER_PASS + g;
-    if (j4 >= COLOUR_HIDDEN / 4) break;
+  [[dont_unroll]] for (uint j4 = 0; j4 < COLOUR_HIDDEN / 4; ++j4) {
     vec4 h[SAMPLES];
     for (uint c = 0; c < 4; ++c) {
       uint j = 4 * j4 + c;
