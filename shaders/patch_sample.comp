@@ -16,10 +16,9 @@ layout(std430, binding = 3) writeonly buffer Targets { vec4 targets[]; };
 layout(std430, binding = 4) buffer Counts { uint valid_depth_patches; uint valid_depth_positions; };
 layout(std430, binding = 5) writeonly buffer Multiplicity { uint multiplicity[]; };
 
-// The tile's loss pixels whose fields cover ray coordinate r along one axis (loss::TileLayout).
+// The tile's loss pixels whose fields cover ray coordinate r along one axis.
 uint covering(uint r) {
-  uint first = r >= p.side ? (r - p.side) / p.stride + 1u : 0u;
-  return min(p.tile - 1u, r / p.stride) + 1u - first;
+  return slaim_tile_last_covering(r, p.tile, p.stride) + 1u - slaim_tile_first_covering(r, p.side, p.stride);
 }
 
 void main() {

@@ -11,13 +11,12 @@
 // TILED: the batch is whole tiles of loss pixels (loss::TileLayout), whose position -> ray map
 // and its inverse follow from the layout, so no index is read.
 #include "common.glsl"
+#include "frames.h"
 #include "render.h"
 
 #ifdef TILED
 layout(push_constant) uniform Push { ShareGatherTiledPush p; };
 
-uint first_covering(uint r) { return r >= p.side ? (r - p.side) / p.stride + 1u : 0u; }
-uint last_covering(uint r) { return min(p.tile - 1u, r / p.stride); }
 
 #ifndef BACKWARD
 layout(std430, binding = 0) readonly buffer RayColour { vec4 ray_colour[]; };
@@ -53,8 +52,9 @@ void main() {
   vec4 colour = vec4(0.0);
   float depth = 0.0;
   // Rows of pixels, then pixels within a row: the ray's positions in increasing order.
-  for (uint j = first_covering(ry); j <= last_covering(ry); ++j)
-    for (uint i = first_covering(rx); i <= last_covering(rx); ++i) {
+  for (uint j = slaim_tile_first_covering(ry, p.side, p.stride); j <= slaim_tile_last_covering(ry, p.tile, p.stride); ++j)
+    for (uint i = slaim_tile_first_covering(rx, p.side, p.stride); i <= slaim_tile_last_covering(rx, p.tile, p.stride);
+         ++i) {
       uint position = ((first_patch + j * p.tile + i) * p.side + ry - j * p.stride) * p.side + rx - i * p.stride;
       colour += patch_grad_colour[position];
       depth += patch_grad_depth[position];

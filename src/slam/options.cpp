@@ -49,12 +49,15 @@ void SlamOptions::validate() const {
              " are fewer than one patch there (" + std::to_string(side(stage) * side(stage)) + ")");
     }
   };
+  check_schedule(tracking.schedule, "tracking.schedule", tracking.pyramid_level, "tracking.pyramid_level");
+  check_schedule(mapping.local_schedule, "mapping.local_schedule", mapping.pyramid_level, "mapping.pyramid_level");
+  check_schedule(mapping.global_schedule, "mapping.global_schedule", mapping.pyramid_level, "mapping.pyramid_level");
   // A tile's rays must fit every coarse level's budget.
   auto check_tiles = [&](uint32_t tile, const char* tile_key, uint32_t phase_rays, const LevelSchedule& schedule,
                          uint32_t pyramid_level) {
     if (tile == 0) fail(std::string(tile_key) + " must be at least 1");
-    const uint32_t levels = std::max(schedule_levels(schedule, tile_key), pyramid_level + 1);
-    for (uint32_t level = 1; tile > 1 && level < levels; ++level) {
+    // Checked after the schedules, which then list at most pyramid_level + 1 levels.
+    for (uint32_t level = 1; tile > 1 && level <= pyramid_level; ++level) {
       const uint32_t rays = schedule.rays.empty() || schedule.rays.size() <= level
                                 ? phase_rays
                                 : schedule.rays[schedule.rays.size() - 1 - level];
@@ -68,9 +71,6 @@ void SlamOptions::validate() const {
   check_tiles(tracking.loss_tile, "tracking.loss_tile", tracking.rays, tracking.schedule, tracking.pyramid_level);
   check_tiles(mapping.loss_tile, "mapping.loss_tile", mapping.rays, mapping.local_schedule, mapping.pyramid_level);
   check_tiles(mapping.loss_tile, "mapping.loss_tile", mapping.rays, mapping.global_schedule, mapping.pyramid_level);
-  check_schedule(tracking.schedule, "tracking.schedule", tracking.pyramid_level, "tracking.pyramid_level");
-  check_schedule(mapping.local_schedule, "mapping.local_schedule", mapping.pyramid_level, "mapping.pyramid_level");
-  check_schedule(mapping.global_schedule, "mapping.global_schedule", mapping.pyramid_level, "mapping.pyramid_level");
   if (tracking.lambda_kl && !(*tracking.lambda_kl >= 0)) fail("tracking.lambda_kl must not be negative");
   if (mapping.lambda_kl && !(*mapping.lambda_kl >= 0)) fail("mapping.lambda_kl must not be negative");
   field::validate(field);
@@ -91,8 +91,8 @@ uint32_t SlamOptions::max_patch_positions() const {
   uint32_t most = max_rays();
   auto phase = [&](uint32_t tile, uint32_t phase_rays, const LevelSchedule& schedule, uint32_t pyramid_level) {
     const uint32_t rays = most_rays(phase_rays, schedule);
-    const uint32_t levels = std::max<uint32_t>(uint32_t(schedule.rays.size()), pyramid_level + 1);
-    for (uint32_t level = 0; level < levels; ++level) {
+    // A schedule lists at most pyramid_level + 1 levels (validate()).
+    for (uint32_t level = 0; level <= pyramid_level; ++level) {
       const loss::TileLayout layout = loss::tile_layout(level, level > 0 ? tile : 1);
       most = std::max<uint32_t>(most, layout.tiles_for(rays) * layout.positions_per_tile());
     }

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "slaim/frame.hpp"
+#include "slaim/shaders/frames.h"
 
 namespace slaim::loss {
 
@@ -29,10 +30,11 @@ struct TileLayout {
   uint32_t positions_per_tile() const { return patches_per_tile() * side * side; }
   // Tiles for a budget of `rays` (at least one), and the patch-major positions they make.
   uint32_t tiles_for(uint32_t rays) const { return std::max(1u, rays / rays_per_tile()); }
-  // Of ray coordinate r (0..ray_side-1) along one axis: the first and the count of the tile's
-  // loss pixels whose receptive fields cover it.
-  uint32_t first_covering(uint32_t r) const { return r >= side ? (r - side) / stride + 1 : 0; }
-  uint32_t covering(uint32_t r) const { return std::min(tile - 1, r / stride) + 1 - first_covering(r); }
+  // Of ray coordinate r (0..ray_side-1) along one axis: how many of the tile's loss pixels
+  // have receptive fields that cover it.
+  uint32_t covering(uint32_t r) const {
+    return shaders::slaim_tile_last_covering(r, tile, stride) + 1 - shaders::slaim_tile_first_covering(r, side, stride);
+  }
 };
 TileLayout tile_layout(uint32_t level, uint32_t tile);
 // The level-0 weights that give a level-l pixel from its patch: the 1-D composition of the

@@ -72,7 +72,8 @@ class Renderer {
 
   // The batch (level-0 rays of its patches), uploaded at this point of the recording for the
   // phases recorded after it, so that every iteration of a phase can have its own batch in one
-  // submission. max_rays bounds the batch's patch-major positions; shared rays are rendered once.
+  // submission. max_rays bounds the batch's rays and max_positions its patch-major positions;
+  // shared rays are rendered once.
   void set_batch(gpu::Recorder& recorder, const loss::PatchBatch& batch, const Intrinsics& intrinsics);
   // The same for a batch drawn on the device from a frame's pyramid (all in draw.slot; one ray
   // per patch-major position, or a tile's shared rays): the batch never exists on the host.

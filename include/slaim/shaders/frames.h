@@ -4,6 +4,9 @@
 #ifndef SLAIM_SHADERS_FRAMES_H
 #define SLAIM_SHADERS_FRAMES_H
 #include "interface.h"
+#ifdef __cplusplus
+#include <algorithm>
+#endif
 
 // FrameDecodePush::colour_format and depth_format.
 #define SLAIM_COLOUR_RGB8 0u   // 3 bytes per pixel, R first
@@ -89,6 +92,25 @@ uint slaim_counter_draw(uint seed, uint phase, uint counter) {
 #endif
   return slaim_hash32(slaim_hash32(slaim_hash32(seed) ^ phase) ^ counter);
 }
+
+// Along one axis of a tile of loss pixels (loss::TileLayout: `tile` pixels, `stride` level-0
+// pixels apart, each field `side` wide), the first and the last of the tile's pixels whose
+// fields cover ray coordinate r (0 .. ray_side - 1). The device draw counts a ray's uses with
+// them and the tiled gathers walk its positions; loss::TileLayout is their host side.
+#ifdef __cplusplus
+inline uint32_t slaim_tile_first_covering(uint32_t r, uint32_t side, uint32_t stride) {
+#else
+uint slaim_tile_first_covering(uint r, uint side, uint stride) {
+#endif
+  return r >= side ? (r - side) / stride + 1u : 0u;
+}
+#ifdef __cplusplus
+inline uint32_t slaim_tile_last_covering(uint32_t r, uint32_t tile, uint32_t stride) {
+  return std::min(tile - 1u, r / stride);
+}
+#else
+uint slaim_tile_last_covering(uint r, uint tile, uint stride) { return min(tile - 1u, r / stride); }
+#endif
 #ifdef __cplusplus
 }  // namespace slaim::shaders
 #endif
