@@ -1,5 +1,6 @@
 // Tracking's keep_best_pose (the authors' code): the pose returned is the finest level's
-// lowest-loss one, and keeping it leaves the optimisation's path as it was.
+// lowest-loss one, and keeping it leaves the optimisation's path as it was. revert_worse_stages:
+// a coarse stage that ends worse on its first rays hands its start pose to the next stage.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -67,6 +68,66 @@ TEST_F(GpuTest, KeepingTheBestPoseReturnsTheFinestLevelsLowestLossPoseOnAnUnchan
   EXPECT_NEAR(check.losses[finest_first].total(), kept.result.same_rays->second.total(),
               1e-4 * kept.result.same_rays->second.total());
   EXPECT_TRUE(kept.result.pose.matrix().allFinite());
+}
+
+TEST_F(GpuTest, ACoarseStageThatEndsWorseOnItsFirstRaysHandsOnItsStartPose) {
+  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
+  SlamOptions options = test::tiny_options();
+  options.tracking.pyramid_level = 1;
+  options.tracking.rays = 256;
+  options.tracking.schedule.iterations = {4, 4};  // level 1, then level 0
+  System system(ctx(), options);
+  system.process(scene.render(0));
+  Map& map = *system.map();
+
+  const Frame frame = scene.render(2);
+  const auto pyramid = loss::DevicePyramid::built(ctx(), frame, 2);
+  const Eigen::Isometry3d truth = *frame.ground_truth;
+  Eigen::Isometry3d offset = truth;
+  offset.translation() += Eigen::Vector3d(0.03, -0.02, 0.01);
+  const uint32_t n = 8, finest_first = 4, phase = 3;
+
+  struct Run {
+    Tracker::Result result;
+    std::vector<loss::LossValues> losses;
+  };
+  // `coarse_rate`: the level-1 stage's learning rates; the finest stage's stay 0.005.
+  auto track = [&](const Eigen::Isometry3d& start, bool revert, double coarse_rate) {
+    TrackingOptions t = options.tracking;
+    t.revert_worse_stages = revert;
+    t.translation_learning_rate = t.rotation_learning_rate = 0.005;
+    t.schedule.translation_learning_rate_scale = t.schedule.rotation_learning_rate_scale = {coarse_rate / 0.005, 1.0};
+    Tracker tracker(map, t);
+    Run run;
+    run.result = tracker.track(*pyramid, frame.intrinsics, start, phase);
+    run.losses = map.renderer().read_losses_of_slots(n);
+    return run;
+  };
+
+  // Gradient ascent (a negative learning rate) makes the coarse stage worse: the finest stage
+  // then starts from the stage's start, as it does when the coarse stage never moves.
+  const Run reverted = track(truth, true, -0.005);
+  ASSERT_EQ(reverted.result.stage_checks.size(), 1u);
+  const auto& [worse_start, worse_end] = reverted.result.stage_checks.front();
+  ASSERT_GT(worse_end.total(), worse_start.total()) << "the ascent must make the stage worse for this test";
+  const Run unmoved = track(truth, false, 0.0);
+  EXPECT_TRUE(unmoved.result.stage_checks.empty());
+  EXPECT_NEAR(worse_start.total(), unmoved.losses[0].total(), 1e-6 * unmoved.losses[0].total());
+  EXPECT_NEAR(reverted.losses[finest_first].total(), unmoved.losses[finest_first].total(),
+              1e-5 * unmoved.losses[finest_first].total())
+      << "the finest stage starts from the coarse stage's start pose";
+
+  // Started off the truth, steps of 1 cm improve the coarse stage: its end pose goes on, and the
+  // iterations are those of a run without the check.
+  const Run improved = track(offset, true, 0.01);
+  const Run plain = track(offset, false, 0.01);
+  ASSERT_EQ(improved.result.stage_checks.size(), 1u);
+  const auto& [better_start, better_end] = improved.result.stage_checks.front();
+  ASSERT_LT(better_end.total(), better_start.total()) << "the coarse stage must improve for this test";
+  for (uint32_t i = 0; i <= finest_first; ++i)
+    EXPECT_NEAR(improved.losses[i].total(), plain.losses[i].total(), 1e-5 * plain.losses[i].total())
+        << "iteration " << i;
+  EXPECT_TRUE(improved.result.pose.matrix().allFinite());
 }
 
 }  // namespace

@@ -42,8 +42,8 @@ field::FieldConfig field_config_for_box(field::FieldConfig config, const render:
 inline constexpr field::ParameterGroup kPoseOffsets{"pose_offsets"};
 inline constexpr field::ParameterGroup kTrackingPose{"tracking_pose"};
 
-// The most iterations one tracking or mapping phase runs: the renderer keeps a loss slot for
-// each, so that a phase is one submission.
+// The most iterations one tracking or mapping phase runs (tracking's stage checks included):
+// the renderer keeps a loss slot for each, so that a phase is one submission.
 uint32_t max_phase_iterations(const SlamOptions& options);
 
 // Adam for 6-vector pose offsets: one block per slot, rotation and translation at their own

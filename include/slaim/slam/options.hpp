@@ -67,6 +67,12 @@ struct TrackingOptions {
   // authors' code), not the pose after the last step; the last iteration then evaluates it on
   // the finest level's first rays, for the lost check.
   bool keep_best_pose = false;
+  // Each stage above the finest ends by evaluating its pose on its first iteration's rays; the
+  // next stage goes on from whichever of the stage's start and end poses has the lower loss
+  // there. Adam's first steps move the pose by about the learning rate whatever the gradient,
+  // so a coarse stage started near the optimum walks away from it; this keeps the start then.
+  // One more iteration per coarse stage.
+  bool revert_worse_stages = false;
 };
 
 struct MappingOptions {

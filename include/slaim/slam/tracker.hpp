@@ -9,6 +9,7 @@
 
 #include "slaim/loss/device_pyramid.hpp"
 #include "slaim/slam/map.hpp"
+#include "slaim/slam/schedule.hpp"
 
 namespace slaim::slam {
 
@@ -31,6 +32,9 @@ class Tracker {
     // poses, so unlike the losses of different batches or levels they show whether the pose
     // improved. (The last iteration reuses the first one's rays for it.)
     std::optional<std::pair<loss::LossValues, loss::LossValues>> same_rays;
+    // revert_worse_stages: per stage above the finest, coarsest first, its first rays' loss at
+    // the stage's start pose and at its end pose (the lower one's pose went on).
+    std::vector<std::pair<loss::LossValues, loss::LossValues>> stage_checks;
     // keep_best_pose: the lowest loss of the finest level, the one of the pose returned.
     std::optional<double> kept_loss;
     // Whether tracking made the pose worse: the loss on the same rays rose by more than
@@ -51,8 +55,12 @@ class Tracker {
  private:
   Map& map_;
   TrackingOptions options_;
-  gpu::Buffer best_pose_;  // keep_best_pose: the lowest loss, then the pose offset it was evaluated at
+  // keep_best_pose and revert_worse_stages: the lowest loss, then the pose offset it was
+  // evaluated at (the stages' checks are over before the finest level's keeping starts)
+  gpu::Buffer best_pose_;
   gpu::BufferRange kept_pose_offset() const;  // the pose offset part of best_pose_
+  // The loss pixels of an iteration of `step`'s level from the generator's draw `draw` of `phase`.
+  loss::PatchDraw patch_draw(const IterationPlan& step, uint32_t draw, uint32_t phase) const;
 };
 
 }  // namespace slaim::slam
