@@ -166,6 +166,23 @@ TEST(PhasePlan, TheAuthorsTrackingScheduleGivesEveryLevelItsIterationsAndFactors
   EXPECT_EQ(max_phase_iterations(options), 300u) << "the first frame's 300 iterations are the longest phase";
 }
 
+TEST(PhasePlan, TrackingsStageChecksHaveLossSlotsOfTheirOwn) {
+  SlamOptions options;
+  options.mapping.first_frame_iterations = 1;
+  options.mapping.local_iterations = options.mapping.global_iterations = 1;
+  options.tracking.iterations = 12;
+  options.tracking.pyramid_level = 2;
+  EXPECT_EQ(max_phase_iterations(options), 12u);
+  options.tracking.revert_worse_stages = true;
+  EXPECT_EQ(max_phase_iterations(options), 14u) << "a check after each of levels 2 and 1";
+  options.tracking.pyramid_level = 3;
+  options.tracking.schedule.iterations = {5, 5, 5, 5};
+  EXPECT_EQ(max_phase_iterations(options), 23u) << "the schedule's four levels: three checks";
+  options.tracking.schedule = {};
+  options.coarse_to_fine = CoarseToFine::none;
+  EXPECT_EQ(max_phase_iterations(options), 12u) << "one stage without coarse-to-fine: nothing to check";
+}
+
 TEST(PhasePlan, InconsistentSchedulesAreNamed) {
   LevelSchedule schedule;
   schedule.iterations = {5, 5};
