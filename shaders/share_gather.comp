@@ -17,7 +17,6 @@
 #ifdef TILED
 layout(push_constant) uniform Push { ShareGatherTiledPush p; };
 
-
 #ifndef BACKWARD
 layout(std430, binding = 0) readonly buffer RayColour { vec4 ray_colour[]; };
 layout(std430, binding = 1) readonly buffer DepthCells { vec4 depth_cells[]; };

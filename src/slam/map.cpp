@@ -68,14 +68,11 @@ const SlamOptions& checked_against_device(const gpu::Context& context, const Sla
 }
 
 uint32_t max_phase_iterations(const SlamOptions& options) {
-  const TrackingOptions& tracking = options.tracking;
-  uint32_t tracking_checks = 0;
-  if (tracking.revert_worse_stages) {
-    const uint32_t listed = schedule_levels(tracking.schedule, "tracking.schedule");
-    const uint32_t top = options.coarse_to_fine == CoarseToFine::none ? 0 : tracking.pyramid_level;
-    tracking_checks = listed > 0 ? listed - 1 : top;
-  }
-  return std::max({scheduled_iterations(tracking.iterations, tracking.schedule) + tracking_checks,
+  const std::vector<IterationPlan> tracking = plan_tracking(options.tracking, options);
+  uint32_t tracking_slots = static_cast<uint32_t>(tracking.size());
+  if (options.tracking.revert_worse_stages)
+    for (size_t i = 0; i < tracking.size(); ++i) tracking_slots += ends_coarse_stage(tracking, i) ? 1 : 0;
+  return std::max({tracking_slots,
                    options.mapping.first_frame_iterations,
                    scheduled_iterations(options.mapping.local_iterations, options.mapping.local_schedule),
                    scheduled_iterations(options.mapping.global_iterations, options.mapping.global_schedule), 1u});

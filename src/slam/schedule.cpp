@@ -28,6 +28,17 @@ T at_stage(const std::vector<T>& list, uint32_t stage, T otherwise) {
 
 }  // namespace
 
+std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options) {
+  return plan_phase({tracking.iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : tracking.pyramid_level, 1,
+                     tracking.rays},
+                    tracking.schedule, options.coarse_to_fine, options.field.grid.levels, options.max_grid_level_step,
+                    "tracking.schedule");
+}
+
+bool ends_coarse_stage(const std::vector<IterationPlan>& plan, size_t i) {
+  return plan[i].stage > 0 && i + 1 < plan.size() && plan[i + 1].stage != plan[i].stage;
+}
+
 uint32_t scheduled_iterations(uint32_t even, const LevelSchedule& schedule) {
   return schedule.iterations.empty() ? even
                                      : std::accumulate(schedule.iterations.begin(), schedule.iterations.end(), 0u);

@@ -37,10 +37,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
   renderer.set_base_pose(0, initial);
   store.upload(kTrackingPose, std::vector<float>(6, 0.0f));
   adam.reset(kTrackingPose);
-  const std::vector<IterationPlan> plan = plan_phase(
-      {options_.iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level, 1, options_.rays},
-      options_.schedule, options.coarse_to_fine, map_.field().config().grid.levels, options.max_grid_level_step,
-      "tracking.schedule");
+  const std::vector<IterationPlan> plan = plan_tracking(options_, options);
   Result result;
   const uint32_t n = static_cast<uint32_t>(plan.size());
   if (n > kDrawsPerPhase)
@@ -74,7 +71,6 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
     // The last iteration draws the finest level's first pixels again.
     const loss::PatchDraw pixels = patch_draw(step, compare && i + 1 == n ? finest_first : i, phase);
     if (i == 0 || plan[i - 1].stage != step.stage) stage_start = i;
-    const bool checks_stage = options_.revert_worse_stages && step.stage > 0;
     const bool last = i + 1 == n;
     // The same-rays iteration evaluates the kept pose, which is then the phase's result.
     const bool evaluates_kept = keep_best && compare && last;
@@ -84,13 +80,14 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
     // The network stays fixed: no parameter gradients, no field step.
     map_.iteration().record(recorder, store.parameters(kTrackingPose), map_.occupancy(), field::ParameterGradients::skip,
                             store.gradients(kTrackingPose), i);
+    const bool checks_stage = options_.revert_worse_stages && step.stage > 0;
     if (checks_stage && stage_start == i)
       renderer.record_keep_lowest_loss(recorder, i, store.parameters(kTrackingPose), 6, best_pose_, true);
     if (keep_best && step.stage == 0 && !evaluates_kept)
       renderer.record_keep_lowest_loss(recorder, i, store.parameters(kTrackingPose), 6, best_pose_, i == finest_first);
     if (step.step_pose && !(keep_best && last)) adam.record_step(recorder, kTrackingPose);
     zero_gradients = step.step_pose;
-    if (checks_stage && i + 1 < n && plan[i + 1].stage != step.stage) {
+    if (options_.revert_worse_stages && ends_coarse_stage(plan, i)) {
       // The stage's end pose on its first rays; the lower of the two losses' pose goes on.
       const uint32_t slot = n + static_cast<uint32_t>(check_slots.size());
       map_.apply_iteration(plan[stage_start], lambda_kl);

@@ -17,6 +17,20 @@ namespace {
 
 using ::slaim::test::GpuTest;
 
+// One tracking phase with `tracking` against the map, and the losses of its first n slots.
+struct TrackedPhase {
+  Tracker::Result result;
+  std::vector<loss::LossValues> losses;
+};
+TrackedPhase track_phase(Map& map, const TrackingOptions& tracking, const loss::DevicePyramid& pyramid, const Frame& frame,
+                const Eigen::Isometry3d& start, uint32_t phase, uint32_t n) {
+  Tracker tracker(map, tracking);
+  TrackedPhase run;
+  run.result = tracker.track(pyramid, frame.intrinsics, start, phase);
+  run.losses = map.renderer().read_losses_of_slots(n);
+  return run;
+}
+
 TEST_F(GpuTest, KeepingTheBestPoseReturnsTheFinestLevelsLowestLossPoseOnAnUnchangedPath) {
   const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
   SlamOptions options = test::tiny_options();
@@ -34,23 +48,15 @@ TEST_F(GpuTest, KeepingTheBestPoseReturnsTheFinestLevelsLowestLossPoseOnAnUnchan
   initial.translation() += Eigen::Vector3d(0.03, -0.02, 0.01);
   const uint32_t n = 8, finest_first = 4, phase = 7;
 
-  struct Run {
-    Tracker::Result result;
-    std::vector<loss::LossValues> losses;
-  };
   auto track = [&](const Eigen::Isometry3d& start, bool keep, double learning_rate_scale) {
     TrackingOptions t = options.tracking;
     t.keep_best_pose = keep;
     t.translation_learning_rate *= learning_rate_scale;
     t.rotation_learning_rate *= learning_rate_scale;
-    Tracker tracker(map, t);
-    Run run;
-    run.result = tracker.track(*pyramid, frame.intrinsics, start, phase);
-    run.losses = map.renderer().read_losses_of_slots(n);
-    return run;
+    return track_phase(map, t, *pyramid, frame, start, phase, n);
   };
-  const Run plain = track(initial, false, 1.0);
-  const Run kept = track(initial, true, 1.0);
+  const TrackedPhase plain = track(initial, false, 1.0);
+  const TrackedPhase kept = track(initial, true, 1.0);
   ASSERT_FALSE(plain.result.kept_loss.has_value());
   ASSERT_TRUE(kept.result.kept_loss.has_value());
 
@@ -64,7 +70,7 @@ TEST_F(GpuTest, KeepingTheBestPoseReturnsTheFinestLevelsLowestLossPoseOnAnUnchan
   // The last iteration evaluated the kept pose on the finest level's first rays; the pose
   // returned is that pose: tracked from it without moving, those rays give the same loss.
   ASSERT_TRUE(kept.result.same_rays.has_value());
-  const Run check = track(kept.result.pose, false, 0.0);
+  const TrackedPhase check = track(kept.result.pose, false, 0.0);
   EXPECT_NEAR(check.losses[finest_first].total(), kept.result.same_rays->second.total(),
               1e-4 * kept.result.same_rays->second.total());
   EXPECT_TRUE(kept.result.pose.matrix().allFinite());
@@ -87,30 +93,22 @@ TEST_F(GpuTest, ACoarseStageThatEndsWorseOnItsFirstRaysHandsOnItsStartPose) {
   offset.translation() += Eigen::Vector3d(0.03, -0.02, 0.01);
   const uint32_t n = 8, finest_first = 4, phase = 3;
 
-  struct Run {
-    Tracker::Result result;
-    std::vector<loss::LossValues> losses;
-  };
   // `coarse_rate`: the level-1 stage's learning rates; the finest stage's stay 0.005.
   auto track = [&](const Eigen::Isometry3d& start, bool revert, double coarse_rate) {
     TrackingOptions t = options.tracking;
     t.revert_worse_stages = revert;
     t.translation_learning_rate = t.rotation_learning_rate = 0.005;
     t.schedule.translation_learning_rate_scale = t.schedule.rotation_learning_rate_scale = {coarse_rate / 0.005, 1.0};
-    Tracker tracker(map, t);
-    Run run;
-    run.result = tracker.track(*pyramid, frame.intrinsics, start, phase);
-    run.losses = map.renderer().read_losses_of_slots(n);
-    return run;
+    return track_phase(map, t, *pyramid, frame, start, phase, n);
   };
 
   // Gradient ascent (a negative learning rate) makes the coarse stage worse: the finest stage
   // then starts from the stage's start, as it does when the coarse stage never moves.
-  const Run reverted = track(truth, true, -0.005);
+  const TrackedPhase reverted = track(truth, true, -0.005);
   ASSERT_EQ(reverted.result.stage_checks.size(), 1u);
   const auto& [worse_start, worse_end] = reverted.result.stage_checks.front();
   ASSERT_GT(worse_end.total(), worse_start.total()) << "the ascent must make the stage worse for this test";
-  const Run unmoved = track(truth, false, 0.0);
+  const TrackedPhase unmoved = track(truth, false, 0.0);
   EXPECT_TRUE(unmoved.result.stage_checks.empty());
   EXPECT_NEAR(worse_start.total(), unmoved.losses[0].total(), 1e-6 * unmoved.losses[0].total());
   EXPECT_NEAR(reverted.losses[finest_first].total(), unmoved.losses[finest_first].total(),
@@ -119,8 +117,8 @@ TEST_F(GpuTest, ACoarseStageThatEndsWorseOnItsFirstRaysHandsOnItsStartPose) {
 
   // Started off the truth, steps of 1 cm improve the coarse stage: its end pose goes on, and the
   // iterations are those of a run without the check.
-  const Run improved = track(offset, true, 0.01);
-  const Run plain = track(offset, false, 0.01);
+  const TrackedPhase improved = track(offset, true, 0.01);
+  const TrackedPhase plain = track(offset, false, 0.01);
   ASSERT_EQ(improved.result.stage_checks.size(), 1u);
   const auto& [better_start, better_end] = improved.result.stage_checks.front();
   ASSERT_LT(better_end.total(), better_start.total()) << "the coarse stage must improve for this test";

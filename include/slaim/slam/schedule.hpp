@@ -35,6 +35,13 @@ struct PhaseShape {
 std::vector<IterationPlan> plan_phase(const PhaseShape& shape, const LevelSchedule& schedule, CoarseToFine mode,
                                       uint32_t grid_levels, uint32_t max_grid_level_step, const std::string& key);
 
+// Tracking's plan with `tracking`'s iterations, schedule and rays (none: one level).
+std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options);
+
+// Whether iteration i of `plan` ends a stage above the finest: tracking's revert_worse_stages
+// checks the stage there.
+bool ends_coarse_stage(const std::vector<IterationPlan>& plan, size_t i);
+
 // The iterations of a phase: the schedule's per-level iterations summed when it lists them,
 // else `even` (split evenly over the levels).
 uint32_t scheduled_iterations(uint32_t even, const LevelSchedule& schedule);
