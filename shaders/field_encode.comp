@@ -26,19 +26,7 @@ void main() {
   vec3 x = texelFetch(positions, int(s)).xyz;
   float out_features[WIDTH];
   for (uint l = 0; l < LEVELS; ++l) {
-    vec4 value = vec4(0.0);
-    if (l < p.max_active_level) {
-      FieldLevel level = levels[l];
-      uvec3 base;
-      vec3 f;
-      field_cell(x, level, base, f);
-      for (uint c = 0; c < 8; ++c) {
-        uvec3 corner_bits = uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u);
-        vec3 w3 = mix(vec3(1.0) - f, f, bvec3(corner_bits));
-        float w = w3.x * w3.y * w3.z;
-        value += w * texelFetch(table, int(field_entry(level, base + corner_bits)));
-      }
-    }
+    vec4 value = l < p.max_active_level ? field_level_features(x, levels[l], table) : vec4(0.0);
     for (uint i = 0; i < FEATURES; ++i) out_features[l * FEATURES + i] = value[i];
   }
   uint out_base = s * (p.feature_stride / 4);

@@ -40,10 +40,6 @@ layout(binding = 7) uniform usamplerBuffer sample_index;  // R32UI
 
 uint sample_of(uint item) { return INDEXED ? texelFetch(sample_index, int(item)).x : item; }
 
-uvec3 corner_offset(uint c) { return uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u); }
-
-vec3 corner_weights(vec3 f, uint c) { return mix(vec3(1.0) - f, f, bvec3(corner_offset(c))); }
-
 void scatter_corner(uint entry, vec4 sum) {
   for (uint i = 0; i < FEATURES; ++i)
     if (sum[i] != 0.0) slaim_atomic_add(table_gradients[entry * FEATURES + i], sum[i]);
@@ -122,15 +118,7 @@ void main() {
           sums[c] += (w3.x * w3.y * w3.z) * grad;
         }
       }
-      if (POSITION_GRADIENTS) {
-        for (uint c = 0; c < 8; ++c) {
-          vec3 w3 = corner_weights(f, c);
-          float dot_grad = dot(texelFetch(table, int(entries[c])), grad);
-          // d w / d f_d: the other two weights, signed by which side of the cell the corner is on.
-          vec3 sign_d = mix(vec3(-1.0), vec3(1.0), bvec3(corner_offset(c)));
-          dx[k] += dot_grad * level.scale * sign_d * vec3(w3.y * w3.z, w3.x * w3.z, w3.x * w3.y);
-        }
-      }
+      if (POSITION_GRADIENTS) field_add_position_gradient(f, entries, level, table, grad, dx[k]);
     }
     if (TABLE_GRADIENTS && pending)
       for (uint c = 0; c < 8; ++c) scatter_corner(entries[c], sums[c]);

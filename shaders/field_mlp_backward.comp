@@ -10,12 +10,15 @@
 // field_mlp_backward reads every layer's activations (field_mlp_forward) and also writes the
 // gradients at every layer's output for the weight-gradient reduction; field_mlp_backward_masks
 // reads only the ReLU masks, the colour and o0 (field_mlp_forward_masks), for a network held
-// fixed. Activations are read and results written through texel buffers four values a texel.
+// fixed, and goes on through the hash-grid encoding to dL/d(position): the feature gradients
+// never leave the invocation. Activations are read and results written through texel buffers
+// four values a texel.
 // INDEXED: item c differentiates sample sample_index[c], whose activations and upstream
 // gradients sit at that index; the results are written at c, densely, for the kernels after.
 #include "common.glsl"
 #include "field.h"
 #include "field_mlp.glsl"
+#include "field_grid.glsl"
 
 layout(push_constant) uniform Push { FieldMlpPush p; };
 layout(std430, binding = 2) readonly buffer Count { uint count; };
@@ -24,8 +27,12 @@ layout(binding = 4) uniform samplerBuffer grad_rgb;      // RGBA32F
 #ifdef FIELD_FROM_MASKS
 layout(binding = 5) uniform samplerBuffer colour_and_o0;  // RGBA32F: (rgb, o0)
 layout(binding = 6) uniform usamplerBuffer relu_masks;    // RGBA32UI: hidden1's, then hidden2's
-layout(rgba32f, binding = 7) uniform writeonly imageBuffer grad_features;
+layout(std430, binding = 7) writeonly buffer PositionGradients { vec4 position_gradients[]; };
 layout(binding = 8) uniform usamplerBuffer sample_index;  // R32UI
+layout(std140, binding = 9) uniform Levels { FieldLevel levels[SLAIM_FIELD_MAX_LEVELS]; };
+layout(binding = 10) uniform samplerBuffer table;      // one texel of GRID_FEATURES floats per entry
+layout(binding = 11) uniform samplerBuffer positions;  // one vec4 texel per sample
+layout(constant_id = SLAIM_MLP_SPEC_GRID_FEATURES) const uint GRID_FEATURES = 2;
 bool unit_active(uvec4 mask, uint unit) { return (mask[unit / 32] & (1u << (unit % 32))) != 0u; }
 #else
 layout(binding = 5) uniform samplerBuffer hidden1;       // RGBA32F
@@ -132,6 +139,15 @@ void main() {
                    vec4(dh1[k][4 * j4], dh1[k][4 * j4 + 1], dh1[k][4 * j4 + 2], dh1[k][4 * j4 + 3]));
 #endif
   }
+#ifdef FIELD_FROM_MASKS
+  vec3 x[SAMPLES], dx[SAMPLES];
+  for (uint k = 0; k < SAMPLES; ++k) {
+    x[k] = texelFetch(positions, sample_at[k]).xyz;
+    dx[k] = vec3(0.0);
+  }
+  const uint levels_per_texel = 4 / GRID_FEATURES;
+  const uint active_levels = min(INPUTS / GRID_FEATURES, p.max_active_level);
+#endif
   for (uint i4 = 0; i4 < INPUTS / 4; ++i4) {
     vec4 acc[SAMPLES];
     for (uint k = 0; k < SAMPLES; ++k) acc[k] = vec4(0.0);
@@ -139,7 +155,30 @@ void main() {
       vec4 w = vec4(w1(j, 4 * i4), w1(j, 4 * i4 + 1), w1(j, 4 * i4 + 2), w1(j, 4 * i4 + 3));
       for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dh1[k][j];
     }
+#ifdef FIELD_FROM_MASKS
+    for (uint q = 0; q < levels_per_texel; ++q) {
+      uint l = i4 * levels_per_texel + q;
+      if (l >= active_levels) continue;
+      FieldLevel level = levels[l];
+      for (uint k = 0; k < SAMPLES; ++k) {
+        vec4 grad = vec4(0.0);
+        for (uint f = 0; f < GRID_FEATURES; ++f) grad[f] = acc[k][q * GRID_FEATURES + f];
+        if (grad == vec4(0.0)) continue;
+        uvec3 base;
+        vec3 f;
+        field_cell(x[k], level, base, f);
+        uint entries[8];
+        for (uint c = 0; c < 8; ++c) entries[c] = field_entry(level, base + corner_offset(c));
+        field_add_position_gradient(f, entries, level, table, grad, dx[k]);
+      }
+    }
+#else
     for (uint k = 0; k < SAMPLES; ++k)
       if (k < samples) imageStore(grad_features, int((first + k) * (INPUTS / 4) + i4), acc[k]);
+#endif
   }
+#ifdef FIELD_FROM_MASKS
+  for (uint k = 0; k < SAMPLES; ++k)
+    if (k < samples) position_gradients[sample_at[k]] = vec4(dx[k], 0.0);
+#endif
 }

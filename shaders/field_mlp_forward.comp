@@ -4,31 +4,56 @@
 //! variant field_mlp_forward
 //! variant field_mlp_forward_masks -DFIELD_SAVE_MASKS
 //! variant field_mlp_density -DFIELD_DENSITY_ONLY
-// Both decoders per sample: features -> density (and rgb plus what the backward pass needs).
-// field_mlp_forward keeps every layer's activations, which the weight gradients need;
-// field_mlp_forward_masks keeps only what gradients with respect to the features need (the
-// ReLU masks, the colour and o0: 3 texels a sample instead of 20), for a network held fixed.
+// The field per sample: positions -> hash-grid features -> both decoders -> density (and rgb
+// plus what the backward pass needs). The features are encoded here, in registers, instead of
+// being read from a buffer another kernel wrote: the decoders' inputs never leave the invocation.
+// field_mlp_forward keeps the features and every layer's activations, which the weight
+// gradients need; field_mlp_forward_masks keeps only what gradients with respect to the
+// positions need (the ReLU masks, the colour and o0: 3 texels a sample instead of 28), for a
+// network held fixed.
 #include "common.glsl"
 #include "field.h"
 #include "field_mlp.glsl"
+#include "field_grid.glsl"
 
 layout(push_constant) uniform Push { FieldMlpPush p; };
 layout(std430, binding = 2) readonly buffer Count { uint count; };
-// Features are read and activations written through texel buffers, four floats a texel
+// Positions are read and activations written through texel buffers, four floats a texel
 // (every width is a multiple of 4): llvmpipe vectorises texel accesses, and a GPU moves 16
 // bytes a transaction.
-layout(binding = 3) uniform samplerBuffer features;  // RGBA32F
+layout(binding = 3) uniform samplerBuffer positions;  // one vec4 texel per sample
 layout(std430, binding = 4) writeonly buffer Density { float density[]; };
 #if defined(FIELD_SAVE_MASKS)
 layout(std430, binding = 5) writeonly buffer Rgb { vec4 rgb[]; };
 layout(rgba32f, binding = 6) uniform writeonly imageBuffer colour_and_o0;  // (rgb, o0)
 layout(rgba32ui, binding = 7) uniform writeonly uimageBuffer relu_masks;   // hidden1's, then hidden2's
-#elif !defined(FIELD_DENSITY_ONLY)
+#define GRID_BINDING 8
+#elif defined(FIELD_DENSITY_ONLY)
+#define GRID_BINDING 5
+#else
 layout(std430, binding = 5) writeonly buffer Rgb { vec4 rgb[]; };
 layout(rgba32f, binding = 6) uniform writeonly imageBuffer hidden1;
 layout(rgba32f, binding = 7) uniform writeonly imageBuffer geometry_out;
 layout(rgba32f, binding = 8) uniform writeonly imageBuffer hidden2;
+layout(rgba32f, binding = 9) uniform writeonly imageBuffer features;
+#define GRID_BINDING 10
 #endif
+layout(std140, binding = GRID_BINDING) uniform Levels { FieldLevel levels[SLAIM_FIELD_MAX_LEVELS]; };
+layout(binding = GRID_BINDING + 1) uniform samplerBuffer table;  // one texel of GRID_FEATURES floats per entry
+layout(constant_id = SLAIM_MLP_SPEC_GRID_FEATURES) const uint GRID_FEATURES = 2;
+
+// Inputs 4i .. 4i+3 of the geometry decoder at x: the features of the levels that texel holds
+// (zeros at levels from max_active_level on).
+vec4 encoded_inputs(vec3 x, uint i) {
+  const uint levels_per_texel = 4 / GRID_FEATURES;
+  vec4 inputs = vec4(0.0);
+  for (uint q = 0; q < levels_per_texel; ++q) {
+    uint l = i * levels_per_texel + q;
+    vec4 value = l < p.max_active_level ? field_level_features(x, levels[l], table) : vec4(0.0);
+    for (uint f = 0; f < GRID_FEATURES; ++f) inputs[q * GRID_FEATURES + f] = value[f];
+  }
+  return inputs;
+}
 
 // Each decoder runs as one loop over its hidden units, four at a time: a group of hidden units
 // is computed from the layer's inputs and at once added into the next layer's sums, so no
@@ -52,8 +77,15 @@ void main() {
   uint last = n - 1;
 
   vec4 x[SAMPLES][INPUTS / 4];
+  for (uint k = 0; k < SAMPLES; ++k) {
+    vec3 position = texelFetch(positions, int(min(first + k, last))).xyz;
+    for (uint i = 0; i < INPUTS / 4; ++i) x[k][i] = encoded_inputs(position, i);
+  }
+#if !defined(FIELD_SAVE_MASKS) && !defined(FIELD_DENSITY_ONLY)
   for (uint k = 0; k < SAMPLES; ++k)
-    for (uint i = 0; i < INPUTS / 4; ++i) x[k][i] = texelFetch(features, int(min(first + k, last) * (INPUTS / 4) + i));
+    if (first + k < n)
+      for (uint i = 0; i < INPUTS / 4; ++i) imageStore(features, int((first + k) * (INPUTS / 4) + i), x[k][i]);
+#endif
 #ifdef FIELD_DENSITY_ONLY
   const uint OUTPUTS = 1;
 #else

@@ -37,4 +37,37 @@ uint field_entry(FieldLevel level, uvec3 corner) {
   return level.offset + (index < level.size ? index : index - level.size);
 }
 
+uvec3 corner_offset(uint c) { return uvec3(c & 1u, (c >> 1) & 1u, (c >> 2) & 1u); }
+
+// The trilinear weight factors of corner c of a cell, at fraction f inside it.
+vec3 corner_weights(vec3 f, uint c) { return mix(vec3(1.0) - f, f, bvec3(corner_offset(c))); }
+
+// The features of one level at x: trilinear over the cell's eight corners, one texel of
+// FEATURES floats an entry (a texel of fewer than four channels reads (r, g, 0, 1): callers
+// use only the first FEATURES).
+vec4 field_level_features(vec3 x, FieldLevel level, samplerBuffer table) {
+  uvec3 base;
+  vec3 f;
+  field_cell(x, level, base, f);
+  vec4 value = vec4(0.0);
+  for (uint c = 0; c < 8; ++c) {
+    vec3 w3 = corner_weights(f, c);
+    value += (w3.x * w3.y * w3.z) * texelFetch(table, int(field_entry(level, base + corner_offset(c))));
+  }
+  return value;
+}
+
+// Adds dL/dx of one level's features into dx, given dL/d(features) `grad` (zero past
+// FEATURES), the cell's fraction f and its corners' entries.
+void field_add_position_gradient(vec3 f, uint entries[8], FieldLevel level, samplerBuffer table, vec4 grad,
+                                 inout vec3 dx) {
+  for (uint c = 0; c < 8; ++c) {
+    vec3 w3 = corner_weights(f, c);
+    float dot_grad = dot(texelFetch(table, int(entries[c])), grad);
+    // d w / d f_d: the other two weights, signed by which side of the cell the corner is on.
+    vec3 sign_d = mix(vec3(-1.0), vec3(1.0), bvec3(corner_offset(c)));
+    dx += dot_grad * level.scale * sign_d * vec3(w3.y * w3.z, w3.x * w3.z, w3.x * w3.y);
+  }
+}
+
 #endif

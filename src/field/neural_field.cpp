@@ -180,6 +180,10 @@ HashGrid::HashGrid(gpu::Context& context, const HashGridConfig& config)
   levels_.upload(uniform);
 }
 
+gpu::BufferRange HashGrid::table_texels(gpu::BufferRange table) const {
+  return table.as_texels(table_format(config_.features_per_level));
+}
+
 void HashGrid::record_forward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
                               gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange features) const {
   if (!encode_)
@@ -188,7 +192,7 @@ void HashGrid::record_forward(gpu::Recorder& recorder, gpu::BufferRange table, g
          {{SLAIM_FIELD_SPEC_LEVELS, config_.levels}, {SLAIM_FIELD_SPEC_FEATURES, config_.features_per_level}}});
   shaders::FieldEncodePush push{config_.max_active_level, output_width(),
                                 static_cast<uint32_t>(features.size / (sizeof(float) * output_width()))};
-  recorder.dispatch_indirect(encode_, {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
+  recorder.dispatch_indirect(encode_, {levels_.range(), table_texels(table), count,
                                        positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT), vec4_texels(features)},
                              push, args);
 }
@@ -222,8 +226,7 @@ void HashGrid::record_backward(gpu::Recorder& recorder, gpu::BufferRange table, 
   gpu::BufferRange stand_in = levels_.range();
   recorder.dispatch_indirect(
       encode_backward_kernel(table_gradients.has_value(), position_gradients.has_value(), sample_index.has_value()),
-      {levels_.range(), table.as_texels(table_format(config_.features_per_level)), count,
-       positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
+      {levels_.range(), table_texels(table), count, positions.as_texels(VK_FORMAT_R32G32B32A32_SFLOAT),
        feature_gradients.as_texels(table_format(config_.features_per_level)), table_gradients.value_or(stand_in),
        position_gradients.value_or(stand_in), sample_index.value_or(count).as_texels(VK_FORMAT_R32_UINT)},
       push, args);
@@ -267,12 +270,19 @@ void NeuralField::set_max_active_level(uint32_t level) {
 }
 
 gpu::KernelRef<shaders::FieldMlpPush>& NeuralField::mlp_kernel(gpu::KernelRef<shaders::FieldMlpPush>& kernel,
-                                                                const char* shader, uint32_t samples, bool indexed) {
-  if (!kernel) kernel = context_.kernel<shaders::FieldMlpPush>({shader, kMlpGroupSize, mlp_specialization(samples, indexed)});
+                                                                const char* shader, uint32_t samples, MlpKernelKind kind,
+                                                                bool indexed) {
+  if (!kernel)
+    kernel = context_.kernel<shaders::FieldMlpPush>({shader, kMlpGroupSize, mlp_specialization(samples, kind, indexed)});
   return kernel;
 }
 
-std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization(uint32_t samples, bool indexed) const {
+shaders::FieldMlpPush NeuralField::mlp_push(const Workspace& workspace) const {
+  return {workspace.max_samples(), config_.grid.max_active_level};
+}
+
+std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization(uint32_t samples, MlpKernelKind kind,
+                                                                         bool indexed) const {
   std::vector<gpu::SpecializationConstant> constants = {
       {SLAIM_MLP_SPEC_INPUTS, grid_.output_width()},
           {SLAIM_MLP_SPEC_GEOMETRY_HIDDEN, config_.geometry_hidden},
@@ -281,8 +291,8 @@ std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization(uint32_
           {SLAIM_MLP_SPEC_SAMPLES, samples},
           {SLAIM_MLP_SPEC_GEOMETRY_VEC4, vec4_count(geometry_parameter_count(config_))},
       {SLAIM_MLP_SPEC_COLOUR_VEC4, vec4_count(colour_parameter_count(config_))}};
-  // Only the backward kernels declare the constant.
-  if (indexed) constants.push_back({SLAIM_MLP_SPEC_INDEXED, 1u});
+  if (kind != MlpKernelKind::forward) constants.push_back({SLAIM_MLP_SPEC_INDEXED, indexed ? 1u : 0u});
+  if (kind != MlpKernelKind::backward) constants.push_back({SLAIM_MLP_SPEC_GRID_FEATURES, config_.grid.features_per_level});
   return constants;
 }
 
@@ -317,31 +327,37 @@ gpu::BufferRange NeuralField::args_range(const Workspace& workspace, int which) 
   return workspace.args.range(which * gpu::kBindingAlignment, 3 * sizeof(uint32_t));
 }
 
-void NeuralField::record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count) const {
-  primitives_.dispatch_args(recorder, count, 0, HashGrid::kGroupSize, args_range(workspace, kArgsPerSample));
-  primitives_.dispatch_args(recorder, count, 0, kMlpGroupSize * kMlpForwardSamples, args_range(workspace, kArgsMlpForward));
-  primitives_.dispatch_args(recorder, count, 0, SLAIM_FIELD_WEIGHT_GRAD_CHUNK, args_range(workspace, kArgsWeightGrad));
-  primitives_.dispatch_args(recorder, count, 0, kMlpGroupSize * kMlpBackwardSamples, args_range(workspace, kArgsMlpBackward));
+void NeuralField::record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count,
+                              std::initializer_list<int> slots) const {
+  for (int slot : slots) {
+    const uint32_t items_per_group = slot == kArgsPerSample     ? HashGrid::kGroupSize
+                                     : slot == kArgsMlpForward  ? kMlpGroupSize * kMlpForwardSamples
+                                     : slot == kArgsWeightGrad  ? SLAIM_FIELD_WEIGHT_GRAD_CHUNK
+                                                                : kMlpGroupSize * kMlpBackwardSamples;
+    primitives_.dispatch_args(recorder, count, 0, items_per_group, args_range(workspace, slot));
+  }
 }
 
 void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
                                  gpu::BufferRange density, gpu::BufferRange rgb, ParameterGradients backward) {
-  record_args(recorder, w, count);
+  record_args(recorder, w, count, {kArgsMlpForward});
   mark(recorder, "args");
-  grid_.record_forward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample), w.features);
-  mark(recorder, "encode");
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
+  const gpu::BufferRange table = grid_.table_texels(store_.parameters(kHashGrid));
+  const gpu::BufferRange points = vec4_texels(positions);
   if (backward == ParameterGradients::compute) {
-    recorder.dispatch_indirect(mlp_kernel(mlp_forward_, "field_mlp_forward", kMlpForwardSamples),
-                               {geometry, colour, count, vec4_texels(w.features), density, rgb, vec4_texels(w.hidden1),
-                                vec4_texels(w.geometry_out), vec4_texels(w.hidden2)},
-                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+    recorder.dispatch_indirect(mlp_kernel(mlp_forward_, "field_mlp_forward", kMlpForwardSamples, MlpKernelKind::forward),
+                               {geometry, colour, count, points, density, rgb, vec4_texels(w.hidden1),
+                                vec4_texels(w.geometry_out), vec4_texels(w.hidden2), vec4_texels(w.features),
+                                grid_.levels(), table},
+                               mlp_push(w), args_range(w, kArgsMlpForward));
   } else {
-    recorder.dispatch_indirect(mlp_kernel(mlp_forward_masks_, "field_mlp_forward_masks", kMlpForwardSamples),
-                               {geometry, colour, count, vec4_texels(w.features), density, rgb,
-                                vec4_texels(w.colour_and_o0), uvec4_texels(w.relu_masks)},
-                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+    recorder.dispatch_indirect(
+        mlp_kernel(mlp_forward_masks_, "field_mlp_forward_masks", kMlpForwardSamples, MlpKernelKind::forward),
+        {geometry, colour, count, points, density, rgb, vec4_texels(w.colour_and_o0), uvec4_texels(w.relu_masks),
+         grid_.levels(), table},
+        mlp_push(w), args_range(w, kArgsMlpForward));
   }
   w.saved_for_ = backward;
   mark(recorder, "mlp forward");
@@ -349,12 +365,12 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
 
 void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
                                  gpu::BufferRange density) {
-  record_args(recorder, w, count);
-  grid_.record_forward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample), w.features);
-  recorder.dispatch_indirect(mlp_kernel(mlp_density_, "field_mlp_density", kMlpForwardSamples),
+  record_args(recorder, w, count, {kArgsMlpForward});
+  recorder.dispatch_indirect(mlp_kernel(mlp_density_, "field_mlp_density", kMlpForwardSamples, MlpKernelKind::forward),
                              {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
-                              count, vec4_texels(w.features), density},
-                             shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpForward));
+                              count, vec4_texels(positions), density, grid_.levels(),
+                              grid_.table_texels(store_.parameters(kHashGrid))},
+                             mlp_push(w), args_range(w, kArgsMlpForward));
 }
 
 void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
@@ -370,27 +386,33 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   // The unused index binds a harmless stand-in: the kernels never read it.
   const gpu::BufferRange index = sample_index.value_or(count).as_texels(VK_FORMAT_R32_UINT);
   if (!train && !position_gradients) return;
-  record_args(recorder, w, count);
-  mark(recorder, "args");
-
   if (train && w.saved_for_ != ParameterGradients::compute)
     throw std::logic_error("field backward with parameter gradients after a forward pass that kept only the ReLU masks");
+  if (w.saved_for_ == ParameterGradients::skip) record_args(recorder, w, count, {kArgsMlpBackward});
+  else if (train) record_args(recorder, w, count, {kArgsMlpBackward, kArgsWeightGrad, kArgsPerSample});
+  else record_args(recorder, w, count, {kArgsMlpBackward, kArgsPerSample});
+  mark(recorder, "args");
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
-  if (w.saved_for_ == ParameterGradients::compute) {
-    recorder.dispatch_indirect(mlp_kernel(mlp_backward_[indexed], "field_mlp_backward", kMlpBackwardSamples, indexed),
+  if (w.saved_for_ == ParameterGradients::skip) {
+    // A network held fixed: the decoders and the encoding backward in one kernel, to the
+    // position gradients (the only output wanted: !train, so position_gradients is given).
+    recorder.dispatch_indirect(mlp_kernel(mlp_backward_masks_[indexed], "field_mlp_backward_masks", kMlpBackwardSamples,
+                                          MlpKernelKind::backward_through_encoding, indexed),
                                {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
-                                vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
-                                vec4_texels(w.grad_hidden1), vec4_texels(w.grad_geometry_out), vec4_texels(w.grad_hidden2),
-                                vec4_texels(w.grad_colour), vec4_texels(w.grad_features), index},
-                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpBackward));
-  } else {
-    recorder.dispatch_indirect(mlp_kernel(mlp_backward_masks_[indexed], "field_mlp_backward_masks", kMlpBackwardSamples, indexed),
-                               {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
-                                vec4_texels(w.colour_and_o0), uvec4_texels(w.relu_masks),
-                                vec4_texels(w.grad_features), index},
-                               shaders::FieldMlpPush{w.max_samples()}, args_range(w, kArgsMlpBackward));
+                                vec4_texels(w.colour_and_o0), uvec4_texels(w.relu_masks), *position_gradients, index,
+                                grid_.levels(), grid_.table_texels(store_.parameters(kHashGrid)), vec4_texels(positions)},
+                               mlp_push(w), args_range(w, kArgsMlpBackward));
+    mark(recorder, "mlp and encode backward");
+    return;
   }
+  recorder.dispatch_indirect(mlp_kernel(mlp_backward_[indexed], "field_mlp_backward", kMlpBackwardSamples,
+                                        MlpKernelKind::backward, indexed),
+                             {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
+                              vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
+                              vec4_texels(w.grad_hidden1), vec4_texels(w.grad_geometry_out), vec4_texels(w.grad_hidden2),
+                              vec4_texels(w.grad_colour), vec4_texels(w.grad_features), index},
+                             mlp_push(w), args_range(w, kArgsMlpBackward));
   mark(recorder, "mlp backward");
 
   if (train) {
@@ -429,13 +451,11 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     mark(recorder, "weight grad reduce");
   }
 
-  if (train || position_gradients) {
-    std::optional<gpu::BufferRange> table_gradients;
-    if (train) table_gradients = store_.gradients(kHashGrid);
-    grid_.record_backward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample),
-                          w.grad_features, table_gradients, position_gradients, sample_index);
-    mark(recorder, "encode backward");
-  }
+  std::optional<gpu::BufferRange> table_gradients;
+  if (train) table_gradients = store_.gradients(kHashGrid);
+  grid_.record_backward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample),
+                        w.grad_features, table_gradients, position_gradients, sample_index);
+  mark(recorder, "encode backward");
 }
 
 }  // namespace slaim::field

@@ -10,10 +10,11 @@ grep -qi "validation" "$work/bench.txt" && fail "validation messages: $(grep -i 
 for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 tracking_64_rays mapping_64_rays; do
   line=$(grep "\"iteration\": \"$row\"" "$work/bench.json")
   [ -n "$line" ] || { fail "no row $row"; continue; }
-  # Tracking holds the decoders fixed, so its forward pass keeps only the ReLU masks.
-  decoders=field_mlp_forward
-  [[ $row == tracking* ]] && decoders=field_mlp_forward_masks
-  for kernel in field_encode $decoders composite_forward patch_loss adam; do
+  # The decoders' kernels encode their own inputs. Tracking holds the decoders fixed: its forward
+  # pass keeps only the ReLU masks, and its backward pass goes on through the encoding.
+  field_kernels=(field_mlp_forward field_mlp_backward 'field_encode_backward_[a-z]*')
+  [[ $row == tracking* ]] && field_kernels=(field_mlp_forward_masks field_mlp_backward_masks)
+  for kernel in "${field_kernels[@]}" composite_forward patch_loss adam; do
     grep -q "{\"kernel\": \"$kernel\", \"ms\": [0-9.]*, \"dispatches\": [1-9]" <<< "$line" || fail "$row: no profile entry for $kernel"
   done
   # The stderr table's total device time is positive and fits inside the iteration's wall time

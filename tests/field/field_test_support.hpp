@@ -5,6 +5,8 @@
 #include <array>
 #include <cmath>
 #include <random>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "support/field_reference.hpp"
@@ -36,6 +38,24 @@ inline FieldConfig wide_config() {
   c.geometry_hidden = 64;
   c.colour_hidden = 40;
   return c;
+}
+
+// The encodings the decoders' kernels run themselves: levels past max_active_level (level 5 is
+// the second half of an input texel), and one or four features a level.
+inline std::vector<std::pair<std::string, FieldConfig>> encoding_configs() {
+  FieldConfig coarse = small_config();
+  coarse.grid.max_active_level = 5;
+  FieldConfig one_feature = small_config();
+  one_feature.grid.features_per_level = 1;
+  FieldConfig four_features = small_config();
+  four_features.grid.levels = 8;
+  four_features.grid.features_per_level = 4;
+  four_features.grid.max_active_level = 7;
+  return {{"small", small_config()},
+          {"wide", wide_config()},
+          {"max_active_level 5", coarse},
+          {"one feature a level", one_feature},
+          {"four features a level", four_features}};
 }
 
 inline float to_float(double v) { return static_cast<float>(v); }

@@ -92,8 +92,8 @@ void check_forward(gpu::Context& context, const FieldConfig& config) {
 }
 
 TEST_F(GpuTest, FieldForwardMatchesReference) {
-  for (const FieldConfig& config : {small_config(), wide_config()}) {
-    SCOPED_TRACE("geometry_hidden " + std::to_string(config.geometry_hidden));
+  for (const auto& [name, config] : encoding_configs()) {
+    SCOPED_TRACE(name);
     check_forward(ctx(), config);
   }
 }
@@ -186,15 +186,15 @@ void check_backward(gpu::Context& context, const FieldConfig& config) {
 }
 
 TEST_F(GpuTest, FieldBackwardMatchesReferenceAndFiniteDifferences) {
-  for (const FieldConfig& config : {small_config(), wide_config()}) {
-    SCOPED_TRACE("geometry_hidden " + std::to_string(config.geometry_hidden));
+  for (const auto& [name, config] : encoding_configs()) {
+    SCOPED_TRACE(name);
     check_backward(ctx(), config);
   }
 }
 
 TEST_F(GpuTest, BackwardWithoutParameterGradientsLeavesThemAndStillGivesPositionGradients) {
-  for (const FieldConfig& config : {small_config(), wide_config()}) {
-    SCOPED_TRACE("geometry_hidden " + std::to_string(config.geometry_hidden));
+  for (const auto& [name, config] : encoding_configs()) {
+    SCOPED_TRACE(name);
     TestField t(ctx(), config);
     auto points = test_points(t.config.grid, 100, 36);
     Upstream u = random_upstream(points.size(), 37);
@@ -203,7 +203,8 @@ TEST_F(GpuTest, BackwardWithoutParameterGradientsLeavesThemAndStillGivesPosition
     for (ParameterGroup g : kFieldGroups)
       for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g.name();
     // The frozen pair keeps only the ReLU masks, the colour and o0 (field_mlp_forward_masks),
-    // and its backward reads only those: the same outputs and position gradients, bit for bit.
+    // and its backward reads only those and goes on through the encoding in the same kernel:
+    // the same outputs and position gradients, bit for bit.
     EXPECT_EQ(trained.density, frozen.density);
     EXPECT_EQ(trained.rgb, frozen.rgb);
     EXPECT_EQ(trained.position_gradients, frozen.position_gradients);

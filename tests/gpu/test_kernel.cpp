@@ -47,13 +47,26 @@ TEST(Reflection, BindingTypesComeFromTheSpirv) {
   EXPECT_EQ(mlp.bindings[3], B::UniformTexel);
   EXPECT_EQ(mlp.bindings[12], B::StorageTexel);
   EXPECT_EQ(mlp.bindings[13], B::UniformTexel);
+  // For a network held fixed the backward pass goes on through the encoding: it writes the
+  // position gradients (a storage buffer) and reads the grid's levels, table and positions.
   ShaderInterface frozen = reflect("field_mlp_backward_masks");
-  EXPECT_EQ(frozen.bindings, (std::vector<BindingType>{B::Uniform, B::Uniform, B::Storage, B::UniformTexel,
-                                                       B::UniformTexel, B::UniformTexel, B::UniformTexel,
-                                                       B::StorageTexel, B::UniformTexel}));
-  EXPECT_EQ(frozen.specialization_ids, mlp.specialization_ids);
+  EXPECT_EQ(frozen.bindings,
+            (std::vector<BindingType>{B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::UniformTexel,
+                                      B::UniformTexel, B::UniformTexel, B::Storage, B::UniformTexel, B::Uniform,
+                                      B::UniformTexel, B::UniformTexel}));
+  std::vector<uint32_t> encoding_ids = mlp.specialization_ids;
+  encoding_ids.push_back(SLAIM_MLP_SPEC_GRID_FEATURES);
+  EXPECT_EQ(frozen.specialization_ids, encoding_ids);
   EXPECT_NE(std::find(mlp.specialization_ids.begin(), mlp.specialization_ids.end(), uint32_t(SLAIM_MLP_SPEC_INDEXED)),
             mlp.specialization_ids.end());
+  // The forward kernels encode their inputs: positions at binding 3, the levels and the table last.
+  ShaderInterface forward = reflect("field_mlp_forward_masks");
+  EXPECT_EQ(forward.bindings,
+            (std::vector<BindingType>{B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::Storage, B::Storage,
+                                      B::StorageTexel, B::StorageTexel, B::Uniform, B::UniformTexel}));
+  EXPECT_NE(std::find(forward.specialization_ids.begin(), forward.specialization_ids.end(),
+                      uint32_t(SLAIM_MLP_SPEC_GRID_FEATURES)),
+            forward.specialization_ids.end());
 }
 
 TEST(Reflection, EveryPushBlockIsWholeWordsInOrder) {

@@ -1,6 +1,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <initializer_list>
 #include <optional>
 #include <vector>
 
@@ -56,6 +57,10 @@ class HashGrid {
   uint32_t output_width() const { return config_.levels * config_.features_per_level; }
   void set_max_active_level(uint32_t level) { config_.max_active_level = level; }
   static constexpr uint32_t kGroupSize = 64;  // samples per workgroup (for the indirect args)
+  // What a kernel that encodes its own inputs binds: the levels' uniform buffer
+  // (FieldLevel[SLAIM_FIELD_MAX_LEVELS]) and the table as texels of features_per_level floats.
+  gpu::BufferRange levels() const { return levels_.range(); }
+  gpu::BufferRange table_texels(gpu::BufferRange table) const;
 
   // features float[n][output_width()] from positions vec4[n]; `args` holds the indirect group
   // counts for n / kGroupSize (gpu::Primitives::dispatch_args).
@@ -129,7 +134,8 @@ class NeuralField {
   // `backward` says what the backward pass that follows will do: with
   // ParameterGradients::compute every layer's activations are kept for the weight gradients;
   // with skip (a network held fixed, or no backward pass at all) only the ReLU masks, the
-  // colour and o0, a seventh of the memory traffic.
+  // colour and o0, a ninth of the memory traffic. The hash-grid features are computed in the
+  // decoders' kernel; with compute they are kept too.
   void record_forward(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
                       gpu::BufferRange count, gpu::BufferRange density, gpu::BufferRange rgb,
                       ParameterGradients backward);
@@ -152,12 +158,19 @@ class NeuralField {
                        std::optional<gpu::BufferRange> sample_index = std::nullopt);
 
  private:
-  void record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count) const;
+  // The indirect group counts for `count` items in the given slots of the workspace's args.
+  void record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count,
+                   std::initializer_list<int> slots) const;
   gpu::BufferRange args_range(const Workspace& workspace, int which) const;
-  std::vector<gpu::SpecializationConstant> mlp_specialization(uint32_t samples, bool indexed) const;
+  // The decoders' kernels by the optional constants they declare: every backward kernel the
+  // sample index's, and those that run the hash-grid encoding (every forward kernel, the
+  // backward one for a network held fixed) the grid's features per level.
+  enum class MlpKernelKind { forward, backward, backward_through_encoding };
+  std::vector<gpu::SpecializationConstant> mlp_specialization(uint32_t samples, MlpKernelKind kind, bool indexed) const;
   // `kernel`, built from `shader` on first use, each invocation on `samples` consecutive samples.
   gpu::KernelRef<shaders::FieldMlpPush>& mlp_kernel(gpu::KernelRef<shaders::FieldMlpPush>& kernel, const char* shader,
-                                                     uint32_t samples, bool indexed = false);
+                                                     uint32_t samples, MlpKernelKind kind, bool indexed = false);
+  shaders::FieldMlpPush mlp_push(const Workspace& workspace) const;
 
   gpu::Context& context_;
   FieldConfig config_;

@@ -26,6 +26,7 @@
 #define SLAIM_MLP_SPEC_GEOMETRY_VEC4 6  // vec4s of the geometry decoder's uniform buffer
 #define SLAIM_MLP_SPEC_COLOUR_VEC4 7
 #define SLAIM_MLP_SPEC_INDEXED 8        // backward: see SLAIM_FIELD_SPEC_INDEXED
+#define SLAIM_MLP_SPEC_GRID_FEATURES 9  // kernels that encode their inputs: features per grid level
 
 SLAIM_SHADER_NAMESPACE_BEGIN
 
@@ -49,11 +50,12 @@ struct FieldEncodePush {
 };
 SLAIM_CHECK_PUSH(FieldEncodePush, (max_active_level, feature_stride, max_samples))
 
-// field_mlp_*.comp: features -> activations, density, rgb (and back).
+// field_mlp_*.comp: positions -> features -> activations, density, rgb (and back).
 struct FieldMlpPush {
   uint max_samples;
+  uint max_active_level;  // kernels that encode: as FieldEncodePush's
 };
-SLAIM_CHECK_PUSH(FieldMlpPush, (max_samples))
+SLAIM_CHECK_PUSH(FieldMlpPush, (max_samples, max_active_level))
 
 // field_weight_grad.comp: partial[group][r][c] = sum over the group's samples of
 // out_grad[s][r] * input[s][input_offset + c].
