@@ -56,6 +56,7 @@ void Adam::set_learning_rates(ParameterGroup handle, float learning_rate, float 
   settings.learning_rate = learning_rate;
   settings.tail_learning_rate = tail_learning_rate;
 }
+void Adam::set_epsilon(ParameterGroup handle, float epsilon) { group(handle).settings.epsilon = epsilon; }
 void Adam::set_frozen(ParameterGroup handle, bool frozen) { group(handle).frozen = frozen; }
 bool Adam::frozen(ParameterGroup handle) const { return group(handle).frozen; }
 

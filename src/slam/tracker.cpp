@@ -37,6 +37,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
   renderer.set_base_pose(0, initial);
   store.upload(kTrackingPose, std::vector<float>(6, 0.0f));
   adam.reset(kTrackingPose);
+  adam.set_epsilon(kTrackingPose, static_cast<float>(options_.adam_epsilon));
   const std::vector<IterationPlan> plan = plan_tracking(options_, options);
   Result result;
   const uint32_t n = static_cast<uint32_t>(plan.size());

@@ -128,5 +128,31 @@ TEST_F(GpuTest, ACoarseStageThatEndsWorseOnItsFirstRaysHandsOnItsStartPose) {
   EXPECT_TRUE(improved.result.pose.matrix().allFinite());
 }
 
+// tracking.adam_epsilon reaches the pose steps: far above the gradients it holds the pose where
+// it started, while the default moves it.
+TEST_F(GpuTest, AnAdamEpsilonFarAboveThePoseGradientsHoldsThePose) {
+  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
+  SlamOptions options = test::tiny_options();
+  options.tracking.pyramid_level = 0;
+  options.tracking.iterations = 4;
+  options.tracking.rays = 256;
+  System system(ctx(), options);
+  system.process(scene.render(0));
+  Map& map = *system.map();
+  const Frame frame = scene.render(2);
+  const auto pyramid = loss::DevicePyramid::built(ctx(), frame, 0);
+  Eigen::Isometry3d start = *frame.ground_truth;
+  start.translation() += Eigen::Vector3d(0.02, -0.01, 0.01);
+
+  auto moved = [&](double epsilon) {
+    TrackingOptions t = options.tracking;
+    t.adam_epsilon = epsilon;
+    const Eigen::Isometry3d pose = track_phase(map, t, *pyramid, frame, start, 5, 4).result.pose;
+    return (pose.translation() - start.translation()).norm() + Eigen::AngleAxisd(pose.linear() * start.linear().transpose()).angle();
+  };
+  EXPECT_GT(moved(options.tracking.adam_epsilon), 1e-3);
+  EXPECT_LT(moved(1e30), 1e-6);
+}
+
 }  // namespace
 }  // namespace slaim::slam

@@ -40,6 +40,7 @@ class Adam {
   void set_learning_rate(ParameterGroup group, float learning_rate);
   // A group with blocks: the rate of each block's first `split` entries and of the others.
   void set_learning_rates(ParameterGroup group, float learning_rate, float tail_learning_rate);
+  void set_epsilon(ParameterGroup group, float epsilon);
   void set_frozen(ParameterGroup group, bool frozen);  // frozen: steps skip it
   bool frozen(ParameterGroup group) const;
   // For a group with blocks: blocks b < active.size() with active[b] and no others step

@@ -73,6 +73,10 @@ struct TrackingOptions {
   // so a coarse stage started near the optimum walks away from it; this keeps the start then.
   // One more iteration per coarse stage.
   bool revert_worse_stages = false;
+  // The pose Adam's epsilon (in loss units per radian or metre). Near 0, every step moves each
+  // pose coordinate by about its learning rate however small or noisy its gradient; near the
+  // gradient's size it shrinks the steps of coordinates whose gradient is small.
+  double adam_epsilon = 1e-12;
 };
 
 struct MappingOptions {
