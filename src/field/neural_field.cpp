@@ -27,6 +27,9 @@ constexpr uint32_t kWeightGradGroupSize = 64;
 constexpr uint32_t kEncodeBackwardSamples = 8;
 // Indirect-argument slots of a workspace, one per items-per-workgroup in use.
 enum ArgsSlot { kArgsPerSample = 0, kArgsMlpForward = 1, kArgsWeightGrad = 2, kArgsMlpBackward = 3, kArgsSlots = 4 };
+// Items one workgroup of each slot's kernels takes.
+constexpr uint32_t kItemsPerGroup[kArgsSlots] = {HashGrid::kGroupSize, kMlpGroupSize * kMlpForwardSamples,
+                                                 SLAIM_FIELD_WEIGHT_GRAD_CHUNK, kMlpGroupSize * kMlpBackwardSamples};
 
 void require(bool ok, const std::string& message) {
   if (!ok) throw std::invalid_argument(message);
@@ -329,13 +332,7 @@ gpu::BufferRange NeuralField::args_range(const Workspace& workspace, int which) 
 
 void NeuralField::record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count,
                               std::initializer_list<int> slots) const {
-  for (int slot : slots) {
-    const uint32_t items_per_group = slot == kArgsPerSample     ? HashGrid::kGroupSize
-                                     : slot == kArgsMlpForward  ? kMlpGroupSize * kMlpForwardSamples
-                                     : slot == kArgsWeightGrad  ? SLAIM_FIELD_WEIGHT_GRAD_CHUNK
-                                                                : kMlpGroupSize * kMlpBackwardSamples;
-    primitives_.dispatch_args(recorder, count, 0, items_per_group, args_range(workspace, slot));
-  }
+  for (int slot : slots) primitives_.dispatch_args(recorder, count, 0, kItemsPerGroup[slot], args_range(workspace, slot));
 }
 
 void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
@@ -388,15 +385,12 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   if (!train && !position_gradients) return;
   if (train && w.saved_for_ != ParameterGradients::compute)
     throw std::logic_error("field backward with parameter gradients after a forward pass that kept only the ReLU masks");
-  if (w.saved_for_ == ParameterGradients::skip) record_args(recorder, w, count, {kArgsMlpBackward});
-  else if (train) record_args(recorder, w, count, {kArgsMlpBackward, kArgsWeightGrad, kArgsPerSample});
-  else record_args(recorder, w, count, {kArgsMlpBackward, kArgsPerSample});
-  mark(recorder, "args");
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
   if (w.saved_for_ == ParameterGradients::skip) {
     // A network held fixed: the decoders and the encoding backward in one kernel, to the
     // position gradients (the only output wanted: !train, so position_gradients is given).
+    record_args(recorder, w, count, {kArgsMlpBackward});
     recorder.dispatch_indirect(mlp_kernel(mlp_backward_masks_[indexed], "field_mlp_backward_masks", kMlpBackwardSamples,
                                           MlpKernelKind::backward_through_encoding, indexed),
                                {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
@@ -406,6 +400,8 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     mark(recorder, "mlp and encode backward");
     return;
   }
+  if (train) record_args(recorder, w, count, {kArgsMlpBackward, kArgsWeightGrad, kArgsPerSample});
+  else record_args(recorder, w, count, {kArgsMlpBackward, kArgsPerSample});
   recorder.dispatch_indirect(mlp_kernel(mlp_backward_[indexed], "field_mlp_backward", kMlpBackwardSamples,
                                         MlpKernelKind::backward, indexed),
                              {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
