@@ -207,6 +207,8 @@ void DevicePyramid::record_sample_patches(gpu::Recorder& recorder, const PatchDr
       tile_origin_region(widths_[0], heights_[0], widths_[draw.level], heights_[draw.level], layout, draw.border);
   const uint32_t tiles = draw.patches / layout.patches_per_tile();
   const uint32_t first_tile = first_patch / layout.patches_per_tile();
+  const uint32_t x_count = uint32_t(region.x_max - region.x_min + 1), y_count = uint32_t(region.y_max - region.y_min + 1);
+  const StratumGrid strata = stratum_grid(layout, tiles, x_count, y_count);
   const uint64_t rays = uint64_t(tiles) * layout.rays_per_tile();
   const uint64_t end_rays = uint64_t(first_tile + tiles) * layout.rays_per_tile();
   const uint64_t end_patch = uint64_t(first_patch) + draw.patches;
@@ -221,15 +223,17 @@ void DevicePyramid::record_sample_patches(gpu::Recorder& recorder, const PatchDr
                                 layout.ray_side,
                                 layout.stride,
                                 uint32_t(region.x_min),
-                                uint32_t(region.x_max - region.x_min + 1),
+                                x_count,
                                 uint32_t(region.y_min),
-                                uint32_t(region.y_max - region.y_min + 1),
+                                y_count,
                                 widths_[0],
                                 widths_[draw.level],
                                 draw.seed,
                                 draw.phase,
                                 draw.slot,
-                                first_tile};
+                                first_tile,
+                                strata.cells_x,
+                                strata.cells_y};
   recorder.dispatch_items(sample_, {level(0), level(draw.level), requests, targets, counts, multiplicity}, push, rays);
 }
 

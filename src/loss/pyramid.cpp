@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 #include <string>
@@ -138,13 +139,18 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
     const ImageLevel& target = pyramid[level];
     const PatchPixelRegion region = patch_pixel_region(base.width, base.height, target.width, target.height, level, border);
     std::uniform_int_distribution<int> px(region.x_min, region.x_max), py(region.y_min, region.y_max);
+    const uint32_t x_count = uint32_t(region.x_max - region.x_min + 1), y_count = uint32_t(region.y_max - region.y_min + 1);
+    const uint32_t tiles = patches_per_slot[slot];
+    const StratumGrid strata = stratum_grid(tile_layout(level, 1), tiles, x_count, y_count);
     uint32_t begin = batch.ray_count();
     uint32_t slot_bits = static_cast<uint32_t>(slot);
     float slot_float;
     std::memcpy(&slot_float, &slot_bits, 4);
     ray_of_pixel.clear();
-    for (uint32_t n = 0; n < patches_per_slot[slot]; ++n) {
-      const int x = px(rng), y = py(rng);
+    for (uint32_t n = 0; n < tiles; ++n) {
+      const uint32_t draw_x = uint32_t(px(rng) - region.x_min), draw_y = uint32_t(py(rng) - region.y_min);
+      const int x = region.x_min + int(shaders::slaim_stratified_x(n, tiles, strata.cells_x, strata.cells_y, draw_x, x_count));
+      const int y = region.y_min + int(shaders::slaim_stratified_y(n, tiles, strata.cells_x, strata.cells_y, draw_y, y_count));
       append_patch(batch, base, target, x, y, [&](int u, int v, float d) {
         uint64_t pixel = (uint64_t(uint32_t(v)) << 32) | uint32_t(u);
         auto [at, inserted] = ray_of_pixel.try_emplace(pixel, batch.ray_count());
@@ -159,6 +165,14 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
     batch.slot_ranges.push_back({begin, batch.ray_count()});
   }
   return sharing == RaySharing::Shared ? batch : expand_shared_rays(batch);
+}
+
+StratumGrid stratum_grid(const TileLayout& layout, uint32_t tiles, uint32_t x_count, uint32_t y_count) {
+  if (layout.rays_per_tile() != 1 || tiles == 0 || x_count == 0 || y_count == 0) return {};
+  const double square_side = std::sqrt(double(tiles) * double(x_count) / double(y_count));
+  const uint32_t cells_x = std::clamp(uint32_t(std::lround(square_side)), 1u, std::min(x_count, tiles));
+  const uint32_t cells_y = std::clamp(tiles / cells_x, 1u, y_count);
+  return {cells_x, cells_y};
 }
 
 PatchPixelRegion tile_origin_region(uint32_t width0, uint32_t height0, uint32_t width_l, uint32_t height_l,
@@ -205,10 +219,13 @@ PatchBatch sample_patches_on_counter(const std::vector<ImageLevel>& pyramid, uin
   float slot_float;
   std::memcpy(&slot_float, &slot, 4);
   const uint32_t tiles = patches / layout.patches_per_tile();
+  const StratumGrid strata = stratum_grid(layout, tiles, x_count, y_count);
   const int half = int(layout.side / 2), stride = int(layout.stride);
   for (uint32_t n = 0; n < tiles; ++n) {
-    const int x = region.x_min + int(shaders::slaim_counter_draw(seed, phase, 2 * n) % x_count);
-    const int y = region.y_min + int(shaders::slaim_counter_draw(seed, phase, 2 * n + 1) % y_count);
+    const int x = region.x_min + int(shaders::slaim_stratified_x(n, tiles, strata.cells_x, strata.cells_y,
+                                                                 shaders::slaim_counter_draw(seed, phase, 2 * n), x_count));
+    const int y = region.y_min + int(shaders::slaim_stratified_y(n, tiles, strata.cells_x, strata.cells_y,
+                                                                 shaders::slaim_counter_draw(seed, phase, 2 * n + 1), y_count));
     if (tile == 1) {
       append_patch(batch, base, target, x, y, [&](int u, int v, float d) {
         batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});

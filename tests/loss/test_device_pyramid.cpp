@@ -8,6 +8,7 @@
 #include "pyramid_test_support.hpp"
 #include "slaim/gpu/recorder.hpp"
 #include "slaim/loss/device_pyramid.hpp"
+#include "slaim/shaders/frames.h"
 #include "support/gpu_test.hpp"
 
 namespace slaim::loss {
@@ -270,9 +271,9 @@ TEST_F(GpuTest, DrawsFollowTheirBatchsEarlierPatchesAndCopiesAreExact) {
 TEST(DevicePatchDraw, PhasesDrawIndependentUniformPixels) {
   const Frame frame = random_frame(64, 48, 2);
   const std::vector<ImageLevel> pyramid = build_pyramid(frame, 0);
-  const PatchBatch a = sample_patches_on_counter(pyramid, 0, 4000, 0, 7, 1);
-  const PatchBatch again = sample_patches_on_counter(pyramid, 0, 4000, 0, 7, 1);
-  const PatchBatch b = sample_patches_on_counter(pyramid, 0, 4000, 0, 7, 2);
+  const PatchBatch a = sample_patches_on_counter(pyramid, 0, 300, 0, 7, 1);
+  const PatchBatch again = sample_patches_on_counter(pyramid, 0, 300, 0, 7, 1);
+  const PatchBatch b = sample_patches_on_counter(pyramid, 0, 300, 0, 7, 2);
   EXPECT_EQ(a.requests, again.requests);
   size_t same = 0;
   double mean_u = 0, mean_v = 0;
@@ -281,9 +282,77 @@ TEST(DevicePatchDraw, PhasesDrawIndependentUniformPixels) {
     mean_u += a.requests[4 * r] / a.ray_count();
     mean_v += a.requests[4 * r + 1] / a.ray_count();
   }
-  EXPECT_LT(same, 20u);  // 1 in 3072 by chance: about 1.3 of 4000
+  // Ray n of either phase lies in the same stratum of about 10 pixels (20 x 15 strata): about
+  // 30 of 300 agree by chance.
+  EXPECT_LT(same, 60u);
   EXPECT_NEAR(mean_u, 31.5, 1.0);
   EXPECT_NEAR(mean_v, 23.5, 1.0);
+}
+
+// Over every draw value of a whole round of strata, each pixel of the region comes out equally
+// often, as from a uniform draw, whatever the counts and the grid; the tiles past the last whole
+// round draw uniformly.
+TEST(DevicePatchDraw, StratifiedDrawsGiveEveryPixelTheSameChance) {
+  struct Case {
+    uint32_t tiles, x_count, y_count;
+  };
+  for (const Case c : {Case{12, 7, 5}, Case{30, 13, 9}, Case{50, 10, 3}, Case{7, 4, 4}, Case{100, 6, 5}}) {
+    const StratumGrid grid = stratum_grid(tile_layout(0, 1), c.tiles, c.x_count, c.y_count);
+    SCOPED_TRACE(std::to_string(c.tiles) + " tiles over " + std::to_string(c.x_count) + " x " + std::to_string(c.y_count) +
+                 ": " + std::to_string(grid.cells_x) + " x " + std::to_string(grid.cells_y) + " strata");
+    const uint32_t strata = grid.cells_x * grid.cells_y;
+    ASSERT_GE(strata, 1u);
+    ASSERT_LE(strata, c.tiles);
+    ASSERT_LE(grid.cells_x, c.x_count);
+    ASSERT_LE(grid.cells_y, c.y_count);
+    std::vector<uint64_t> hits(size_t(c.x_count) * c.y_count, 0);
+    for (uint32_t n = 0; n < strata; ++n)
+      for (uint32_t dx = 0; dx < c.x_count; ++dx)
+        for (uint32_t dy = 0; dy < c.y_count; ++dy) {
+          const uint32_t x = shaders::slaim_stratified_x(n, c.tiles, grid.cells_x, grid.cells_y, dx, c.x_count);
+          const uint32_t y = shaders::slaim_stratified_y(n, c.tiles, grid.cells_x, grid.cells_y, dy, c.y_count);
+          ASSERT_LT(x, c.x_count);
+          ASSERT_LT(y, c.y_count);
+          ++hits[size_t(y) * c.x_count + x];
+        }
+    for (size_t i = 0; i < hits.size(); ++i) ASSERT_EQ(hits[i], uint64_t(strata)) << "pixel " << i;
+    // A tile past the last whole round is the draw itself.
+    const uint32_t past = c.tiles / strata * strata;
+    if (past < c.tiles) {
+      EXPECT_EQ(shaders::slaim_stratified_x(past, c.tiles, grid.cells_x, grid.cells_y, 12345u, c.x_count), 12345u % c.x_count);
+      EXPECT_EQ(shaders::slaim_stratified_y(past, c.tiles, grid.cells_x, grid.cells_y, 6789u, c.y_count), 6789u % c.y_count);
+    }
+  }
+  // Tiles of more than one ray draw uniformly.
+  const StratumGrid patches = stratum_grid(tile_layout(1, 1), 100, 30, 20);
+  EXPECT_EQ(patches.cells_x * patches.cells_y, 0u);
+  EXPECT_EQ(shaders::slaim_stratified_x(3, 100, 0, 0, 77u, 30), 77u % 30);
+}
+
+// A round of lone rays puts one ray in each stratum, and consecutive rays are neighbours in the
+// image (serpentine rows), where uniform draws would put them a third of the image apart.
+TEST(DevicePatchDraw, ConsecutiveLoneRaysAreNeighbours) {
+  const std::vector<ImageLevel> pyramid = build_pyramid(random_frame(64, 48, 5), 0);
+  const uint32_t tiles = 300;
+  const PatchBatch batch = sample_patches_on_counter(pyramid, 0, tiles, 0, 3, 4);
+  const StratumGrid grid = stratum_grid(tile_layout(0, 1), tiles, 64, 48);
+  ASSERT_EQ(grid.cells_x * grid.cells_y, tiles);  // 20 x 15
+  double mean_step = 0;
+  for (uint32_t r = 0; r < tiles; ++r) {
+    const uint32_t u = uint32_t(batch.requests[4 * r]), v = uint32_t(batch.requests[4 * r + 1]);
+    // Stratum (column, row) spans the pixels column * 64 / 20 .. ((column + 1) * 64 - 1) / 20.
+    const uint32_t row = r / grid.cells_x, column = row % 2 == 0 ? r % grid.cells_x : grid.cells_x - 1 - r % grid.cells_x;
+    EXPECT_GE(u, column * 64 / grid.cells_x) << "ray " << r;
+    EXPECT_LE(u, ((column + 1) * 64 - 1) / grid.cells_x) << "ray " << r;
+    EXPECT_GE(v, row * 48 / grid.cells_y) << "ray " << r;
+    EXPECT_LE(v, ((row + 1) * 48 - 1) / grid.cells_y) << "ray " << r;
+    if (r > 0)
+      mean_step += std::hypot(batch.requests[4 * r] - batch.requests[4 * r - 4],
+                              batch.requests[4 * r + 1] - batch.requests[4 * r - 3]) /
+                   (tiles - 1);
+  }
+  // Strata are 3.2 pixels wide: steps of about that within a row, 3.2 down at a row's end.
+  EXPECT_LT(mean_step, 6.0);
 }
 
 }  // namespace

@@ -134,7 +134,8 @@ TEST(Pyramid, OverlappingPatchesShareTheirRaysWithinASlot) {
   auto pyramid = build_pyramid(frame, 1);
   for (uint32_t level : {0u, 1u}) {
     std::mt19937 rng(6);
-    const std::vector<uint32_t> per_slot{level == 0 ? 900u : 60u, 0u, level == 0 ? 500u : 40u};
+    // Lone rays are drawn stratified, so they repeat only once the draws outnumber the pixels.
+    const std::vector<uint32_t> per_slot{level == 0 ? 2000u : 60u, 0u, level == 0 ? 1500u : 40u};
     PatchBatch batch = sample_patches({&pyramid, &pyramid, &pyramid}, level, per_slot, rng);
     const uint32_t side = batch.side, per_patch = side * side;
     const int half = int(side / 2);

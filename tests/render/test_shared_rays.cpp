@@ -139,8 +139,11 @@ TEST_F(GpuTest, SharedRaysGiveTheLossAndGradientsOfTheDuplicatedBatch) {
   for (Case c : {Case{0, 900, 700}, Case{1, 40, 30}, Case{2, 6, 4}}) {
     SCOPED_TRACE("level " + std::to_string(c.level));
     std::mt19937 rng(20 + c.level);
-    loss::PatchBatch shared =
-        loss::sample_patches({&rig.pyramid, &rig.pyramid}, c.level, {c.patches_slot0, c.patches_slot1}, rng);
+    // Lone rays are drawn stratified, so they repeat only once the draws outnumber the pixels:
+    // at level 0 a border leaves 24 x 16 of them.
+    const uint32_t border = c.level == 0 ? 12 : 0;
+    loss::PatchBatch shared = loss::sample_patches({&rig.pyramid, &rig.pyramid}, c.level,
+                                                   {c.patches_slot0, c.patches_slot1}, rng, loss::RaySharing::Shared, border);
     loss::PatchBatch duplicated = loss::expand_shared_rays(shared);
     ASSERT_GT(shared.shared_fraction(), 0.1);
     ASSERT_LE(shared.patch_ray_count(), 2048u);
@@ -368,7 +371,8 @@ TEST(ReferenceLoss, SharedLayoutEqualsTheDuplicatedLayout) {
   auto pyramid = loss::build_pyramid(frame, 1);
   std::uniform_real_distribution<double> u01(0.0, 1.0);
   for (uint32_t level : {0u, 1u}) {
-    loss::PatchBatch shared = loss::sample_patches({&pyramid, &pyramid}, level, {level == 0 ? 200u : 12u, 8u}, rng);
+    // Lone rays are drawn stratified: 500 of them on 320 pixels repeat some.
+    loss::PatchBatch shared = loss::sample_patches({&pyramid, &pyramid}, level, {level == 0 ? 500u : 12u, 8u}, rng);
     loss::PatchBatch duplicated = loss::expand_shared_rays(shared);
     ASSERT_GT(shared.shared_fraction(), 0.2);
     std::vector<reference::Ray> rays(shared.ray_count());

@@ -86,7 +86,8 @@ enum class RaySharing { Shared, Duplicated };
 
 // Draws `patches_per_slot[s]` loss pixels uniformly among the level-l pixels whose receptive
 // field lies inside the image, `border` level-0 pixels away from its edges, for each frame slot
-// s, and appends their rays slot by slot. Shared: each distinct (slot, u, v) is one ray, in
+// s, and appends their rays slot by slot; at level 0 stratified as the device draws them
+// (stratum_grid). Shared: each distinct (slot, u, v) is one ray, in
 // order of first use. Duplicated: every patch-major position is its own ray (the same patches
 // for the same generator state).
 PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyramids, uint32_t level,
@@ -104,12 +105,22 @@ PatchPixelRegion patch_pixel_region(uint32_t width0, uint32_t height0, uint32_t 
 // The device sampler's draw (DevicePyramid::record_sample_patches), on the host: `patches`
 // loss pixels of one frame slot from the counter-based generator at (seed, phase), in tiles of
 // `tile` x `tile` (patches a multiple of tile^2; tile n's top-left loss pixel from the draws
-// 2n and 2n + 1). Tiles of 1: one ray per patch-major position, nothing shared; larger tiles
+// 2n and 2n + 1, stratified by stratum_grid). Tiles of 1: one ray per patch-major position, nothing shared; larger tiles
 // share their rays (patch_rays, ray_multiplicity), however their tiles overlap. The reference
 // the device sampler is tested against.
 PatchBatch sample_patches_on_counter(const std::vector<ImageLevel>& pyramid, uint32_t level, uint32_t patches,
                                      uint32_t border, uint32_t seed, uint32_t phase, uint32_t slot = 0,
                                      uint32_t tile = 1);
+
+// The strata of a draw of `tiles` tiles over a region of x_count x y_count tile origins
+// (frames.h's slaim_stratified_x): about square, as many as fit in the tiles, when a tile is
+// one ray (level 0, tile 1), where the order of the rays is otherwise random; none ({0, 0}, a
+// uniform draw) for larger tiles, whose rays are neighbours already and which ran slower spread
+// evenly over the image (a patch's neighbours no longer share its table entries).
+struct StratumGrid {
+  uint32_t cells_x = 0, cells_y = 0;
+};
+StratumGrid stratum_grid(const TileLayout& layout, uint32_t tiles, uint32_t x_count, uint32_t y_count);
 
 // The level-l pixels where a tile's top-left loss pixel may lie so that the whole tile's
 // fields fit (patch_pixel_region shrunk by tile - 1); throws when none does.

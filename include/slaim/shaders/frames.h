@@ -48,8 +48,9 @@ SLAIM_CHECK_PUSH(PyramidReducePush, (width_in, height_in, width_out, height_out)
 // 1 level-l pixels, 2 ray requests (vec4 u, v, slot bits, measured depth), 3 patch targets
 // (vec4 rgb, depth at level l), 4 counts (uint valid-depth patches, uint valid-depth
 // patch-major positions; accumulated), 5 ray multiplicities (uint: the tile's loss pixels
-// whose fields cover the ray). Tile t's top-left loss pixel is (x_min + draw(2 t) % x_count,
-// y_min + draw(2 t + 1) % y_count) of the generator at (seed, phase).
+// whose fields cover the ray). Tile t's top-left loss pixel is (x_min + slaim_stratified_x(t,
+// ..., draw(2 t), x_count), y_min + slaim_stratified_y(t, ..., draw(2 t + 1), y_count)) of the
+// generator at (seed, phase); cells_x and cells_y are 0 (a uniform draw) unless a tile is one ray.
 struct PatchSamplePush {
   uint tiles;
   uint tile;      // loss pixels per tile side
@@ -63,9 +64,10 @@ struct PatchSamplePush {
   uint phase;    // phase and iteration, packed by the caller
   uint slot;     // frame slot the rays belong to
   uint first_tile;  // tiles of the batch before this draw's: where its rays and patches are written
+  uint cells_x, cells_y;  // strata of the draw (loss::stratum_grid); 0: uniform over the region
 };
 SLAIM_CHECK_PUSH(PatchSamplePush, (tiles, tile, side, ray_side, stride, x_min, x_count, y_min, y_count, width0,
-                                   width_l, seed, phase, slot, first_tile))
+                                   width_l, seed, phase, slot, first_tile, cells_x, cells_y))
 
 SLAIM_SHADER_NAMESPACE_END
 
@@ -91,6 +93,47 @@ inline uint32_t slaim_counter_draw(uint32_t seed, uint32_t phase, uint32_t count
 uint slaim_counter_draw(uint seed, uint phase, uint counter) {
 #endif
   return slaim_hash32(slaim_hash32(slaim_hash32(seed) ^ phase) ^ counter);
+}
+
+// Stratified draws: the region's count_x x count_y pixels are split into cells_x x cells_y
+// strata of equal size; tile n of each whole round of cells_x * cells_y tiles takes a uniform
+// pixel of stratum n mod (cells_x * cells_y), the strata in serpentine row order, and tiles past
+// the last whole round take a uniform pixel of the whole region (as every tile does when cells_x
+// is 0). Every pixel is drawn as often as by a uniform draw, a round covers the image evenly,
+// and consecutive tiles are neighbours in the image, so the samples of consecutive rays meet
+// the same hash-grid entries one after another. The offset into the region along x, then y, of
+// tile n, from its draw (stratum s of c over a count takes the pixels s * count / c ..
+// (s + 1) * count / c, those on a boundary shared in proportion).
+#ifdef __cplusplus
+inline uint32_t slaim_stratum_index(uint32_t n, uint32_t tiles, uint32_t cells_x, uint32_t cells_y) {
+#else
+uint slaim_stratum_index(uint n, uint tiles, uint cells_x, uint cells_y) {
+#endif
+  // cells_x * cells_y, or tiles (no stratum: a uniform draw) past the last whole round.
+  uint strata = cells_x * cells_y;
+  return strata == 0u || n >= tiles / strata * strata ? tiles : n % strata;
+}
+#ifdef __cplusplus
+inline uint32_t slaim_stratified_x(uint32_t n, uint32_t tiles, uint32_t cells_x, uint32_t cells_y, uint32_t draw,
+                                   uint32_t count) {
+#else
+uint slaim_stratified_x(uint n, uint tiles, uint cells_x, uint cells_y, uint draw, uint count) {
+#endif
+  uint stratum = slaim_stratum_index(n, tiles, cells_x, cells_y);
+  if (stratum == tiles) return draw % count;
+  uint row = stratum / cells_x, column = stratum % cells_x;
+  if ((row & 1u) != 0u) column = cells_x - 1u - column;
+  return (column * count + draw % count) / cells_x;
+}
+#ifdef __cplusplus
+inline uint32_t slaim_stratified_y(uint32_t n, uint32_t tiles, uint32_t cells_x, uint32_t cells_y, uint32_t draw,
+                                   uint32_t count) {
+#else
+uint slaim_stratified_y(uint n, uint tiles, uint cells_x, uint cells_y, uint draw, uint count) {
+#endif
+  uint stratum = slaim_stratum_index(n, tiles, cells_x, cells_y);
+  if (stratum == tiles) return draw % count;
+  return (stratum / cells_x * count + draw % count) / cells_y;
 }
 
 // Along one axis of a tile of loss pixels (loss::TileLayout: `tile` pixels, `stride` level-0

@@ -28,8 +28,10 @@
 #define SLAIM_PUSH_CAT_(a, b) SLAIM_PUSH_CAT2_(a, b)
 #define SLAIM_PUSH_CAT2_(a, b) a##b
 #define SLAIM_PUSH_COUNT_(...) \
-  SLAIM_PUSH_NTH_(__VA_ARGS__, 16, 15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0)
-#define SLAIM_PUSH_NTH_(_1, _2, _3, _4, _5, _6, _7, _8, _9, _10, _11, _12, _13, _14, _15, _16, N, ...) N
+  SLAIM_PUSH_NTH_(__VA_ARGS__, 24, 23, 22, 21, 20, 19, 18, 17, 16, 15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0)
+#define SLAIM_PUSH_NTH_(_1, _2, _3, _4, _5, _6, _7, _8, _9, _10, _11, _12, _13, _14, _15, _16, _17, _18, _19, _20, \
+                        _21, _22, _23, _24, N, ...)                                                        \
+  N
 #define SLAIM_PUSH_MEMBER_(T, i, m) \
   static_assert(offsetof(T, m) == 4 * (i), #T "::" #m " must sit at 4 bytes times its position");
 #define SLAIM_PUSH_AT_1(T, i, m) SLAIM_PUSH_MEMBER_(T, i, m)
@@ -48,6 +50,14 @@
 #define SLAIM_PUSH_AT_14(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_13(T, i + 1, __VA_ARGS__)
 #define SLAIM_PUSH_AT_15(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_14(T, i + 1, __VA_ARGS__)
 #define SLAIM_PUSH_AT_16(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_15(T, i + 1, __VA_ARGS__)
+#define SLAIM_PUSH_AT_17(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_16(T, i + 1, __VA_ARGS__)
+#define SLAIM_PUSH_AT_18(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_17(T, i + 1, __VA_ARGS__)
+#define SLAIM_PUSH_AT_19(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_18(T, i + 1, __VA_ARGS__)
+#define SLAIM_PUSH_AT_20(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_19(T, i + 1, __VA_ARGS__)
+#define SLAIM_PUSH_AT_21(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_20(T, i + 1, __VA_ARGS__)
+#define SLAIM_PUSH_AT_22(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_21(T, i + 1, __VA_ARGS__)
+#define SLAIM_PUSH_AT_23(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_22(T, i + 1, __VA_ARGS__)
+#define SLAIM_PUSH_AT_24(T, i, m, ...) SLAIM_PUSH_MEMBER_(T, i, m) SLAIM_PUSH_AT_23(T, i + 1, __VA_ARGS__)
 #else
 #define SLAIM_SHADER_NAMESPACE_BEGIN
 #define SLAIM_SHADER_NAMESPACE_END
