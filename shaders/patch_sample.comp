@@ -27,10 +27,10 @@ void main() {
   uint per_tile = p.ray_side * p.ray_side;
   if (index >= p.tiles * per_tile) return;
   uint tile_index = index / per_tile, local = index % per_tile;
-  uint x = p.x_min + slaim_stratified_x(tile_index, p.tiles, p.cells_x, p.cells_y,
-                                        slaim_counter_draw(p.seed, p.phase, 2u * tile_index), p.x_count);
-  uint y = p.y_min + slaim_stratified_y(tile_index, p.tiles, p.cells_x, p.cells_y,
-                                        slaim_counter_draw(p.seed, p.phase, 2u * tile_index + 1u), p.y_count);
+  uint x = p.x_min + slaim_stratified_offset(tile_index, p.tiles, p.cells_x, p.cells_y, 0u,
+                                             slaim_counter_draw(p.seed, p.phase, 2u * tile_index), p.x_count);
+  uint y = p.y_min + slaim_stratified_offset(tile_index, p.tiles, p.cells_x, p.cells_y, 1u,
+                                             slaim_counter_draw(p.seed, p.phase, 2u * tile_index + 1u), p.y_count);
   int half_side = int(p.side / 2u);
   uint rx = local % p.ray_side, ry = local / p.ray_side;
   int u = int(p.stride * x) + int(rx) - half_side;

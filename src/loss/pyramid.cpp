@@ -149,8 +149,10 @@ PatchBatch sample_patches(const std::vector<const std::vector<ImageLevel>*>& pyr
     ray_of_pixel.clear();
     for (uint32_t n = 0; n < tiles; ++n) {
       const uint32_t draw_x = uint32_t(px(rng) - region.x_min), draw_y = uint32_t(py(rng) - region.y_min);
-      const int x = region.x_min + int(shaders::slaim_stratified_x(n, tiles, strata.cells_x, strata.cells_y, draw_x, x_count));
-      const int y = region.y_min + int(shaders::slaim_stratified_y(n, tiles, strata.cells_x, strata.cells_y, draw_y, y_count));
+      const int x =
+          region.x_min + int(shaders::slaim_stratified_offset(n, tiles, strata.cells_x, strata.cells_y, 0, draw_x, x_count));
+      const int y =
+          region.y_min + int(shaders::slaim_stratified_offset(n, tiles, strata.cells_x, strata.cells_y, 1, draw_y, y_count));
       append_patch(batch, base, target, x, y, [&](int u, int v, float d) {
         uint64_t pixel = (uint64_t(uint32_t(v)) << 32) | uint32_t(u);
         auto [at, inserted] = ray_of_pixel.try_emplace(pixel, batch.ray_count());
@@ -222,10 +224,12 @@ PatchBatch sample_patches_on_counter(const std::vector<ImageLevel>& pyramid, uin
   const StratumGrid strata = stratum_grid(layout, tiles, x_count, y_count);
   const int half = int(layout.side / 2), stride = int(layout.stride);
   for (uint32_t n = 0; n < tiles; ++n) {
-    const int x = region.x_min + int(shaders::slaim_stratified_x(n, tiles, strata.cells_x, strata.cells_y,
-                                                                 shaders::slaim_counter_draw(seed, phase, 2 * n), x_count));
-    const int y = region.y_min + int(shaders::slaim_stratified_y(n, tiles, strata.cells_x, strata.cells_y,
-                                                                 shaders::slaim_counter_draw(seed, phase, 2 * n + 1), y_count));
+    const int x = region.x_min + int(shaders::slaim_stratified_offset(n, tiles, strata.cells_x, strata.cells_y, 0,
+                                                                      shaders::slaim_counter_draw(seed, phase, 2 * n),
+                                                                      x_count));
+    const int y = region.y_min + int(shaders::slaim_stratified_offset(n, tiles, strata.cells_x, strata.cells_y, 1,
+                                                                      shaders::slaim_counter_draw(seed, phase, 2 * n + 1),
+                                                                      y_count));
     if (tile == 1) {
       append_patch(batch, base, target, x, y, [&](int u, int v, float d) {
         batch.requests.insert(batch.requests.end(), {float(u), float(v), slot_float, d});

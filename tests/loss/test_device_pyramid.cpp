@@ -309,8 +309,8 @@ TEST(DevicePatchDraw, StratifiedDrawsGiveEveryPixelTheSameChance) {
     for (uint32_t n = 0; n < strata; ++n)
       for (uint32_t dx = 0; dx < c.x_count; ++dx)
         for (uint32_t dy = 0; dy < c.y_count; ++dy) {
-          const uint32_t x = shaders::slaim_stratified_x(n, c.tiles, grid.cells_x, grid.cells_y, dx, c.x_count);
-          const uint32_t y = shaders::slaim_stratified_y(n, c.tiles, grid.cells_x, grid.cells_y, dy, c.y_count);
+          const uint32_t x = shaders::slaim_stratified_offset(n, c.tiles, grid.cells_x, grid.cells_y, 0, dx, c.x_count);
+          const uint32_t y = shaders::slaim_stratified_offset(n, c.tiles, grid.cells_x, grid.cells_y, 1, dy, c.y_count);
           ASSERT_LT(x, c.x_count);
           ASSERT_LT(y, c.y_count);
           ++hits[size_t(y) * c.x_count + x];
@@ -319,14 +319,14 @@ TEST(DevicePatchDraw, StratifiedDrawsGiveEveryPixelTheSameChance) {
     // A tile past the last whole round is the draw itself.
     const uint32_t past = c.tiles / strata * strata;
     if (past < c.tiles) {
-      EXPECT_EQ(shaders::slaim_stratified_x(past, c.tiles, grid.cells_x, grid.cells_y, 12345u, c.x_count), 12345u % c.x_count);
-      EXPECT_EQ(shaders::slaim_stratified_y(past, c.tiles, grid.cells_x, grid.cells_y, 6789u, c.y_count), 6789u % c.y_count);
+      EXPECT_EQ(shaders::slaim_stratified_offset(past, c.tiles, grid.cells_x, grid.cells_y, 0, 12345u, c.x_count), 12345u % c.x_count);
+      EXPECT_EQ(shaders::slaim_stratified_offset(past, c.tiles, grid.cells_x, grid.cells_y, 1, 6789u, c.y_count), 6789u % c.y_count);
     }
   }
   // Tiles of more than one ray draw uniformly.
   const StratumGrid patches = stratum_grid(tile_layout(1, 1), 100, 30, 20);
   EXPECT_EQ(patches.cells_x * patches.cells_y, 0u);
-  EXPECT_EQ(shaders::slaim_stratified_x(3, 100, 0, 0, 77u, 30), 77u % 30);
+  EXPECT_EQ(shaders::slaim_stratified_offset(3, 100, 0, 0, 0, 77u, 30), 77u % 30);
 }
 
 // A round of lone rays puts one ray in each stratum, and consecutive rays are neighbours in the

@@ -113,7 +113,7 @@ PatchBatch sample_patches_on_counter(const std::vector<ImageLevel>& pyramid, uin
                                      uint32_t tile = 1);
 
 // The strata of a draw of `tiles` tiles over a region of x_count x y_count tile origins
-// (frames.h's slaim_stratified_x): about square, as many as fit in the tiles, when a tile is
+// (frames.h's slaim_stratified_offset): about square, as many as fit in the tiles, when a tile is
 // one ray (level 0, tile 1), where the order of the rays is otherwise random; none ({0, 0}, a
 // uniform draw) for larger tiles, whose rays are neighbours already and which ran slower spread
 // evenly over the image (a patch's neighbours no longer share its table entries).

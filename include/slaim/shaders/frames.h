@@ -48,9 +48,10 @@ SLAIM_CHECK_PUSH(PyramidReducePush, (width_in, height_in, width_out, height_out)
 // 1 level-l pixels, 2 ray requests (vec4 u, v, slot bits, measured depth), 3 patch targets
 // (vec4 rgb, depth at level l), 4 counts (uint valid-depth patches, uint valid-depth
 // patch-major positions; accumulated), 5 ray multiplicities (uint: the tile's loss pixels
-// whose fields cover the ray). Tile t's top-left loss pixel is (x_min + slaim_stratified_x(t,
-// ..., draw(2 t), x_count), y_min + slaim_stratified_y(t, ..., draw(2 t + 1), y_count)) of the
-// generator at (seed, phase); cells_x and cells_y are 0 (a uniform draw) unless a tile is one ray.
+// whose fields cover the ray). Tile t's top-left loss pixel is (x_min + slaim_stratified_offset(t,
+// ..., 0, draw(2 t), x_count), y_min + slaim_stratified_offset(t, ..., 1, draw(2 t + 1), y_count))
+// of the generator at (seed, phase); cells_x and cells_y are 0 (a uniform draw) unless a tile is
+// one ray.
 struct PatchSamplePush {
   uint tiles;
   uint tile;      // loss pixels per tile side
@@ -101,39 +102,22 @@ uint slaim_counter_draw(uint seed, uint phase, uint counter) {
 // the last whole round take a uniform pixel of the whole region (as every tile does when cells_x
 // is 0). Every pixel is drawn as often as by a uniform draw, a round covers the image evenly,
 // and consecutive tiles are neighbours in the image, so the samples of consecutive rays meet
-// the same hash-grid entries one after another. The offset into the region along x, then y, of
-// tile n, from its draw (stratum s of c over a count takes the pixels s * count / c ..
+// the same hash-grid entries one after another. The offset into the region along `axis` (0: x,
+// 1: y) of tile n, from its draw (stratum s of c over a count takes the pixels s * count / c ..
 // (s + 1) * count / c, those on a boundary shared in proportion).
 #ifdef __cplusplus
-inline uint32_t slaim_stratum_index(uint32_t n, uint32_t tiles, uint32_t cells_x, uint32_t cells_y) {
+inline uint32_t slaim_stratified_offset(uint32_t n, uint32_t tiles, uint32_t cells_x, uint32_t cells_y, uint32_t axis,
+                                        uint32_t draw, uint32_t count) {
 #else
-uint slaim_stratum_index(uint n, uint tiles, uint cells_x, uint cells_y) {
+uint slaim_stratified_offset(uint n, uint tiles, uint cells_x, uint cells_y, uint axis, uint draw, uint count) {
 #endif
-  // cells_x * cells_y, or tiles (no stratum: a uniform draw) past the last whole round.
   uint strata = cells_x * cells_y;
-  return strata == 0u || n >= tiles / strata * strata ? tiles : n % strata;
-}
-#ifdef __cplusplus
-inline uint32_t slaim_stratified_x(uint32_t n, uint32_t tiles, uint32_t cells_x, uint32_t cells_y, uint32_t draw,
-                                   uint32_t count) {
-#else
-uint slaim_stratified_x(uint n, uint tiles, uint cells_x, uint cells_y, uint draw, uint count) {
-#endif
-  uint stratum = slaim_stratum_index(n, tiles, cells_x, cells_y);
-  if (stratum == tiles) return draw % count;
+  if (strata == 0u || n >= tiles / strata * strata) return draw % count;
+  uint stratum = n % strata;
   uint row = stratum / cells_x, column = stratum % cells_x;
   if ((row & 1u) != 0u) column = cells_x - 1u - column;
-  return (column * count + draw % count) / cells_x;
-}
-#ifdef __cplusplus
-inline uint32_t slaim_stratified_y(uint32_t n, uint32_t tiles, uint32_t cells_x, uint32_t cells_y, uint32_t draw,
-                                   uint32_t count) {
-#else
-uint slaim_stratified_y(uint n, uint tiles, uint cells_x, uint cells_y, uint draw, uint count) {
-#endif
-  uint stratum = slaim_stratum_index(n, tiles, cells_x, cells_y);
-  if (stratum == tiles) return draw % count;
-  return (stratum / cells_x * count + draw % count) / cells_y;
+  uint cell = axis == 0u ? column : row, cells = axis == 0u ? cells_x : cells_y;
+  return (cell * count + draw % count) / cells;
 }
 
 // Along one axis of a tile of loss pixels (loss::TileLayout: `tile` pixels, `stride` level-0
