@@ -7,12 +7,14 @@
 #endif
 // Hash-grid backward: from dL/d(features) float[n][LEVELS*FEATURES], scatter-adds
 // dL/d(table) (TABLE_GRADIENTS) and writes dL/d(position) vec4[n] (POSITION_GRADIENTS).
-// Each invocation walks SAMPLES consecutive samples. Samples along a ray often fall into the
-// same cell of a level, or into a neighbouring one, so their table contributions are summed
-// in registers per corner and a corner is scattered once the walk leaves it behind: the
-// scatter is about half of this kernel's time. Loops run to the constant SAMPLES (guarded by the sample
-// count) so that they unroll and the per-sample arrays stay in registers; a loop bound read
-// at run time would put them in per-lane memory on llvmpipe.
+// Each invocation walks SAMPLES consecutive samples, one level after the other. Samples along a
+// ray often fall into the same cell of a level, or into a neighbouring one, so their table
+// contributions are summed in registers per corner and a corner is scattered once the walk
+// leaves it behind: the scatter is most of this kernel's time, and a longer walk merges more
+// (HashGrid::backward_walk() says how long). The walk keeps no per-sample arrays, so its loop
+// need not unroll to keep them in registers: a sample's position is fetched at each level, and
+// its position gradient is summed over the levels in the output buffer, where only this
+// invocation reads and writes it.
 // INDEXED: item c is sample sample_index[c] (its position and position gradient sit there);
 // feature gradients are dense over the items. Consecutive live samples of a ray stay
 // consecutive, so the walk merges as before.
@@ -35,7 +37,7 @@ layout(std430, binding = 2) readonly buffer Count { uint count; };
 layout(binding = 3) uniform samplerBuffer positions;          // one vec4 texel per sample
 layout(binding = 4) uniform samplerBuffer feature_gradients;  // one texel of FEATURES floats per level
 layout(std430, binding = 5) buffer TableGradients { SLAIM_ATOMIC_FLOAT table_gradients[]; };
-layout(std430, binding = 6) writeonly buffer PositionGradients { vec4 position_gradients[]; };
+layout(std430, binding = 6) buffer PositionGradients { vec4 position_gradients[]; };
 layout(binding = 7) uniform usamplerBuffer sample_index;  // R32UI
 
 uint sample_of(uint item) { return INDEXED ? texelFetch(sample_index, int(item)).x : item; }
@@ -84,16 +86,11 @@ void main() {
   uint n = min(count, p.max_samples);
   uint first = slaim_global_index() * SAMPLES;
   if (first >= n) return;
-  uint samples = min(SAMPLES, n - first);
+  uint end = min(first + SAMPLES, n);
   uint texels_per_sample = p.feature_stride / FEATURES;
-  vec3 x[SAMPLES], dx[SAMPLES];
-  uint sample_at[SAMPLES];
-  for (uint k = 0; k < SAMPLES; ++k) {
-    sample_at[k] = sample_of(min(first + k, n - 1));
-    x[k] = texelFetch(positions, int(sample_at[k])).xyz;
-    dx[k] = vec3(0.0);
-  }
   uint active_levels = min(LEVELS, p.max_active_level);
+  if (POSITION_GRADIENTS && active_levels == 0)
+    for (uint item = first; item < end; ++item) position_gradients[sample_of(item)] = vec4(0.0);
   for (uint l = 0; l < active_levels; ++l) {
     FieldLevel level = levels[l];
     vec4 sums[8];
@@ -101,13 +98,16 @@ void main() {
     uvec3 cell = uvec3(0);
     uint entries[8];  // of `cell`: each corner is hashed once per cell it is a corner of
     bool pending = false;
-    for (uint k = 0; k < SAMPLES; ++k) {
-      vec4 grad = k < samples ? texelFetch(feature_gradients, int((first + k) * texels_per_sample + l)) : vec4(0.0);
-      grad *= FEATURE_MASK;
-      if (grad == vec4(0.0)) continue;
+    for (uint item = first; item < end; ++item) {
+      vec4 grad = texelFetch(feature_gradients, int(item * texels_per_sample + l)) * FEATURE_MASK;
+      uint sample_id = sample_of(item);
+      if (grad == vec4(0.0)) {
+        if (POSITION_GRADIENTS && l == 0) position_gradients[sample_id] = vec4(0.0);
+        continue;
+      }
       uvec3 base;
       vec3 f;
-      field_cell(x[k], level, base, f);
+      field_cell(texelFetch(positions, int(sample_id)).xyz, level, base, f);
       if (TABLE_GRADIENTS && pending) move_to_cell(cell, entries, base, sums);
       cell = base;
       pending = true;
@@ -118,12 +118,13 @@ void main() {
           sums[c] += (w3.x * w3.y * w3.z) * grad;
         }
       }
-      if (POSITION_GRADIENTS) field_add_position_gradient(f, entries, level, table, grad, dx[k]);
+      if (POSITION_GRADIENTS) {
+        vec3 dx = l == 0 ? vec3(0.0) : position_gradients[sample_id].xyz;
+        field_add_position_gradient(f, entries, level, table, grad, dx);
+        position_gradients[sample_id] = vec4(dx, 0.0);
+      }
     }
     if (TABLE_GRADIENTS && pending)
       for (uint c = 0; c < 8; ++c) scatter_corner(entries[c], sums[c]);
   }
-  if (POSITION_GRADIENTS)
-    for (uint k = 0; k < SAMPLES; ++k)
-      if (k < samples) position_gradients[sample_at[k]] = vec4(dx[k], 0.0);
 }

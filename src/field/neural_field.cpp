@@ -22,13 +22,10 @@ constexpr uint32_t kMlpForwardSamples = 4;
 constexpr uint32_t kMlpBackwardSamples = 8;
 constexpr uint32_t kReduceGroupSize = 64;
 constexpr uint32_t kWeightGradGroupSize = 64;
-// Consecutive samples one invocation of the hash-grid backward walks (a divisor of
-// HashGrid::kGroupSize): their table contributions merge while they share a cell.
-constexpr uint32_t kEncodeBackwardSamples = 8;
 // Indirect-argument slots of a workspace, one per items-per-workgroup in use.
-enum ArgsSlot { kArgsPerSample = 0, kArgsMlpForward = 1, kArgsWeightGrad = 2, kArgsMlpBackward = 3, kArgsSlots = 4 };
-// Items one workgroup of each slot's kernels takes.
-constexpr uint32_t kItemsPerGroup[kArgsSlots] = {HashGrid::kGroupSize, kMlpGroupSize * kMlpForwardSamples,
+enum ArgsSlot { kArgsEncodeBackward = 0, kArgsMlpForward = 1, kArgsWeightGrad = 2, kArgsMlpBackward = 3, kArgsSlots = 4 };
+// Items one workgroup of each slot's kernels takes; the hash-grid backward's depends on the device.
+constexpr uint32_t kItemsPerGroup[kArgsSlots] = {0, kMlpGroupSize * kMlpForwardSamples,
                                                  SLAIM_FIELD_WEIGHT_GRAD_CHUNK, kMlpGroupSize * kMlpBackwardSamples};
 
 void require(bool ok, const std::string& message) {
@@ -168,7 +165,10 @@ std::vector<float> initial_colour_mlp(const FieldConfig& c) {
 
 // ---------------------------------------------------------------------------------------------
 HashGrid::HashGrid(gpu::Context& context, const HashGridConfig& config)
-    : context_(context), config_(config), levels_(context, sizeof(shaders::FieldLevel) * SLAIM_FIELD_MAX_LEVELS, "hash grid levels") {
+    : context_(context),
+      config_(config),
+      levels_(context, sizeof(shaders::FieldLevel) * SLAIM_FIELD_MAX_LEVELS, "hash grid levels"),
+      backward_walk_(context.caps().device_type == VK_PHYSICAL_DEVICE_TYPE_CPU ? 64 : 16) {
   std::vector<shaders::FieldLevel> uniform(SLAIM_FIELD_MAX_LEVELS);
   auto levels = grid_levels(config);
   uint64_t entries = uint64_t(levels.back().offset) + levels.back().size;
@@ -200,18 +200,25 @@ void HashGrid::record_forward(gpu::Recorder& recorder, gpu::BufferRange table, g
                              push, args);
 }
 
+void HashGrid::set_backward_walk(uint32_t samples) {
+  if (samples == 0) throw std::invalid_argument("hash grid backward: a walk needs at least one sample");
+  if (samples == backward_walk_) return;
+  backward_walk_ = samples;
+  encode_backward_ = {};
+}
+
 gpu::KernelRef<shaders::FieldEncodePush> HashGrid::encode_backward_kernel(bool table_gradients, bool position_gradients,
                                                                          bool indexed) const {
   auto& kernel = encode_backward_[(table_gradients ? 1 : 0) + (position_gradients ? 2 : 0) + (indexed ? 4 : 0)];
   if (!kernel)
     kernel = context_.kernel<shaders::FieldEncodePush>(
         {context_.atomic_variant("field_encode_backward"),
-         kGroupSize / kEncodeBackwardSamples,
+         kBackwardInvocations,
          {{SLAIM_FIELD_SPEC_LEVELS, config_.levels},
           {SLAIM_FIELD_SPEC_FEATURES, config_.features_per_level},
           {SLAIM_FIELD_SPEC_TABLE_GRADIENTS, table_gradients ? 1u : 0u},
           {SLAIM_FIELD_SPEC_POSITION_GRADIENTS, position_gradients ? 1u : 0u},
-          {SLAIM_FIELD_SPEC_ENCODE_SAMPLES, kEncodeBackwardSamples},
+          {SLAIM_FIELD_SPEC_ENCODE_SAMPLES, backward_walk_},
           {SLAIM_FIELD_SPEC_INDEXED, indexed ? 1u : 0u}}});
   return kernel;
 }
@@ -332,7 +339,9 @@ gpu::BufferRange NeuralField::args_range(const Workspace& workspace, int which) 
 
 void NeuralField::record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count,
                               std::initializer_list<int> slots) const {
-  for (int slot : slots) primitives_.dispatch_args(recorder, count, 0, kItemsPerGroup[slot], args_range(workspace, slot));
+  for (int slot : slots)
+    primitives_.dispatch_args(recorder, count, 0, slot == kArgsEncodeBackward ? grid_.backward_group_size() : kItemsPerGroup[slot],
+                              args_range(workspace, slot));
 }
 
 void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
@@ -400,8 +409,8 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     mark(recorder, "mlp and encode backward");
     return;
   }
-  if (train) record_args(recorder, w, count, {kArgsMlpBackward, kArgsWeightGrad, kArgsPerSample});
-  else record_args(recorder, w, count, {kArgsMlpBackward, kArgsPerSample});
+  if (train) record_args(recorder, w, count, {kArgsMlpBackward, kArgsWeightGrad, kArgsEncodeBackward});
+  else record_args(recorder, w, count, {kArgsMlpBackward, kArgsEncodeBackward});
   recorder.dispatch_indirect(mlp_kernel(mlp_backward_[indexed], "field_mlp_backward", kMlpBackwardSamples,
                                         MlpKernelKind::backward, indexed),
                              {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
@@ -449,7 +458,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
 
   std::optional<gpu::BufferRange> table_gradients;
   if (train) table_gradients = store_.gradients(kHashGrid);
-  grid_.record_backward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsPerSample),
+  grid_.record_backward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsEncodeBackward),
                         w.grad_features, table_gradients, position_gradients, sample_index);
   mark(recorder, "encode backward");
 }

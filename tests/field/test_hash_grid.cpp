@@ -26,8 +26,9 @@ struct GridRun {
 
 GridRun run_grid(gpu::Context& context, const HashGridConfig& grid_config, const std::vector<float>& table_values,
                  const std::vector<Point>& points, const std::vector<float>& feature_grads, bool table_grads,
-                 bool position_grads) {
+                 bool position_grads, uint32_t backward_walk = 0) {
   HashGrid grid(context, grid_config);
+  if (backward_walk != 0) grid.set_backward_walk(backward_walk);
   const uint32_t n = static_cast<uint32_t>(points.size());
   gpu::Buffer table = upload_floats(context, table_values, "table");
   gpu::Buffer gradients = upload_floats(context, std::vector<float>(table_values.size(), 0.0f), "table gradients");
@@ -36,14 +37,15 @@ GridRun run_grid(gpu::Context& context, const HashGridConfig& grid_config, const
   gpu::Buffer features(context, size_t(n) * grid.output_width() * 4, "features");
   gpu::Buffer dfeatures = upload_floats(context, feature_grads, "feature gradients");
   gpu::Buffer dpositions(context, size_t(n) * 16, "position gradients");
-  gpu::Buffer args(context, 256, "args");
+  gpu::Buffer args(context, 2 * gpu::kBindingAlignment, "args");
   gpu::Primitives primitives(context);
   gpu::Recorder recorder(context);
   recorder.begin();
   primitives.dispatch_args(recorder, count, 0, HashGrid::kGroupSize, args.range(0, 12));
+  primitives.dispatch_args(recorder, count, 0, grid.backward_group_size(), args.range(gpu::kBindingAlignment, 12));
   grid.record_forward(recorder, table, positions, count, args.range(0, 12), features);
   if (table_grads || position_grads)
-    grid.record_backward(recorder, table, positions, count, args.range(0, 12), dfeatures,
+    grid.record_backward(recorder, table, positions, count, args.range(gpu::kBindingAlignment, 12), dfeatures,
                          table_grads ? std::optional<gpu::BufferRange>(gradients) : std::nullopt,
                          position_grads ? std::optional<gpu::BufferRange>(dpositions) : std::nullopt);
   recorder.submit_and_wait();
@@ -241,25 +243,30 @@ TEST_F(GpuTest, GradientsOfSamplesAlongRaysMatchReference) {
   for (size_t i = 0; i < points.size(); i += 5)
     for (int k = 0; k < 32; ++k) dfeat[i * 32 + k] = (k / 2) % 3 == 0 ? 0.0f : dfeat[i * 32 + k];
   FieldReference ref = reference_for(config, table);
-  GridRun run = run_grid(ctx(), config.grid, table, points, dfeat, true, true);
   std::vector<double> table_grad(table.size(), 0.0), position_grad;
   for (size_t i = 0; i < points.size(); ++i) {
     std::vector<double> g(dfeat.begin() + i * 32, dfeat.begin() + (i + 1) * 32);
     auto dx = ref.encode_position_gradient(points[i], g, &table_grad);
     position_grad.insert(position_grad.end(), {dx[0], dx[1], dx[2], 0.0});
   }
-  expect_close(run.table_gradients, table_grad, 1e-5, "table gradients");
-  std::vector<float> device_dx;
-  std::vector<double> reference_dx;
-  for (size_t i = 0; i < points.size(); ++i) {
-    if (ref.min_face_distance(points[i]) < 1e-4) continue;
-    for (int d = 0; d < 3; ++d) {
-      device_dx.push_back(run.position_gradients[i * 4 + d]);
-      reference_dx.push_back(position_grad[i * 4 + d]);
+  // The device's own walk, the other device kind's, one sample, and walks longer than the rays
+  // and than the batch.
+  for (uint32_t walk : {0u, 1u, 16u, 64u, 256u}) {
+    SCOPED_TRACE("backward walk " + std::to_string(walk));
+    GridRun run = run_grid(ctx(), config.grid, table, points, dfeat, true, true, walk);
+    expect_close(run.table_gradients, table_grad, 1e-5, "table gradients");
+    std::vector<float> device_dx;
+    std::vector<double> reference_dx;
+    for (size_t i = 0; i < points.size(); ++i) {
+      if (ref.min_face_distance(points[i]) < 1e-4) continue;
+      for (int d = 0; d < 3; ++d) {
+        device_dx.push_back(run.position_gradients[i * 4 + d]);
+        reference_dx.push_back(position_grad[i * 4 + d]);
+      }
     }
+    EXPECT_GT(device_dx.size(), 3u * 150u);
+    expect_close(device_dx, reference_dx, 1e-5, "position gradients");
   }
-  EXPECT_GT(device_dx.size(), 3u * 150u);
-  expect_close(device_dx, reference_dx, 1e-5, "position gradients");
 }
 
 TEST_F(GpuTest, CompareAndSwapGivesTheSameTableGradientsAsNativeAtomics) {

@@ -56,7 +56,16 @@ class HashGrid {
   const HashGridConfig& config() const { return config_; }
   uint32_t output_width() const { return config_.levels * config_.features_per_level; }
   void set_max_active_level(uint32_t level) { config_.max_active_level = level; }
-  static constexpr uint32_t kGroupSize = 64;  // samples per workgroup (for the indirect args)
+  static constexpr uint32_t kGroupSize = 64;  // samples per workgroup of the forward (for the indirect args)
+  // Samples one invocation of the backward walks, one level after the other: their table
+  // contributions are summed while the walk stays among a cell's corners, so a longer walk
+  // scatters less but leaves fewer invocations to run side by side. On a CPU device (lavapipe)
+  // the benchmark's hash-grid backward took 112 ms with the earlier walk of 8 samples, 83-85,
+  // 77-78 and 72-73 ms with walks of 16, 32 and 64; a GPU, which needs many invocations in
+  // flight, walks 16.
+  uint32_t backward_walk() const { return backward_walk_; }
+  void set_backward_walk(uint32_t samples);  // the device's choice by default
+  uint32_t backward_group_size() const { return kBackwardInvocations * backward_walk_; }  // samples per workgroup
   // What a kernel that encodes its own inputs binds: the levels' uniform buffer
   // (FieldLevel[SLAIM_FIELD_MAX_LEVELS]) and the table as texels of features_per_level floats.
   gpu::BufferRange levels() const { return levels_.range(); }
@@ -67,7 +76,8 @@ class HashGrid {
   void record_forward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
                       gpu::BufferRange count, gpu::BufferRange args, gpu::BufferRange features) const;
   // From dL/d(features): adds dL/d(table) into table_gradients and/or writes dL/d(position)
-  // vec4[n]. At least one of the two must be given. With sample_index (uint per item), item c
+  // vec4[n]; `args` holds the indirect group counts for n / backward_group_size(). At least one of
+  // the two outputs must be given. With sample_index (uint per item), item c
   // of the `count` is sample sample_index[c]: its position and position gradient sit at that
   // index, its feature gradient at c.
   void record_backward(gpu::Recorder& recorder, gpu::BufferRange table, gpu::BufferRange positions,
@@ -86,6 +96,8 @@ class HashGrid {
   // Pipelines are built on first use (a tracker never needs table gradients) and kept.
   mutable gpu::KernelRef<shaders::FieldEncodePush> encode_;
   mutable std::array<gpu::KernelRef<shaders::FieldEncodePush>, 8> encode_backward_;  // by the three flags
+  static constexpr uint32_t kBackwardInvocations = 64;
+  uint32_t backward_walk_;
 };
 
 // The field's parameter groups.
