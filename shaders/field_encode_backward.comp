@@ -10,8 +10,8 @@
 // Each invocation walks SAMPLES consecutive samples, one level after the other. Samples along a
 // ray often fall into the same cell of a level, or into a neighbouring one, so their table
 // contributions are summed in registers per corner and a corner is scattered once the walk
-// leaves it behind: the scatter is most of this kernel's time, and a longer walk merges more
-// (HashGrid::backward_walk() says how long). The walk keeps no per-sample arrays, so its loop
+// leaves it behind. A longer walk merges more (HashGrid::backward_walk() says how long); even
+// at 64 samples the scatter is about half of this kernel's time on lavapipe. The walk keeps no per-sample arrays, so its loop
 // need not unroll to keep them in registers: a sample's position is fetched at each level, and
 // its position gradient is summed over the levels in the output buffer, where only this
 // invocation reads and writes it.
