@@ -11,10 +11,10 @@
 // ray often fall into the same cell of a level, or into a neighbouring one, so their table
 // contributions are summed in registers per corner and a corner is scattered once the walk
 // leaves it behind. A longer walk merges more (HashGrid::backward_walk() says how long); even
-// at 64 samples the scatter is about half of this kernel's time on lavapipe. The walk keeps no per-sample arrays, so its loop
-// need not unroll to keep them in registers: a sample's position is fetched at each level, and
-// its position gradient is summed over the levels in the output buffer, where only this
-// invocation reads and writes it.
+// at 64 samples the scatter is about half of this kernel's time on lavapipe. The walk keeps no
+// per-sample arrays, so its loop need not unroll to keep them in registers: a sample's
+// position is fetched at each level, and its position gradient, zeroed first, is summed over
+// the levels in the output buffer, where only this invocation reads and writes it.
 // INDEXED: item c is sample sample_index[c] (its position and position gradient sit there);
 // feature gradients are dense over the items. Consecutive live samples of a ray stay
 // consecutive, so the walk merges as before.
@@ -89,7 +89,7 @@ void main() {
   uint end = min(first + SAMPLES, n);
   uint texels_per_sample = p.feature_stride / FEATURES;
   uint active_levels = min(LEVELS, p.max_active_level);
-  if (POSITION_GRADIENTS && active_levels == 0)
+  if (POSITION_GRADIENTS)
     for (uint item = first; item < end; ++item) position_gradients[sample_of(item)] = vec4(0.0);
   for (uint l = 0; l < active_levels; ++l) {
     FieldLevel level = levels[l];
@@ -100,11 +100,8 @@ void main() {
     bool pending = false;
     for (uint item = first; item < end; ++item) {
       vec4 grad = texelFetch(feature_gradients, int(item * texels_per_sample + l)) * FEATURE_MASK;
+      if (grad == vec4(0.0)) continue;
       uint sample_id = sample_of(item);
-      if (grad == vec4(0.0)) {
-        if (POSITION_GRADIENTS && l == 0) position_gradients[sample_id] = vec4(0.0);
-        continue;
-      }
       uvec3 base;
       vec3 f;
       field_cell(texelFetch(positions, int(sample_id)).xyz, level, base, f);
@@ -119,7 +116,7 @@ void main() {
         }
       }
       if (POSITION_GRADIENTS) {
-        vec3 dx = l == 0 ? vec3(0.0) : position_gradients[sample_id].xyz;
+        vec3 dx = position_gradients[sample_id].xyz;
         field_add_position_gradient(f, entries, level, table, grad, dx);
         position_gradients[sample_id] = vec4(dx, 0.0);
       }

@@ -36,7 +36,8 @@ GridRun run_grid(gpu::Context& context, const HashGridConfig& grid_config, const
   gpu::Buffer count = count_buffer(context, n);
   gpu::Buffer features(context, size_t(n) * grid.output_width() * 4, "features");
   gpu::Buffer dfeatures = upload_floats(context, feature_grads, "feature gradients");
-  gpu::Buffer dpositions(context, size_t(n) * 16, "position gradients");
+  // A stale value where the backward must write every sample's position gradient.
+  gpu::Buffer dpositions = upload_floats(context, std::vector<float>(size_t(n) * 4, 7.0f), "position gradients");
   gpu::Buffer args(context, 2 * gpu::kBindingAlignment, "args");
   gpu::Primitives primitives(context);
   gpu::Recorder recorder(context);
