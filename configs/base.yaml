@@ -34,6 +34,7 @@ render:
   occupancy_seed: 0.02       # v of a cell when a keyframe's frustum first covers it
 loss:
   lambda_depth: 1.0
+  depth_reduce: median       # depth above pyramid level 0: median (paper's text) | gaussian (the colour's weights over valid depth; authors' code)
   lambda_kl: 10.0
   target: sech2              # sech2 (SLAIM) | gaussian (DS-NeRF) | none
   sharpness: 10000.0

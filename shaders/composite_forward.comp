@@ -41,7 +41,7 @@ void main() {
     ++used;
   }
   ray_colour[ray] = vec4(colour, 1.0 - transmittance);
-  float valid = requests[ray].w > 0.0 ? 1.0 : 0.0;
-  depth_cells[ray] = vec4(depth, uintBitsToFloat(ray), valid, float(used));
+  float measured = max(requests[ray].w, 0.0);
+  depth_cells[ray] = vec4(depth, uintBitsToFloat(ray), measured, float(used));
   live_counts[ray] = used;
 }

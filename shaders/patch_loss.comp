@@ -3,8 +3,10 @@
 //! variant patch_loss
 //! variant patch_backward -DBACKWARD
 // The loss at pyramid level l: each patch's level-0 rays reduced to one pixel (colour by the
-// composed 5-tap kernel, depth by the median chain of depth_reduce), compared with the
-// frame's level-l ground truth. Backward sends the gradient through the same weights.
+// composed 5-tap kernel, depth by the median chain of depth_reduce or by the same kernel over
+// the rays whose measured depth is valid), compared with the frame's level-l ground truth
+// (for the Gaussian depth, the same weights over the rays' measured depths). Backward sends
+// the gradient through the same weights.
 #include "common.glsl"
 #include "loss.h"
 
@@ -38,11 +40,28 @@ void main() {
   for (uint k = 0; k < per_patch; ++k) colour += reduce_weights[k] * ray_colour[patch_index * per_patch + k].rgb;
   vec4 target = targets[patch_index];
   vec3 diff = colour - target.rgb;
-  vec4 depth = reduced_depth[patch_index];
-  float depth_loss = (depth.z > 0.0 && target.w > 0.0) ? abs(depth.x - target.w) * depth_scale() : 0.0;
+  float depth_loss = 0.0, residual_sign_per_weight = 0.0;
+  if (p.depth_reduce == SLAIM_DEPTH_REDUCE_GAUSSIAN) {
+    float valid_weight = 0.0, rendered = 0.0, measured = 0.0;
+    for (uint k = 0; k < per_patch; ++k) {
+      vec4 cell = reduced_depth[patch_index * per_patch + k];
+      if (cell.z <= 0.0) continue;
+      valid_weight += reduce_weights[k];
+      rendered += reduce_weights[k] * cell.x;
+      measured += reduce_weights[k] * cell.z;
+    }
+    if (valid_weight > 0.0) {
+      float residual = (rendered - measured) / valid_weight;
+      depth_loss = abs(residual) * depth_scale();
+      residual_sign_per_weight = sign(residual) / valid_weight;
+    }
+  } else {
+    vec4 depth = reduced_depth[patch_index];
+    depth_loss = (depth.z > 0.0 && target.w > 0.0) ? abs(depth.x - target.w) * depth_scale() : 0.0;
+  }
   rgb_losses[patch_index] = dot(diff, diff) * p.rgb_scale;
   depth_losses[patch_index] = depth_loss;
-  reduced_colour[patch_index] = vec4(colour, 0.0);
+  reduced_colour[patch_index] = vec4(colour, residual_sign_per_weight);
 #else
   uint ray = slaim_global_index();
   if (ray >= p.patch_count * per_patch) return;
@@ -50,9 +69,14 @@ void main() {
   vec4 target = targets[patch_index];
   vec3 diff = reduced_colour[patch_index].rgb - target.rgb;
   grad_colour[ray] = vec4(2.0 * p.rgb_scale * reduce_weights[ray % per_patch] * diff, 0.0);
-  vec4 depth = reduced_depth[patch_index];
-  bool chosen = depth.z > 0.0 && target.w > 0.0 && floatBitsToUint(depth.y) == ray;
-  float residual = depth.x - target.w;
-  grad_depth[ray] = chosen && residual != 0.0 ? sign(residual) * depth_scale() : 0.0;
+  if (p.depth_reduce == SLAIM_DEPTH_REDUCE_GAUSSIAN) {
+    bool valid = reduced_depth[ray].z > 0.0;
+    grad_depth[ray] = valid ? reduced_colour[patch_index].w * reduce_weights[ray % per_patch] * depth_scale() : 0.0;
+  } else {
+    vec4 depth = reduced_depth[patch_index];
+    bool chosen = depth.z > 0.0 && target.w > 0.0 && floatBitsToUint(depth.y) == ray;
+    float residual = depth.x - target.w;
+    grad_depth[ray] = chosen && residual != 0.0 ? sign(residual) * depth_scale() : 0.0;
+  }
 #endif
 }

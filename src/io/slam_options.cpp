@@ -120,6 +120,9 @@ void read_slam_options(ConfigReader& reader, slam::SlamOptions& o) {
   reader.read("render.occupancy_seed", o.render.occupancy.seed, Range::non_negative());
 
   reader.read("loss.lambda_depth", o.loss.lambda_depth, Range::non_negative());
+  reader.read_enum("loss.depth_reduce", o.loss.depth_reduce,
+                   std::vector<std::pair<std::string, loss::DepthReduce>>{{"median", loss::DepthReduce::Median},
+                                                                         {"gaussian", loss::DepthReduce::Gaussian}});
   reader.read("loss.lambda_kl", o.loss.lambda_kl, Range::non_negative());
   reader.read_enum("loss.target", o.loss.target,
                    std::vector<std::pair<std::string, loss::TerminationTarget>>{

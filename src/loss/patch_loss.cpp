@@ -109,11 +109,13 @@ KlTerms PatchLoss::kl_terms() const {
 
 void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::BufferRange depth_cells,
                        gpu::BufferRange grad_colour, gpu::BufferRange grad_depth) {
-  // Depth pyramid: level-0 cells -> ... -> one cell per patch.
+  // Median depth: level-0 cells -> ... -> one cell per patch. The Gaussian one reads the
+  // level-0 cells themselves (at level 0 the two are the same).
+  const bool gaussian_depth = options_.depth_reduce == DepthReduce::Gaussian && level_ > 0;
   gpu::BufferRange input = depth_cells;
   const gpu::Buffer* outputs[2] = {&reduce_a_, &reduce_b_};
   uint32_t side = side_;
-  for (uint32_t l = 0; l < level_; ++l) {
+  for (uint32_t l = 0; l < level_ && !gaussian_depth; ++l) {
     uint32_t side_out = (side - 5) / 2 + 1;
     gpu::BufferRange output = outputs[l % 2]->range();
     shaders::DepthReducePush push{patch_count_, side, side_out};
@@ -123,7 +125,8 @@ void PatchLoss::record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::Bu
   }
   const gpu::BufferRange reduced_depth = input;
 
-  shaders::PatchPush patch{patch_count_, side_, colour_weight_ / patch_count_, depth_weight_ * options_.lambda_depth};
+  shaders::PatchPush patch{patch_count_, side_, colour_weight_ / patch_count_, depth_weight_ * options_.lambda_depth,
+                           gaussian_depth ? SLAIM_DEPTH_REDUCE_GAUSSIAN : SLAIM_DEPTH_REDUCE_MEDIAN};
   recorder.dispatch_items(patch_loss_,
                           {targets_, level_reduce_weights(), colour, reduced_depth, rgb_losses_, depth_losses_, reduced_colour_,
                            counts()},

@@ -413,12 +413,13 @@ std::vector<reference::Ray> random_field(Harness& h, std::mt19937& rng) {
 }
 
 class LossChain : public GpuTest,
-                  public ::testing::WithParamInterface<std::tuple<uint32_t, loss::TerminationTarget, bool>> {};
+                  public ::testing::WithParamInterface<std::tuple<uint32_t, loss::TerminationTarget, bool, loss::DepthReduce>> {};
 
 TEST_P(LossChain, GpuMatchesTheDoubleReference) {
-  auto [level, target, whole_ray] = GetParam();
+  auto [level, target, whole_ray, depth_reduce] = GetParam();
   loss::LossOptions options;
   options.target = target;
+  options.depth_reduce = depth_reduce;
   Harness h(ctx(), level, level == 0 ? 200 : level == 1 ? 24 : 4, options, whole_ray ? cone_render() : small_render());
   // On this small image the patches of levels 1 and 2 overlap: the reference sees the shared layout.
   if (level > 0) ASSERT_TRUE(h.renderer.shares_rays());
@@ -453,12 +454,14 @@ TEST_P(LossChain, GpuMatchesTheDoubleReference) {
 }
 
 INSTANTIATE_TEST_SUITE_P(LevelsAndTargets, LossChain,
-                         ::testing::Values(std::make_tuple(0u, loss::TerminationTarget::Sech2, false),
-                                           std::make_tuple(1u, loss::TerminationTarget::Sech2, false),
-                                           std::make_tuple(2u, loss::TerminationTarget::Gaussian, false),
-                                           std::make_tuple(1u, loss::TerminationTarget::None, false),
-                                           std::make_tuple(0u, loss::TerminationTarget::Sech2, true),
-                                           std::make_tuple(1u, loss::TerminationTarget::Gaussian, true)));
+                         ::testing::Values(std::make_tuple(0u, loss::TerminationTarget::Sech2, false, loss::DepthReduce::Median),
+                                           std::make_tuple(1u, loss::TerminationTarget::Sech2, false, loss::DepthReduce::Median),
+                                           std::make_tuple(2u, loss::TerminationTarget::Gaussian, false, loss::DepthReduce::Median),
+                                           std::make_tuple(1u, loss::TerminationTarget::None, false, loss::DepthReduce::Median),
+                                           std::make_tuple(0u, loss::TerminationTarget::Sech2, true, loss::DepthReduce::Median),
+                                           std::make_tuple(1u, loss::TerminationTarget::Gaussian, true, loss::DepthReduce::Median),
+                                           std::make_tuple(1u, loss::TerminationTarget::Sech2, false, loss::DepthReduce::Gaussian),
+                                           std::make_tuple(2u, loss::TerminationTarget::None, true, loss::DepthReduce::Gaussian)));
 
 TEST_F(GpuTest, TermWeightsScaleTheirLossesAndEachSlotKeepsItsIteration) {
   Harness h(ctx(), 1, 24);
@@ -512,9 +515,12 @@ TEST(ReferenceLoss, GradientsMatchCentralDifferences) {
   }
   RenderOptions render;
   render.step = 0.01f;
-  for (auto target : {loss::TerminationTarget::Sech2, loss::TerminationTarget::Gaussian}) {
+  for (auto [target, depth_reduce] : {std::pair{loss::TerminationTarget::Sech2, loss::DepthReduce::Median},
+                                      std::pair{loss::TerminationTarget::Gaussian, loss::DepthReduce::Median},
+                                      std::pair{loss::TerminationTarget::Sech2, loss::DepthReduce::Gaussian}}) {
     loss::LossOptions options;
     options.target = target;
+    options.depth_reduce = depth_reduce;
     options.sigma = 0.02;
     options.sharpness = 2000;
     auto base = reference::evaluate(rays, batch, render, options);

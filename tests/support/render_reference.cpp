@@ -80,6 +80,29 @@ Result evaluate(const std::vector<Ray>& rays, const loss::PatchBatch& batch, con
     for (size_t k = 0; k < per_patch; ++k)
       grad_colour[ray_at(k)] += 2 * rgb_scale * kernel[k / batch.side] * kernel[k % batch.side] * diff;
 
+    if (options.depth_reduce == loss::DepthReduce::Gaussian && batch.level > 0) {
+      // The colour's weights over the rays with a valid measured depth, renormalised, for the
+      // rendered and the measured depth alike.
+      double valid_weight = 0, rendered = 0, measured = 0;
+      for (size_t k = 0; k < per_patch; ++k) {
+        double depth = batch.requests[4 * ray_at(k) + 3];
+        if (depth <= 0) continue;
+        double w = kernel[k / batch.side] * kernel[k % batch.side];
+        valid_weight += w;
+        rendered += w * composited[ray_at(k)].depth;
+        measured += w * depth;
+      }
+      if (valid_weight > 0) {
+        double residual = (rendered - measured) / valid_weight;
+        result.loss.depth += std::abs(residual) * depth_scale;
+        if (residual != 0)
+          for (size_t k = 0; k < per_patch; ++k)
+            if (batch.requests[4 * ray_at(k) + 3] > 0)
+              grad_depth[ray_at(k)] += (residual > 0 ? 1 : -1) * depth_scale * kernel[k / batch.side] *
+                                       kernel[k % batch.side] / valid_weight;
+      }
+      continue;
+    }
     // Median chain: level-0 cells of the patch, reduced level by level.
     std::vector<double> values(per_patch);
     std::vector<int> sources(per_patch), valid(per_patch);

@@ -18,8 +18,19 @@
 
 namespace slaim::loss {
 
+// How the depth of a loss pixel above level 0 is made from its patch's level-0 depths.
+//   Median: the median chain of the paper's text (each reduce takes the lower median of the
+//     valid values of its 5x5 window), for the ground truth and the rendering alike; the
+//     gradient reaches the one ray the chain chose.
+//   Gaussian: the composed 5-tap weights over the rays whose measured depth is valid,
+//     renormalised, for the measured and the rendered depth alike (the authors' code blurs
+//     depth with the colour's kernel, skipping invalid measurements); the gradient reaches every
+//     such ray of the patch in proportion to its weight.
+enum class DepthReduce { Median, Gaussian };
+
 struct LossOptions {
   float lambda_depth = 1.0f;
+  DepthReduce depth_reduce = DepthReduce::Median;
   float lambda_kl = 10.0f;
   TerminationTarget target = TerminationTarget::Sech2;
   double sharpness = 10000.0;  // S
@@ -68,7 +79,7 @@ class PatchLoss {
   void set_term_weights(float colour, float depth, float lambda_kl);
 
   // From patch-major colour (vec4 rgb, opacity) and depth cells (vec4 depth, ray index bits,
-  // valid, samples; as the compositing writes them): the per-patch losses and, per patch-major
+  // measured depth or 0, samples; as the compositing writes them): the per-patch losses and, per patch-major
   // position, dL/d(colour) (vec4) and dL/d(depth) (float).
   void record(gpu::Recorder& recorder, gpu::BufferRange colour, gpu::BufferRange depth_cells,
               gpu::BufferRange grad_colour, gpu::BufferRange grad_depth);

@@ -51,7 +51,7 @@ SLAIM_CHECK_PUSH(MarchPush, (ray_count, max_samples, grid_resolution, step, coar
 
 // composite_forward.comp: 0 offsets (ray_count + 1), 1 density, 2 rgb, 3 samples,
 // 4 per-sample weights, 5 per-ray colour (rgb, opacity), 6 requests,
-// 7 per-ray depth cells (depth, ray index as float bits, 1 if measured depth is valid, used samples),
+// 7 per-ray depth cells (depth, ray index as float bits, measured depth (0: invalid), used samples),
 // 8 per-sample step lengths dt, 9 per-ray live samples (uint: those before the early stop).
 struct CompositePush {
   uint ray_count;
