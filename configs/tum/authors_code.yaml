@@ -12,6 +12,8 @@
 # Pose learning rates: tracking 5e-4 (translation) and 2e-3 (rotation); mapping 5e-4 and 2e-3,
 # translation scaled 0.01 / 0.01 / 0.5 and rotation 0.02 / 0.02 / 0.5 over the global levels.
 # 4096 mapping rays, 300 iterations on the first frame.
+# Depth at the coarse pyramid levels: the colour's 5-tap weights over the valid measured depths
+# (their pyramid convolution blurs depth like colour), not the paper's median filter.
 # Marching: the whole ray from the near plane through a density-driven occupancy grid, cone
 # steps of 0.004, 32 samples within 5 cm of the measured depth.
 # Not reproduced: the authors' code also resizes the cropped images to 512x384; it updates
@@ -26,6 +28,7 @@ render:
 loss:
   sigma: 0.01
   sharpness: 10000.0
+  depth_reduce: gaussian
 tracking:
   pyramid_level: 2
   border_margin: 40

@@ -40,6 +40,9 @@ TEST(SlamOptions, DatasetConfigsCarryThePapersSettings) {
   EXPECT_EQ(tum.tracking.rays, 2048u);
   EXPECT_DOUBLE_EQ(tum.loss.sigma, 0.02);
   EXPECT_FLOAT_EQ(tum.loss.lambda_kl, 10.0f);
+  EXPECT_EQ(tum.loss.depth_reduce, loss::DepthReduce::Median);  // the paper's median filter
+  const SlamOptions authors = read_options(io::Config::load(configs_folder() / "tum" / "authors_code.yaml"));
+  EXPECT_EQ(authors.loss.depth_reduce, loss::DepthReduce::Gaussian);
   const SlamOptions replica = read_options(io::Config::load(configs_folder() / "replica" / "office3.yaml"));
   EXPECT_EQ(replica.mapping.local_iterations, 0u);
   EXPECT_EQ(replica.mapping.global_iterations, 20u);
@@ -75,6 +78,7 @@ TEST(SlamOptions, BadValuesNameTheKey) {
   };
   EXPECT_NE(error_of([&] { parse("tracking: {iters: 3}"); }).find("tracking.iters"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("loss: {target: laplace}"); }).find("loss.target"), std::string::npos);
+  EXPECT_NE(error_of([&] { parse("loss: {depth_reduce: mean}"); }).find("loss.depth_reduce"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("mapping: {rays: 0}"); }).find("mapping.rays"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("scene: {box_min: [0, 0, 0]}"); }).find("box_max"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("tracking: {rays: 100, pyramid_level: 2}"); }).find("tracking.rays"),
