@@ -15,14 +15,16 @@ layout(std430, binding = 0) readonly buffer Targets { vec4 targets[]; };
 layout(std430, binding = 1) readonly buffer ReduceWeights { float reduce_weights[]; };
 #ifndef BACKWARD
 layout(std430, binding = 2) readonly buffer RayColour { vec4 ray_colour[]; };
-layout(std430, binding = 3) readonly buffer Reduced { vec4 reduced_depth[]; };
+// Median: the chain's reduced cell of each patch; Gaussian: the patch-major level-0 cells.
+layout(std430, binding = 3) readonly buffer DepthCells { vec4 depth_cells[]; };
 layout(std430, binding = 4) writeonly buffer RgbLosses { float rgb_losses[]; };
 layout(std430, binding = 5) writeonly buffer DepthLosses { float depth_losses[]; };
 layout(std430, binding = 6) writeonly buffer ReducedColour { vec4 reduced_colour[]; };
 layout(std430, binding = 7) readonly buffer BatchCounts { uint valid_depth_patches; uint valid_depth_positions; };
 #else
 layout(std430, binding = 2) readonly buffer ReducedColour { vec4 reduced_colour[]; };
-layout(std430, binding = 3) readonly buffer Reduced { vec4 reduced_depth[]; };
+// Median: the chain's reduced cell of each patch; Gaussian: the patch-major level-0 cells.
+layout(std430, binding = 3) readonly buffer DepthCells { vec4 depth_cells[]; };
 layout(std430, binding = 4) writeonly buffer GradColour { vec4 grad_colour[]; };
 layout(std430, binding = 5) writeonly buffer GradDepth { float grad_depth[]; };
 layout(std430, binding = 6) readonly buffer BatchCounts { uint valid_depth_patches; uint valid_depth_positions; };
@@ -44,7 +46,7 @@ void main() {
   if (p.depth_reduce == SLAIM_DEPTH_REDUCE_GAUSSIAN) {
     float valid_weight = 0.0, rendered = 0.0, measured = 0.0;
     for (uint k = 0; k < per_patch; ++k) {
-      vec4 cell = reduced_depth[patch_index * per_patch + k];
+      vec4 cell = depth_cells[patch_index * per_patch + k];
       if (cell.z <= 0.0) continue;
       valid_weight += reduce_weights[k];
       rendered += reduce_weights[k] * cell.x;
@@ -56,7 +58,7 @@ void main() {
       residual_sign_per_weight = sign(residual) / valid_weight;
     }
   } else {
-    vec4 depth = reduced_depth[patch_index];
+    vec4 depth = depth_cells[patch_index];
     depth_loss = (depth.z > 0.0 && target.w > 0.0) ? abs(depth.x - target.w) * depth_scale() : 0.0;
   }
   rgb_losses[patch_index] = dot(diff, diff) * p.rgb_scale;
@@ -70,10 +72,10 @@ void main() {
   vec3 diff = reduced_colour[patch_index].rgb - target.rgb;
   grad_colour[ray] = vec4(2.0 * p.rgb_scale * reduce_weights[ray % per_patch] * diff, 0.0);
   if (p.depth_reduce == SLAIM_DEPTH_REDUCE_GAUSSIAN) {
-    bool valid = reduced_depth[ray].z > 0.0;
+    bool valid = depth_cells[ray].z > 0.0;
     grad_depth[ray] = valid ? reduced_colour[patch_index].w * reduce_weights[ray % per_patch] * depth_scale() : 0.0;
   } else {
-    vec4 depth = reduced_depth[patch_index];
+    vec4 depth = depth_cells[patch_index];
     bool chosen = depth.z > 0.0 && target.w > 0.0 && floatBitsToUint(depth.y) == ray;
     float residual = depth.x - target.w;
     grad_depth[ray] = chosen && residual != 0.0 ? sign(residual) * depth_scale() : 0.0;
