@@ -35,6 +35,42 @@ std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const 
                     "tracking.schedule");
 }
 
+ReachBoost widen_reach(std::vector<IterationPlan>& plan, const TrackingOptions& tracking,
+                       const PoseCorrection& expected) {
+  ReachBoost boost;
+  if (tracking.reach_margin <= 0) return boost;
+  const size_t steps = std::count_if(plan.begin(), plan.end(), [](const IterationPlan& p) { return p.step_pose; });
+  if (steps == 0) return boost;
+  // The share of the boost left at pose step k: 1 at the first, 0 at the last.
+  auto falling = [&](size_t k) { return steps == 1 ? 1.0 : 1.0 - static_cast<double>(k) / (steps - 1); };
+  // reach(b) = plain + (b - 1) * boostable, over the steps' learning rates.
+  auto boost_for = [&](double learning_rate, double IterationPlan::*scale, double correction) {
+    double plain = 0, boostable = 0;
+    size_t k = 0;
+    for (const IterationPlan& p : plan) {
+      if (!p.step_pose) continue;
+      plain += learning_rate * (p.*scale);
+      boostable += learning_rate * (p.*scale) * falling(k++);
+    }
+    const double wanted = tracking.reach_margin * correction;
+    if (!(boostable > 0) || !(wanted > plain)) return 1.0;
+    return std::min(1.0 + (wanted - plain) / boostable, tracking.max_reach_boost);
+  };
+  boost.rotation =
+      boost_for(tracking.rotation_learning_rate, &IterationPlan::rotation_learning_rate_scale, expected.rotation);
+  boost.translation =
+      boost_for(tracking.translation_learning_rate, &IterationPlan::translation_learning_rate_scale, expected.translation);
+  // An iteration that only accumulates gradients takes the factor of the step it feeds.
+  size_t k = 0;
+  for (IterationPlan& p : plan) {
+    const double share = falling(std::min(k, steps - 1));
+    p.rotation_learning_rate_scale *= 1.0 + (boost.rotation - 1.0) * share;
+    p.translation_learning_rate_scale *= 1.0 + (boost.translation - 1.0) * share;
+    if (p.step_pose) ++k;
+  }
+  return boost;
+}
+
 bool ends_coarse_stage(const std::vector<IterationPlan>& plan, size_t i) {
   return plan[i].stage > 0 && i + 1 < plan.size() && plan[i + 1].stage != plan[i].stage;
 }

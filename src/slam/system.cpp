@@ -327,7 +327,8 @@ Eigen::Isometry3d System::track_frame(const Intrinsics& intrinsics, FrameResult&
   // only after tracking; a frame with too little of it is tracked for nothing, a rare waste
   // that saves every other frame a submission and a host wait.
   const auto start = std::chrono::steady_clock::now();
-  Tracker::Result tracked = tracker_->track(*frame_pyramid_, intrinsics, initial, result.index, &build);
+  Tracker::Result tracked =
+      tracker_->track(*frame_pyramid_, intrinsics, initial, result.index, &build, previous_correction_);
   result.tracking_seconds = seconds_since(start);
   result.valid_depth_fraction = valid_depth_fraction(intrinsics);
   if (result.valid_depth_fraction < options_.tracking.min_depth_fraction) {
@@ -337,6 +338,8 @@ Eigen::Isometry3d System::track_frame(const Intrinsics& intrinsics, FrameResult&
     return initial;
   }
   result.tracking = tracked.losses;
+  result.tracking_correction = previous_correction_ = tracked.correction;
+  result.tracking_reach_boost = tracked.reach_boost;
   if (tracked.same_rays) {
     result.same_rays_loss_before = tracked.same_rays->first.total();
     result.same_rays_loss_after = tracked.same_rays->second.total();
@@ -620,6 +623,7 @@ void System::clear_stream() {
   frames_.clear();
   intrinsics_ = Intrinsics{};
   previous_ = before_previous_ = Eigen::Isometry3d::Identity();
+  previous_correction_ = {};
   lost_frames_.clear();
   lost_in_a_row_ = 0;
 }

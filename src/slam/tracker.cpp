@@ -1,6 +1,7 @@
 #include "slaim/slam/tracker.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -14,6 +15,13 @@ gpu::BufferRange Tracker::kept_pose_offset() const { return best_pose_.range(siz
 namespace {
 // Iterations a phase may have before two phases' draws could meet (phase * this + iteration).
 constexpr uint32_t kDrawsPerPhase = 1u << 10;
+
+PoseCorrection largest_coordinates(const std::vector<float>& offset) {
+  auto largest = [&](size_t first) {
+    return std::max({std::abs(double(offset[first])), std::abs(double(offset[first + 1])), std::abs(double(offset[first + 2]))});
+  };
+  return {largest(0), largest(3)};
+}
 }  // namespace
 
 loss::PatchDraw Tracker::patch_draw(const IterationPlan& step, uint32_t draw, uint32_t phase) const {
@@ -28,7 +36,8 @@ loss::PatchDraw Tracker::patch_draw(const IterationPlan& step, uint32_t draw, ui
 }
 
 Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrinsics& intrinsics,
-                               const Eigen::Isometry3d& initial, uint32_t phase, const PhasePrologue* prologue) {
+                               const Eigen::Isometry3d& initial, uint32_t phase, const PhasePrologue* prologue,
+                               const PoseCorrection& expected) {
   auto& store = map_.store();
   auto& adam = map_.adam();
   auto& renderer = map_.renderer();
@@ -38,8 +47,9 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
   store.upload(kTrackingPose, std::vector<float>(6, 0.0f));
   adam.reset(kTrackingPose);
   adam.set_epsilon(kTrackingPose, static_cast<float>(options_.adam_epsilon));
-  const std::vector<IterationPlan> plan = plan_tracking(options_, options);
+  std::vector<IterationPlan> plan = plan_tracking(options_, options);
   Result result;
+  result.reach_boost = widen_reach(plan, options_, expected);
   const uint32_t n = static_cast<uint32_t>(plan.size());
   if (n > kDrawsPerPhase)
     throw std::invalid_argument("tracking plans " + std::to_string(n) + " iterations; at most " +
@@ -124,6 +134,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
     result.kept_loss = kept[0];
   }
   result.pose = apply_offset(initial, {offset[0], offset[1], offset[2], offset[3], offset[4], offset[5]});
+  result.correction = largest_coordinates(offset);
   return result;
 }
 

@@ -80,6 +80,9 @@ TEST(SlamOptions, BadValuesNameTheKey) {
   EXPECT_NE(error_of([&] { parse("loss: {target: laplace}"); }).find("loss.target"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("loss: {depth_reduce: mean}"); }).find("loss.depth_reduce"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("mapping: {rays: 0}"); }).find("mapping.rays"), std::string::npos);
+  EXPECT_NE(error_of([&] { parse("tracking: {reach_margin: -1}"); }).find("tracking.reach_margin"), std::string::npos);
+  EXPECT_NE(error_of([&] { parse("tracking: {max_reach_boost: 0.5}"); }).find("tracking.max_reach_boost"),
+            std::string::npos);
   EXPECT_NE(error_of([&] { parse("scene: {box_min: [0, 0, 0]}"); }).find("box_max"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("tracking: {rays: 100, pyramid_level: 2}"); }).find("tracking.rays"),
             std::string::npos);

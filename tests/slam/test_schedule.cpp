@@ -166,6 +166,73 @@ TEST(PhasePlan, TheAuthorsTrackingScheduleGivesEveryLevelItsIterationsAndFactors
   EXPECT_EQ(max_phase_iterations(options), 300u) << "the first frame's 300 iterations are the longest phase";
 }
 
+// The reach of a phase, each learning rate times its factor summed over the pose steps.
+double reach_of(const std::vector<IterationPlan>& plan, double learning_rate, double IterationPlan::*scale) {
+  double reach = 0;
+  for (const IterationPlan& p : plan)
+    if (p.step_pose) reach += learning_rate * (p.*scale);
+  return reach;
+}
+
+TEST(PhasePlan, AWidenedReachIsTheMarginTimesTheExpectedCorrectionAndEndsAtTheConfiguredRates) {
+  TrackingOptions t;
+  t.rotation_learning_rate = t.translation_learning_rate = 1e-3;
+  t.reach_margin = 2;
+  const std::vector<IterationPlan> plain = plan_phase({15, 2, 1}, {}, CoarseToFine::pyramid, 16, 4, "tracking");
+  ASSERT_NEAR(reach_of(plain, 1e-3, &IterationPlan::rotation_learning_rate_scale), 0.015, 1e-12);
+
+  // Rotation needs 2 x 0.03 rad, four times the 0.015 the rates reach; translation's 2 x 5 mm is
+  // within the 15 mm they reach and stays as configured.
+  std::vector<IterationPlan> plan = plain;
+  const ReachBoost boost = widen_reach(plan, t, {0.03, 0.005});
+  EXPECT_NEAR(reach_of(plan, 1e-3, &IterationPlan::rotation_learning_rate_scale), 0.06, 1e-12);
+  EXPECT_NEAR(boost.rotation, 1.0 + 0.045 / 0.0075, 1e-9) << "the boostable reach: 1e-3 x 15 / 2";
+  EXPECT_DOUBLE_EQ(boost.translation, 1.0);
+  EXPECT_NEAR(plan.front().rotation_learning_rate_scale, boost.rotation, 1e-12);
+  EXPECT_NEAR(plan.back().rotation_learning_rate_scale, 1.0, 1e-12) << "the last step keeps the configured rate";
+  for (size_t i = 0; i < plan.size(); ++i) {
+    EXPECT_DOUBLE_EQ(plan[i].translation_learning_rate_scale, 1.0) << i;
+    if (i > 0) {
+      EXPECT_NEAR(plan[i - 1].rotation_learning_rate_scale - plan[i].rotation_learning_rate_scale,
+                  (boost.rotation - 1.0) / 14, 1e-12)
+          << "falls linearly, " << i;
+    }
+  }
+
+  // Far beyond the cap: max_reach_boost times the rates at the first step.
+  plan = plain;
+  t.max_reach_boost = 3;
+  EXPECT_DOUBLE_EQ(widen_reach(plan, t, {1.0, 1.0}).translation, 3.0);
+  EXPECT_DOUBLE_EQ(plan.front().translation_learning_rate_scale, 3.0);
+  t.max_reach_boost = 10;
+
+  // A schedule's own factors stay in the product, and an iteration that only accumulates
+  // gradients takes the factor of the step it feeds.
+  LevelSchedule schedule;
+  schedule.iterations = {4, 4};
+  schedule.translation_learning_rate_scale = {0.5, 1.0};
+  schedule.pose_update_interval = {2, 1};
+  const std::vector<IterationPlan> scheduled = plan_phase({0, 1, 1}, schedule, CoarseToFine::pyramid, 16, 4, "tracking");
+  plan = scheduled;
+  const ReachBoost scheduled_boost = widen_reach(plan, t, {0.0, 0.01});
+  EXPECT_DOUBLE_EQ(scheduled_boost.rotation, 1.0) << "no rotation correction expected";
+  EXPECT_NEAR(reach_of(plan, 1e-3, &IterationPlan::translation_learning_rate_scale), 0.02, 1e-12);
+  EXPECT_NEAR(plan[0].translation_learning_rate_scale, plan[1].translation_learning_rate_scale, 1e-12);
+  EXPECT_NEAR(plan[0].translation_learning_rate_scale, 0.5 * scheduled_boost.translation, 1e-12);
+  EXPECT_NEAR(plan.back().translation_learning_rate_scale, 1.0, 1e-12);
+
+  // Off (margin 0), or nothing to reach: the plan as it was.
+  for (const auto& [margin, expected] : {std::pair{0.0, PoseCorrection{1.0, 1.0}}, std::pair{2.0, PoseCorrection{}}}) {
+    t.reach_margin = margin;
+    plan = plain;
+    const ReachBoost none = widen_reach(plan, t, expected);
+    EXPECT_DOUBLE_EQ(none.rotation, 1.0);
+    EXPECT_DOUBLE_EQ(none.translation, 1.0);
+    for (size_t i = 0; i < plan.size(); ++i)
+      EXPECT_DOUBLE_EQ(plan[i].rotation_learning_rate_scale, plain[i].rotation_learning_rate_scale) << i;
+  }
+}
+
 TEST(PhasePlan, TrackingsStageChecksHaveLossSlotsOfTheirOwn) {
   SlamOptions options;
   options.mapping.first_frame_iterations = 1;

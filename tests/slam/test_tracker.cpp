@@ -156,3 +156,52 @@ TEST_F(GpuTest, AnAdamEpsilonFarAboveThePoseGradientsHoldsThePose) {
 
 }  // namespace
 }  // namespace slaim::slam
+
+namespace slaim::slam {
+namespace {
+
+// tracking.reach_margin: an expected correction beyond what the configured rates reach raises
+// them, and the raised phase gets further towards the truth than the plain one.
+TEST_F(GpuTest, AnExpectedCorrectionBeyondTheReachRaisesTheRatesAndReachesFurther) {
+  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
+  SlamOptions options = test::tiny_options();
+  options.coarse_to_fine = CoarseToFine::none;
+  options.tracking.iterations = 8;
+  options.tracking.rays = 256;
+  options.tracking.translation_learning_rate = options.tracking.rotation_learning_rate = 1e-3;  // 8 mm in 8 steps
+  options.tracking.reach_margin = 1.0;
+  System system(ctx(), options);
+  system.process(scene.render(0));
+  Map& map = *system.map();
+
+  const Frame frame = scene.render(2);
+  const auto pyramid = loss::DevicePyramid::built(ctx(), frame, 2);
+  const Eigen::Isometry3d truth = *frame.ground_truth;
+  Eigen::Isometry3d initial = truth;
+  initial.translation().x() += 0.04;
+  const uint32_t phase = 5;
+
+  Tracker tracker(map, options.tracking);
+  const Tracker::Result plain = tracker.track(*pyramid, frame.intrinsics, initial, phase);
+  const Tracker::Result raised = tracker.track(*pyramid, frame.intrinsics, initial, phase, nullptr, {0.0, 0.04});
+  EXPECT_DOUBLE_EQ(plain.reach_boost.translation, 1.0);
+  EXPECT_NEAR(raised.reach_boost.translation, 1.0 + (0.04 - 0.008) / 0.004, 1e-9);
+  EXPECT_DOUBLE_EQ(raised.reach_boost.rotation, 1.0);
+
+  // The correction is the largest coordinate of the offset the phase ended at.
+  const Eigen::Vector3d moved = plain.pose.translation() - initial.translation();
+  EXPECT_NEAR(plain.correction.translation, moved.cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LE(plain.correction.translation, 0.0085) << "eight steps of about 1 mm at most";
+  // Adam moves every coordinate by about its learning rate a step, the raised ones too, so the
+  // phase reaches as far as it was asked to and no further; x, where the whole offset is, gets
+  // there.
+  EXPECT_GT(raised.correction.translation, 2 * plain.correction.translation);
+  EXPECT_LE(raised.correction.translation, 0.04 * 1.05);
+  const double plain_error = std::abs(plain.pose.translation().x() - truth.translation().x());
+  const double raised_error = std::abs(raised.pose.translation().x() - truth.translation().x());
+  EXPECT_GT(plain_error, 0.03);
+  EXPECT_LT(raised_error, 0.25 * plain_error) << plain_error << " -> " << raised_error;
+}
+
+}  // namespace
+}  // namespace slaim::slam

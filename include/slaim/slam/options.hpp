@@ -77,6 +77,12 @@ struct TrackingOptions {
   // pose coordinate by about its learning rate however small or noisy its gradient; near the
   // gradient's size it shrinks the steps of coordinates whose gradient is small.
   double adam_epsilon = 1e-12;
+  // A frame's pose is predicted about as well as the last one's was: when the last frame's
+  // correction (tracking moved its pose that far from the prediction) times reach_margin is
+  // more than the phase's learning rates can reach, the phase's first steps are raised to reach
+  // it (slam::widen_reach), at most max_reach_boost times the configured rates. 0: off.
+  double reach_margin = 0;
+  double max_reach_boost = 10;
 };
 
 struct MappingOptions {

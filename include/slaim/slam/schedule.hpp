@@ -38,6 +38,26 @@ std::vector<IterationPlan> plan_phase(const PhaseShape& shape, const LevelSchedu
 // Tracking's plan with `tracking`'s iterations, schedule and rays (none: one level).
 std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options);
 
+// How far tracking moved a pose from its prediction, by the largest coordinate of its pose
+// offset: radians of the rotation vector, metres of the translation. An Adam step moves each
+// coordinate by about its learning rate, so the largest coordinate is what a phase must reach.
+struct PoseCorrection {
+  double rotation = 0, translation = 0;
+};
+
+// The factors tracking.reach_margin put on a phase's learning rates at its first pose step.
+struct ReachBoost {
+  double rotation = 1, translation = 1;
+};
+
+// The reach of a tracking phase is the sum of its pose steps' learning rates. With
+// tracking.reach_margin > 0, when that sum is below reach_margin times `expected` (the previous
+// frame's correction), the learning rates of `plan` are raised by a factor that falls linearly
+// over the pose steps from the returned boost at the first to 1 at the last, so the phase
+// reaches that far and its last steps keep the configured precision. The boost is at most
+// tracking.max_reach_boost; rotation and translation are boosted apart.
+ReachBoost widen_reach(std::vector<IterationPlan>& plan, const TrackingOptions& tracking, const PoseCorrection& expected);
+
 // Whether iteration i of `plan` ends a stage above the finest: tracking's revert_worse_stages
 // checks the stage there.
 bool ends_coarse_stage(const std::vector<IterationPlan>& plan, size_t i);

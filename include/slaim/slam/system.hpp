@@ -45,6 +45,8 @@ struct FrameResult {
   // Tracking's loss on the same rays at the pose it started from and at its end (see
   // Tracker::Result::same_rays); 0 when not compared.
   double same_rays_loss_before = 0, same_rays_loss_after = 0;
+  PoseCorrection tracking_correction;  // how far tracking moved the pose from its prediction
+  ReachBoost tracking_reach_boost;     // tracking.reach_margin's factors on the learning rates
 };
 
 // A frame whose images are already on the device (a camera upload or a render of the
@@ -238,6 +240,7 @@ class System {
   std::vector<FrameRecord> frames_;
   Intrinsics intrinsics_;
   Eigen::Isometry3d previous_ = Eigen::Isometry3d::Identity(), before_previous_ = Eigen::Isometry3d::Identity();
+  PoseCorrection previous_correction_;  // the last tracked frame's, which the next phase should reach
   std::vector<uint32_t> lost_frames_;
   uint32_t lost_in_a_row_ = 0;
   bool localising_ = false;

@@ -37,6 +37,8 @@ class Tracker {
     std::vector<std::pair<loss::LossValues, loss::LossValues>> stage_checks;
     // keep_best_pose: the lowest loss of the finest level, the one of the pose returned.
     std::optional<double> kept_loss;
+    PoseCorrection correction;  // how far the pose returned is from `initial`
+    ReachBoost reach_boost;     // tracking.reach_margin's factors at the first pose step
     // Whether tracking made the pose worse: the loss on the same rays rose by more than
     // `allowed_rise` (a fraction). A pose that converged at the coarse levels moves the finest
     // level's loss up or down by a few per cent, so "did not fall" alone is no sign of failure.
@@ -48,9 +50,10 @@ class Tracker {
   // pixels are drawn on the device from the generator at (options seed, phase, iteration), so
   // the phase's recording holds no host data; `phase` (the frame's index) keeps draws apart.
   // `prologue`, when given, is recorded first into the phase's submission (the pyramid it
-  // builds may be `pyramid`).
+  // builds may be `pyramid`). `expected`: the correction the phase should be able to reach
+  // (tracking.reach_margin; the previous frame's).
   Result track(const loss::DevicePyramid& pyramid, const Intrinsics& intrinsics, const Eigen::Isometry3d& initial,
-               uint32_t phase, const PhasePrologue* prologue = nullptr);
+               uint32_t phase, const PhasePrologue* prologue = nullptr, const PoseCorrection& expected = {});
 
  private:
   Map& map_;
