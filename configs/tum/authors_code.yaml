@@ -18,6 +18,7 @@
 # steps of 0.004, 32 samples within 5 cm of the measured depth.
 # Not reproduced: the authors' code also resizes the cropped images to 512x384; it updates
 # the occupancy grid every 16 steps (instant-ngp's), here every 5 mapping iterations.
+# tracking.reach_margin off, as in their code.
 inherit_from: tum.yaml
 render:
   depth_band: 0.0
@@ -30,6 +31,7 @@ loss:
   sharpness: 10000.0
   depth_reduce: gaussian
 tracking:
+  reach_margin: 0.0
   pyramid_level: 2
   border_margin: 40
   keep_best_pose: true

@@ -11,9 +11,11 @@
 # - 8192 rays in the first stage.
 # - The finest level's lowest-loss pose is returned (keep_best_pose, the authors' tracker's).
 # Without coarse-to-fine: with it, the stride-5 run above tracks worse.
+# Its rates reach far already: tracking.reach_margin off.
 inherit_from: tum.yaml
 coarse_to_fine: none
 tracking:
+  reach_margin: 0.0
   rotation_learning_rate: 0.01
   translation_learning_rate: 0.01
   schedule:

@@ -6,6 +6,9 @@
 # mapping (the authors' code's), since at 10 the whole-ray march turns the colour white. Measured
 # on the 150-frame fr1/xyz subset against the band march (depth_band 0.25, lambda_KL 10 in
 # mapping): see the README's Marching and free space.
+# Not in the paper: tracking's learning rates are raised when the last frame's correction times
+# 3 is more than they reach (tracking.reach_margin), so that skipped frames or fast motion keep
+# track; see the README's Frame skipping.
 inherit_from: ../base.yaml
 render:
   depth_band: 0.0
@@ -27,6 +30,7 @@ tracking:
   iterations: 15
   rays: 2048
   pyramid_level: 2
+  reach_margin: 3.0
 mapping:
   lambda_kl: 0.5
   rays: 2048

@@ -41,8 +41,12 @@ TEST(SlamOptions, DatasetConfigsCarryThePapersSettings) {
   EXPECT_DOUBLE_EQ(tum.loss.sigma, 0.02);
   EXPECT_FLOAT_EQ(tum.loss.lambda_kl, 10.0f);
   EXPECT_EQ(tum.loss.depth_reduce, loss::DepthReduce::Median);  // the paper's median filter
+  EXPECT_DOUBLE_EQ(tum.tracking.reach_margin, 3.0);  // not the paper's: raised rates for large motion
   const SlamOptions authors = read_options(io::Config::load(configs_folder() / "tum" / "authors_code.yaml"));
   EXPECT_EQ(authors.loss.depth_reduce, loss::DepthReduce::Gaussian);
+  EXPECT_DOUBLE_EQ(authors.tracking.reach_margin, 0.0);
+  const SlamOptions large = read_options(io::Config::load(configs_folder() / "tum" / "large_motion.yaml"));
+  EXPECT_DOUBLE_EQ(large.tracking.reach_margin, 0.0) << "its own rates reach far";
   const SlamOptions replica = read_options(io::Config::load(configs_folder() / "replica" / "office3.yaml"));
   EXPECT_EQ(replica.mapping.local_iterations, 0u);
   EXPECT_EQ(replica.mapping.global_iterations, 20u);
