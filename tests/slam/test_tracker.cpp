@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <vector>
 
 #include "slam_test_support.hpp"
@@ -31,19 +32,31 @@ TrackedPhase track_phase(Map& map, const TrackingOptions& tracking, const loss::
   return run;
 }
 
+// A map fitted to the synthetic room's first frame, and its third frame with a pyramid of
+// `levels` levels above the finest to track against.
+struct MappedRoom {
+  MappedRoom(gpu::Context& context, const SlamOptions& options, uint32_t levels)
+      : scene(test::synthetic_room(32, 24, 4)), system(context, options), frame(scene.render(2)) {
+    system.process(scene.render(0));
+    pyramid = loss::DevicePyramid::built(context, frame, levels);
+  }
+  Map& map() { return *system.map(); }
+  io::SyntheticScene scene;
+  System system;
+  Frame frame;
+  std::unique_ptr<loss::DevicePyramid> pyramid;
+};
+
 TEST_F(GpuTest, KeepingTheBestPoseReturnsTheFinestLevelsLowestLossPoseOnAnUnchangedPath) {
-  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
   SlamOptions options = test::tiny_options();
   options.tracking.iterations = 8;
   options.tracking.pyramid_level = 1;  // 4 iterations at level 1, then 4 at level 0
   options.tracking.rays = 256;
   options.tracking.translation_learning_rate = 0.01;  // steps large enough to overshoot
-  System system(ctx(), options);
-  system.process(scene.render(0));
-  Map& map = *system.map();
-
-  const Frame frame = scene.render(2);
-  const auto pyramid = loss::DevicePyramid::built(ctx(), frame, 2);
+  MappedRoom room(ctx(), options, 2);
+  Map& map = room.map();
+  const Frame& frame = room.frame;
+  const auto& pyramid = room.pyramid;
   Eigen::Isometry3d initial = *frame.ground_truth;
   initial.translation() += Eigen::Vector3d(0.03, -0.02, 0.01);
   const uint32_t n = 8, finest_first = 4, phase = 7;
@@ -77,17 +90,14 @@ TEST_F(GpuTest, KeepingTheBestPoseReturnsTheFinestLevelsLowestLossPoseOnAnUnchan
 }
 
 TEST_F(GpuTest, ACoarseStageThatEndsWorseOnItsFirstRaysHandsOnItsStartPose) {
-  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
   SlamOptions options = test::tiny_options();
   options.tracking.pyramid_level = 1;
   options.tracking.rays = 256;
   options.tracking.schedule.iterations = {4, 4};  // level 1, then level 0
-  System system(ctx(), options);
-  system.process(scene.render(0));
-  Map& map = *system.map();
-
-  const Frame frame = scene.render(2);
-  const auto pyramid = loss::DevicePyramid::built(ctx(), frame, 2);
+  MappedRoom room(ctx(), options, 2);
+  Map& map = room.map();
+  const Frame& frame = room.frame;
+  const auto& pyramid = room.pyramid;
   const Eigen::Isometry3d truth = *frame.ground_truth;
   Eigen::Isometry3d offset = truth;
   offset.translation() += Eigen::Vector3d(0.03, -0.02, 0.01);
@@ -131,16 +141,14 @@ TEST_F(GpuTest, ACoarseStageThatEndsWorseOnItsFirstRaysHandsOnItsStartPose) {
 // tracking.adam_epsilon reaches the pose steps: far above the gradients it holds the pose where
 // it started, while the default moves it.
 TEST_F(GpuTest, AnAdamEpsilonFarAboveThePoseGradientsHoldsThePose) {
-  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
   SlamOptions options = test::tiny_options();
   options.tracking.pyramid_level = 0;
   options.tracking.iterations = 4;
   options.tracking.rays = 256;
-  System system(ctx(), options);
-  system.process(scene.render(0));
-  Map& map = *system.map();
-  const Frame frame = scene.render(2);
-  const auto pyramid = loss::DevicePyramid::built(ctx(), frame, 0);
+  MappedRoom room(ctx(), options, 0);
+  Map& map = room.map();
+  const Frame& frame = room.frame;
+  const auto& pyramid = room.pyramid;
   Eigen::Isometry3d start = *frame.ground_truth;
   start.translation() += Eigen::Vector3d(0.02, -0.01, 0.01);
 
@@ -154,28 +162,19 @@ TEST_F(GpuTest, AnAdamEpsilonFarAboveThePoseGradientsHoldsThePose) {
   EXPECT_LT(moved(1e30), 1e-6);
 }
 
-}  // namespace
-}  // namespace slaim::slam
-
-namespace slaim::slam {
-namespace {
-
 // tracking.reach_margin: an expected correction beyond what the configured rates reach raises
 // them, and the raised phase gets further towards the truth than the plain one.
 TEST_F(GpuTest, AnExpectedCorrectionBeyondTheReachRaisesTheRatesAndReachesFurther) {
-  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
   SlamOptions options = test::tiny_options();
   options.coarse_to_fine = CoarseToFine::none;
   options.tracking.iterations = 8;
   options.tracking.rays = 256;
   options.tracking.translation_learning_rate = options.tracking.rotation_learning_rate = 1e-3;  // 8 mm in 8 steps
   options.tracking.reach_margin = 1.0;
-  System system(ctx(), options);
-  system.process(scene.render(0));
-  Map& map = *system.map();
-
-  const Frame frame = scene.render(2);
-  const auto pyramid = loss::DevicePyramid::built(ctx(), frame, 2);
+  MappedRoom room(ctx(), options, 2);
+  Map& map = room.map();
+  const Frame& frame = room.frame;
+  const auto& pyramid = room.pyramid;
   const Eigen::Isometry3d truth = *frame.ground_truth;
   Eigen::Isometry3d initial = truth;
   initial.translation().x() += 0.04;
