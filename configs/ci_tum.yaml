@@ -10,7 +10,7 @@ render:
   grid_resolution: 64
 tracking:
   # With 256 rays the pose gradients are noisy and raised rates walk the pose off: the first
-  # 30 frames reached 1.30-2.97 cm with margins of 1.5-3 against 0.87 cm without.
+  # 30 frames reached 1.30-2.97 cm with margins of 1.5-3 against 0.78-0.87 cm without.
   reach_margin: 0.0
   iterations: 8
   rays: 256
