@@ -115,5 +115,62 @@ TEST_F(GpuTest, AdamStepsOnlyTheGroupsItIsGivenAndRejectsBadBlocks) {
   EXPECT_THROW(adam.add_group(ParameterGroup{"missing"}, {}), std::invalid_argument);
 }
 
+// A group with blocks (the pose offsets' layout: 6 entries a block, the first 3 at
+// learning_rate, the others at tail_learning_rate): a step that names a row of entry factors
+// scales each entry's rate by its factor; a step without a row, and inactive blocks, do not.
+TEST_F(GpuTest, AdamEntryFactorsScaleEachEntryOfABlockByItsRow) {
+  ParameterStore store(ctx());
+  Adam adam(ctx(), store);
+  const ParameterGroup poses{"poses"};
+  const auto initial = random_values(18, 4);
+  store.add_group(poses, initial);
+  AdamSettings blocks;
+  blocks.block = 6;
+  blocks.split = 3;
+  blocks.learning_rate = 1e-3f;
+  blocks.tail_learning_rate = 2e-3f;
+  blocks.l2 = 0;
+  adam.add_group(poses, blocks);
+  adam.set_active_blocks(poses, {true, false, true});
+  const std::vector<float> rows = {1, 2, 3, 4, 5, 6, 0.5f, 1, 1, 1, 1, 10};
+  adam.set_entry_factors(poses, rows);
+  std::vector<double> w(initial.begin(), initial.end()), m(18), v(18);
+  gpu::Recorder recorder(ctx());
+  // Steps with rows 1, 0, none.
+  for (int step = 1; step <= 3; ++step) {
+    const auto grads = random_values(18, 30 + step);
+    store.upload_gradients(poses, grads);
+    const uint32_t row = step == 1 ? 1u : 0u;
+    recorder.begin();
+    if (step < 3)
+      adam.record_step(recorder, poses, row);
+    else
+      adam.record_step(recorder, poses);
+    recorder.submit_and_wait();
+    for (size_t i = 0; i < 18; ++i) {
+      if (i / 6 == 1) continue;
+      m[i] = blocks.beta1 * m[i] + (1 - blocks.beta1) * grads[i];
+      v[i] = blocks.beta2 * v[i] + (1 - blocks.beta2) * double(grads[i]) * grads[i];
+      const double mh = m[i] / (1 - std::pow(double(blocks.beta1), step));
+      const double vh = v[i] / (1 - std::pow(double(blocks.beta2), step));
+      const double factor = step < 3 ? rows[row * 6 + i % 6] : 1.0;
+      const double rate = (i % 6 < 3 ? blocks.learning_rate : blocks.tail_learning_rate) * factor;
+      w[i] -= rate * mh / (std::sqrt(vh) + blocks.epsilon);
+    }
+    const auto got = store.download(poses);
+    for (size_t i = 0; i < 18; ++i) ASSERT_NEAR(got[i], w[i], 1e-6 * std::max(1.0, std::abs(w[i]))) << "step " << step << ", entry " << i;
+  }
+  for (size_t i = 6; i < 12; ++i) EXPECT_EQ(store.download(poses)[i], initial[i]) << "an inactive block moved";
+  EXPECT_EQ(store.optimiser_steps(poses), 3u);
+
+  recorder.begin();
+  EXPECT_THROW(adam.record_step(recorder, poses, 2), std::invalid_argument) << "two rows were set";
+  recorder.end();
+  EXPECT_THROW(adam.set_entry_factors(poses, std::vector<float>(7, 1.0f)), std::invalid_argument);
+  store.add_group(kDense, initial);
+  adam.add_group(kDense, {});
+  EXPECT_THROW(adam.set_entry_factors(kDense, rows), std::invalid_argument) << "no blocks";
+}
+
 }  // namespace
 }  // namespace slaim::field
