@@ -29,10 +29,16 @@ T at_stage(const std::vector<T>& list, uint32_t stage, T otherwise) {
 }  // namespace
 
 std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options) {
-  return plan_phase({tracking.iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : tracking.pyramid_level, 1,
-                     tracking.rays},
-                    tracking.schedule, options.coarse_to_fine, options.field.grid.levels, options.max_grid_level_step,
-                    "tracking.schedule");
+  std::vector<IterationPlan> plan =
+      plan_phase({tracking.iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : tracking.pyramid_level, 1,
+                  tracking.rays},
+                 tracking.schedule, options.coarse_to_fine, options.field.grid.levels, options.max_grid_level_step,
+                 "tracking.schedule");
+  // keep_best_pose: the last iteration evaluates a pose of the finest stage and does not step.
+  if (tracking.keep_best_pose &&
+      std::any_of(plan.begin(), plan.end(), [](const IterationPlan& p) { return p.stage == 0; }))
+    plan.back().step_pose = false;
+  return plan;
 }
 
 namespace {

@@ -105,7 +105,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
       renderer.record_keep_lowest_loss(recorder, i, store.parameters(kTrackingPose), 6, best_pose_, true);
     if (keep_best && step.stage == 0 && !evaluates_kept)
       renderer.record_keep_lowest_loss(recorder, i, store.parameters(kTrackingPose), 6, best_pose_, i == finest_first);
-    if (step.step_pose && !(keep_best && last)) {
+    if (step.step_pose) {
       if (raised)
         adam.record_step(recorder, kTrackingPose, i);
       else

@@ -268,6 +268,25 @@ TEST(PhasePlan, AReachPerCoordinateRaisesOnlyTheCoordinatesThatNeedIt) {
   EXPECT_DOUBLE_EQ(each_boost.translation(), each_boost.coordinates[3]);
 }
 
+// keep_best_pose: the last iteration only evaluates the pose kept, so it is no pose step, and a
+// widened reach is spread over the steps that are taken.
+TEST(PhasePlan, KeepingTheBestPoseTakesNoStepAtTheLastIterationAndTheReachCountsOnlyTheSteps) {
+  SlamOptions options;
+  options.coarse_to_fine = CoarseToFine::none;
+  options.tracking.iterations = 10;
+  options.tracking.rotation_learning_rate = options.tracking.translation_learning_rate = 1e-3;
+  EXPECT_TRUE(plan_tracking(options.tracking, options).back().step_pose);
+  options.tracking.keep_best_pose = true;
+  options.tracking.reach_margin = 1;
+  std::vector<IterationPlan> plan = plan_tracking(options.tracking, options);
+  ASSERT_EQ(plan.size(), 10u);
+  EXPECT_FALSE(plan.back().step_pose);
+  EXPECT_EQ(std::count_if(plan.begin(), plan.end(), [](const IterationPlan& p) { return p.step_pose; }), 9);
+  widen_reach(plan, options.tracking, correction(0.0, 0.03));
+  EXPECT_NEAR(reach_of(plan, 1e-3, 3), 0.03, 1e-12) << "9 steps reach it";
+  EXPECT_NEAR(plan[8].reach_factor[3], 1.0, 1e-12) << "the last step at the configured rate";
+}
+
 TEST(PhasePlan, TrackingsStageChecksHaveLossSlotsOfTheirOwn) {
   SlamOptions options;
   options.mapping.first_frame_iterations = 1;

@@ -41,7 +41,8 @@ struct PhaseShape {
 std::vector<IterationPlan> plan_phase(const PhaseShape& shape, const LevelSchedule& schedule, CoarseToFine mode,
                                       uint32_t grid_levels, uint32_t max_grid_level_step, const std::string& key);
 
-// Tracking's plan with `tracking`'s iterations, schedule and rays (none: one level).
+// Tracking's plan with `tracking`'s iterations, schedule and rays (none: one level); with
+// keep_best_pose its last iteration does not step the pose.
 std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options);
 
 // How far tracking moved a pose from its prediction, coordinate by coordinate (absolute values:
