@@ -20,7 +20,6 @@ layout(std430, binding = 1) readonly buffer Gradients { ADAM_VALUE gradients[]; 
 layout(std430, binding = 2) buffer FirstMoments { ADAM_VALUE first_moments[]; };
 layout(std430, binding = 3) buffer SecondMoments { ADAM_VALUE second_moments[]; };
 layout(std430, binding = 4) readonly buffer ActiveBlocks { uint active_blocks[]; };
-layout(std430, binding = 5) readonly buffer EntryFactors { float entry_factors[]; };
 
 ADAM_VALUE stepped(ADAM_VALUE w, ADAM_VALUE g, ADAM_VALUE m, ADAM_VALUE v, float learning_rate) {
   ADAM_VALUE m_hat = m / p.bias_correction1;
@@ -52,7 +51,6 @@ void main() {
     // Inactive blocks (a pose slot that stays fixed) keep parameters and moments.
     if (active_blocks[i / p.block] == 0u) return;
     if (i % p.block >= p.split) learning_rate = p.tail_learning_rate;
-    if (p.factor_row != SLAIM_NO_FACTOR_ROW) learning_rate *= entry_factors[p.factor_row * p.block + i % p.block];
   }
   float g = gradients[i];
   // Sparse update, as instant-ngp does for its hash tables: untouched entries keep their moments.

@@ -168,8 +168,8 @@ void write_frame_log(const fs::path& path, const std::vector<slam::FrameResult>&
       text << ',';
     text << ',' << losses(r.local_ba) << ',' << losses(r.global_ba) << ',';
     if (r.tracking.iterations > 0)
-      text << r.tracking_correction.rotation() * 180.0 / M_PI << ',' << r.tracking_correction.translation() * 100.0
-           << ',' << r.tracking_reach_boost.rotation() << ',' << r.tracking_reach_boost.translation();
+      text << r.tracking_correction.rotation * 180.0 / M_PI << ',' << r.tracking_correction.translation * 100.0 << ','
+           << r.tracking_reach_boost.rotation << ',' << r.tracking_reach_boost.translation;
     else
       text << ",,,";
     text << '\n';

@@ -73,24 +73,7 @@ void Adam::set_active_blocks(ParameterGroup handle, const std::vector<bool>& act
   g.active_blocks.upload(flags.data(), flags.size() * sizeof(uint32_t));
 }
 
-void Adam::set_entry_factors(ParameterGroup handle, std::span<const float> rows) {
-  Group& g = group(handle);
-  const uint32_t block = g.settings.block;
-  if (block == 0) throw std::invalid_argument("parameter group '" + std::string(handle.name()) + "' has no Adam blocks");
-  if (rows.empty() || rows.size() % block != 0)
-    throw std::invalid_argument("parameter group '" + std::string(handle.name()) + "': " + std::to_string(rows.size()) +
-                                " entry factors are not rows of " + std::to_string(block));
-  if (rows.size_bytes() > g.entry_factors.size())
-    g.entry_factors = gpu::Buffer(context_, rows.size_bytes(), "adam entry factors '" + std::string(handle.name()) + "'");
-  g.entry_factors.upload(rows.data(), rows.size_bytes());
-  g.entry_factor_rows = static_cast<uint32_t>(rows.size() / block);
-}
-
-void Adam::record_group_step(gpu::Recorder& recorder, const Group& g, uint32_t factor_row) {
-  if (factor_row != SLAIM_NO_FACTOR_ROW && factor_row >= g.entry_factor_rows)
-    throw std::invalid_argument("parameter group '" + std::string(g.handle.name()) + "' has " +
-                                std::to_string(g.entry_factor_rows) + " rows of entry factors, a step asked for row " +
-                                std::to_string(factor_row));
+void Adam::record_group_step(gpu::Recorder& recorder, const Group& g) {
   const uint64_t steps = store_.optimiser_steps(g.handle) + 1;
   store_.set_optimiser_steps(g.handle, steps);
   const AdamSettings& s = g.settings;
@@ -107,15 +90,13 @@ void Adam::record_group_step(gpu::Recorder& recorder, const Group& g, uint32_t f
   push.block = s.block;
   push.split = s.split;
   push.tail_learning_rate = s.tail_learning_rate;
-  push.factor_row = factor_row;
   const gpu::BufferRange active = s.block > 0 ? g.active_blocks.range() : stand_in_.range();
-  const gpu::BufferRange factors = factor_row != SLAIM_NO_FACTOR_ROW ? g.entry_factors.range() : stand_in_.range();
   // adam_vec4 counts in vec4s.
   const bool four_an_invocation = s.block == 0 && push.count % 4 == 0;
   if (four_an_invocation) push.count /= 4;
   recorder.dispatch_items(four_an_invocation ? adam_vec4_ : adam_,
                           {store_.parameters(g.handle), store_.gradients(g.handle), store_.first_moments(g.handle),
-                           store_.second_moments(g.handle), active, factors},
+                           store_.second_moments(g.handle), active},
                           push, push.count);
 }
 
@@ -132,13 +113,6 @@ void Adam::record_step(gpu::Recorder& recorder, std::span<const ParameterGroup> 
 }
 
 void Adam::record_step(gpu::Recorder& recorder, ParameterGroup handle) { record_step(recorder, {&handle, 1}); }
-
-void Adam::record_step(gpu::Recorder& recorder, ParameterGroup handle, uint32_t factor_row) {
-  const Group& g = group(handle);
-  if (g.settings.block == 0)
-    throw std::invalid_argument("parameter group '" + std::string(handle.name()) + "' has no Adam blocks");
-  if (!g.frozen) record_group_step(recorder, g, factor_row);
-}
 
 void Adam::reset(ParameterGroup handle) {
   group(handle);  // throws for a group this optimiser lacks

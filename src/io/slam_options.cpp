@@ -45,7 +45,6 @@ void read_tracking(ConfigReader& reader, slam::TrackingOptions& t) {
   reader.read("tracking.adam_epsilon", t.adam_epsilon, Range::non_negative());
   reader.read("tracking.reach_margin", t.reach_margin, Range::non_negative());
   reader.read("tracking.max_reach_boost", t.max_reach_boost, Range{1.0, 1000.0});
-  reader.read("tracking.reach_per_coordinate", t.reach_per_coordinate);
   reader.read("tracking.min_depth_fraction", t.min_depth_fraction, Range::unit_interval());
   reader.read("tracking.max_lost_frames", t.max_lost_frames, Range{0, 1000000});
   reader.read("tracking.lost_loss_rise", t.lost_loss_rise, Range::non_negative());

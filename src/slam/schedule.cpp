@@ -41,17 +41,6 @@ std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const 
   return plan;
 }
 
-namespace {
-double largest(const std::array<double, kPoseCoordinates>& values, size_t first) {
-  return std::max({values[first], values[first + 1], values[first + 2]});
-}
-}  // namespace
-
-double PoseCorrection::rotation() const { return largest(coordinates, 0); }
-double PoseCorrection::translation() const { return largest(coordinates, 3); }
-double ReachBoost::rotation() const { return largest(coordinates, 0); }
-double ReachBoost::translation() const { return largest(coordinates, 3); }
-
 ReachBoost widen_reach(std::vector<IterationPlan>& plan, const TrackingOptions& tracking,
                        const PoseCorrection& expected) {
   ReachBoost boost;
@@ -73,21 +62,16 @@ ReachBoost widen_reach(std::vector<IterationPlan>& plan, const TrackingOptions& 
     if (!(boostable > 0) || !(wanted > plain)) return 1.0;
     return std::min(1.0 + (wanted - plain) / boostable, tracking.max_reach_boost);
   };
-  for (size_t c = 0; c < kPoseCoordinates; ++c) {
-    const bool rotation = c < 3;
-    const double correction = tracking.reach_per_coordinate ? expected.coordinates[c]
-                              : rotation                    ? expected.rotation()
-                                                            : expected.translation();
-    boost.coordinates[c] =
-        rotation ? boost_for(tracking.rotation_learning_rate, &IterationPlan::rotation_learning_rate_scale, correction)
-                 : boost_for(tracking.translation_learning_rate, &IterationPlan::translation_learning_rate_scale,
-                             correction);
-  }
+  boost.rotation =
+      boost_for(tracking.rotation_learning_rate, &IterationPlan::rotation_learning_rate_scale, expected.rotation);
+  boost.translation =
+      boost_for(tracking.translation_learning_rate, &IterationPlan::translation_learning_rate_scale, expected.translation);
   // An iteration that only accumulates gradients takes the factor of the step it feeds.
   size_t k = 0;
   for (IterationPlan& p : plan) {
     const double share = falling(std::min(k, steps - 1));
-    for (size_t c = 0; c < kPoseCoordinates; ++c) p.reach_factor[c] = 1.0 + (boost.coordinates[c] - 1.0) * share;
+    p.rotation_learning_rate_scale *= 1.0 + (boost.rotation - 1.0) * share;
+    p.translation_learning_rate_scale *= 1.0 + (boost.translation - 1.0) * share;
     if (p.step_pose) ++k;
   }
   return boost;

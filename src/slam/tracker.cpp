@@ -16,10 +16,11 @@ namespace {
 // Iterations a phase may have before two phases' draws could meet (phase * this + iteration).
 constexpr uint32_t kDrawsPerPhase = 1u << 10;
 
-PoseCorrection correction_of(const std::vector<float>& offset) {
-  PoseCorrection correction;
-  for (size_t c = 0; c < kPoseCoordinates; ++c) correction.coordinates[c] = std::abs(double(offset[c]));
-  return correction;
+PoseCorrection largest_coordinates(const std::vector<float>& offset) {
+  auto largest = [&](size_t first) {
+    return std::max({std::abs(double(offset[first])), std::abs(double(offset[first + 1])), std::abs(double(offset[first + 2]))});
+  };
+  return {largest(0), largest(3)};
 }
 }  // namespace
 
@@ -53,16 +54,6 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
   if (n > kDrawsPerPhase)
     throw std::invalid_argument("tracking plans " + std::to_string(n) + " iterations; at most " +
                                 std::to_string(kDrawsPerPhase) + " are supported");
-  // A raised phase steps each coordinate at its own factor: row i of the pose's entry factors.
-  const bool raised = std::any_of(result.reach_boost.coordinates.begin(), result.reach_boost.coordinates.end(),
-                                  [](double b) { return b != 1.0; });
-  if (raised) {
-    std::vector<float> rows;
-    rows.reserve(n * kPoseCoordinates);
-    for (const IterationPlan& step : plan)
-      for (double factor : step.reach_factor) rows.push_back(static_cast<float>(factor));
-    adam.set_entry_factors(kTrackingPose, rows);
-  }
   // The first iteration of the finest schedule level, whose rays the last iteration reuses.
   uint32_t finest_first = n;
   for (uint32_t i = 0; i < n; ++i)
@@ -105,12 +96,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
       renderer.record_keep_lowest_loss(recorder, i, store.parameters(kTrackingPose), 6, best_pose_, true);
     if (keep_best && step.stage == 0 && !evaluates_kept)
       renderer.record_keep_lowest_loss(recorder, i, store.parameters(kTrackingPose), 6, best_pose_, i == finest_first);
-    if (step.step_pose) {
-      if (raised)
-        adam.record_step(recorder, kTrackingPose, i);
-      else
-        adam.record_step(recorder, kTrackingPose);
-    }
+    if (step.step_pose) adam.record_step(recorder, kTrackingPose);
     zero_gradients = step.step_pose;
     if (options_.revert_worse_stages && ends_coarse_stage(plan, i)) {
       // The stage's end pose on its first rays; the lower of the two losses' pose goes on.
@@ -148,7 +134,7 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
     result.kept_loss = kept[0];
   }
   result.pose = apply_offset(initial, {offset[0], offset[1], offset[2], offset[3], offset[4], offset[5]});
-  result.correction = correction_of(offset);
+  result.correction = largest_coordinates(offset);
   return result;
 }
 

@@ -167,18 +167,11 @@ TEST(PhasePlan, TheAuthorsTrackingScheduleGivesEveryLevelItsIterationsAndFactors
 }
 
 // The reach of a phase, each learning rate times its factor summed over the pose steps.
-// The reach in pose coordinate c: the sum of the pose steps' learning rates there.
-double reach_of(const std::vector<IterationPlan>& plan, double learning_rate, size_t c) {
+double reach_of(const std::vector<IterationPlan>& plan, double learning_rate, double IterationPlan::*scale) {
   double reach = 0;
   for (const IterationPlan& p : plan)
-    if (p.step_pose)
-      reach += learning_rate * (c < 3 ? p.rotation_learning_rate_scale : p.translation_learning_rate_scale) *
-               p.reach_factor[c];
+    if (p.step_pose) reach += learning_rate * (p.*scale);
   return reach;
-}
-
-PoseCorrection correction(double rotation, double translation) {
-  return {{rotation, rotation, rotation, translation, translation, translation}};
 }
 
 TEST(PhasePlan, AWidenedReachIsTheMarginTimesTheExpectedCorrectionAndEndsAtTheConfiguredRates) {
@@ -186,25 +179,22 @@ TEST(PhasePlan, AWidenedReachIsTheMarginTimesTheExpectedCorrectionAndEndsAtTheCo
   t.rotation_learning_rate = t.translation_learning_rate = 1e-3;
   t.reach_margin = 2;
   const std::vector<IterationPlan> plain = plan_phase({15, 2, 1}, {}, CoarseToFine::pyramid, 16, 4, "tracking");
-  ASSERT_NEAR(reach_of(plain, 1e-3, 0), 0.015, 1e-12);
+  ASSERT_NEAR(reach_of(plain, 1e-3, &IterationPlan::rotation_learning_rate_scale), 0.015, 1e-12);
 
   // Rotation needs 2 x 0.03 rad, four times the 0.015 the rates reach; translation's 2 x 5 mm is
   // within the 15 mm they reach and stays as configured.
   std::vector<IterationPlan> plan = plain;
-  const ReachBoost boost = widen_reach(plan, t, correction(0.03, 0.005));
-  for (size_t c = 0; c < 3; ++c) {
-    EXPECT_NEAR(reach_of(plan, 1e-3, c), 0.06, 1e-12) << c;
-    EXPECT_NEAR(reach_of(plan, 1e-3, c + 3), 0.015, 1e-12) << c + 3;
-  }
-  EXPECT_NEAR(boost.rotation(), 1.0 + 0.045 / 0.0075, 1e-9) << "the boostable reach: 1e-3 x 15 / 2";
-  EXPECT_DOUBLE_EQ(boost.translation(), 1.0);
-  EXPECT_NEAR(plan.front().reach_factor[0], boost.rotation(), 1e-12);
-  EXPECT_NEAR(plan.back().reach_factor[0], 1.0, 1e-12) << "the last step keeps the configured rate";
+  const ReachBoost boost = widen_reach(plan, t, {0.03, 0.005});
+  EXPECT_NEAR(reach_of(plan, 1e-3, &IterationPlan::rotation_learning_rate_scale), 0.06, 1e-12);
+  EXPECT_NEAR(boost.rotation, 1.0 + 0.045 / 0.0075, 1e-9) << "the boostable reach: 1e-3 x 15 / 2";
+  EXPECT_DOUBLE_EQ(boost.translation, 1.0);
+  EXPECT_NEAR(plan.front().rotation_learning_rate_scale, boost.rotation, 1e-12);
+  EXPECT_NEAR(plan.back().rotation_learning_rate_scale, 1.0, 1e-12) << "the last step keeps the configured rate";
   for (size_t i = 0; i < plan.size(); ++i) {
-    EXPECT_DOUBLE_EQ(plan[i].rotation_learning_rate_scale, plain[i].rotation_learning_rate_scale) << i;
-    EXPECT_DOUBLE_EQ(plan[i].reach_factor[4], 1.0) << i;
+    EXPECT_DOUBLE_EQ(plan[i].translation_learning_rate_scale, 1.0) << i;
     if (i > 0) {
-      EXPECT_NEAR(plan[i - 1].reach_factor[2] - plan[i].reach_factor[2], (boost.rotation() - 1.0) / 14, 1e-12)
+      EXPECT_NEAR(plan[i - 1].rotation_learning_rate_scale - plan[i].rotation_learning_rate_scale,
+                  (boost.rotation - 1.0) / 14, 1e-12)
           << "falls linearly, " << i;
     }
   }
@@ -212,8 +202,8 @@ TEST(PhasePlan, AWidenedReachIsTheMarginTimesTheExpectedCorrectionAndEndsAtTheCo
   // Far beyond the cap: max_reach_boost times the rates at the first step.
   plan = plain;
   t.max_reach_boost = 3;
-  EXPECT_DOUBLE_EQ(widen_reach(plan, t, correction(1.0, 1.0)).translation(), 3.0);
-  EXPECT_DOUBLE_EQ(plan.front().reach_factor[5], 3.0);
+  EXPECT_DOUBLE_EQ(widen_reach(plan, t, {1.0, 1.0}).translation, 3.0);
+  EXPECT_DOUBLE_EQ(plan.front().translation_learning_rate_scale, 3.0);
   t.max_reach_boost = 10;
 
   // A schedule's own factors stay in the product, and an iteration that only accumulates
@@ -224,48 +214,23 @@ TEST(PhasePlan, AWidenedReachIsTheMarginTimesTheExpectedCorrectionAndEndsAtTheCo
   schedule.pose_update_interval = {2, 1};
   const std::vector<IterationPlan> scheduled = plan_phase({0, 1, 1}, schedule, CoarseToFine::pyramid, 16, 4, "tracking");
   plan = scheduled;
-  const ReachBoost scheduled_boost = widen_reach(plan, t, correction(0.0, 0.01));
-  EXPECT_DOUBLE_EQ(scheduled_boost.rotation(), 1.0) << "no rotation correction expected";
-  EXPECT_NEAR(reach_of(plan, 1e-3, 3), 0.02, 1e-12);
-  EXPECT_NEAR(plan[0].reach_factor[3], plan[1].reach_factor[3], 1e-12);
-  EXPECT_NEAR(plan[0].reach_factor[3], scheduled_boost.translation(), 1e-12);
-  EXPECT_DOUBLE_EQ(plan[0].translation_learning_rate_scale, 0.5);
-  EXPECT_NEAR(plan.back().reach_factor[3], 1.0, 1e-12);
+  const ReachBoost scheduled_boost = widen_reach(plan, t, {0.0, 0.01});
+  EXPECT_DOUBLE_EQ(scheduled_boost.rotation, 1.0) << "no rotation correction expected";
+  EXPECT_NEAR(reach_of(plan, 1e-3, &IterationPlan::translation_learning_rate_scale), 0.02, 1e-12);
+  EXPECT_NEAR(plan[0].translation_learning_rate_scale, plan[1].translation_learning_rate_scale, 1e-12);
+  EXPECT_NEAR(plan[0].translation_learning_rate_scale, 0.5 * scheduled_boost.translation, 1e-12);
+  EXPECT_NEAR(plan.back().translation_learning_rate_scale, 1.0, 1e-12);
 
   // Off (margin 0), or nothing to reach: the plan as it was.
-  for (const auto& [margin, expected] : {std::pair{0.0, correction(1.0, 1.0)}, std::pair{2.0, PoseCorrection{}}}) {
+  for (const auto& [margin, expected] : {std::pair{0.0, PoseCorrection{1.0, 1.0}}, std::pair{2.0, PoseCorrection{}}}) {
     t.reach_margin = margin;
     plan = plain;
     const ReachBoost none = widen_reach(plan, t, expected);
-    for (size_t c = 0; c < kPoseCoordinates; ++c) EXPECT_DOUBLE_EQ(none.coordinates[c], 1.0) << c;
+    EXPECT_DOUBLE_EQ(none.rotation, 1.0);
+    EXPECT_DOUBLE_EQ(none.translation, 1.0);
     for (size_t i = 0; i < plan.size(); ++i)
-      for (size_t c = 0; c < kPoseCoordinates; ++c) EXPECT_DOUBLE_EQ(plan[i].reach_factor[c], 1.0) << i << ", " << c;
+      EXPECT_DOUBLE_EQ(plan[i].rotation_learning_rate_scale, plain[i].rotation_learning_rate_scale) << i;
   }
-}
-
-// tracking.reach_per_coordinate: each coordinate is raised for its own correction; without it,
-// every coordinate of a group for the group's largest.
-TEST(PhasePlan, AReachPerCoordinateRaisesOnlyTheCoordinatesThatNeedIt) {
-  TrackingOptions t;
-  t.rotation_learning_rate = t.translation_learning_rate = 1e-3;
-  t.reach_margin = 1;
-  const std::vector<IterationPlan> plain = plan_phase({15, 0, 1}, {}, CoarseToFine::none, 16, 4, "tracking");
-  // x needs 4 cm, y 1 cm (within the 1.5 cm the rates reach), z nothing; rotation nothing.
-  const PoseCorrection expected{{0, 0, 0, 0.04, 0.01, 0}};
-  std::vector<IterationPlan> grouped = plain;
-  const ReachBoost group_boost = widen_reach(grouped, t, expected);
-  t.reach_per_coordinate = true;
-  std::vector<IterationPlan> each = plain;
-  const ReachBoost each_boost = widen_reach(each, t, expected);
-  EXPECT_NEAR(group_boost.translation(), 1.0 + 0.025 / 0.0075, 1e-9);
-  for (size_t c = 3; c < 6; ++c) EXPECT_NEAR(reach_of(grouped, 1e-3, c), 0.04, 1e-12) << c;
-  EXPECT_NEAR(each_boost.coordinates[3], group_boost.translation(), 1e-12);
-  EXPECT_NEAR(reach_of(each, 1e-3, 3), 0.04, 1e-12);
-  for (size_t c : {0, 1, 2, 4, 5}) {
-    EXPECT_DOUBLE_EQ(each_boost.coordinates[c], 1.0) << c;
-    EXPECT_NEAR(reach_of(each, 1e-3, c), 0.015, 1e-12) << c;
-  }
-  EXPECT_DOUBLE_EQ(each_boost.translation(), each_boost.coordinates[3]);
 }
 
 // keep_best_pose: the last iteration only evaluates the pose kept, so it is no pose step, and a
@@ -282,9 +247,9 @@ TEST(PhasePlan, KeepingTheBestPoseTakesNoStepAtTheLastIterationAndTheReachCounts
   ASSERT_EQ(plan.size(), 10u);
   EXPECT_FALSE(plan.back().step_pose);
   EXPECT_EQ(std::count_if(plan.begin(), plan.end(), [](const IterationPlan& p) { return p.step_pose; }), 9);
-  widen_reach(plan, options.tracking, correction(0.0, 0.03));
-  EXPECT_NEAR(reach_of(plan, 1e-3, 3), 0.03, 1e-12) << "9 steps reach it";
-  EXPECT_NEAR(plan[8].reach_factor[3], 1.0, 1e-12) << "the last step at the configured rate";
+  widen_reach(plan, options.tracking, {0.0, 0.03});
+  EXPECT_NEAR(reach_of(plan, 1e-3, &IterationPlan::translation_learning_rate_scale), 0.03, 1e-12) << "9 steps reach it";
+  EXPECT_NEAR(plan[8].translation_learning_rate_scale, 1.0, 1e-12) << "the last step at the configured rate";
 }
 
 TEST(PhasePlan, TrackingsStageChecksHaveLossSlotsOfTheirOwn) {

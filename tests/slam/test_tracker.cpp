@@ -182,40 +182,24 @@ TEST_F(GpuTest, AnExpectedCorrectionBeyondTheReachRaisesTheRatesAndReachesFurthe
 
   Tracker tracker(map, options.tracking);
   const Tracker::Result plain = tracker.track(*pyramid, frame.intrinsics, initial, phase);
-  const PoseCorrection expected{{0, 0, 0, 0.04, 0.04, 0.04}};
-  const Tracker::Result raised = tracker.track(*pyramid, frame.intrinsics, initial, phase, nullptr, expected);
-  EXPECT_DOUBLE_EQ(plain.reach_boost.translation(), 1.0);
-  EXPECT_NEAR(raised.reach_boost.translation(), 1.0 + (0.04 - 0.008) / 0.004, 1e-9);
-  EXPECT_DOUBLE_EQ(raised.reach_boost.rotation(), 1.0);
+  const Tracker::Result raised = tracker.track(*pyramid, frame.intrinsics, initial, phase, nullptr, {0.0, 0.04});
+  EXPECT_DOUBLE_EQ(plain.reach_boost.translation, 1.0);
+  EXPECT_NEAR(raised.reach_boost.translation, 1.0 + (0.04 - 0.008) / 0.004, 1e-9);
+  EXPECT_DOUBLE_EQ(raised.reach_boost.rotation, 1.0);
 
   // The correction is the largest coordinate of the offset the phase ended at.
   const Eigen::Vector3d moved = plain.pose.translation() - initial.translation();
-  EXPECT_NEAR(plain.correction.translation(), moved.cwiseAbs().maxCoeff(), 1e-6);
-  EXPECT_LE(plain.correction.translation(), 0.0085) << "eight steps of about 1 mm at most";
+  EXPECT_NEAR(plain.correction.translation, moved.cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LE(plain.correction.translation, 0.0085) << "eight steps of about 1 mm at most";
   // Adam moves every coordinate by about its learning rate a step, the raised ones too, so the
   // phase reaches as far as it was asked to and no further; x, where the whole offset is, gets
   // there.
-  EXPECT_GT(raised.correction.translation(), 2 * plain.correction.translation());
-  EXPECT_LE(raised.correction.translation(), 0.04 * 1.05);
+  EXPECT_GT(raised.correction.translation, 2 * plain.correction.translation);
+  EXPECT_LE(raised.correction.translation, 0.04 * 1.05);
   const double plain_error = std::abs(plain.pose.translation().x() - truth.translation().x());
   const double raised_error = std::abs(raised.pose.translation().x() - truth.translation().x());
   EXPECT_GT(plain_error, 0.03);
   EXPECT_LT(raised_error, 0.25 * plain_error) << plain_error << " -> " << raised_error;
-
-  // Raised in x alone (tracking.reach_per_coordinate), x gets there as well, and y and z, which
-  // had nothing to correct, stay nearer the truth than when the whole translation was raised.
-  TrackingOptions each = options.tracking;
-  each.reach_per_coordinate = true;
-  Tracker each_tracker(map, each);
-  const PoseCorrection x_only{{0, 0, 0, 0.04, 0, 0}};
-  const Tracker::Result raised_x = each_tracker.track(*pyramid, frame.intrinsics, initial, phase, nullptr, x_only);
-  EXPECT_NEAR(raised_x.reach_boost.coordinates[3], raised.reach_boost.translation(), 1e-9);
-  EXPECT_DOUBLE_EQ(raised_x.reach_boost.coordinates[4], 1.0);
-  const Eigen::Vector3d off_raised = raised.pose.translation() - truth.translation();
-  const Eigen::Vector3d off_x = raised_x.pose.translation() - truth.translation();
-  EXPECT_LT(std::abs(off_x.x()), 0.25 * plain_error) << plain_error << " -> " << off_x.x();
-  const double walk_raised = off_raised.tail<2>().norm(), walk_x = off_x.tail<2>().norm();
-  EXPECT_LT(walk_x, 0.5 * walk_raised) << "y and z: " << walk_raised << " raised with x, " << walk_x << " not";
 }
 
 }  // namespace

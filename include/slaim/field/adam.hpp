@@ -46,17 +46,12 @@ class Adam {
   // For a group with blocks: blocks b < active.size() with active[b] and no others step
   // (the others keep parameters and moments). Every block starts active.
   void set_active_blocks(ParameterGroup group, const std::vector<bool>& active);
-  // For a group with blocks: rows of `block` factors, one per entry of a block, on the learning
-  // rates of a step that names its row (record_step with factor_row). Replaces the rows before.
-  void set_entry_factors(ParameterGroup group, std::span<const float> rows);
 
   // One step of every unfrozen group of this optimiser, or of the given ones that are not
   // frozen; the step counts advance as it is recorded.
   void record_step(gpu::Recorder& recorder);
   void record_step(gpu::Recorder& recorder, std::span<const ParameterGroup> groups);
   void record_step(gpu::Recorder& recorder, ParameterGroup group);
-  // One step of a group with blocks whose rates take row `factor_row` of its entry factors.
-  void record_step(gpu::Recorder& recorder, ParameterGroup group, uint32_t factor_row);
   void reset(ParameterGroup group);  // zero moments and step count
 
  private:
@@ -65,19 +60,17 @@ class Adam {
     AdamSettings settings;
     bool frozen = false;
     gpu::Buffer active_blocks;  // uint per block, only with blocks
-    gpu::Buffer entry_factors;  // set_entry_factors' rows, grown as needed
-    uint32_t entry_factor_rows = 0;
   };
   Group& group(ParameterGroup handle);
   const Group& group(ParameterGroup handle) const;
-  void record_group_step(gpu::Recorder& recorder, const Group& g, uint32_t factor_row = SLAIM_NO_FACTOR_ROW);
+  void record_group_step(gpu::Recorder& recorder, const Group& g);
 
   gpu::Context& context_;
   ParameterStore& store_;
   gpu::KernelRef<shaders::AdamPush> adam_, adam_vec4_;
   std::vector<Group> groups_;
   std::map<std::string, size_t, std::less<>> index_;
-  gpu::Buffer stand_in_;  // bound as the active flags and entry factors a step does not read
+  gpu::Buffer stand_in_;  // bound as the active flags of groups without blocks, never read
 };
 
 }  // namespace slaim::field

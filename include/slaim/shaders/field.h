@@ -6,8 +6,6 @@
 #define SLAIM_FIELD_MAX_LEVELS 32
 // Samples one weight-gradient workgroup reduces before writing its partial sums.
 #define SLAIM_FIELD_WEIGHT_GRAD_CHUNK 512
-// AdamPush::factor_row when a step takes no per-entry factors.
-#define SLAIM_NO_FACTOR_ROW 0xFFFFFFFFu
 
 // Specialisation-constant ids of field_encode*.comp.
 #define SLAIM_FIELD_SPEC_LEVELS 1
@@ -97,10 +95,9 @@ struct AdamPush {
   uint block;  // 0: one learning rate, no active flags
   uint split;  // entries i % block < split step at learning_rate, the others at tail_learning_rate
   float tail_learning_rate;
-  uint factor_row;  // with blocks: entry i's rate also takes factor factor_row * block + i % block; none: SLAIM_NO_FACTOR_ROW
 };
 SLAIM_CHECK_PUSH(AdamPush, (count, learning_rate, beta1, beta2, epsilon, l2, bias_correction1,
-                            bias_correction2, skip_zero_gradients, block, split, tail_learning_rate, factor_row))
+                            bias_correction2, skip_zero_gradients, block, split, tail_learning_rate))
 
 SLAIM_SHADER_NAMESPACE_END
 

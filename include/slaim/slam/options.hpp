@@ -83,10 +83,6 @@ struct TrackingOptions {
   // it (slam::widen_reach), at most max_reach_boost times the configured rates. 0: off.
   double reach_margin = 0;
   double max_reach_boost = 10;
-  // Each pose coordinate's rates are raised for its own correction (true), or each group's
-  // (rotation, translation) for its largest coordinate's (false). Adam moves every coordinate
-  // by about its rate, so a coordinate raised for another's correction walks off.
-  bool reach_per_coordinate = false;
 };
 
 struct MappingOptions {

@@ -4,7 +4,6 @@
 // and loss-weight factors, and when the pose steps. The paper splits a phase's iterations
 // evenly over the levels; the authors' code gives every level its own iterations and factors
 // (LevelSchedule).
-#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -12,9 +11,6 @@
 #include "slaim/slam/options.hpp"
 
 namespace slaim::slam {
-
-// A pose offset's coordinates: the rotation vector (0-2), then the translation (3-5).
-inline constexpr size_t kPoseCoordinates = 6;
 
 struct IterationPlan {
   uint32_t stage = 0;               // coarse-to-fine level of the schedule, top..0
@@ -24,8 +20,6 @@ struct IterationPlan {
   double colour_weight = 1, depth_weight = 1, kl_weight = 1;
   bool step_pose = true;  // the pose steps from the gradients accumulated since its last step
   uint32_t rays = 0;      // rays this iteration renders
-  // tracking.reach_margin's factor on each pose coordinate's learning rate (widen_reach).
-  std::array<double, kPoseCoordinates> reach_factor{1, 1, 1, 1, 1, 1};
 };
 
 struct PhaseShape {
@@ -45,31 +39,24 @@ std::vector<IterationPlan> plan_phase(const PhaseShape& shape, const LevelSchedu
 // keep_best_pose its last iteration does not step the pose.
 std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options);
 
-// How far tracking moved a pose from its prediction, coordinate by coordinate (absolute values:
-// radians of the rotation vector, metres of the translation). An Adam step moves each coordinate
-// by about its learning rate, so each coordinate's size is what a phase must reach there.
+// How far tracking moved a pose from its prediction, by the largest coordinate of its pose
+// offset: radians of the rotation vector, metres of the translation. An Adam step moves each
+// coordinate by about its learning rate, so the largest coordinate is what a phase must reach.
 struct PoseCorrection {
-  std::array<double, kPoseCoordinates> coordinates{};
-  double rotation() const;     // the largest rotation coordinate
-  double translation() const;  // the largest translation coordinate
+  double rotation = 0, translation = 0;
 };
 
-// The factors tracking.reach_margin put on a phase's learning rates at its first pose step, a
-// factor a coordinate.
+// The factors tracking.reach_margin put on a phase's learning rates at its first pose step.
 struct ReachBoost {
-  std::array<double, kPoseCoordinates> coordinates{1, 1, 1, 1, 1, 1};
-  double rotation() const;     // the largest rotation factor
-  double translation() const;  // the largest translation factor
+  double rotation = 1, translation = 1;
 };
 
-// The reach of a tracking phase in a coordinate is the sum of its pose steps' learning rates.
-// With tracking.reach_margin > 0, when that sum is below reach_margin times what the coordinate
-// is expected to need (`expected`, the previous frame's correction: with
-// tracking.reach_per_coordinate its own coordinate, else the largest of its group, rotation or
-// translation), the coordinate's factors in `plan` (IterationPlan::reach_factor) are raised, by a
-// factor that falls linearly over the pose steps from the returned boost at the first to 1 at
-// the last, so the phase reaches that far and its last steps keep the configured precision. The
-// boost is at most tracking.max_reach_boost.
+// The reach of a tracking phase is the sum of its pose steps' learning rates. With
+// tracking.reach_margin > 0, when that sum is below reach_margin times `expected` (the previous
+// frame's correction), the learning rates of `plan` are raised by a factor that falls linearly
+// over the pose steps from the returned boost at the first to 1 at the last, so the phase
+// reaches that far and its last steps keep the configured precision. The boost is at most
+// tracking.max_reach_boost; rotation and translation are boosted apart.
 ReachBoost widen_reach(std::vector<IterationPlan>& plan, const TrackingOptions& tracking, const PoseCorrection& expected);
 
 // Whether iteration i of `plan` ends a stage above the finest: tracking's revert_worse_stages
