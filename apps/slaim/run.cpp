@@ -337,6 +337,11 @@ struct Totals {
   double frame_read_wait = 0;  // seconds the run waited for a frame still being read from disk
   size_t frames = 0, keyframes = 0;
   std::vector<double> latencies;  // seconds from a frame handed to the system to its pose returned
+  // mapping.final_global_steps: the steps run after the last frame, their time and the first
+  // and last losses of the first and the last step.
+  uint32_t final_steps = 0;
+  double final_seconds = 0;
+  std::optional<loss::LossValues> final_first_loss, final_last_loss;
 };
 
 // How the run was made, for metrics.json.
@@ -478,6 +483,15 @@ std::string metrics_json(const Totals& totals, const RunMode& mode, const std::o
     << "},\n";
   // Frame in to pose out: the whole of process() when sequential, tracking (and any wait for the
   // mapping phase in flight or for room in the queue) when asynchronous.
+  j << "  \"final_global_ba\": {\"steps\": " << totals.final_steps << ", \"seconds\": " << totals.final_seconds;
+  auto loss_json = [](const std::optional<loss::LossValues>& l) {
+    if (!l) return std::string("null");
+    std::ostringstream o;
+    o << "{\"rgb\": " << l->rgb << ", \"depth\": " << l->depth << ", \"kl\": " << l->kl << "}";
+    return o.str();
+  };
+  j << ", \"first_loss\": " << loss_json(totals.final_first_loss) << ", \"last_loss\": " << loss_json(totals.final_last_loss)
+    << "},\n";
   j << "  \"latency_s\": " << latency_json(totals.latencies) << ",\n";
   j << "  \"peak_device_memory_bytes\": " << context.peak_allocated_bytes() << ",\n";
   size_t parameters = 0;
@@ -640,6 +654,41 @@ void run(const GlobalOptions& global, const RunArguments& args) {
       }
     }
   }
+  if (error.empty() && !interrupt.interrupted() && system.map() && !system.localising()) {
+    const uint32_t steps = options.mapping.final_global_steps;
+    const auto refine_start = std::chrono::steady_clock::now();
+    for (uint32_t k = 0; k < steps && !interrupt.interrupted(); ++k) {
+      slam::PhaseLosses losses;
+      try {
+        losses = system.refine_map();
+      } catch (const std::exception& e) {
+        error = "final global BA step " + std::to_string(k + 1) + ": " + e.what();
+        break;
+      }
+      if (!std::isfinite(losses.first.total()) || !std::isfinite(losses.last.total()) || !losses.parameters_finite) {
+        error = "final global BA step " + std::to_string(k + 1) + " of mapping.final_global_steps produced a non-finite "
+                "loss or map parameter: the optimisation diverged (a learning rate too high? mapping.network_learning_rate)";
+        map_broken = true;
+        break;
+      }
+      std::vector<slam::TrajectoryPose> current = system.trajectory();
+      if (!trajectory_is_finite(current)) {
+        error = "final global BA step " + std::to_string(k + 1) + " moved a keyframe to a non-finite pose: the "
+                "optimisation diverged (a learning rate too high? mapping.rotation_learning_rate, "
+                "mapping.translation_learning_rate)";
+        map_broken = true;
+        break;
+      }
+      poses = std::move(current);
+      if (k == 0) totals.final_first_loss = losses.first;
+      totals.final_last_loss = losses.last;
+      totals.final_steps = k + 1;
+      totals.final_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - refine_start).count();
+      progress.show("final global BA " + std::to_string(k + 1) + "/" + std::to_string(steps) + "  loss " +
+                    std::to_string(losses.last.total()));
+    }
+    progress.finish();
+  }
   if (!error.empty()) {
     std::fprintf(stderr,
                  "stopped by an error (named once the outputs are written): writing what was computed for %zu "
@@ -703,6 +752,8 @@ void run(const GlobalOptions& global, const RunArguments& args) {
   std::printf("%zu frames (%zu keyframes) in %.1f s (%.2f fps; tracking %.3f s, mapping %.3f s per frame)", totals.frames,
               totals.keyframes, totals.wall, totals.frames / std::max(1e-9, totals.wall),
               totals.tracking / std::max<size_t>(1, totals.frames), totals.mapping / std::max<size_t>(1, totals.frames));
+  if (totals.final_steps > 0)
+    std::printf("; then %u final global BA steps in %.1f s", totals.final_steps, totals.final_seconds);
   if (ate) std::printf("; ATE RMSE %.2f cm", ate->translation.rmse * 100);
   if (const std::optional<ViewQualityMeans> means = view_quality ? view_quality_means(view_quality->errors) : std::nullopt) {
     std::printf("; non-keyframe views: PSNR %.2f dB", means->colour_psnr_db);

@@ -60,6 +60,7 @@ void read_mapping(ConfigReader& reader, slam::MappingOptions& m) {
   reader.read("mapping.first_frame_iterations", m.first_frame_iterations, Range{0, 100000});
   reader.read("mapping.local_iterations", m.local_iterations, Range{0, 10000});
   reader.read("mapping.global_iterations", m.global_iterations, Range{0, 10000});
+  reader.read("mapping.final_global_steps", m.final_global_steps, Range{0, 100000});
   reader.read("mapping.local_window", m.local_window, Range{1, 1000});
   reader.read("mapping.rays", m.rays, Range{1, 1 << 20});
   reader.read("mapping.pyramid_level", m.pyramid_level, Range{0, 3});

@@ -38,14 +38,17 @@ Mapper::StepResult Mapper::step(const Intrinsics& intrinsics, const loss::Device
                              options_.local_freeze_decoders, current, current_pose, "mapping.local_schedule", "local BA");
   }
   if (phase_boundary_ && local_iterations > 0 && global_iterations > 0) phase_boundary_();
-  if (global_iterations > 0) {
-    std::vector<uint32_t> window;
-    for (uint32_t k = 0; k < count; ++k)
-      if (keyframes[k].optimised()) window.push_back(k);
-    result.global = run_phase(intrinsics, window, options_.global_iterations, options_.global_schedule, true, false,
-                              nullptr, nullptr, "mapping.global_schedule", "global BA");
-  }
+  if (global_iterations > 0) result.global = global_ba(intrinsics);
   return result;
+}
+
+PhaseLosses Mapper::global_ba(const Intrinsics& intrinsics) {
+  const auto& keyframes = map_.keyframes();
+  std::vector<uint32_t> window;
+  for (uint32_t k = 0; k < keyframes.size(); ++k)
+    if (keyframes[k].optimised()) window.push_back(k);
+  return run_phase(intrinsics, window, options_.global_iterations, options_.global_schedule, true, false, nullptr,
+                   nullptr, "mapping.global_schedule", "global BA");
 }
 
 PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<uint32_t>& window, uint32_t iterations,

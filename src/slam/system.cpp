@@ -655,6 +655,14 @@ std::vector<gpu::Recorder::SectionProfile> System::kernel_profiles() const {
   return sections;
 }
 
+PhaseLosses System::refine_map() {
+  wait_until_mapped();
+  if (!map_ || localising_)
+    throw std::logic_error(map_ ? "refine_map: a loaded map stays frozen" : "refine_map: no map yet (no frame processed)");
+  Turn turn(*turns_, true);
+  return mapper_->global_ba(intrinsics_);
+}
+
 std::vector<TrajectoryPose> System::trajectory() const {
   Turn turn(*turns_, true);
   std::vector<TrajectoryPose> poses;

@@ -116,6 +116,14 @@ touch "$run/views/view_999.png" "$run/notes.txt"
 expect_file "$run/metrics.json"
 expect_file "$run/mesh.ply"
 grep -q '"view_quality": null' "$run/metrics.json" || fail "output.quality_views=0 still measured the view quality"
+grep -q '"final_global_ba": {"steps": 0, "seconds": 0, "first_loss": null' "$run/metrics.json" ||
+  fail "a run without mapping.final_global_steps reports final global BA: $(grep final_global_ba "$run/metrics.json")"
+"$slaim" run "$work/tiny.yaml" --out "$work/final_ba" --set output.views=0 --set output.quality_views=0 \
+  --set mapping.final_global_steps=2 > "$work/final_ba.txt" 2>&1 ||
+  fail "slaim run with mapping.final_global_steps=2: $(tail -3 "$work/final_ba.txt")"
+grep -q '"final_global_ba": {"steps": 2, "seconds": [0-9.e-]*, "first_loss": {"rgb": [0-9]' "$work/final_ba/metrics.json" ||
+  fail "metrics.json does not report 2 final global BA steps: $(grep final_global_ba "$work/final_ba/metrics.json")"
+grep -q "then 2 final global BA steps in" "$work/final_ba.txt" || fail "slaim run did not say it ran the final global BA"
 "$slaim" run "$work/tiny.yaml" --out "$work/one_frame" --max-frames 1 --set output.views=0 > "$work/one_frame.txt" 2>&1 ||
   fail "slaim run --max-frames 1: $(tail -3 "$work/one_frame.txt")"
 grep -q '"view_quality": {"frames": \[\]}' "$work/one_frame/metrics.json" ||

@@ -7,9 +7,11 @@
 #include "slam_test_support.hpp"
 #include "slaim/eval/ate.hpp"
 #include "slaim/eval/marching_cubes.hpp"
+#include "slaim/eval/view_metrics.hpp"
 #include "slaim/io/synthetic.hpp"
 #include "slaim/slam/field_query.hpp"
 #include "slaim/slam/system.hpp"
+#include "slaim/slam/view_renderer.hpp"
 #include "support/gpu_test.hpp"
 
 namespace slaim::slam {
@@ -90,6 +92,44 @@ TEST_F(GpuTest, AfterResetTheSystemStartsANewMapAsAFreshOneWould) {
   // Float atomics may add in another order from run to run: the two runs agree to a tenth of a millimetre.
   for (size_t i = 0; i < poses.size(); ++i)
     EXPECT_LT((poses[i].pose.translation() - expected[i].pose.translation()).norm(), 1e-4) << "frame " << i;
+}
+
+TEST_F(GpuTest, FinalGlobalBaStepsFitEveryKeyframeCloserAndKeepTheFirstFixed) {
+  const SlamOptions options = ci_options();
+  const io::SyntheticSceneOptions scene_options = tiny_scene_options(6);
+  const io::SyntheticScene scene(scene_options);
+  System system(ctx(), options);
+  EXPECT_THROW(system.refine_map(), std::logic_error) << "no map yet";
+  for (uint32_t i = 0; i < scene_options.frames; ++i) system.process(scene.render(i));
+  ASSERT_EQ(system.map()->keyframes().size(), 2u);
+  // How well the map renders keyframe 1 (frame 4), at its pose as BA left it.
+  auto keyframe_psnr = [&] {
+    ViewRenderer renderer(*system.map());
+    const Frame input = scene.render(4);
+    const loss::ImageLevel view = renderer.render(system.map()->keyframes()[1].pose, input.intrinsics);
+    return eval::view_errors(input.rgb, input.depth, view.rgb, view.depth).value().colour_psnr_db;
+  };
+  const double before = keyframe_psnr();
+  const std::vector<TrajectoryPose> poses_before = system.trajectory();
+  const uint32_t steps = 8;
+  for (uint32_t k = 0; k < steps; ++k) {
+    const PhaseLosses losses = system.refine_map();
+    EXPECT_EQ(losses.iterations, options.mapping.global_iterations);
+    EXPECT_TRUE(losses.parameters_finite);
+  }
+  const double after = keyframe_psnr();
+  std::printf("keyframe 1 rendered: %.2f dB before %u final global BA steps, %.2f dB after\n", before, steps, after);
+  EXPECT_GT(after, before + 1.0);
+  const std::vector<TrajectoryPose> poses = system.trajectory();
+  ASSERT_EQ(poses.size(), poses_before.size());
+  EXPECT_TRUE(poses[0].pose.isApprox(poses_before[0].pose, 1e-12)) << "keyframe 0 anchors the world";
+  EXPECT_FALSE(poses[4].pose.isApprox(poses_before[4].pose, 1e-12)) << "keyframe 1's pose was not refined";
+  // Frame 5 follows its reference keyframe: its pose relative to frame 4 is kept.
+  const Eigen::Isometry3d relative_before = poses_before[4].pose.inverse() * poses_before[5].pose;
+  const Eigen::Isometry3d relative = poses[4].pose.inverse() * poses[5].pose;
+  EXPECT_TRUE(relative.isApprox(relative_before, 1e-6));
+  const eval::AteResult ate = eval::absolute_trajectory_error(test::estimate_of(system), scene.trajectory());
+  EXPECT_LT(ate.translation.rmse, 0.01);
 }
 
 TEST_F(GpuTest, FirstThirtyTumFramesTrackWithinTheBound) {

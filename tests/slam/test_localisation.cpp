@@ -65,6 +65,7 @@ TEST_F(GpuTest, ASecondPassIsTrackedAgainstTheFrozenMap) {
   System system(ctx(), options);
   system.load_map(std::move(loaded.map));
   EXPECT_TRUE(system.localising());
+  EXPECT_THROW(system.refine_map(), std::logic_error) << "a loaded map stays frozen";
   for (uint32_t i = 0; i < second.frames; ++i) {
     const FrameResult result = system.process(scene.render(i));
     EXPECT_FALSE(result.keyframe || result.mapped) << "frame " << i;

@@ -24,6 +24,8 @@ class Mapper {
   // One mapping step. `current` is the current frame's pyramid and pose when the frame is not
   // the newest keyframe (its pose is refined by the local BA); keyframe poses are refined in place.
   StepResult step(const Intrinsics& intrinsics, const loss::DevicePyramid* current, Eigen::Isometry3d* current_pose);
+  // A step's global BA alone: the global iterations over every keyframe, their poses refined.
+  PhaseLosses global_ba(const Intrinsics& intrinsics);
 
   // Called by step() between its local and its global BA (empty: nothing), so that the system
   // can let tracking use the map's device resources between two phases of a step.

@@ -91,6 +91,10 @@ struct MappingOptions {
   uint32_t first_frame_iterations = 200;  // the initial mapping on frame 0 alone
   uint32_t local_iterations = 15;         // local BA per mapping step (0: global BA only)
   uint32_t global_iterations = 15;        // global BA per mapping step (0: local BA only)
+  // Global BA steps over every keyframe after the stream's last frame, before the outputs are
+  // written (slaim run; System::refine_map), so that the mesh and the views come from a map
+  // fitted to all its keyframes as long as the first ones were. Not in the paper. 0: none.
+  uint32_t final_global_steps = 0;
   uint32_t local_window = 5;              // M: the M-1 newest keyframes plus the current frame
   uint32_t rays = 2048;                   // N_m, rays per iteration
   uint32_t pyramid_level = 2;             // GPL of each BA phase

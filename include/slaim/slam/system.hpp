@@ -119,6 +119,13 @@ class System {
   // Frames tracked whose mapping has not ended.
   size_t frames_awaiting_mapping() const;
 
+  // One more global BA over every keyframe of this system's map (mapping.global_iterations,
+  // its schedule and pose learning rates; keyframe 0 fixed), for the end of a stream: the frames
+  // that are not keyframes follow their reference keyframes in trajectory(). Waits for any
+  // asynchronous mapping first. Throws std::logic_error without a map of its own (none yet, or
+  // a loaded one, which localisation keeps frozen).
+  PhaseLosses refine_map();
+
   // Localisation: the following frames are tracked against `map` (as io::load_checkpoint
   // restores it), which stays frozen: no keyframes, no mapping, no occupancy changes. The
   // first frame is placed at its ground-truth pose when it has one, else at the identity (the
