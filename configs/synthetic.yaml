@@ -17,8 +17,17 @@ scene:
 loss:
   sigma: 0.02
   lambda_kl: 1.0
+# The whole ray through a density-driven occupancy grid, as tum.yaml marches (the band march,
+# render.depth_band 0.25, leaves the free space untrained: its views are fog), and 30 global BA
+# steps after the last frame, since 40 frames mapped every 5th give the map too little training
+# for its views; see the README's Views.
 render:
   grid_resolution: 64
+  depth_band: 0.0
+  depth_band_behind: 0.25
+  cone_angle: 0.004
+  guided_samples: 32
+  occupancy_update_interval: 5
 tracking:
   iterations: 12
   rays: 512
@@ -30,5 +39,6 @@ mapping:
   local_iterations: 10
   global_iterations: 10
   pyramid_level: 1
+  final_global_steps: 30
 output:
   mesh_voxel_size: 0.04

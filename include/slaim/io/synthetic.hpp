@@ -24,9 +24,10 @@ dataset: {type: synthetic, path: .}
 synthetic: {width: 160, height: 120, frames: 40}
 scene: {box_min: [-2.1, -1.6, -0.1], box_max: [2.1, 1.6, 2.7], cell_size: 0.02}
 loss: {sigma: 0.02, lambda_kl: 1.0}
-render: {grid_resolution: 64}
+render: {grid_resolution: 64, depth_band: 0.0, depth_band_behind: 0.25, cone_angle: 0.004, guided_samples: 32, occupancy_update_interval: 5}
 tracking: {iterations: 12, rays: 512, pyramid_level: 1}
-mapping: {interval: 5, rays: 1024, first_frame_iterations: 100, local_iterations: 10, global_iterations: 10, pyramid_level: 1}
+mapping: {interval: 5, rays: 1024, first_frame_iterations: 100, local_iterations: 10, global_iterations: 10, pyramid_level: 1,
+          final_global_steps: 30}
 output: {mesh_voxel_size: 0.04}
 )";
 
