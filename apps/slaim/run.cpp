@@ -481,8 +481,6 @@ std::string metrics_json(const Totals& totals, const RunMode& mode, const std::o
     << ", \"mapping_per_frame_s\": " << totals.mapping / frames << ", \"frame_read_wait_s\": " << totals.frame_read_wait
     << ", \"fps\": " << totals.frames / std::max(1e-9, totals.wall)
     << "},\n";
-  // Frame in to pose out: the whole of process() when sequential, tracking (and any wait for the
-  // mapping phase in flight or for room in the queue) when asynchronous.
   j << "  \"final_global_ba\": {\"steps\": " << totals.final_steps << ", \"seconds\": " << totals.final_seconds;
   auto loss_json = [](const std::optional<loss::LossValues>& l) {
     if (!l) return std::string("null");
@@ -492,6 +490,8 @@ std::string metrics_json(const Totals& totals, const RunMode& mode, const std::o
   };
   j << ", \"first_loss\": " << loss_json(totals.final_first_loss) << ", \"last_loss\": " << loss_json(totals.final_last_loss)
     << "},\n";
+  // Frame in to pose out: the whole of process() when sequential, tracking (and any wait for the
+  // mapping phase in flight or for room in the queue) when asynchronous.
   j << "  \"latency_s\": " << latency_json(totals.latencies) << ",\n";
   j << "  \"peak_device_memory_bytes\": " << context.peak_allocated_bytes() << ",\n";
   size_t parameters = 0;

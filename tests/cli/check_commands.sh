@@ -106,6 +106,8 @@ expect_error "folder.ply: is a folder" "$slaim" mesh "$run/checkpoint" --out "$w
 config_sum=$(cksum < "$run/config.yaml")
 expect_error "output folder is not empty" "$slaim" run "$work/tiny.yaml" --out "$run"
 expect_error "tracking.iteratons" "$slaim" run "$work/tiny.yaml" --out "$run" --overwrite --set tracking.iteratons=3
+expect_error "mapping.final_global_steps (1) needs global BA iterations" "$slaim" run "$work/tiny.yaml" --out "$run" \
+  --overwrite --set mapping.final_global_steps=1 --set mapping.global_iterations=0
 [ "$(cksum < "$run/config.yaml")" = "$config_sum" ] || fail "a run that failed at start-up rewrote config.yaml"
 touch "$run/views/view_999.png" "$run/notes.txt"
 "$slaim" run "$work/tiny.yaml" --out "$run" --overwrite --set output.views=0 --set output.quality_views=0 \
