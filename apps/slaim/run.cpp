@@ -87,15 +87,17 @@ void prepare_output_folder(const fs::path& out, bool overwrite) {
   fs::create_directories(out);
 }
 
+// Whether a phase ended with finite losses and map parameters.
+bool phase_is_finite(const slam::PhaseLosses& losses) {
+  return std::isfinite(losses.first.total()) && std::isfinite(losses.last.total()) && losses.parameters_finite;
+}
+
 // Which phase of a frame produced a non-finite loss, pose or map parameter, or nullptr when
 // all are finite.
 const char* non_finite_phase(const slam::FrameResult& result) {
-  auto finite = [](const slam::PhaseLosses& losses) {
-    return std::isfinite(losses.first.total()) && std::isfinite(losses.last.total()) && losses.parameters_finite;
-  };
-  if (!finite(result.tracking)) return "tracking";
-  if (!finite(result.local_ba)) return "local bundle adjustment";
-  if (!finite(result.global_ba)) return "global bundle adjustment";
+  if (!phase_is_finite(result.tracking)) return "tracking";
+  if (!phase_is_finite(result.local_ba)) return "local bundle adjustment";
+  if (!phase_is_finite(result.global_ba)) return "global bundle adjustment";
   if (!result.pose.matrix().allFinite()) return result.mapped ? "mapping" : "tracking";
   return nullptr;
 }
@@ -665,7 +667,7 @@ void run(const GlobalOptions& global, const RunArguments& args) {
         error = "final global BA step " + std::to_string(k + 1) + ": " + e.what();
         break;
       }
-      if (!std::isfinite(losses.first.total()) || !std::isfinite(losses.last.total()) || !losses.parameters_finite) {
+      if (!phase_is_finite(losses)) {
         error = "final global BA step " + std::to_string(k + 1) + " of mapping.final_global_steps produced a non-finite "
                 "loss or map parameter: the optimisation diverged (a learning rate too high? mapping.network_learning_rate)";
         map_broken = true;

@@ -6,8 +6,10 @@
 #include <numbers>
 
 #include "slaim/eval/mesh_render.hpp"
+#include "slaim/io/config.hpp"
 #include "slaim/io/ply.hpp"
 #include "slaim/io/synthetic.hpp"
+#include "support/source_tree.hpp"
 
 #define STB_IMAGE_IMPLEMENTATION
 #include <stb/stb_image.h>
@@ -276,6 +278,38 @@ TEST(SyntheticScene, RejectsBadOptions) {
   options = small_options();
   options.frames = 0;
   EXPECT_THROW(generate_synthetic_scene(options, fresh_dir("bad")), std::invalid_argument);
+}
+
+// `slaim run` without a config uses the built-in text; configs/synthetic.yaml is said to hold the
+// same, so every key the built-in sets must resolve to the same value there.
+TEST(SyntheticDemoConfig, EveryBuiltInKeyResolvesAsInTheShippedFile) {
+  const Config built_in = Config::parse(kSyntheticDemoConfig, "built-in demo");
+  const Config shipped = Config::load(test::source_tree() / "configs" / "synthetic.yaml");
+  ConfigReader a(built_in), b(shipped);
+  for (const std::string& key : built_in.leaf_keys()) {
+    SCOPED_TRACE(key);
+    ASSERT_TRUE(shipped.has(key));
+    std::vector<double> va, vb;
+    double da = 0, db = 0;
+    std::string sa, sb;
+    try {
+      a.read(key, va);
+      b.read(key, vb);
+      EXPECT_EQ(va, vb);
+      continue;
+    } catch (const std::exception&) {
+    }
+    try {
+      a.read(key, da);
+      b.read(key, db);
+      EXPECT_EQ(da, db);
+      continue;
+    } catch (const std::exception&) {
+    }
+    a.read(key, sa);
+    b.read(key, sb);
+    EXPECT_EQ(sa, sb);
+  }
 }
 
 }  // namespace
