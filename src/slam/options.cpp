@@ -36,7 +36,7 @@ void SlamOptions::validate() const {
   if (mapping.max_keyframes < 2) fail("mapping.max_keyframes must be at least 2");
   if (mapping.final_global_steps > 0 && scheduled_iterations(mapping.global_iterations, mapping.global_schedule) == 0)
     fail("mapping.final_global_steps (" + std::to_string(mapping.final_global_steps) +
-         ") needs global BA iterations: mapping.global_iterations is 0");
+         ") needs global BA iterations: mapping.global_iterations (or mapping.global_schedule.iterations) gives none");
   // The frames' pyramids are built to the phase's pyramid_level; a schedule may use fewer levels.
   auto check_schedule = [&](const LevelSchedule& schedule, const std::string& key, uint32_t pyramid_level,
                             const char* level_key) {

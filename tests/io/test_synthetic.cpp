@@ -289,26 +289,20 @@ TEST(SyntheticDemoConfig, EveryBuiltInKeyResolvesAsInTheShippedFile) {
   for (const std::string& key : built_in.leaf_keys()) {
     SCOPED_TRACE(key);
     ASSERT_TRUE(shipped.has(key));
-    std::vector<double> va, vb;
-    double da = 0, db = 0;
-    std::string sa, sb;
-    try {
-      a.read(key, va);
-      b.read(key, vb);
-      EXPECT_EQ(va, vb);
-      continue;
-    } catch (const std::exception&) {
-    }
-    try {
-      a.read(key, da);
-      b.read(key, db);
-      EXPECT_EQ(da, db);
-      continue;
-    } catch (const std::exception&) {
-    }
-    a.read(key, sa);
-    b.read(key, sb);
-    EXPECT_EQ(sa, sb);
+    // Read as `value`'s type from both; false when either does not read as that type.
+    auto agree_as = [&](auto value) {
+      decltype(value) other{};
+      try {
+        a.read(key, value);
+        b.read(key, other);
+      } catch (const std::exception&) {
+        return false;
+      }
+      EXPECT_EQ(value, other);
+      return true;
+    };
+    if (!agree_as(std::vector<double>{}) && !agree_as(0.0) && !agree_as(std::string{}))
+      ADD_FAILURE() << "reads as no list, number or text";
   }
 }
 
