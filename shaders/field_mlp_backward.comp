@@ -1,7 +1,8 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 //! variant field_mlp_backward
-//! variant field_mlp_backward_masks -DFIELD_FROM_MASKS
+//! variant field_mlp_backward_masks -DFIELD_FROM_MASKS -DFIELD_THROUGH_ENCODING
+//! variant field_mlp_backward_masks_features -DFIELD_FROM_MASKS
 // Both decoders backward, SAMPLES consecutive samples per invocation so that every weight read
 // feeds SAMPLES multiply-adds; every loop over the samples runs to the constant SAMPLES so that
 // the per-sample arrays stay in registers. Writes dL/d(features). Each layer's gradients are
@@ -11,8 +12,10 @@
 // gradients at every layer's output for the weight-gradient reduction; field_mlp_backward_masks
 // reads only the ReLU masks, the colour and o0 (field_mlp_forward_masks), for a network held
 // fixed, and goes on through the hash-grid encoding to dL/d(position): the feature gradients
-// never leave the invocation. Activations are read and results written through texel buffers
-// four values a texel.
+// never leave the invocation. field_mlp_backward_masks_features reads the same and writes
+// dL/d(features), for a hash grid trained under decoders held fixed: no layer's activations or
+// gradients pass through memory, and no weight gradients follow. Activations are read and
+// results written through texel buffers four values a texel.
 // INDEXED: item c differentiates sample sample_index[c], whose activations and upstream
 // gradients sit at that index; the results are written at c, densely, for the kernels after.
 #include "common.glsl"
@@ -27,13 +30,18 @@ layout(binding = 4) uniform samplerBuffer grad_rgb;      // RGBA32F
 #ifdef FIELD_FROM_MASKS
 layout(binding = 5) uniform samplerBuffer colour_and_o0;  // RGBA32F: (rgb, o0)
 layout(binding = 6) uniform usamplerBuffer relu_masks;    // RGBA32UI: hidden1's, then hidden2's
+bool unit_active(uvec4 mask, uint unit) { return (mask[unit / 32] & (1u << (unit % 32))) != 0u; }
+#ifdef FIELD_THROUGH_ENCODING
 layout(std430, binding = 7) writeonly buffer PositionGradients { vec4 position_gradients[]; };
 layout(binding = 8) uniform usamplerBuffer sample_index;  // R32UI
 layout(std140, binding = 9) uniform Levels { FieldLevel levels[SLAIM_FIELD_MAX_LEVELS]; };
 layout(binding = 10) uniform samplerBuffer table;      // one texel of GRID_FEATURES floats per entry
 layout(binding = 11) uniform samplerBuffer positions;  // one vec4 texel per sample
 layout(constant_id = SLAIM_MLP_SPEC_GRID_FEATURES) const uint GRID_FEATURES = 2;
-bool unit_active(uvec4 mask, uint unit) { return (mask[unit / 32] & (1u << (unit % 32))) != 0u; }
+#else
+layout(rgba32f, binding = 7) uniform writeonly imageBuffer grad_features;
+layout(binding = 8) uniform usamplerBuffer sample_index;  // R32UI
+#endif
 #else
 layout(binding = 5) uniform samplerBuffer hidden1;       // RGBA32F
 layout(binding = 6) uniform samplerBuffer geometry_out;  // RGBA32F
@@ -139,7 +147,7 @@ void main() {
                    vec4(dh1[k][4 * j4], dh1[k][4 * j4 + 1], dh1[k][4 * j4 + 2], dh1[k][4 * j4 + 3]));
 #endif
   }
-#ifdef FIELD_FROM_MASKS
+#ifdef FIELD_THROUGH_ENCODING
   vec3 x[SAMPLES], dx[SAMPLES];
   for (uint k = 0; k < SAMPLES; ++k) {
     x[k] = texelFetch(positions, sample_at[k]).xyz;
@@ -155,7 +163,7 @@ void main() {
       vec4 w = vec4(w1(j, 4 * i4), w1(j, 4 * i4 + 1), w1(j, 4 * i4 + 2), w1(j, 4 * i4 + 3));
       for (uint k = 0; k < SAMPLES; ++k) acc[k] += w * dh1[k][j];
     }
-#ifdef FIELD_FROM_MASKS
+#ifdef FIELD_THROUGH_ENCODING
     for (uint q = 0; q < levels_per_texel; ++q) {
       uint l = i4 * levels_per_texel + q;
       if (l >= active_levels) continue;
@@ -177,7 +185,7 @@ void main() {
       if (k < samples) imageStore(grad_features, int((first + k) * (INPUTS / 4) + i4), acc[k]);
 #endif
   }
-#ifdef FIELD_FROM_MASKS
+#ifdef FIELD_THROUGH_ENCODING
   for (uint k = 0; k < SAMPLES; ++k)
     if (k < samples) position_gradients[sample_at[k]] = vec4(dx[k], 0.0);
 #endif

@@ -151,11 +151,16 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
   adam.set_frozen(slam::kPoseOffsets, true);
   for (uint32_t i = 0; i < fitted_iterations; ++i) run_iteration(loss::sample_patches({&pyramid}, 0, {max_rays}, rng));
   adam.set_frozen(slam::kPoseOffsets, false);
+  // Every row starts from this field: the mapping rows train it, and a field trained further
+  // stops more rays early, which would make a later row's backward pass cheaper than an
+  // earlier one's.
+  std::vector<std::vector<float>> field_at_start;
+  for (field::ParameterGroup g : field::kFieldGroups) field_at_start.push_back(store.download(g));
 
   struct Row {
     const char* name;
     uint32_t rays, level;
-    bool mapping;
+    field::ParameterGradients trains;  // skip: tracking, the network fixed
   };
   std::string rows;
   // The warm-up of every row is profiled: a kernel's first dispatch there includes the
@@ -164,12 +169,21 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
   // Each repetition samples one batch and runs it twice: with overlapping patches sharing rays
   // (as the tracker and mapper run) and with the same patches duplicated (every patch-major
   // position its own ray), so both timings see the same patches.
-  for (Row row : {Row{"tracking_gpl0", 2048, 0, false}, Row{"tracking_gpl2_level2", 2048, 2, false},
-                  Row{"mapping", 4096, 0, true}, Row{"mapping_level2", 4096, 2, true},
+  using field::ParameterGradients;
+  for (Row row : {Row{"tracking_gpl0", 2048, 0, ParameterGradients::skip},
+                  Row{"tracking_gpl2_level2", 2048, 2, ParameterGradients::skip},
+                  Row{"mapping", 4096, 0, ParameterGradients::compute},
+                  Row{"mapping_level2", 4096, 2, ParameterGradients::compute},
+                  // Local BA with the decoders held fixed (mapping.local_freeze_decoders).
+                  Row{"mapping_decoders_fixed", 4096, 0, ParameterGradients::hash_grid},
                   // The fixed cost of an iteration: what does not shrink with the rays.
-                  Row{"tracking_64_rays", 64, 0, false}, Row{"mapping_64_rays", 64, 0, true}}) {
-    parameter_gradients = row.mapping ? field::ParameterGradients::compute : field::ParameterGradients::skip;
-    for (field::ParameterGroup g : field::kFieldGroups) adam.set_frozen(g, !row.mapping);
+                  Row{"tracking_64_rays", 64, 0, ParameterGradients::skip},
+                  Row{"mapping_64_rays", 64, 0, ParameterGradients::compute}}) {
+    parameter_gradients = row.trains;
+    for (size_t g = 0; g < std::size(field::kFieldGroups); ++g) store.upload(field::kFieldGroups[g], field_at_start[g]);
+    for (field::ParameterGroup g : field::kFieldGroups)
+      adam.set_frozen(g, row.trains == ParameterGradients::skip ||
+                             (row.trains == ParameterGradients::hash_grid && g.name() != field::kHashGrid.name()));
     uint32_t side = loss::receptive_field_side(row.level);
     std::vector<double> device_ms, host_ms, samples_per_ray, live_fraction, duplicated_ms, shared_fraction, unique_rays;
     KernelTotals kernel_totals, warm_up;
@@ -218,12 +232,16 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
     }
     std::vector<char> text(1024 + profile_field.size());
     std::snprintf(text.data(), text.size(),
-                  "%s    {\"iteration\": \"%s\", \"rays\": %u, \"pyramid_level\": %u, \"network_frozen\": %s, "
+                  "%s    {\"iteration\": \"%s\", \"rays\": %u, \"pyramid_level\": %u, \"network_frozen\": %s, \"trains\": \"%s\", "
                   "\"ms\": %.2f, \"host_batch_ms\": %.2f, \"samples_per_ray\": %.1f, \"live_fraction\": %.3f, "
                   "\"shared_fraction\": %.4f, "
                   "\"unique_rays\": %.0f, \"ms_without_sharing\": %.2f%s}",
                   rows.empty() ? "" : ",\n", row.name, (row.rays / (side * side)) * side * side, row.level,
-                  row.mapping ? "false" : "true", median(device_ms), median(host_ms), median(samples_per_ray), median(live_fraction),
+                  row.trains == ParameterGradients::skip ? "true" : "false",
+                  row.trains == ParameterGradients::skip        ? "nothing"
+                  : row.trains == ParameterGradients::hash_grid ? "hash grid"
+                                                                : "whole field",
+                  median(device_ms), median(host_ms), median(samples_per_ray), median(live_fraction),
                   median(shared_fraction), median(unique_rays), median(duplicated_ms), profile_field.c_str());
     rows += text.data();
   }
@@ -244,7 +262,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
                 "\"depth_band_m\": %.2f, \"cone_angle\": %.4f, \"guided_samples\": %u, \"fine_band_m\": %.2f, \"coarse_skip\": %s, \"grid_resolution\": %u, \"finest_resolution\": %u, \"repetitions\": %u, \"fitted_iterations\": %u, "
                 "\"timing\": \"median wall time of submit_and_wait; host_batch_ms is patch sampling (the batch upload is part of the submission); "
                 "shared_fraction is 1 - unique rays / patch rays; ms_without_sharing runs the same patches duplicated; "
-                "live_fraction is the share of samples before their ray's early stop, the ones the backward pass works on\"},\n"
+                "live_fraction is the share of samples before their ray's early stop, the ones the backward pass works on; every row starts from the same field (the initial one, or the fitted one)\"},\n"
                 "  \"peak_device_memory_mib\": %.1f,\n"
                 "  \"slowest_first_use\": {\"kernel\": \"%s\", \"ms\": %.1f, \"note\": \"first dispatch minus a later one: "
                 "the pipeline compile where the driver compiles on first use; near 0 with a warm shader cache\"},\n"

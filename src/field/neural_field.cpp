@@ -385,18 +385,20 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
                                   std::optional<gpu::BufferRange> position_gradients,
                                   std::optional<gpu::BufferRange> sample_index) {
   const bool train = parameter_gradients == ParameterGradients::compute;
+  const bool train_grid = parameter_gradients != ParameterGradients::skip;
   const bool indexed = sample_index.has_value();
   if (indexed && sample_index->size % 16 != 0)
     throw std::invalid_argument("field backward: the sample index range must be whole 16-byte texels, got " +
                                 std::to_string(sample_index->size) + " bytes");
   // The unused index binds a harmless stand-in: the kernels never read it.
   const gpu::BufferRange index = sample_index.value_or(count).as_texels(VK_FORMAT_R32_UINT);
-  if (!train && !position_gradients) return;
+  if (!train_grid && !position_gradients) return;
   if (train && w.saved_for_ != ParameterGradients::compute)
     throw std::logic_error("field backward with parameter gradients after a forward pass that kept only the ReLU masks");
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
-  if (w.saved_for_ == ParameterGradients::skip) {
+  const bool masks_only = w.saved_for_ != ParameterGradients::compute;
+  if (masks_only && !train_grid) {
     // A network held fixed: the decoders and the encoding backward in one kernel, to the
     // position gradients (the only output wanted: !train, so position_gradients is given).
     record_args(recorder, w, count, {kArgsMlpBackward});
@@ -411,13 +413,24 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   }
   if (train) record_args(recorder, w, count, {kArgsMlpBackward, kArgsWeightGrad, kArgsEncodeBackward});
   else record_args(recorder, w, count, {kArgsMlpBackward, kArgsEncodeBackward});
-  recorder.dispatch_indirect(mlp_kernel(mlp_backward_[indexed], "field_mlp_backward", kMlpBackwardSamples,
-                                        MlpKernelKind::backward, indexed),
-                             {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
-                              vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
-                              vec4_texels(w.grad_hidden1), vec4_texels(w.grad_geometry_out), vec4_texels(w.grad_hidden2),
-                              vec4_texels(w.grad_colour), vec4_texels(w.grad_features), index},
-                             mlp_push(w), args_range(w, kArgsMlpBackward));
+  if (masks_only) {
+    // Decoders held fixed under a trained hash grid: their backward needs only the masks, and
+    // no layer's gradients are kept for weight gradients.
+    recorder.dispatch_indirect(mlp_kernel(mlp_backward_masks_features_[indexed], "field_mlp_backward_masks_features",
+                                          kMlpBackwardSamples, MlpKernelKind::backward, indexed),
+                               {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
+                                vec4_texels(w.colour_and_o0), uvec4_texels(w.relu_masks), vec4_texels(w.grad_features),
+                                index},
+                               mlp_push(w), args_range(w, kArgsMlpBackward));
+  } else {
+    recorder.dispatch_indirect(mlp_kernel(mlp_backward_[indexed], "field_mlp_backward", kMlpBackwardSamples,
+                                          MlpKernelKind::backward, indexed),
+                               {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
+                                vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
+                                vec4_texels(w.grad_hidden1), vec4_texels(w.grad_geometry_out), vec4_texels(w.grad_hidden2),
+                                vec4_texels(w.grad_colour), vec4_texels(w.grad_features), index},
+                               mlp_push(w), args_range(w, kArgsMlpBackward));
+  }
   mark(recorder, "mlp backward");
 
   if (train) {
@@ -457,7 +470,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   }
 
   std::optional<gpu::BufferRange> table_gradients;
-  if (train) table_gradients = store_.gradients(kHashGrid);
+  if (train_grid) table_gradients = store_.gradients(kHashGrid);
   grid_.record_backward(recorder, store_.parameters(kHashGrid), positions, count, args_range(w, kArgsEncodeBackward),
                         w.grad_features, table_gradients, position_gradients, sample_index);
   mark(recorder, "encode backward");

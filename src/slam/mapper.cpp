@@ -119,7 +119,8 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
     zero_pose_gradients = false;
     std::optional<gpu::BufferRange> pose_gradients;
     if (optimise_poses) pose_gradients = store.gradients(kPoseOffsets);
-    map_.iteration().record(recorder, store.parameters(kPoseOffsets), map_.occupancy(), field::ParameterGradients::compute,
+    map_.iteration().record(recorder, store.parameters(kPoseOffsets), map_.occupancy(),
+                            freeze_decoders ? field::ParameterGradients::hash_grid : field::ParameterGradients::compute,
                             pose_gradients, i);
     const uint32_t update_interval = options.render.occupancy_update_interval;
     if (update_interval > 0 && (i + 1) % update_interval == 0) map_.record_occupancy_update(recorder);

@@ -7,13 +7,19 @@ source "$(dirname "$0")/cli_support.sh" "$@"
 "$slaim" --validation bench render --repetitions 1 --profile > "$work/bench.json" 2> "$work/bench.txt" ||
   fail "slaim bench render --profile: $(tail -3 "$work/bench.txt")"
 grep -qi "validation" "$work/bench.txt" && fail "validation messages: $(grep -i validation "$work/bench.txt" | head -3)"
-for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 tracking_64_rays mapping_64_rays; do
+for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 mapping_decoders_fixed tracking_64_rays mapping_64_rays; do
   line=$(grep "\"iteration\": \"$row\"" "$work/bench.json")
   [ -n "$line" ] || { fail "no row $row"; continue; }
   # The decoders' kernels encode their own inputs. Tracking holds the decoders fixed: its forward
   # pass keeps only the ReLU masks, and its backward pass goes on through the encoding.
   field_kernels=(field_mlp_forward field_mlp_backward 'field_encode_backward_[a-z]*')
   [[ $row == tracking* ]] && field_kernels=(field_mlp_forward_masks field_mlp_backward_masks)
+  # Decoders fixed under a trained hash grid: the masks forward, a backward to the features, and
+  # no weight gradients.
+  if [[ $row == mapping_decoders_fixed ]]; then
+    field_kernels=(field_mlp_forward_masks field_mlp_backward_masks_features 'field_encode_backward_[a-z]*')
+    grep -q '"kernel": "field_weight_grad"' <<< "$line" && fail "$row: weight gradients under fixed decoders"
+  fi
   for kernel in "${field_kernels[@]}" composite_forward patch_loss adam; do
     grep -q "{\"kernel\": \"$kernel\", \"ms\": [0-9.]*, \"dispatches\": [1-9]" <<< "$line" || fail "$row: no profile entry for $kernel"
   done

@@ -211,12 +211,40 @@ TEST_F(GpuTest, BackwardWithoutParameterGradientsLeavesThemAndStillGivesPosition
   }
 }
 
+// Decoders held fixed under a trained hash grid (local BA's local_freeze_decoders): the forward
+// pass keeps only the masks, the decoders' backward writes the feature gradients, and the
+// hash grid gets what the full pass gives it; the decoders get nothing.
+TEST_F(GpuTest, AHashGridOnlyBackwardGivesTheFullPassGridAndPositionGradientsAndLeavesTheDecoders) {
+  for (const auto& [name, config] : encoding_configs()) {
+    SCOPED_TRACE(name);
+    TestField t(ctx(), config);
+    auto points = test_points(t.config.grid, 700, 40);
+    Upstream u = random_upstream(points.size(), 41);
+    Outputs trained = run_field(ctx(), t, points, &u, true);
+    const std::vector<float> trained_grid = t.store.download_gradients(kHashGrid);
+    Outputs grid_only = run_field(ctx(), t, points, &u, true, ParameterGradients::hash_grid);
+    EXPECT_EQ(trained.density, grid_only.density);
+    EXPECT_EQ(trained.rgb, grid_only.rgb);
+    EXPECT_EQ(trained.position_gradients, grid_only.position_gradients);
+    // The table's sums are float atomics, whose order is not fixed.
+    expect_close(t.store.download_gradients(kHashGrid), std::vector<double>(trained_grid.begin(), trained_grid.end()),
+                 1e-5, "hash grid gradients");
+    double largest = 0.0;
+    for (float v : trained_grid) largest = std::max(largest, double(std::abs(v)));
+    EXPECT_GT(largest, 1e-3) << "the comparison needs gradients";
+    for (ParameterGroup g : {kGeometryMlp, kColourMlp})
+      for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g.name();
+  }
+}
+
 // The renderer's compacted backward pass: listing only the samples with a gradient (as the
 // live samples before each ray's early stop are) changes no gradient, and writes no position
 // gradient for the samples left out.
 TEST_F(GpuTest, ABackwardPassOverListedSamplesEqualsTheFullPassWhereTheOthersHaveNone) {
-  for (ParameterGradients mode : {ParameterGradients::compute, ParameterGradients::skip}) {
-    SCOPED_TRACE(mode == ParameterGradients::compute ? "parameter gradients" : "network fixed");
+  for (ParameterGradients mode : {ParameterGradients::compute, ParameterGradients::hash_grid, ParameterGradients::skip}) {
+    SCOPED_TRACE(mode == ParameterGradients::compute     ? "parameter gradients"
+                 : mode == ParameterGradients::hash_grid ? "hash grid only"
+                                                         : "network fixed");
     TestField t(ctx());
     auto points = test_points(t.config.grid, 300, 38);
     const uint32_t n = static_cast<uint32_t>(points.size());
@@ -258,10 +286,11 @@ TEST_F(GpuTest, ABackwardPassOverListedSamplesEqualsTheFullPassWhereTheOthersHav
         else
           EXPECT_EQ(got_dx[4 * i + c], 7.0f) << "sample " << i << " was left out";
       }
-    if (mode == ParameterGradients::compute) {
+    if (mode != ParameterGradients::skip)
       // The sums run in another order (the weight gradients' chunks hold other samples).
       expect_close(t.store.download_gradients(kHashGrid), std::vector<double>(full_grid.begin(), full_grid.end()), 1e-5,
                    "hash grid gradients");
+    if (mode == ParameterGradients::compute) {
       expect_close(t.store.download_gradients(kGeometryMlp),
                    std::vector<double>(full_geometry.begin(), full_geometry.end()), 1e-5, "geometry gradients");
       expect_close(t.store.download_gradients(kColourMlp), std::vector<double>(full_colour.begin(), full_colour.end()),
@@ -271,7 +300,8 @@ TEST_F(GpuTest, ABackwardPassOverListedSamplesEqualsTheFullPassWhereTheOthersHav
       EXPECT_GT(largest, 1e-3) << "the comparison needs gradients";
     } else {
       for (ParameterGroup g : kFieldGroups)
-        for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g.name();
+        if (mode == ParameterGradients::skip || g.name() != kHashGrid.name())
+          for (float v : t.store.download_gradients(g)) ASSERT_EQ(v, 0.0f) << g.name();
     }
   }
 }

@@ -109,9 +109,10 @@ inline constexpr ParameterGroup kFieldGroups[] = {kHashGrid, kGeometryMlp, kColo
 // Adds the field groups to an optimiser with instant-ngp's settings (sparse hash-table steps).
 void add_field_groups(Adam& adam, float learning_rate);
 
-// Whether a backward pass adds the gradients of the field's parameters (mapping) or only
-// yields position gradients (tracking, with the network fixed).
-enum class ParameterGradients { skip, compute };
+// Which of the field's parameters a backward pass adds gradients to: none (tracking, the
+// network fixed: position gradients only), the hash grid's alone (decoders held fixed, as
+// local BA may hold them), or every group's (mapping).
+enum class ParameterGradients { skip, hash_grid, compute };
 
 // Hash grid + geometry MLP + colour MLP; its parameters live in the store as the groups
 // kFieldGroups (added by the constructor unless present).
@@ -145,7 +146,7 @@ class NeuralField {
   // Outputs: density float[n] (sigma = exp(o0)), rgb vec4[n] (sigmoid rgb, w = 0).
   // `backward` says what the backward pass that follows will do: with
   // ParameterGradients::compute every layer's activations are kept for the weight gradients;
-  // with skip (a network held fixed, or no backward pass at all) only the ReLU masks, the
+  // otherwise (decoders held fixed, or no backward pass at all) only the ReLU masks, the
   // colour and o0, a ninth of the memory traffic. The hash-grid features are computed in the
   // decoders' kernel; with compute they are kept too.
   void record_forward(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
@@ -155,8 +156,8 @@ class NeuralField {
   void record_density(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
                       gpu::BufferRange count, gpu::BufferRange density);
   // From dL/d(density) float[n] and dL/d(rgb) vec4[n], after record_forward on the same
-  // workspace and positions: adds the gradients of the field groups (with
-  // ParameterGradients::compute, which needs a forward pass recorded with compute too) and,
+  // workspace and positions: adds the gradients of the field groups that
+  // `parameter_gradients` names (compute needs a forward pass recorded with compute too) and,
   // when position_gradients is given, writes dL/d(position) vec4[n].
   // With sample_index (uint per item) the pass differentiates only the samples it lists: `count`
   // then counts the items, and item c is sample sample_index[c], whose position, upstream
@@ -193,7 +194,7 @@ class NeuralField {
   // gradients) and kept.
   gpu::KernelRef<shaders::FieldMlpPush> mlp_forward_, mlp_forward_masks_, mlp_density_;
   // Backward pipelines by whether they read through a sample index.
-  std::array<gpu::KernelRef<shaders::FieldMlpPush>, 2> mlp_backward_, mlp_backward_masks_;
+  std::array<gpu::KernelRef<shaders::FieldMlpPush>, 2> mlp_backward_, mlp_backward_masks_, mlp_backward_masks_features_;
   std::array<gpu::KernelRef<shaders::FieldWeightGradPush>, 2> weight_grad_;
   gpu::KernelRef<shaders::FieldWeightReducePush> weight_reduce_;
 };
