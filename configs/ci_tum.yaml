@@ -22,5 +22,7 @@ mapping:
   local_iterations: 6
   global_iterations: 6
   pyramid_level: 1
+  local_schedule:
+    iterations: [0, 6]  # tum.yaml's local BA: the finest level only, the decoders fixed
 output:
   mesh_voxel_size: 0.05

@@ -6,6 +6,10 @@
 # mapping (the authors' code's), since at 10 the whole-ray march turns the colour white. Measured
 # on the 150-frame fr1/xyz subset against the band march (depth_band 0.25, lambda_KL 10 in
 # mapping): see the README's Marching and free space.
+# Local BA as the authors' code runs it: the decoders held fixed and the pyramid's finest level
+# only (mapping.local_freeze_decoders, mapping.local_schedule); global BA keeps GPL 2 and trains
+# the whole field. A seventh less time a frame at the same accuracy; held fixed at every level
+# instead, the pyramid loses every 5th frame. See the README's Status.
 # Not in the paper: tracking's learning rates are raised when the last frame's correction times
 # 3 is more than they reach (tracking.reach_margin), so that skipped frames or fast motion keep
 # track; see the README's Frame skipping.
@@ -38,3 +42,6 @@ mapping:
   global_iterations: 15
   local_window: 5
   pyramid_level: 2
+  local_freeze_decoders: true
+  local_schedule:
+    iterations: [0, 0, 15]

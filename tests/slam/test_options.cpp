@@ -42,11 +42,17 @@ TEST(SlamOptions, DatasetConfigsCarryThePapersSettings) {
   EXPECT_FLOAT_EQ(tum.loss.lambda_kl, 10.0f);
   EXPECT_EQ(tum.loss.depth_reduce, loss::DepthReduce::Median);  // the paper's median filter
   EXPECT_DOUBLE_EQ(tum.tracking.reach_margin, 3.0);  // not the paper's: raised rates for large motion
+  // Local BA as the authors' code runs it: decoders fixed, the finest level only.
+  EXPECT_TRUE(tum.mapping.local_freeze_decoders);
+  EXPECT_EQ(tum.mapping.local_schedule.iterations, (std::vector<uint32_t>{0, 0, 15}));
+  EXPECT_TRUE(tum.mapping.global_schedule.iterations.empty()) << "global BA keeps the even split over GPL 2";
   const SlamOptions authors = read_options(io::Config::load(configs_folder() / "tum" / "authors_code.yaml"));
   EXPECT_EQ(authors.loss.depth_reduce, loss::DepthReduce::Gaussian);
   EXPECT_DOUBLE_EQ(authors.tracking.reach_margin, 0.0);
   const SlamOptions large = read_options(io::Config::load(configs_folder() / "tum" / "large_motion.yaml"));
   EXPECT_DOUBLE_EQ(large.tracking.reach_margin, 0.0) << "its own rates reach far";
+  EXPECT_FALSE(large.mapping.local_freeze_decoders) << "measured with the decoders trained in local BA";
+  EXPECT_EQ(large.mapping.local_schedule.iterations, (std::vector<uint32_t>{5, 5, 5}));
   const SlamOptions replica = read_options(io::Config::load(configs_folder() / "replica" / "office3.yaml"));
   EXPECT_EQ(replica.mapping.local_iterations, 0u);
   EXPECT_EQ(replica.mapping.global_iterations, 20u);
