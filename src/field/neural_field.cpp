@@ -384,7 +384,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
                                   ParameterGradients parameter_gradients,
                                   std::optional<gpu::BufferRange> position_gradients,
                                   std::optional<gpu::BufferRange> sample_index) {
-  const bool train = parameter_gradients == ParameterGradients::compute;
+  const bool train_decoders = parameter_gradients == ParameterGradients::compute;
   const bool train_grid = parameter_gradients != ParameterGradients::skip;
   const bool indexed = sample_index.has_value();
   if (indexed && sample_index->size % 16 != 0)
@@ -393,14 +393,15 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   // The unused index binds a harmless stand-in: the kernels never read it.
   const gpu::BufferRange index = sample_index.value_or(count).as_texels(VK_FORMAT_R32_UINT);
   if (!train_grid && !position_gradients) return;
-  if (train && w.saved_for_ != ParameterGradients::compute)
+  if (train_decoders && w.saved_for_ != ParameterGradients::compute)
     throw std::logic_error("field backward with parameter gradients after a forward pass that kept only the ReLU masks");
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
   const bool masks_only = w.saved_for_ != ParameterGradients::compute;
   if (masks_only && !train_grid) {
     // A network held fixed: the decoders and the encoding backward in one kernel, to the
-    // position gradients (the only output wanted: !train, so position_gradients is given).
+    // position gradients (the only output wanted: no parameter gradients, so position_gradients is
+    // given).
     record_args(recorder, w, count, {kArgsMlpBackward});
     recorder.dispatch_indirect(mlp_kernel(mlp_backward_masks_[indexed], "field_mlp_backward_masks", kMlpBackwardSamples,
                                           MlpKernelKind::backward_through_encoding, indexed),
@@ -411,7 +412,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
     mark(recorder, "mlp and encode backward");
     return;
   }
-  if (train) record_args(recorder, w, count, {kArgsMlpBackward, kArgsWeightGrad, kArgsEncodeBackward});
+  if (train_decoders) record_args(recorder, w, count, {kArgsMlpBackward, kArgsWeightGrad, kArgsEncodeBackward});
   else record_args(recorder, w, count, {kArgsMlpBackward, kArgsEncodeBackward});
   if (masks_only) {
     // Decoders held fixed under a trained hash grid: their backward needs only the masks, and
@@ -433,7 +434,7 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   }
   mark(recorder, "mlp backward");
 
-  if (train) {
+  if (train_decoders) {
     const uint32_t in = grid_.output_width(), gh = config_.geometry_hidden, go = config_.geometry_outputs,
                    ch = config_.colour_hidden;
     const uint32_t geometry_count = static_cast<uint32_t>(geometry_parameter_count(config_));

@@ -89,6 +89,8 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
   const std::array<field::ParameterGroup, 1> grid_only{field::kHashGrid};
   const std::span<const field::ParameterGroup> stepped =
       freeze_decoders ? std::span<const field::ParameterGroup>(grid_only) : std::span<const field::ParameterGroup>(field::kFieldGroups);
+  const field::ParameterGradients trained =
+      freeze_decoders ? field::ParameterGradients::hash_grid : field::ParameterGradients::compute;
   bool zero_pose_gradients = true;
   // The whole phase is one recording: each iteration uploads its batch at its point of the
   // recording and sums its losses into its own slot, read once after the submission.
@@ -114,14 +116,13 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
                           iterations_drawn_ * map_.max_slots() + slot, slot, layout.tile}});
     ++iterations_drawn_;
     renderer.set_device_batch(recorder, draws, intrinsics);
-    for (field::ParameterGroup group : field::kFieldGroups) store.record_zero_gradients(recorder, group);
+    // Only the stepped groups get gradients: a backward pass under fixed decoders adds none to them.
+    for (field::ParameterGroup group : stepped) store.record_zero_gradients(recorder, group);
     if (optimise_poses && zero_pose_gradients) store.record_zero_gradients(recorder, kPoseOffsets);
     zero_pose_gradients = false;
     std::optional<gpu::BufferRange> pose_gradients;
     if (optimise_poses) pose_gradients = store.gradients(kPoseOffsets);
-    map_.iteration().record(recorder, store.parameters(kPoseOffsets), map_.occupancy(),
-                            freeze_decoders ? field::ParameterGradients::hash_grid : field::ParameterGradients::compute,
-                            pose_gradients, i);
+    map_.iteration().record(recorder, store.parameters(kPoseOffsets), map_.occupancy(), trained, pose_gradients, i);
     const uint32_t update_interval = options.render.occupancy_update_interval;
     if (update_interval > 0 && (i + 1) % update_interval == 0) map_.record_occupancy_update(recorder);
     adam.record_step(recorder, stepped);
