@@ -4,17 +4,23 @@
 //! variant field_mlp_forward
 //! variant field_mlp_forward_masks -DFIELD_SAVE_MASKS
 //! variant field_mlp_density -DFIELD_DENSITY_ONLY
+//! variant field_mlp_forward_colour -DFIELD_COLOUR_ONLY
 // The field per sample: positions -> hash-grid features -> both decoders -> density (and rgb
 // plus what the backward pass needs). The features are encoded here, in registers, instead of
 // being read from a buffer another kernel wrote: the decoders' inputs never leave the invocation.
 // field_mlp_forward keeps the features and every layer's activations, which the weight
 // gradients need; field_mlp_forward_masks keeps only what gradients with respect to the
 // positions need (the ReLU masks, the colour and o0: 3 texels a sample instead of 28), for a
-// network held fixed.
+// network held fixed; field_mlp_forward_colour keeps nothing, for renderings that no backward pass
+// follows (views, colour queries).
 #include "common.glsl"
 #include "field.h"
 #include "field_mlp.glsl"
 #include "field_grid.glsl"
+
+#if !defined(FIELD_SAVE_MASKS) && !defined(FIELD_DENSITY_ONLY) && !defined(FIELD_COLOUR_ONLY)
+#define FIELD_SAVE_ACTIVATIONS
+#endif
 
 layout(push_constant) uniform Push { FieldMlpPush p; };
 layout(std430, binding = 2) readonly buffer Count { uint count; };
@@ -30,6 +36,9 @@ layout(rgba32ui, binding = 7) uniform writeonly uimageBuffer relu_masks;   // hi
 #define GRID_BINDING 8
 #elif defined(FIELD_DENSITY_ONLY)
 #define GRID_BINDING 5
+#elif defined(FIELD_COLOUR_ONLY)
+layout(std430, binding = 5) writeonly buffer Rgb { vec4 rgb[]; };
+#define GRID_BINDING 6
 #else
 layout(std430, binding = 5) writeonly buffer Rgb { vec4 rgb[]; };
 layout(rgba32f, binding = 6) uniform writeonly imageBuffer hidden1;
@@ -81,7 +90,7 @@ void main() {
     vec3 position = texelFetch(positions, int(min(first + k, last))).xyz;
     for (uint i = 0; i < INPUTS / 4; ++i) x[k][i] = encoded_inputs(position, i);
   }
-#if !defined(FIELD_SAVE_MASKS) && !defined(FIELD_DENSITY_ONLY)
+#ifdef FIELD_SAVE_ACTIVATIONS
   for (uint k = 0; k < SAMPLES; ++k)
     if (first + k < n)
       for (uint i = 0; i < INPUTS / 4; ++i) imageStore(features, int((first + k) * (INPUTS / 4) + i), x[k][i]);
@@ -115,7 +124,7 @@ void main() {
       }
 #if defined(FIELD_SAVE_MASKS)
     for (uint k = 0; k < SAMPLES; ++k) mask1[k] |= active_units(h[k], j4);
-#elif !defined(FIELD_DENSITY_ONLY)
+#elif defined(FIELD_SAVE_ACTIVATIONS)
     for (uint k = 0; k < SAMPLES; ++k)
       if (first + k < n) imageStore(hidden1, int((first + k) * (GEOMETRY_HIDDEN / 4) + j4), h[k]);
 #endif
@@ -143,7 +152,7 @@ void main() {
     }
 #if defined(FIELD_SAVE_MASKS)
     for (uint k = 0; k < SAMPLES; ++k) mask2[k] |= active_units(h[k], j4);
-#else
+#elif defined(FIELD_SAVE_ACTIVATIONS)
     for (uint k = 0; k < SAMPLES; ++k)
       if (first + k < n) imageStore(hidden2, int((first + k) * (COLOUR_HIDDEN / 4) + j4), h[k]);
 #endif
@@ -158,7 +167,7 @@ void main() {
     imageStore(colour_and_o0, int(s), vec4(colour, o[k][0]));
     imageStore(relu_masks, int(2 * s), mask1[k]);
     imageStore(relu_masks, int(2 * s + 1), mask2[k]);
-#else
+#elif defined(FIELD_SAVE_ACTIVATIONS)
     for (uint m = 0; m < GEOMETRY_OUTPUTS / 4; ++m)
       imageStore(geometry_out, int(s * (GEOMETRY_OUTPUTS / 4) + m),
                  vec4(o[k][4 * m], o[k][4 * m + 1], o[k][4 * m + 2], o[k][4 * m + 3]));

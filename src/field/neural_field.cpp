@@ -306,10 +306,13 @@ std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization(uint32_
   return constants;
 }
 
-NeuralField::Workspace NeuralField::make_workspace(uint32_t max_samples) const {
+NeuralField::Workspace NeuralField::make_workspace(uint32_t max_samples, WorkspaceUse use) const {
   if (max_samples == 0) throw std::invalid_argument("field workspace needs room for at least one sample");
   Workspace w;
   w.max_samples_ = max_samples;
+  w.use_ = use;
+  w.args = gpu::Buffer(context_, kArgsSlots * gpu::kBindingAlignment, "field indirect args");
+  if (use == WorkspaceUse::rendering) return w;
   const VkDeviceSize n = max_samples;
   const uint32_t widest = std::max({grid_.output_width(), config_.geometry_hidden, config_.colour_hidden});
   gpu::check_device_demands(context_.caps(), {{"the field's workspace for " + std::to_string(n) + " samples x " +
@@ -329,7 +332,6 @@ NeuralField::Workspace NeuralField::make_workspace(uint32_t max_samples) const {
   w.relu_masks = make(n * 8, "field relu masks");
   VkDeviceSize chunks = (n + SLAIM_FIELD_WEIGHT_GRAD_CHUNK - 1) / SLAIM_FIELD_WEIGHT_GRAD_CHUNK;
   w.partials = make(chunks * (geometry_parameter_count(config_) + colour_parameter_count(config_)), "field weight partials");
-  w.args = gpu::Buffer(context_, kArgsSlots * gpu::kBindingAlignment, "field indirect args");
   return w;
 }
 
@@ -346,6 +348,8 @@ void NeuralField::record_args(gpu::Recorder& recorder, Workspace& workspace, gpu
 
 void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
                                  gpu::BufferRange density, gpu::BufferRange rgb, ParameterGradients backward) {
+  if (w.use_ == WorkspaceUse::rendering)
+    throw std::logic_error("a field forward pass for a backward one on a rendering workspace (record_colour keeps nothing)");
   record_args(recorder, w, count, {kArgsMlpForward});
   mark(recorder, "args");
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
@@ -369,8 +373,21 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
   mark(recorder, "mlp forward");
 }
 
+void NeuralField::record_colour(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
+                                gpu::BufferRange density, gpu::BufferRange rgb) {
+  record_args(recorder, w, count, {kArgsMlpForward});
+  recorder.dispatch_indirect(
+      mlp_kernel(mlp_forward_colour_, "field_mlp_forward_colour", kMlpForwardSamples, MlpKernelKind::forward),
+      {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)), count,
+       vec4_texels(positions), density, rgb, grid_.levels(), grid_.table_texels(store_.parameters(kHashGrid))},
+      mlp_push(w), args_range(w, kArgsMlpForward));
+  w.saved_for_.reset();
+  mark(recorder, "mlp forward");
+}
+
 void NeuralField::record_density(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
                                  gpu::BufferRange density) {
+  w.saved_for_.reset();
   record_args(recorder, w, count, {kArgsMlpForward});
   recorder.dispatch_indirect(mlp_kernel(mlp_density_, "field_mlp_density", kMlpForwardSamples, MlpKernelKind::forward),
                              {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)),
@@ -393,11 +410,13 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
   // The unused index binds a harmless stand-in: the kernels never read it.
   const gpu::BufferRange index = sample_index.value_or(count).as_texels(VK_FORMAT_R32_UINT);
   if (!train_grid && !position_gradients) return;
-  if (train_decoders && w.saved_for_ != ParameterGradients::compute)
+  if (!w.saved_for_)
+    throw std::logic_error("field backward after a forward pass that kept nothing (record_colour or record_density)");
+  if (train_decoders && *w.saved_for_ != ParameterGradients::compute)
     throw std::logic_error("field backward with parameter gradients after a forward pass that kept only the ReLU masks");
   const gpu::BufferRange geometry = uniform_range(store_.parameters(kGeometryMlp));
   const gpu::BufferRange colour = uniform_range(store_.parameters(kColourMlp));
-  const bool masks_only = w.saved_for_ != ParameterGradients::compute;
+  const bool masks_only = *w.saved_for_ != ParameterGradients::compute;
   if (masks_only && !train_grid) {
     // A network held fixed: the decoders and the encoding backward in one kernel, to the
     // position gradients (the only output wanted: no parameter gradients, so position_gradients is

@@ -2,12 +2,15 @@
 
 namespace slaim::render {
 
-FieldIteration::FieldIteration(Renderer& renderer, field::NeuralField& field)
-    : renderer_(renderer), field_(field), workspace_(field.make_workspace(renderer.max_samples())) {}
+FieldIteration::FieldIteration(Renderer& renderer, field::NeuralField& field, field::NeuralField::WorkspaceUse use)
+    : renderer_(renderer), field_(field), workspace_(field.make_workspace(renderer.max_samples(), use)) {}
 
-void FieldIteration::record_forward(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
-                                    const OccupancyGrid& occupancy, uint32_t loss_slot) {
-  record_render(recorder, pose_offsets, occupancy, loss_slot, field::ParameterGradients::skip);
+void FieldIteration::record_view(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
+                                 const OccupancyGrid& occupancy) {
+  renderer_.record_rays_and_samples(recorder, pose_offsets, occupancy);
+  field_.record_colour(recorder, workspace_, renderer_.sample_positions(), renderer_.sample_count(), renderer_.density(),
+                       renderer_.rgb());
+  renderer_.record_composite(recorder);
 }
 
 void FieldIteration::record_render(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,

@@ -223,12 +223,16 @@ void Renderer::record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange
   recorder.copy(offsets_.range(uint64_t(ray_count_) * 4, 4), sample_count_.range());
 }
 
-void Renderer::record_loss_and_backward(gpu::Recorder& recorder, uint32_t loss_slot) {
+void Renderer::record_composite(gpu::Recorder& recorder) {
   shaders::CompositePush composite{ray_count_, render_.transmittance_floor};
   recorder.dispatch_items(composite_forward_,
                           {offsets_, density_, rgb_, samples_, weights_, ray_colour_, requests_, depth_cells_, sample_dt_,
                            live_counts_},
                           composite, ray_count_);
+}
+
+void Renderer::record_loss_and_backward(gpu::Recorder& recorder, uint32_t loss_slot) {
+  record_composite(recorder);
 
   // The pyramid and the patch losses work on patch-major positions.
   const gpu::Buffer& patch_colour = shares_rays_ ? patch_colour_ : ray_colour_;

@@ -8,7 +8,7 @@ namespace slaim::slam {
 FieldQuery::FieldQuery(Map& map, uint32_t batch_size)
     : map_(map),
       batch_size_(batch_size),
-      workspace_(map.field().make_workspace(batch_size)),
+      workspace_(map.field().make_workspace(batch_size, field::NeuralField::WorkspaceUse::rendering)),
       positions_(map.context(), size_t(batch_size) * 16, "query positions"),
       count_(map.context(), 4, "query count"),
       density_(map.context(), size_t(batch_size) * 4, "query density"),
@@ -57,7 +57,7 @@ void FieldQuery::colour(const std::vector<Eigen::Vector3f>& world_points, std::v
     upload_positions(world_points, first, count);
     recorder.set_profile_section("field queries");
     recorder.begin();
-    map_.field().record_forward(recorder, workspace_, positions_, count_, density_, rgb_, field::ParameterGradients::skip);
+    map_.field().record_colour(recorder, workspace_, positions_, count_, density_, rgb_);
     recorder.submit_and_wait();
     const std::vector<float> c = rgb_.download<float>(0, count * 4);
     for (size_t i = 0; i < count; ++i) colours[first + i] = Eigen::Vector3f(c[4 * i], c[4 * i + 1], c[4 * i + 2]);

@@ -17,8 +17,8 @@ render::RenderOptions view_render_options(render::RenderOptions options, const V
 }
 
 loss::LossOptions view_loss_options(loss::LossOptions options) {
-  // The forward pass also computes losses against the batch's targets; views have none, so
-  // the termination target (the costliest part of that work) is switched off.
+  // Views record no losses (FieldIteration::record_view), so their loss module needs no
+  // termination target.
   options.target = loss::TerminationTarget::None;
   return options;
 }
@@ -65,7 +65,7 @@ ViewRenderer::ViewRenderer(Map& map, const ViewOptions& options, const render::R
       options_(validated(options)),
       renderer_(map.context(), view_render_options(same_grid(render, map.options().render), options),
                 view_loss_options(map.options().loss), map.box(), options.rays_per_batch, 1),
-      iteration_(renderer_, map.field()),
+      iteration_(renderer_, map.field(), field::NeuralField::WorkspaceUse::rendering),
       zero_offsets_(map.context(), 6 * sizeof(float), "view pose offsets") {
   zero_offsets_.upload(std::vector<float>(6, 0.0f));
 }
@@ -120,7 +120,7 @@ loss::ImageLevel ViewRenderer::render(const Eigen::Isometry3d& camera_to_world, 
     submit(
         [&](gpu::Recorder& recorder) {
           renderer_.set_batch(recorder, batch, intrinsics);
-          iteration_.record_forward(recorder, zero_offsets_, map_.occupancy());
+          iteration_.record_view(recorder, zero_offsets_, map_.occupancy());
         },
         first + count == pixels);
 

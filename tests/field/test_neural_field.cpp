@@ -98,21 +98,53 @@ TEST_F(GpuTest, FieldForwardMatchesReference) {
   }
 }
 
-TEST_F(GpuTest, DensityOnlyMatchesFullForward) {
-  TestField t(ctx());
-  auto points = test_points(t.config.grid, 300, 32);
-  Outputs full = run_field(ctx(), t, points, nullptr, false);
-  const uint32_t n = static_cast<uint32_t>(points.size());
-  auto workspace = t.field.make_workspace(n);
-  gpu::Buffer positions = upload_floats(ctx(), as_vec4(points), "positions");
-  gpu::Buffer count = count_buffer(ctx(), n);
-  gpu::Buffer density(ctx(), n * 4, "density");
-  gpu::Recorder recorder(ctx());
-  recorder.begin();
-  t.field.record_density(recorder, workspace, positions, count, density);
-  recorder.submit_and_wait();
-  auto d = density.download<float>();
-  expect_close(d, std::vector<double>(full.density.begin(), full.density.end()), 1e-6, "density only");
+// Renderings that no backward pass follows (meshing, views, colour queries) keep nothing: their
+// outputs are the kept-activation passes' own, and a backward pass after them is refused
+// rather than reading what an earlier pass left in the workspace.
+TEST_F(GpuTest, ForwardPassesThatKeepNothingGiveTheSameOutputsAndRefuseABackwardPass) {
+  for (const auto& [name, config] : encoding_configs()) {
+    SCOPED_TRACE(name);
+    TestField t(ctx(), config);
+    auto points = test_points(t.config.grid, 300, 32);
+    Outputs full = run_field(ctx(), t, points, nullptr, false);
+    Outputs masks = run_field(ctx(), t, points, nullptr, false, ParameterGradients::skip);
+    const uint32_t n = static_cast<uint32_t>(points.size());
+    auto workspace = t.field.make_workspace(n);
+    gpu::Buffer positions = upload_floats(ctx(), as_vec4(points), "positions");
+    gpu::Buffer count = count_buffer(ctx(), n);
+    gpu::Buffer density(ctx(), n * 4, "density"), colour_density(ctx(), n * 4, "colour pass density");
+    gpu::Buffer rgb(ctx(), n * 16, "rgb"), gd(ctx(), n * 4, "grad density"), gc(ctx(), n * 16, "grad rgb");
+    gpu::Buffer dx(ctx(), n * 16, "dx"), scratch_density(ctx(), n * 4, "scratch density"), scratch_rgb(ctx(), n * 16, "scratch rgb");
+    gpu::Recorder recorder(ctx());
+    recorder.begin();
+    // Each pass that keeps nothing follows one that kept the masks, which it must not leave usable.
+    t.field.record_forward(recorder, workspace, positions, count, scratch_density, scratch_rgb, ParameterGradients::skip);
+    t.field.record_density(recorder, workspace, positions, count, density);
+    EXPECT_THROW(t.field.record_backward(recorder, workspace, positions, count, gd, gc, ParameterGradients::skip, dx),
+                 std::logic_error);
+    t.field.record_forward(recorder, workspace, positions, count, scratch_density, scratch_rgb, ParameterGradients::skip);
+    t.field.record_colour(recorder, workspace, positions, count, colour_density, rgb);
+    EXPECT_THROW(t.field.record_backward(recorder, workspace, positions, count, gd, gc, ParameterGradients::hash_grid,
+                                         std::nullopt),
+                 std::logic_error);
+    // A workspace made for rendering alone serves the same passes and refuses the others.
+    auto rendering = t.field.make_workspace(n, NeuralField::WorkspaceUse::rendering);
+    gpu::Buffer rendered_density(ctx(), n * 4, "rendering workspace density"), rendered_rgb(ctx(), n * 16, "rendering rgb");
+    t.field.record_colour(recorder, rendering, positions, count, rendered_density, rendered_rgb);
+    EXPECT_THROW(t.field.record_forward(recorder, rendering, positions, count, scratch_density, scratch_rgb,
+                                        ParameterGradients::skip),
+                 std::logic_error);
+    EXPECT_THROW(t.field.record_backward(recorder, rendering, positions, count, gd, gc, ParameterGradients::skip, dx),
+                 std::logic_error);
+    recorder.submit_and_wait();
+    EXPECT_EQ(rendered_density.download<float>(), masks.density) << "the rendering workspace's density";
+    EXPECT_EQ(rendered_rgb.download<float>(), masks.rgb) << "the rendering workspace's rgb";
+    expect_close(density.download<float>(), std::vector<double>(full.density.begin(), full.density.end()), 1e-6,
+                 "density only");
+    EXPECT_EQ(colour_density.download<float>(), masks.density) << "the colour pass's density";
+    EXPECT_EQ(rgb.download<float>(), masks.rgb) << "the colour pass's rgb";
+    expect_close(masks.rgb, std::vector<double>(full.rgb.begin(), full.rgb.end()), 1e-6, "rgb without activations");
+  }
 }
 
 void check_backward(gpu::Context& context, const FieldConfig& config) {

@@ -126,6 +126,10 @@ class NeuralField {
   // MG variant: levels >= level contribute zeros (and receive no gradient).
   void set_max_active_level(uint32_t level);
 
+  // What a workspace serves: training keeps what backward passes read (about 1 KB a sample);
+  // rendering serves only record_colour and record_density, which keep nothing.
+  enum class WorkspaceUse { training, rendering };
+
   // Activations saved for backward, for up to max_samples points.
   class Workspace {
    public:
@@ -134,25 +138,31 @@ class NeuralField {
    private:
     friend class NeuralField;
     uint32_t max_samples_ = 0;
-    ParameterGradients saved_for_ = ParameterGradients::compute;  // what the last forward pass kept
+    WorkspaceUse use_ = WorkspaceUse::training;
+    // What the last forward pass kept for a backward pass; nothing after record_colour or
+    // record_density.
+    std::optional<ParameterGradients> saved_for_;
     gpu::Buffer features, hidden1, geometry_out, hidden2;
     gpu::Buffer colour_and_o0, relu_masks;  // all a backward pass without parameter gradients reads
     gpu::Buffer grad_hidden1, grad_geometry_out, grad_hidden2, grad_colour, grad_features;
     gpu::Buffer partials, args;
   };
-  Workspace make_workspace(uint32_t max_samples) const;
+  Workspace make_workspace(uint32_t max_samples, WorkspaceUse use = WorkspaceUse::training) const;
 
   // positions: vec4[n] (xyz in the unit cube, w ignored); n is read on the device from `count`.
   // Outputs: density float[n] (sigma = exp(o0)), rgb vec4[n] (sigmoid rgb, w = 0).
   // `backward` says what the backward pass that follows will do: with
   // ParameterGradients::compute every layer's activations are kept for the weight gradients;
-  // otherwise (decoders held fixed, or no backward pass at all) only the ReLU masks, the
+  // otherwise (decoders held fixed, or the network fixed) only the ReLU masks, the
   // colour and o0, a ninth of the memory traffic. The hash-grid features are computed in the
   // decoders' kernel; with compute they are kept too.
   void record_forward(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
                       gpu::BufferRange count, gpu::BufferRange density, gpu::BufferRange rgb,
                       ParameterGradients backward);
-  // Density only, no activations kept.
+  // The same outputs with nothing kept, for a rendering that no backward pass follows.
+  void record_colour(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
+                     gpu::BufferRange count, gpu::BufferRange density, gpu::BufferRange rgb);
+  // Density only, nothing kept.
   void record_density(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange positions,
                       gpu::BufferRange count, gpu::BufferRange density);
   // From dL/d(density) float[n] and dL/d(rgb) vec4[n], after record_forward on the same
@@ -192,7 +202,7 @@ class NeuralField {
   mutable gpu::Primitives primitives_;
   // Pipelines are built on first use (meshing needs only density, tracking no layer
   // gradients) and kept.
-  gpu::KernelRef<shaders::FieldMlpPush> mlp_forward_, mlp_forward_masks_, mlp_density_;
+  gpu::KernelRef<shaders::FieldMlpPush> mlp_forward_, mlp_forward_masks_, mlp_forward_colour_, mlp_density_;
   // Backward pipelines by whether they read through a sample index.
   std::array<gpu::KernelRef<shaders::FieldMlpPush>, 2> mlp_backward_, mlp_backward_masks_, mlp_backward_masks_features_;
   std::array<gpu::KernelRef<shaders::FieldWeightGradPush>, 2> weight_grad_;

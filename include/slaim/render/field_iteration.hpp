@@ -10,7 +10,9 @@ namespace slaim::render {
 
 class FieldIteration {
  public:
-  FieldIteration(Renderer& renderer, field::NeuralField& field);
+  // A rendering iteration (field::NeuralField::WorkspaceUse::rendering) records only views.
+  FieldIteration(Renderer& renderer, field::NeuralField& field,
+                 field::NeuralField::WorkspaceUse use = field::NeuralField::WorkspaceUse::training);
 
   Renderer& renderer() { return renderer_; }
   field::NeuralField& field() { return field_; }
@@ -23,10 +25,9 @@ class FieldIteration {
               field::ParameterGradients parameter_gradients, std::optional<gpu::BufferRange> pose_offset_gradients,
               uint32_t loss_slot = 0);
 
-  // Rendering without gradients (views, diagnostics): rays, marching, field forward,
-  // compositing and the loss values.
-  void record_forward(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,
-                      uint32_t loss_slot = 0);
+  // A rendering that no gradients follow (views): rays, marching, the field's colour and
+  // density with nothing kept, compositing; no losses.
+  void record_view(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy);
 
  private:
   void record_render(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,

@@ -96,6 +96,9 @@ class Renderer {
   // cube) and sample_count() the device-side count.
   void record_rays_and_samples(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
                                const OccupancyGrid& occupancy);
+  // Phase 2 of a rendering that no gradients follow (after the field wrote density() and
+  // rgb()): compositing alone, into ray_colour_buffer() and depth_cell_buffer().
+  void record_composite(gpu::Recorder& recorder);
   // Phase 2 (after the field wrote density() and rgb()): compositing, the loss module's pyramid
   // losses, the KL term and their gradients; fills grad_density() and grad_rgb() for the
   // field's backward pass. The loss values go to `loss_slot` (< loss_slots()).
