@@ -75,9 +75,10 @@ esac
 
 cat "$work/stdout.txt"
 [ "$status" -eq 0 ] || { fail "slaim_viewer exited with $status:"; tail -n 30 "$work/stderr.txt"; }
-# 40x30 views in batches of 256 rays: 5 batches a frame, each in the viewer's command buffer.
-grep -q "^$frames frames; ATE RMSE .* cm over $frames poses; $((5 * frames)) view batches in the application's command buffers; 0 validation messages$" "$work/stdout.txt" ||
-  fail "the summary line does not report $frames frames, the ATE, $((5 * frames)) view batches and zero validation messages"
+# 40x30 views fit one batch of 2048 rays (ViewOptions): one batch a frame, in the viewer's command
+# buffer. Views split over several batches there are tested in tests/slam/test_view_renderer.cpp.
+grep -q "^$frames frames; ATE RMSE .* cm over $frames poses; $frames view batches in the application's command buffers; 0 validation messages$" "$work/stdout.txt" ||
+  fail "the summary line does not report $frames frames, the ATE, $frames view batches and zero validation messages"
 grep -q "^slaim_viewer: $([ "$mode" = window ] && echo "a window" || echo headless) on " "$work/stderr.txt" ||
   fail "the viewer did not run in the $mode mode"
 "$checker" frames "$work/frames" "$frames" "$panel_width" "$panel_height" "$min_psnr" || fail "the PNG pictures"

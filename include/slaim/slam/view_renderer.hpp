@@ -12,10 +12,11 @@
 namespace slaim::slam {
 
 struct ViewOptions {
-  // Rays per submission and the sample cap per ray; their product sizes the renderer's and
-  // the field's buffers (about 1 KB per sample), so 256 x 512 costs what the training
-  // renderer of the demo does.
-  uint32_t rays_per_batch = 256;
+  // Rays per submission and the sample cap per ray; their product sizes the renderer's buffers
+  // (84 bytes a sample; a view keeps no field activations), so 2048 x 512 takes 88 MB. Batches
+  // of 2048 rays rendered two 624x464 TUM views in 12.3-12.6 s on lavapipe against 14.4-14.9 s
+  // at 256 rays; 4096 gained nothing more.
+  uint32_t rays_per_batch = 2048;
   uint32_t max_samples_per_ray = 512;
   // Pixels whose opacity stays below this get depth 0 (no surface).
   float depth_opacity_threshold = 0.5f;
