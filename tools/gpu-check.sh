@@ -90,7 +90,7 @@ fi
 
 step "figures"
 printf '%-28s %14s %14s\n' "" "GPU" "lavapipe"
-for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 mapping_decoders_fixed tracking_64_rays mapping_64_rays; do
+for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 mapping_decoders_fixed tracking_64_rays mapping_64_rays view; do
   printf '%-28s %11s ms %11s ms\n' "bench $row" "$(row_ms "$out/bench-gpu.json" $row)" \
     "$(row_ms "$out/bench-lavapipe.json" $row)"
 done

@@ -99,7 +99,7 @@ std::string phase_counts_json(gpu::Context& context, const io::SyntheticScene& s
 
 // Whole iterations as the tracker and mapper run them, on frame 0 of the synthetic room at
 // 320x240 with the occupancy of its depth: rays, marching, field forward and backward,
-// losses, pose gradients and Adam, one submission each.
+// losses, pose gradients and Adam, one submission each; then a view batch.
 std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool profile, uint32_t fitted_iterations) {
   io::SyntheticSceneOptions scene_options;
   scene_options.frames = 2;
@@ -169,6 +169,13 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
   // Each repetition samples one batch and runs it twice: with overlapping patches sharing rays
   // (as the tracker and mapper run) and with the same patches duplicated (every patch-major
   // position its own ray), so both timings see the same patches.
+  auto note_first_uses = [&](const KernelTotals& warm_up, const KernelTotals& steady, uint32_t steady_runs) {
+    for (const auto& k : warm_up.kernels) {
+      if (std::any_of(first_uses.begin(), first_uses.end(), [&](const auto& seen) { return seen.first == k.kernel; }))
+        continue;
+      first_uses.emplace_back(k.kernel, k.ms - steady.ms(k.kernel) / steady_runs);
+    }
+  };
   using field::ParameterGradients;
   for (Row row : {Row{"tracking_gpl0", 2048, 0, ParameterGradients::skip},
                   Row{"tracking_gpl2_level2", 2048, 2, ParameterGradients::skip},
@@ -219,12 +226,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
       steady_runs = 1;
     }
     recorder.set_profiling(false);
-    for (const auto& k : warm_up.kernels) {
-      if (std::any_of(first_uses.begin(), first_uses.end(), [&](const auto& seen) { return seen.first == k.kernel; }))
-        continue;
-      double first_use = k.ms - steady.ms(k.kernel) / steady_runs;
-      first_uses.emplace_back(k.kernel, first_use);
-    }
+    note_first_uses(warm_up, steady, steady_runs);
     std::string profile_field;
     if (profile) {
       profile_field = ", \"profile\": " + profile_json(kernel_totals, repetitions);
@@ -243,6 +245,56 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
                                                                 : "whole field",
                   median(device_ms), median(host_ms), median(samples_per_ray), median(live_fraction),
                   median(shared_fraction), median(unique_rays), median(duplicated_ms), profile_field.c_str());
+    rows += text.data();
+  }
+  {
+    // A view batch as slam::ViewRenderer records one (FieldIteration::record_view: the field's
+    // colour and density with nothing kept, then compositing; no losses, no backward pass), on
+    // the pixels and measured depths of a tracking batch, so that it marches as they do.
+    for (size_t g = 0; g < std::size(field::kFieldGroups); ++g) store.upload(field::kFieldGroups[g], field_at_start[g]);
+    render::FieldIteration view_iteration(renderer, field, field::NeuralField::WorkspaceUse::rendering);
+    std::vector<double> device_ms, host_ms, samples_per_ray;
+    KernelTotals kernel_totals, warm_up, steady;
+    auto run_view = [&](bool timed) {
+      auto host_start = std::chrono::steady_clock::now();
+      const loss::PatchBatch batch = loss::sample_patches({&pyramid}, 0, {max_rays}, rng);
+      auto host_end = std::chrono::steady_clock::now();
+      recorder.begin();
+      renderer.set_batch(recorder, batch, frame.intrinsics);
+      view_iteration.record_view(recorder, store.parameters(slam::kPoseOffsets), occupancy);
+      auto start = std::chrono::steady_clock::now();
+      recorder.submit_and_wait();
+      if (!timed) return;
+      device_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+      host_ms.push_back(std::chrono::duration<double, std::milli>(host_end - host_start).count());
+      samples_per_ray.push_back(double(renderer.sample_count().buffer->download<uint32_t>(0, 1)[0]) / batch.ray_count());
+    };
+    for (uint32_t r = 0; r < repetitions + 1; ++r) {  // the first run warms up (pipeline compile)
+      recorder.set_profiling(r == 0 || profile);
+      run_view(r != 0);
+      if (r == 0) warm_up.add(recorder.kernel_profile());
+      if (r != 0 && profile) kernel_totals.add(recorder.kernel_profile());
+    }
+    uint32_t steady_runs = repetitions;
+    steady = kernel_totals;
+    if (!profile) {
+      recorder.set_profiling(true);
+      run_view(false);
+      steady.add(recorder.kernel_profile());
+      steady_runs = 1;
+    }
+    recorder.set_profiling(false);
+    note_first_uses(warm_up, steady, steady_runs);
+    std::string profile_field;
+    if (profile) {
+      profile_field = ", \"profile\": " + profile_json(kernel_totals, repetitions);
+      print_profile("view", kernel_totals, repetitions);
+    }
+    std::vector<char> text(512 + profile_field.size());
+    std::snprintf(text.data(), text.size(),
+                  ",\n    {\"iteration\": \"view\", \"rays\": %u, \"pyramid_level\": 0, \"network_frozen\": true, "
+                  "\"trains\": \"nothing\", \"ms\": %.2f, \"host_batch_ms\": %.2f, \"samples_per_ray\": %.1f%s}",
+                  max_rays, median(device_ms), median(host_ms), median(samples_per_ray), profile_field.c_str());
     rows += text.data();
   }
   const std::string phases = phase_counts_json(context, scene);

@@ -7,6 +7,16 @@ source "$(dirname "$0")/cli_support.sh" "$@"
 "$slaim" --validation bench render --repetitions 1 --profile > "$work/bench.json" 2> "$work/bench.txt" ||
   fail "slaim bench render --profile: $(tail -3 "$work/bench.txt")"
 grep -qi "validation" "$work/bench.txt" && fail "validation messages: $(grep -i validation "$work/bench.txt" | head -3)"
+# The stderr table's total device time of row $1 is positive and fits inside the wall time of
+# its JSON line $2 (the wall time around it is not bounded: host overhead varies, under
+# sanitizers most).
+check_device_time() {
+  local device wall
+  device=$(grep "^$1: " "$work/bench.txt" | sed 's/.*: \([0-9.]*\) ms.*/\1/')
+  wall=$(sed 's/.*"ms": \([0-9.]*\), "host_batch_ms".*/\1/' <<< "$2")
+  awk -v d="$device" -v w="$wall" 'BEGIN { exit !(d > 0 && d <= 1.05 * w + 0.5) }' ||
+    fail "$1: device time $device ms against wall time $wall ms"
+}
 for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 mapping_decoders_fixed tracking_64_rays mapping_64_rays; do
   line=$(grep "\"iteration\": \"$row\"" "$work/bench.json")
   [ -n "$line" ] || { fail "no row $row"; continue; }
@@ -23,13 +33,21 @@ for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 mapping_dec
   for kernel in "${field_kernels[@]}" composite_forward patch_loss adam; do
     grep -q "{\"kernel\": \"$kernel\", \"ms\": [0-9.]*, \"dispatches\": [1-9]" <<< "$line" || fail "$row: no profile entry for $kernel"
   done
-  # The stderr table's total device time is positive and fits inside the iteration's wall time
-  # (the wall time around it is not bounded: host overhead varies, under sanitizers most).
-  device=$(grep "^$row: " "$work/bench.txt" | sed 's/.*: \([0-9.]*\) ms.*/\1/')
-  wall=$(sed 's/.*"ms": \([0-9.]*\), "host_batch_ms".*/\1/' <<< "$line")
-  awk -v d="$device" -v w="$wall" 'BEGIN { exit !(d > 0 && d <= 1.05 * w + 0.5) }' ||
-    fail "$row: device time $device ms against wall time $wall ms"
+  check_device_time "$row" "$line"
 done
+# A view batch: the forward pass that keeps nothing, compositing, and no loss or backward kernels.
+line=$(grep '"iteration": "view"' "$work/bench.json")
+if [ -z "$line" ]; then
+  fail "no row view"
+else
+  for kernel in field_mlp_forward_colour composite_forward march_write; do
+    grep -q "{\"kernel\": \"$kernel\", \"ms\": [0-9.]*, \"dispatches\": [1-9]" <<< "$line" || fail "view: no profile entry for $kernel"
+  done
+  for kernel in field_mlp_forward_masks patch_loss composite_backward 'field_mlp_backward[a-z_]*' adam; do
+    grep -q "\"kernel\": \"$kernel\"" <<< "$line" && fail "view: $kernel ran"
+  done
+  check_device_time view "$line"
+fi
 grep -q "\"phase\": \"tracking\", \"iterations\": [0-9]*, \"submissions\": [1-9]" "$work/bench.json" || fail "no tracking phase counts"
 grep -q "\"phase\": \"mapping step (local + global BA)\"" "$work/bench.json" || fail "no mapping phase counts"
 grep -q "\"slowest_first_use\": {\"kernel\": \"[a-z_]*\", \"ms\": [0-9.]*" "$work/bench.json" || fail "no slowest first use"
