@@ -166,16 +166,32 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
   // The warm-up of every row is profiled: a kernel's first dispatch there includes the
   // driver's pipeline compile where the driver compiles lazily (lavapipe does).
   std::vector<std::pair<std::string, double>> first_uses;  // kernel, first dispatch minus a later one
-  // Each repetition samples one batch and runs it twice: with overlapping patches sharing rays
-  // (as the tracker and mapper run) and with the same patches duplicated (every patch-major
-  // position its own ray), so both timings see the same patches.
-  auto note_first_uses = [&](const KernelTotals& warm_up, const KernelTotals& steady, uint32_t steady_runs) {
+  // After a row's runs: its kernels' first uses (the warm-up minus a steady run; without
+  // --profile one more run, untimed and profiled, is that reference) and, with --profile, its
+  // table on stderr and the profile field of its JSON line (empty otherwise).
+  auto finish_profile = [&](const char* name, const KernelTotals& warm_up, const KernelTotals& kernel_totals,
+                            auto&& run_untimed) {
+    KernelTotals steady = kernel_totals;
+    uint32_t steady_runs = repetitions;
+    if (!profile) {
+      recorder.set_profiling(true);
+      run_untimed();
+      steady.add(recorder.kernel_profile());
+      steady_runs = 1;
+    }
+    recorder.set_profiling(false);
     for (const auto& k : warm_up.kernels) {
       if (std::any_of(first_uses.begin(), first_uses.end(), [&](const auto& seen) { return seen.first == k.kernel; }))
         continue;
       first_uses.emplace_back(k.kernel, k.ms - steady.ms(k.kernel) / steady_runs);
     }
+    if (!profile) return std::string();
+    print_profile(name, kernel_totals, repetitions);
+    return ", \"profile\": " + profile_json(kernel_totals, repetitions);
   };
+  // Each repetition samples one batch and runs it twice: with overlapping patches sharing rays
+  // (as the tracker and mapper run) and with the same patches duplicated (every patch-major
+  // position its own ray), so both timings see the same patches.
   using field::ParameterGradients;
   for (Row row : {Row{"tracking_gpl0", 2048, 0, ParameterGradients::skip},
                   Row{"tracking_gpl2_level2", 2048, 2, ParameterGradients::skip},
@@ -217,21 +233,8 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
       const double duplicated = run_iteration(last_batch);
       if (r != 0) duplicated_ms.push_back(duplicated);
     }
-    KernelTotals steady = kernel_totals;
-    uint32_t steady_runs = repetitions;
-    if (!profile) {  // one more, untimed and profiled, as the reference for the compile times
-      recorder.set_profiling(true);
-      run_iteration(last_batch);
-      steady.add(recorder.kernel_profile());
-      steady_runs = 1;
-    }
-    recorder.set_profiling(false);
-    note_first_uses(warm_up, steady, steady_runs);
-    std::string profile_field;
-    if (profile) {
-      profile_field = ", \"profile\": " + profile_json(kernel_totals, repetitions);
-      print_profile(row.name, kernel_totals, repetitions);
-    }
+    const std::string profile_field =
+        finish_profile(row.name, warm_up, kernel_totals, [&] { run_iteration(last_batch); });
     std::vector<char> text(1024 + profile_field.size());
     std::snprintf(text.data(), text.size(),
                   "%s    {\"iteration\": \"%s\", \"rays\": %u, \"pyramid_level\": %u, \"network_frozen\": %s, \"trains\": \"%s\", "
@@ -254,7 +257,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
     for (size_t g = 0; g < std::size(field::kFieldGroups); ++g) store.upload(field::kFieldGroups[g], field_at_start[g]);
     render::FieldIteration view_iteration(renderer, field, field::NeuralField::WorkspaceUse::rendering);
     std::vector<double> device_ms, host_ms, samples_per_ray;
-    KernelTotals kernel_totals, warm_up, steady;
+    KernelTotals kernel_totals, warm_up;
     auto run_view = [&](bool timed) {
       auto host_start = std::chrono::steady_clock::now();
       const loss::PatchBatch batch = loss::sample_patches({&pyramid}, 0, {max_rays}, rng);
@@ -275,21 +278,7 @@ std::string bench_render_json(gpu::Context& context, uint32_t repetitions, bool 
       if (r == 0) warm_up.add(recorder.kernel_profile());
       if (r != 0 && profile) kernel_totals.add(recorder.kernel_profile());
     }
-    uint32_t steady_runs = repetitions;
-    steady = kernel_totals;
-    if (!profile) {
-      recorder.set_profiling(true);
-      run_view(false);
-      steady.add(recorder.kernel_profile());
-      steady_runs = 1;
-    }
-    recorder.set_profiling(false);
-    note_first_uses(warm_up, steady, steady_runs);
-    std::string profile_field;
-    if (profile) {
-      profile_field = ", \"profile\": " + profile_json(kernel_totals, repetitions);
-      print_profile("view", kernel_totals, repetitions);
-    }
+    const std::string profile_field = finish_profile("view", warm_up, kernel_totals, [&] { run_view(false); });
     std::vector<char> text(512 + profile_field.size());
     std::snprintf(text.data(), text.size(),
                   ",\n    {\"iteration\": \"view\", \"rays\": %u, \"pyramid_level\": 0, \"network_frozen\": true, "

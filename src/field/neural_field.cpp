@@ -375,13 +375,13 @@ void NeuralField::record_forward(gpu::Recorder& recorder, Workspace& w, gpu::Buf
 
 void NeuralField::record_colour(gpu::Recorder& recorder, Workspace& w, gpu::BufferRange positions, gpu::BufferRange count,
                                 gpu::BufferRange density, gpu::BufferRange rgb) {
+  w.saved_for_.reset();
   record_args(recorder, w, count, {kArgsMlpForward});
   recorder.dispatch_indirect(
       mlp_kernel(mlp_forward_colour_, "field_mlp_forward_colour", kMlpForwardSamples, MlpKernelKind::forward),
       {uniform_range(store_.parameters(kGeometryMlp)), uniform_range(store_.parameters(kColourMlp)), count,
        vec4_texels(positions), density, rgb, grid_.levels(), grid_.table_texels(store_.parameters(kHashGrid))},
       mlp_push(w), args_range(w, kArgsMlpForward));
-  w.saved_for_.reset();
   mark(recorder, "mlp forward");
 }
 

@@ -13,19 +13,13 @@ void FieldIteration::record_view(gpu::Recorder& recorder, gpu::BufferRange pose_
   renderer_.record_composite(recorder);
 }
 
-void FieldIteration::record_render(gpu::Recorder& recorder, gpu::BufferRange pose_offsets,
-                                   const OccupancyGrid& occupancy, uint32_t loss_slot,
-                                   field::ParameterGradients parameter_gradients) {
+void FieldIteration::record(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,
+                            field::ParameterGradients parameter_gradients,
+                            std::optional<gpu::BufferRange> pose_offset_gradients, uint32_t loss_slot) {
   renderer_.record_rays_and_samples(recorder, pose_offsets, occupancy);
   field_.record_forward(recorder, workspace_, renderer_.sample_positions(), renderer_.sample_count(),
                         renderer_.density(), renderer_.rgb(), parameter_gradients);
   renderer_.record_loss_and_backward(recorder, loss_slot);
-}
-
-void FieldIteration::record(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,
-                            field::ParameterGradients parameter_gradients,
-                            std::optional<gpu::BufferRange> pose_offset_gradients, uint32_t loss_slot) {
-  record_render(recorder, pose_offsets, occupancy, loss_slot, parameter_gradients);
   std::optional<gpu::BufferRange> position_gradients;
   if (pose_offset_gradients) position_gradients = renderer_.position_gradients();
   // Samples past a ray's early stop have zero gradients: the backward pass skips them.

@@ -30,9 +30,6 @@ class FieldIteration {
   void record_view(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy);
 
  private:
-  void record_render(gpu::Recorder& recorder, gpu::BufferRange pose_offsets, const OccupancyGrid& occupancy,
-                     uint32_t loss_slot, field::ParameterGradients parameter_gradients);
-
   Renderer& renderer_;
   field::NeuralField& field_;
   field::NeuralField::Workspace workspace_;
