@@ -57,6 +57,10 @@ tracking:
 mapping:
   keyframe_interval: 5
   interval: 1
+  # A frame is mapped whatever `interval` says once the camera has moved this far from where the
+  # last mapped frame was tracked (metres, degrees); 0: interval alone decides.
+  max_unmapped_translation: 0.0
+  max_unmapped_rotation_degrees: 0.0
   first_frame_iterations: 200
   local_iterations: 15
   global_iterations: 15

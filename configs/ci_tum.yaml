@@ -17,6 +17,8 @@ tracking:
   pyramid_level: 1
 mapping:
   interval: 5
+  max_unmapped_translation: 0.0  # every 5th frame alone, as the bound was set with
+  max_unmapped_rotation_degrees: 0.0
   rays: 512
   first_frame_iterations: 60
   local_iterations: 6

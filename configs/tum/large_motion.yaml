@@ -25,8 +25,10 @@ tracking:
     rotation_learning_rate_scale: [1.0, 0.3, 0.1]
     translation_learning_rate_scale: [1.0, 0.3, 0.1]
   keep_best_pose: true
-# Mapping as measured above: local BA over GPL 2..0 with the decoders trained, not tum.yaml's.
+# Mapping as measured above: every frame, local BA over GPL 2..0 with the decoders trained, not
+# tum.yaml's.
 mapping:
+  interval: 1
   local_freeze_decoders: false
   local_schedule:
     iterations: [5, 5, 5]

@@ -13,6 +13,12 @@
 # Not in the paper: tracking's learning rates are raised when the last frame's correction times
 # 3 is more than they reach (tracking.reach_margin), so that skipped frames or fast motion keep
 # track; see the README's Frame skipping.
+# Mapping every second frame, and every frame the camera has moved more than 4 cm or 2 degrees
+# from where the last mapped frame was tracked (the paper maps "every X frames" and gives no X
+# for TUM; the authors' code maps every frame). On the fr1/xyz subset that maps 60 % of the
+# frames (90 of 150, none of them by motion) at 4.68 against 7.01 s a frame and 1.80 against
+# 1.77 cm ATE; at every 5th frame, where the camera moves 6 cm and 2.3 degrees between frames,
+# nearly every frame by motion. See the README's Status.
 inherit_from: ../base.yaml
 render:
   depth_band: 0.0
@@ -42,6 +48,9 @@ mapping:
   global_iterations: 15
   local_window: 5
   pyramid_level: 2
+  interval: 2
+  max_unmapped_translation: 0.04
+  max_unmapped_rotation_degrees: 2.0
   local_freeze_decoders: true
   local_schedule:
     iterations: [0, 0, 15]

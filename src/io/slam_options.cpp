@@ -57,6 +57,8 @@ void read_tracking(ConfigReader& reader, slam::TrackingOptions& t) {
 void read_mapping(ConfigReader& reader, slam::MappingOptions& m) {
   reader.read("mapping.keyframe_interval", m.keyframe_interval, Range{1, 100000});
   reader.read("mapping.interval", m.interval, Range{1, 100000});
+  reader.read("mapping.max_unmapped_translation", m.max_unmapped_translation, Range::non_negative());
+  reader.read("mapping.max_unmapped_rotation_degrees", m.max_unmapped_rotation_degrees, Range{0.0, 180.0});
   reader.read("mapping.first_frame_iterations", m.first_frame_iterations, Range{0, 100000});
   reader.read("mapping.local_iterations", m.local_iterations, Range{0, 10000});
   reader.read("mapping.global_iterations", m.global_iterations, Range{0, 10000});

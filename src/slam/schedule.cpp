@@ -28,6 +28,19 @@ T at_stage(const std::vector<T>& list, uint32_t stage, T otherwise) {
 
 }  // namespace
 
+MappingDecision decide_mapping(const MappingOptions& mapping, uint32_t index, bool usable, const Eigen::Isometry3d& pose,
+                               const Eigen::Isometry3d& last_mapped) {
+  MappingDecision decision;
+  if (!usable) return decision;
+  const Eigen::Isometry3d relative = last_mapped.inverse() * pose;
+  const double degrees = Eigen::AngleAxisd(relative.linear()).angle() * 180.0 / M_PI;
+  const bool moved = (mapping.max_unmapped_translation > 0 && relative.translation().norm() > mapping.max_unmapped_translation) ||
+                     (mapping.max_unmapped_rotation_degrees > 0 && degrees > mapping.max_unmapped_rotation_degrees);
+  decision.keyframe = index % mapping.keyframe_interval == 0;
+  decision.mapped = decision.keyframe || index % mapping.interval == 0 || moved;
+  return decision;
+}
+
 std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options) {
   std::vector<IterationPlan> plan =
       plan_phase({tracking.iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : tracking.pyramid_level, 1,

@@ -13,6 +13,8 @@
 #include <thread>
 #include <utility>
 
+#include "slaim/slam/schedule.hpp"
+
 namespace slaim::slam {
 
 namespace {
@@ -310,7 +312,7 @@ void System::start_map(const Frame& frame, std::unique_ptr<loss::DevicePyramid> 
   result.pose = pose;
   result.keyframe = result.mapped = true;
   frames_.push_back({result.index, frame.timestamp, 0u, std::nullopt, Eigen::Isometry3d::Identity()});
-  previous_ = before_previous_ = pose;
+  previous_ = before_previous_ = last_mapped_pose_ = pose;
 }
 
 void System::place_first_localised_frame(const Frame& frame, FrameResult& result) {
@@ -351,12 +353,13 @@ Eigen::Isometry3d System::track_frame(const Intrinsics& intrinsics, FrameResult&
   return tracked.pose;
 }
 
-void System::schedule_mapping(FrameResult& result) const {
+void System::schedule_mapping(FrameResult& result, const Eigen::Isometry3d& pose) {
   if (localising_) return;  // the map stays as it was loaded
-  const auto& mapping = options_.mapping;
   const bool usable = result.lost_reason != LostReason::too_little_depth;
-  result.keyframe = usable && result.index % mapping.keyframe_interval == 0;
-  result.mapped = usable && (result.keyframe || result.index % mapping.interval == 0);
+  const MappingDecision decision = decide_mapping(options_.mapping, result.index, usable, pose, last_mapped_pose_);
+  result.keyframe = decision.keyframe;
+  result.mapped = decision.mapped;
+  if (result.mapped) last_mapped_pose_ = pose;
 }
 
 void System::map_frame(const Frame& frame, std::unique_ptr<loss::DevicePyramid> pyramid, Eigen::Isometry3d& pose,
@@ -427,7 +430,7 @@ FrameResult System::process_staged(StagedFrame& staged, const PhasePrologue& bui
     return result;
   }
   Eigen::Isometry3d pose = track_frame(frame.intrinsics, result, build);
-  schedule_mapping(result);
+  schedule_mapping(result, pose);
   FrameRecord record{result.index, frame.timestamp, std::nullopt, std::nullopt, Eigen::Isometry3d::Identity()};
   // Mapping runs before the next frame is staged: a frame that does not become a keyframe is
   // mapped from frame_pyramid_ itself.
@@ -477,7 +480,7 @@ FrameResult System::track_staged(StagedFrame& staged, const DeviceFrame* device_
     const PhasePrologue build = device_frame ? stage_device_frame(*device_frame) : stage_host_frame(frame);
     result = begin_frame(frame);
     pose = track_frame(frame.intrinsics, result, build);
-    schedule_mapping(result);
+    schedule_mapping(result, pose);
     frames_.push_back({result.index, frame.timestamp, std::nullopt, std::nullopt, pose});
     if (result.mapped) pyramid = keep_images(staged);
   }
@@ -622,7 +625,7 @@ void System::load_map(std::unique_ptr<Map> map) {
 void System::clear_stream() {
   frames_.clear();
   intrinsics_ = Intrinsics{};
-  previous_ = before_previous_ = Eigen::Isometry3d::Identity();
+  previous_ = before_previous_ = last_mapped_pose_ = Eigen::Isometry3d::Identity();
   previous_correction_ = {};
   lost_frames_.clear();
   lost_in_a_row_ = 0;

@@ -100,6 +100,19 @@ TEST(SlamOptions, BadValuesNameTheKey) {
   EXPECT_NE(error_of([&] { parse("render: {cone_angle: 2}"); }).find("render.cone_angle"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("render: {guided_samples: 64, max_samples_per_ray: 48}"); }).find("render.guided_samples"),
             std::string::npos);
+  EXPECT_NE(error_of([&] { parse("mapping: {max_unmapped_translation: -0.01}"); }).find("mapping.max_unmapped_translation"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] { parse("mapping: {max_unmapped_rotation_degrees: 200}"); })
+                .find("mapping.max_unmapped_rotation_degrees"),
+            std::string::npos);
+}
+
+TEST(SlamOptions, MotionLimitsReachTheMappingOptions) {
+  const SlamOptions o = read_options(io::Config::parse(
+      "dataset: {type: tum, path: .}\nmapping: {max_unmapped_translation: 0.04, max_unmapped_rotation_degrees: 2}\n",
+      "test.yaml"));
+  EXPECT_DOUBLE_EQ(o.mapping.max_unmapped_translation, 0.04);
+  EXPECT_DOUBLE_EQ(o.mapping.max_unmapped_rotation_degrees, 2.0);
 }
 
 TEST(SlamOptions, MarchingKeysReachTheRenderOptions) {

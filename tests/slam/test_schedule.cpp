@@ -26,6 +26,46 @@ std::string error_of(const std::function<void()>& f) {
   return "";
 }
 
+// A camera `metres` along x and `degrees` about y from the origin.
+Eigen::Isometry3d moved(double metres, double degrees) {
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.translate(Eigen::Vector3d(metres, 0, 0));
+  pose.rotate(Eigen::AngleAxisd(degrees * M_PI / 180.0, Eigen::Vector3d::UnitY()));
+  return pose;
+}
+
+TEST(MappingDecision, KeyframesAndTheIntervalMapAFrameAndSoDoesMotionBeyondEitherLimit) {
+  MappingOptions mapping;
+  mapping.keyframe_interval = 5;
+  mapping.interval = 2;
+  const Eigen::Isometry3d here = moved(0, 0);
+  // Without limits the interval alone decides, as before the limits existed.
+  for (uint32_t i = 1; i < 12; ++i) {
+    const MappingDecision d = decide_mapping(mapping, i, true, moved(1.0, 90.0), here);
+    EXPECT_EQ(d.keyframe, i % 5 == 0) << i;
+    EXPECT_EQ(d.mapped, i % 5 == 0 || i % 2 == 0) << i;
+  }
+  mapping.max_unmapped_translation = 0.04;
+  mapping.max_unmapped_rotation_degrees = 2.0;
+  // Frame 3 is on neither interval: only its motion from the last mapped frame maps it.
+  EXPECT_FALSE(decide_mapping(mapping, 3, true, moved(0.039, 1.9), here).mapped);
+  EXPECT_TRUE(decide_mapping(mapping, 3, true, moved(0.041, 0.0), here).mapped);
+  EXPECT_TRUE(decide_mapping(mapping, 3, true, moved(0.0, 2.1), here).mapped);
+  EXPECT_FALSE(decide_mapping(mapping, 3, true, moved(0.041, 0.0), here).keyframe) << "motion maps, it makes no keyframe";
+  // Measured from the last mapped frame's pose, wherever that is; in the camera's own frame as
+  // much as in the world's.
+  const Eigen::Isometry3d there = moved(0.5, 30.0);
+  EXPECT_FALSE(decide_mapping(mapping, 3, true, there * moved(0.03, 1.0), there).mapped);
+  EXPECT_TRUE(decide_mapping(mapping, 3, true, there * moved(0.0, 2.5), there).mapped);
+  // One limit alone.
+  mapping.max_unmapped_rotation_degrees = 0;
+  EXPECT_FALSE(decide_mapping(mapping, 3, true, moved(0.0, 45.0), here).mapped);
+  EXPECT_TRUE(decide_mapping(mapping, 3, true, moved(0.05, 0.0), here).mapped);
+  // A frame without depth enough is neither mapped nor a keyframe, whatever moved.
+  const MappingDecision unusable = decide_mapping(mapping, 5, false, moved(1.0, 0.0), here);
+  EXPECT_FALSE(unusable.mapped || unusable.keyframe);
+}
+
 TEST(PhasePlan, WithoutAScheduleIterationsSplitEvenlyAndPosesStepEveryKOverThePhase) {
   const std::vector<IterationPlan> plan = plan_phase({15, 2, 5}, {}, CoarseToFine::pyramid, 16, 4, "mapping");
   ASSERT_EQ(plan.size(), 15u);
@@ -315,6 +355,32 @@ TEST_F(GpuTest, AScheduledRunFreezesTheDecodersInLocalBaOnly) {
   EXPECT_EQ(store.download(field::kColourMlp), colour) << "local BA stepped the colour decoder";
   EXPECT_NE(store.download(field::kHashGrid), grid) << "local BA left the hash grid alone";
   EXPECT_LT((second.pose.translation() - scene.pose(1).translation()).norm(), 0.05);
+}
+
+// System::process maps by decide_mapping with the poses it tracked: a limit below the room's
+// motion between frames maps every frame, one far above it none but the keyframes.
+TEST_F(GpuTest, AFrameIsMappedWhenTheCameraMovedBeyondTheLimitSinceTheLastMappedOne) {
+  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
+  double least_motion = 1e9;
+  for (uint32_t i = 1; i < 4; ++i)
+    least_motion = std::min(least_motion, (scene.pose(i).translation() - scene.pose(i - 1).translation()).norm());
+  ASSERT_GT(least_motion, 0.005) << "the room's camera must move between frames for this test";
+  for (const double limit : {least_motion / 10, 100.0}) {
+    SCOPED_TRACE(limit);
+    SlamOptions options = test::tiny_options();
+    options.mapping.keyframe_interval = 100;
+    options.mapping.interval = 100;
+    options.mapping.first_frame_iterations = 10;
+    options.mapping.max_unmapped_translation = limit;
+    System system(ctx(), options);
+    system.process(scene.render(0));
+    for (uint32_t i = 1; i < 4; ++i) {
+      const FrameResult result = system.process(scene.render(i));
+      EXPECT_FALSE(result.keyframe) << i;
+      EXPECT_EQ(result.mapped, limit < 1.0) << i;
+      EXPECT_EQ(result.global_ba.iterations > 0, limit < 1.0) << i;
+    }
+  }
 }
 
 // Tiles of loss pixels: read from the configuration, refused where a coarse level's rays cannot

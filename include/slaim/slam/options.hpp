@@ -88,6 +88,11 @@ struct TrackingOptions {
 struct MappingOptions {
   uint32_t keyframe_interval = 5;         // a keyframe every K frames (frame 0 is one)
   uint32_t interval = 1;                  // a mapping step every this many frames
+  // A frame is mapped whatever `interval` says once the camera has moved this far from where the
+  // last mapped frame was tracked (metres, degrees), so that a fast camera has every frame
+  // mapped and a slow one every interval-th. 0: interval alone decides.
+  double max_unmapped_translation = 0;
+  double max_unmapped_rotation_degrees = 0;
   uint32_t first_frame_iterations = 200;  // the initial mapping on frame 0 alone
   uint32_t local_iterations = 15;         // local BA per mapping step (0: global BA only)
   uint32_t global_iterations = 15;        // global BA per mapping step (0: local BA only)

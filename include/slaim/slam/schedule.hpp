@@ -12,6 +12,16 @@
 
 namespace slaim::slam {
 
+// Which frames are mapped: a keyframe every mapping.keyframe_interval-th frame, a mapping step
+// on every keyframe, every mapping.interval-th frame, and every frame tracked farther from the
+// last mapped frame's tracked pose (`last_mapped`) than mapping.max_unmapped_translation or
+// mapping.max_unmapped_rotation_degrees. `usable`: the frame has depth enough to map.
+struct MappingDecision {
+  bool keyframe = false, mapped = false;
+};
+MappingDecision decide_mapping(const MappingOptions& mapping, uint32_t index, bool usable, const Eigen::Isometry3d& pose,
+                               const Eigen::Isometry3d& last_mapped);
+
 struct IterationPlan {
   uint32_t stage = 0;               // coarse-to-fine level of the schedule, top..0
   uint32_t loss_level = 0;          // pyramid level of the loss

@@ -213,8 +213,8 @@ class System {
   // Tracks a frame after the first from the motion model against frame_pyramid_, which
   // `build` builds in the same submission; sets the result's tracking fields and depth fraction.
   Eigen::Isometry3d track_frame(const Intrinsics& intrinsics, FrameResult& result, const PhasePrologue& build);
-  // Chooses whether the frame becomes a keyframe and is mapped.
-  void schedule_mapping(FrameResult& result) const;
+  // Chooses whether the frame, tracked to `pose`, becomes a keyframe and is mapped.
+  void schedule_mapping(FrameResult& result, const Eigen::Isometry3d& pose);
   // Maps a tracked frame as scheduled and completes its record; `pose` becomes the pose after
   // mapping. `pyramid` is its kept copy; null for a frame that is no keyframe and is mapped
   // before the next is staged, from frame_pyramid_.
@@ -248,6 +248,7 @@ class System {
   Intrinsics intrinsics_;
   Eigen::Isometry3d previous_ = Eigen::Isometry3d::Identity(), before_previous_ = Eigen::Isometry3d::Identity();
   PoseCorrection previous_correction_;  // the last tracked frame's, which the next phase should reach
+  Eigen::Isometry3d last_mapped_pose_ = Eigen::Isometry3d::Identity();  // as tracked
   std::vector<uint32_t> lost_frames_;
   uint32_t lost_in_a_row_ = 0;
   bool localising_ = false;
