@@ -18,7 +18,7 @@
 # for TUM; the authors' code maps every frame). On the fr1/xyz subset that maps 60 % of the
 # frames (90 of 150, none of them by motion) at 4.68 against 7.01 s a frame and 1.80 against
 # 1.77 cm ATE; at every 5th frame, where the camera moves 6 cm and 2.3 degrees between frames,
-# nearly every frame by motion. See the README's Status.
+# 28-29 of the 30 frames. See the README's Mapping by motion.
 inherit_from: ../base.yaml
 render:
   depth_band: 0.0
