@@ -3,7 +3,7 @@
 // pyramid level the loss compares at, how many hash-grid levels are active, the learning-rate
 // and loss-weight factors, and when the pose steps. The paper splits a phase's iterations
 // evenly over the levels; the authors' code gives every level its own iterations and factors
-// (LevelSchedule).
+// (LevelSchedule). Also which frames are mapped (decide_mapping).
 #include <cstdint>
 #include <string>
 #include <vector>
