@@ -357,28 +357,51 @@ TEST_F(GpuTest, AScheduledRunFreezesTheDecodersInLocalBaOnly) {
   EXPECT_LT((second.pose.translation() - scene.pose(1).translation()).norm(), 0.05);
 }
 
-// System::process maps by decide_mapping with the poses it tracked: a limit below the room's
-// motion between frames maps every frame, one far above it none but the keyframes.
+// System::process maps by decide_mapping with the poses it tracked, measured from the last
+// mapped frame: a limit below the room's motion between frames maps every frame, one far above
+// it none, and one above a frame's motion maps a frame once motion has built up since the last
+// mapped one, never two in a row (were the motion measured from frame 0 instead, every frame
+// after the first mapped one would be mapped too).
 TEST_F(GpuTest, AFrameIsMappedWhenTheCameraMovedBeyondTheLimitSinceTheLastMappedOne) {
-  const io::SyntheticScene scene = test::synthetic_room(32, 24, 4);
-  double least_motion = 1e9;
-  for (uint32_t i = 1; i < 4; ++i)
-    least_motion = std::min(least_motion, (scene.pose(i).translation() - scene.pose(i - 1).translation()).norm());
-  ASSERT_GT(least_motion, 0.005) << "the room's camera must move between frames for this test";
-  for (const double limit : {least_motion / 10, 100.0}) {
+  const uint32_t frames = 9;
+  const io::SyntheticScene scene = test::synthetic_room(80, 60, frames);
+  double least_step = 1e9, largest_step = 0;
+  for (uint32_t i = 1; i < frames; ++i) {
+    const double step = (scene.pose(i).translation() - scene.pose(i - 1).translation()).norm();
+    least_step = std::min(least_step, step);
+    largest_step = std::max(largest_step, step);
+  }
+  // The room's camera eases in: 5-9 mm a frame here. A frame's tracked step differs from the
+  // room's by a few millimetres, so the limit leaves room for that above one step.
+  ASSERT_GT(least_step, 0.004);
+  const double between = 2.5 * largest_step;
+  ASSERT_GT((scene.pose(frames - 1).translation() - scene.pose(0).translation()).norm(), 2 * between)
+      << "the motion must build up past the limit within the frames";
+  for (const double limit : {least_step / 10, between, 100.0}) {
     SCOPED_TRACE(limit);
-    SlamOptions options = test::tiny_options();
+    // Between the limits the tracked steps must be as near the room's as the CI settings track
+    // (the tiny settings drift by centimetres within these frames).
+    SlamOptions options =
+        limit == between ? read_options(io::Config::load(configs_folder() / "ci.yaml")) : test::tiny_options();
     options.mapping.keyframe_interval = 100;
     options.mapping.interval = 100;
-    options.mapping.first_frame_iterations = 10;
+    options.mapping.first_frame_iterations = limit == between ? options.mapping.first_frame_iterations : 10;
     options.mapping.max_unmapped_translation = limit;
     System system(ctx(), options);
     system.process(scene.render(0));
-    for (uint32_t i = 1; i < 4; ++i) {
+    std::vector<bool> mapped;
+    for (uint32_t i = 1; i < frames; ++i) {
       const FrameResult result = system.process(scene.render(i));
       EXPECT_FALSE(result.keyframe) << i;
-      EXPECT_EQ(result.mapped, limit < 1.0) << i;
-      EXPECT_EQ(result.global_ba.iterations > 0, limit < 1.0) << i;
+      EXPECT_EQ(result.global_ba.iterations > 0, result.mapped) << i;
+      mapped.push_back(result.mapped);
+    }
+    const auto mapped_frames = std::count(mapped.begin(), mapped.end(), true);
+    if (limit == between) {
+      EXPECT_GE(mapped_frames, 1);
+      for (size_t i = 1; i < mapped.size(); ++i) EXPECT_FALSE(mapped[i - 1] && mapped[i]) << "frames " << i << ", " << i + 1;
+    } else {
+      EXPECT_EQ(mapped_frames, limit < 1.0 ? frames - 1 : 0);
     }
   }
 }
