@@ -381,11 +381,11 @@ TEST_F(GpuTest, AFrameIsMappedWhenTheCameraMovedBeyondTheLimitSinceTheLastMapped
     SCOPED_TRACE(limit);
     // Between the limits the tracked steps must be as near the room's as the CI settings track
     // (the tiny settings drift by centimetres within these frames).
-    SlamOptions options =
-        limit == between ? read_options(io::Config::load(configs_folder() / "ci.yaml")) : test::tiny_options();
+    const bool ci_settings = limit == between;
+    SlamOptions options = ci_settings ? read_options(io::Config::load(configs_folder() / "ci.yaml")) : test::tiny_options();
+    if (!ci_settings) options.mapping.first_frame_iterations = 10;
     options.mapping.keyframe_interval = 100;
     options.mapping.interval = 100;
-    options.mapping.first_frame_iterations = limit == between ? options.mapping.first_frame_iterations : 10;
     options.mapping.max_unmapped_translation = limit;
     System system(ctx(), options);
     system.process(scene.render(0));
@@ -397,7 +397,7 @@ TEST_F(GpuTest, AFrameIsMappedWhenTheCameraMovedBeyondTheLimitSinceTheLastMapped
       mapped.push_back(result.mapped);
     }
     const auto mapped_frames = std::count(mapped.begin(), mapped.end(), true);
-    if (limit == between) {
+    if (ci_settings) {
       EXPECT_GE(mapped_frames, 1);
       for (size_t i = 1; i < mapped.size(); ++i) EXPECT_FALSE(mapped[i - 1] && mapped[i]) << "frames " << i << ", " << i + 1;
     } else {
