@@ -150,7 +150,8 @@ void write_frame_log(const fs::path& path, const std::vector<slam::FrameResult>&
   text << "index,timestamp,keyframe,mapped,state,lost_reason,valid_depth_fraction,tracking_s,mapping_s,"
           "tracking_loss_first,tracking_loss_last,same_rays_loss_before,same_rays_loss_after,"
           "local_ba_loss_first,local_ba_loss_last,global_ba_loss_first,global_ba_loss_last,"
-          "correction_rotation_deg,correction_translation_cm,reach_boost_rotation,reach_boost_translation\n";
+          "correction_rotation_deg,correction_translation_cm,reach_boost_rotation,reach_boost_translation,"
+          "large_correction_schedule\n";
   text << std::setprecision(9);
   for (const slam::FrameResult& r : results) {
     auto losses = [&](const slam::PhaseLosses& phase) {
@@ -171,9 +172,10 @@ void write_frame_log(const fs::path& path, const std::vector<slam::FrameResult>&
     text << ',' << losses(r.local_ba) << ',' << losses(r.global_ba) << ',';
     if (r.tracking.iterations > 0)
       text << r.tracking_correction.rotation * 180.0 / M_PI << ',' << r.tracking_correction.translation * 100.0 << ','
-           << r.tracking_reach_boost.rotation << ',' << r.tracking_reach_boost.translation;
+           << r.tracking_reach_boost.rotation << ',' << r.tracking_reach_boost.translation << ','
+           << r.tracking_large_correction;
     else
-      text << ",,,";
+      text << ",,,,";
     text << '\n';
   }
   io::write_file_atomically(path, text.str());

@@ -49,6 +49,9 @@ void read_tracking(ConfigReader& reader, slam::TrackingOptions& t) {
   reader.read("tracking.max_lost_frames", t.max_lost_frames, Range{0, 1000000});
   reader.read("tracking.lost_loss_rise", t.lost_loss_rise, Range::non_negative());
   read_schedule(reader, "tracking.schedule", t.schedule);
+  reader.read("tracking.large_correction_translation", t.large_correction_translation, Range::non_negative());
+  reader.read("tracking.large_correction_rotation_degrees", t.large_correction_rotation_degrees, Range{0.0, 180.0});
+  read_schedule(reader, "tracking.large_correction_schedule", t.large_correction_schedule);
   reader.read("tracking.border_margin", t.border_margin, Range{0, 1000});
   reader.read("tracking.loss_tile", t.loss_tile, Range{1, 64});
   reader.read("tracking.lambda_kl", t.lambda_kl, Range::non_negative());

@@ -68,10 +68,14 @@ const SlamOptions& checked_against_device(const gpu::Context& context, const Sla
 }
 
 uint32_t max_phase_iterations(const SlamOptions& options) {
-  const std::vector<IterationPlan> tracking = plan_tracking(options.tracking, options);
-  uint32_t tracking_slots = static_cast<uint32_t>(tracking.size());
-  if (options.tracking.revert_worse_stages)
-    for (size_t i = 0; i < tracking.size(); ++i) tracking_slots += ends_coarse_stage(tracking, i) ? 1 : 0;
+  uint32_t tracking_slots = 0;
+  for (const bool large_correction : {false, true}) {
+    const std::vector<IterationPlan> tracking = plan_tracking(options.tracking, options, large_correction);
+    uint32_t slots = static_cast<uint32_t>(tracking.size());
+    if (options.tracking.revert_worse_stages)
+      for (size_t i = 0; i < tracking.size(); ++i) slots += ends_coarse_stage(tracking, i) ? 1 : 0;
+    tracking_slots = std::max(tracking_slots, slots);
+  }
   return std::max({tracking_slots,
                    options.mapping.first_frame_iterations,
                    scheduled_iterations(options.mapping.local_iterations, options.mapping.local_schedule),

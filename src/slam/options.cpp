@@ -52,7 +52,8 @@ void SlamOptions::validate() const {
              " are fewer than one patch there (" + std::to_string(side(stage) * side(stage)) + ")");
     }
   };
-  check_schedule(tracking.schedule, "tracking.schedule", tracking.pyramid_level, "tracking.pyramid_level");
+  for (const auto& [schedule, key] : tracking.schedules())
+    check_schedule(*schedule, key, tracking.pyramid_level, "tracking.pyramid_level");
   check_schedule(mapping.local_schedule, "mapping.local_schedule", mapping.pyramid_level, "mapping.pyramid_level");
   check_schedule(mapping.global_schedule, "mapping.global_schedule", mapping.pyramid_level, "mapping.pyramid_level");
   // A tile's rays must fit every coarse level's budget.
@@ -71,7 +72,8 @@ void SlamOptions::validate() const {
              std::to_string(rays));
     }
   };
-  check_tiles(tracking.loss_tile, "tracking.loss_tile", tracking.rays, tracking.schedule, tracking.pyramid_level);
+  for (const auto& [schedule, key] : tracking.schedules())
+    check_tiles(tracking.loss_tile, "tracking.loss_tile", tracking.rays, *schedule, tracking.pyramid_level);
   check_tiles(mapping.loss_tile, "mapping.loss_tile", mapping.rays, mapping.local_schedule, mapping.pyramid_level);
   check_tiles(mapping.loss_tile, "mapping.loss_tile", mapping.rays, mapping.global_schedule, mapping.pyramid_level);
   if (tracking.lambda_kl && !(*tracking.lambda_kl >= 0)) fail("tracking.lambda_kl must not be negative");
@@ -85,8 +87,20 @@ uint32_t most_rays(uint32_t phase_rays, const LevelSchedule& schedule) {
   return most;
 }
 
+std::vector<std::pair<const LevelSchedule*, const char*>> TrackingOptions::schedules() const {
+  std::vector<std::pair<const LevelSchedule*, const char*>> all{{&schedule, "tracking.schedule"}};
+  if (large_correction_on()) all.emplace_back(&large_correction_schedule, "tracking.large_correction_schedule");
+  return all;
+}
+
+uint32_t most_tracking_rays(const TrackingOptions& tracking) {
+  uint32_t most = 0;
+  for (const auto& [schedule, key] : tracking.schedules()) most = std::max(most, most_rays(tracking.rays, *schedule));
+  return most;
+}
+
 uint32_t SlamOptions::max_rays() const {
-  return std::max({most_rays(tracking.rays, tracking.schedule), most_rays(mapping.rays, mapping.local_schedule),
+  return std::max({most_tracking_rays(tracking), most_rays(mapping.rays, mapping.local_schedule),
                    most_rays(mapping.rays, mapping.global_schedule)});
 }
 
@@ -100,7 +114,8 @@ uint32_t SlamOptions::max_patch_positions() const {
       most = std::max<uint32_t>(most, layout.tiles_for(rays) * layout.positions_per_tile());
     }
   };
-  phase(tracking.loss_tile, tracking.rays, tracking.schedule, tracking.pyramid_level);
+  for (const auto& [schedule, key] : tracking.schedules())
+    phase(tracking.loss_tile, tracking.rays, *schedule, tracking.pyramid_level);
   phase(mapping.loss_tile, mapping.rays, mapping.local_schedule, mapping.pyramid_level);
   phase(mapping.loss_tile, mapping.rays, mapping.global_schedule, mapping.pyramid_level);
   return most;

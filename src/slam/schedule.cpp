@@ -41,17 +41,28 @@ MappingDecision decide_mapping(const MappingOptions& mapping, uint32_t index, bo
   return decision;
 }
 
-std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options) {
+std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options,
+                                         bool large_correction) {
+  const bool large = large_correction && tracking.large_correction_on();
   std::vector<IterationPlan> plan =
       plan_phase({tracking.iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : tracking.pyramid_level, 1,
                   tracking.rays},
-                 tracking.schedule, options.coarse_to_fine, options.field.grid.levels, options.max_grid_level_step,
-                 "tracking.schedule");
+                 large ? tracking.large_correction_schedule : tracking.schedule, options.coarse_to_fine,
+                 options.field.grid.levels, options.max_grid_level_step,
+                 large ? "tracking.large_correction_schedule" : "tracking.schedule");
   // keep_best_pose: the last iteration evaluates a pose of the finest stage and does not step.
   if (tracking.keep_best_pose &&
       std::any_of(plan.begin(), plan.end(), [](const IterationPlan& p) { return p.stage == 0; }))
     plan.back().step_pose = false;
   return plan;
+}
+
+bool tracks_with_large_correction_schedule(const TrackingOptions& tracking, const std::optional<PoseCorrection>& previous) {
+  if (!tracking.large_correction_on()) return false;
+  if (!previous) return true;
+  return (tracking.large_correction_translation > 0 && previous->translation > tracking.large_correction_translation) ||
+         (tracking.large_correction_rotation_degrees > 0 &&
+          previous->rotation * 180.0 / M_PI > tracking.large_correction_rotation_degrees);
 }
 
 ReachBoost widen_reach(std::vector<IterationPlan>& plan, const TrackingOptions& tracking,

@@ -329,8 +329,10 @@ Eigen::Isometry3d System::track_frame(const Intrinsics& intrinsics, FrameResult&
   // only after tracking; a frame with too little of it is tracked for nothing, a rare waste
   // that saves every other frame a submission and a host wait.
   const auto start = std::chrono::steady_clock::now();
-  Tracker::Result tracked =
-      tracker_->track(*frame_pyramid_, intrinsics, initial, result.index, &build, previous_correction_);
+  const bool large_correction = tracks_with_large_correction_schedule(options_.tracking, previous_correction_);
+  Tracker::Result tracked = tracker_->track(*frame_pyramid_, intrinsics, initial, result.index, &build,
+                                            previous_correction_.value_or(PoseCorrection{}), large_correction);
+  result.tracking_large_correction = tracked.large_correction_schedule;
   result.tracking_seconds = seconds_since(start);
   result.valid_depth_fraction = valid_depth_fraction(intrinsics);
   if (result.valid_depth_fraction < options_.tracking.min_depth_fraction) {
@@ -340,7 +342,8 @@ Eigen::Isometry3d System::track_frame(const Intrinsics& intrinsics, FrameResult&
     return initial;
   }
   result.tracking = tracked.losses;
-  result.tracking_correction = previous_correction_ = tracked.correction;
+  result.tracking_correction = tracked.correction;
+  previous_correction_ = tracked.correction;
   result.tracking_reach_boost = tracked.reach_boost;
   if (tracked.same_rays) {
     result.same_rays_loss_before = tracked.same_rays->first.total();
@@ -607,10 +610,10 @@ void System::load_map(std::unique_ptr<Map> map) {
   localisation_options(map->options(), options_);
   const SlamOptions& built = map->options();
   const uint32_t capacity = built.max_rays();
-  const uint32_t tracking_rays = most_rays(options_.tracking.rays, options_.tracking.schedule);
+  const uint32_t tracking_rays = most_tracking_rays(options_.tracking);
   if (tracking_rays > capacity)
     throw std::invalid_argument("tracking.rays (" + std::to_string(tracking_rays) +
-                                ", the most of tracking.rays and tracking.schedule.rays) exceeds the " +
+                                ", the most of tracking.rays and its schedules' rays) exceeds the " +
                                 std::to_string(capacity) + " rays the map's renderer was built for");
   stop_worker();
   mapper_.reset();
@@ -626,7 +629,7 @@ void System::clear_stream() {
   frames_.clear();
   intrinsics_ = Intrinsics{};
   previous_ = before_previous_ = last_mapped_pose_ = Eigen::Isometry3d::Identity();
-  previous_correction_ = {};
+  previous_correction_.reset();
   lost_frames_.clear();
   lost_in_a_row_ = 0;
 }

@@ -37,7 +37,7 @@ loss::PatchDraw Tracker::patch_draw(const IterationPlan& step, uint32_t draw, ui
 
 Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrinsics& intrinsics,
                                const Eigen::Isometry3d& initial, uint32_t phase, const PhasePrologue* prologue,
-                               const PoseCorrection& expected) {
+                               const PoseCorrection& expected, bool large_correction) {
   auto& store = map_.store();
   auto& adam = map_.adam();
   auto& renderer = map_.renderer();
@@ -47,8 +47,9 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
   store.upload(kTrackingPose, std::vector<float>(6, 0.0f));
   adam.reset(kTrackingPose);
   adam.set_epsilon(kTrackingPose, static_cast<float>(options_.adam_epsilon));
-  std::vector<IterationPlan> plan = plan_tracking(options_, options);
+  std::vector<IterationPlan> plan = plan_tracking(options_, options, large_correction);
   Result result;
+  result.large_correction_schedule = large_correction && options_.large_correction_on();
   result.reach_boost = widen_reach(plan, options_, expected);
   const uint32_t n = static_cast<uint32_t>(plan.size());
   if (n > kDrawsPerPhase)

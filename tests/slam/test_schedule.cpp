@@ -66,6 +66,63 @@ TEST(MappingDecision, KeyframesAndTheIntervalMapAFrameAndSoDoesMotionBeyondEithe
   EXPECT_FALSE(unusable.mapped || unusable.keyframe);
 }
 
+TEST(LargeCorrection, AFrameAfterACorrectionBeyondEitherLimitOrTheFirstTrackedTakesTheLongerSchedule) {
+  TrackingOptions tracking;
+  EXPECT_FALSE(tracking.large_correction_on());
+  EXPECT_FALSE(tracks_with_large_correction_schedule(tracking, std::nullopt)) << "off: never, not even the first frame";
+  EXPECT_FALSE(tracks_with_large_correction_schedule(tracking, PoseCorrection{1.0, 1.0}));
+  tracking.large_correction_translation = 0.015;
+  tracking.large_correction_rotation_degrees = 1.0;
+  const double degree = M_PI / 180.0;
+  EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, std::nullopt)) << "no velocity yet";
+  EXPECT_FALSE(tracks_with_large_correction_schedule(tracking, PoseCorrection{0.9 * degree, 0.014}));
+  EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, PoseCorrection{0.0, 0.016}));
+  EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, PoseCorrection{1.1 * degree, 0.0}))
+      << "the rotation is compared in degrees";
+  // One limit alone: the other never triggers.
+  tracking.large_correction_rotation_degrees = 0;
+  EXPECT_TRUE(tracking.large_correction_on());
+  EXPECT_FALSE(tracks_with_large_correction_schedule(tracking, PoseCorrection{90 * degree, 0.0}));
+  EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, PoseCorrection{0.0, 0.02}));
+}
+
+TEST(LargeCorrection, ItsScheduleReplacesTrackingsOnlyWhenOnAndIsCheckedAndSizedThen) {
+  SlamOptions options;
+  options.tracking.iterations = 15;
+  options.tracking.pyramid_level = 2;
+  options.tracking.rays = 2048;
+  options.mapping.rays = 2048;
+  options.mapping.first_frame_iterations = 10;
+  LevelSchedule& large = options.tracking.large_correction_schedule;
+  large.iterations = {20, 20, 10};
+  large.pose_update_interval = {5, 5, 1};
+  large.rays = {4096, 2048, 2048};
+  // Off, the schedule is neither run nor checked nor sized for.
+  EXPECT_EQ(plan_tracking(options.tracking, options, true).size(), 15u);
+  large.iterations = {1, 1, 1, 1};
+  options.validate();
+  EXPECT_EQ(options.max_rays(), 2048u);
+  EXPECT_EQ(max_phase_iterations(options), 15u);
+  large.iterations = {20, 20, 10};
+  options.tracking.large_correction_translation = 0.015;
+  options.validate();
+  EXPECT_EQ(plan_tracking(options.tracking, options, false).size(), 15u);
+  const std::vector<IterationPlan> plan = plan_tracking(options.tracking, options, true);
+  ASSERT_EQ(plan.size(), 50u);
+  std::vector<uint32_t> steps(3, 0);
+  for (const IterationPlan& p : plan) steps[p.stage] += p.step_pose ? 1 : 0;
+  EXPECT_EQ(steps, (std::vector<uint32_t>{10, 4, 4})) << "stages 0, 1, 2: every 1, 5 and 5 iterations";
+  EXPECT_EQ(plan.front().rays, 4096u);
+  EXPECT_EQ(options.max_rays(), 4096u);
+  EXPECT_EQ(most_tracking_rays(options.tracking), 4096u);
+  EXPECT_EQ(max_phase_iterations(options), 50u) << "the loss slots of the longer phase";
+  large = {};
+  large.iterations = {1, 1, 1, 1};
+  EXPECT_NE(error_of([&] { options.validate(); })
+                .find("tracking.large_correction_schedule lists 4 levels, more than tracking.pyramid_level"),
+            std::string::npos);
+}
+
 TEST(PhasePlan, WithoutAScheduleIterationsSplitEvenlyAndPosesStepEveryKOverThePhase) {
   const std::vector<IterationPlan> plan = plan_phase({15, 2, 5}, {}, CoarseToFine::pyramid, 16, 4, "mapping");
   ASSERT_EQ(plan.size(), 15u);
@@ -402,6 +459,54 @@ TEST_F(GpuTest, AFrameIsMappedWhenTheCameraMovedBeyondTheLimitSinceTheLastMapped
       for (size_t i = 1; i < mapped.size(); ++i) EXPECT_FALSE(mapped[i - 1] && mapped[i]) << "frames " << i << ", " << i + 1;
     } else {
       EXPECT_EQ(mapped_frames, limit < 1.0 ? frames - 1 : 0);
+    }
+  }
+}
+
+// The TUM settings take the longer schedule after large corrections; the configurations with
+// a tracking schedule of their own, and the CI's reduced one, keep it off.
+TEST(LargeCorrection, TheTumSettingsReadItAndTheConfigsWithTheirOwnScheduleKeepItOff) {
+  const SlamOptions tum = read_options(io::Config::load(configs_folder() / "tum" / "fr1_xyz.yaml"));
+  tum.validate();
+  EXPECT_DOUBLE_EQ(tum.tracking.large_correction_translation, 0.015);
+  EXPECT_DOUBLE_EQ(tum.tracking.large_correction_rotation_degrees, 1.0);
+  EXPECT_EQ(plan_tracking(tum.tracking, tum, true).size(), 50u);
+  EXPECT_EQ(plan_tracking(tum.tracking, tum, false).size(), 15u);
+  for (const char* name : {"tum/large_motion.yaml", "tum/authors_code.yaml", "ci_tum.yaml"}) {
+    SCOPED_TRACE(name);
+    const SlamOptions options = read_options(io::Config::load(configs_folder() / name));
+    options.validate();
+    EXPECT_FALSE(options.tracking.large_correction_on());
+  }
+  io::Config config = io::Config::parse("tracking:\n  large_correction_translation: -0.01\n", "bad.yaml");
+  EXPECT_NE(error_of([&] { read_options(config); }).find("tracking.large_correction_translation"), std::string::npos);
+  config = io::Config::parse("tracking:\n  large_correction_rotation_degrees: 181\n", "bad.yaml");
+  EXPECT_NE(error_of([&] { read_options(config); }).find("tracking.large_correction_rotation_degrees"), std::string::npos);
+  config = io::Config::parse("tracking:\n  large_correction_schedule:\n    pose_update_interval: [0]\n", "bad.yaml");
+  EXPECT_NE(error_of([&] { read_options(config); }).find("tracking.large_correction_schedule.pose_update_interval"),
+            std::string::npos);
+}
+
+// System::process runs the longer schedule on the first tracked frame and after every frame
+// whose correction passed the limit, and says so in the frame's result.
+TEST_F(GpuTest, TheFrameAfterALargeCorrectionIsTrackedWithTheLongerSchedule) {
+  const uint32_t frames = 5;
+  const io::SyntheticScene scene = test::synthetic_room(48, 36, frames);
+  // Limits below any correction, above every one, and off.
+  for (const double limit : {1e-9, 100.0, 0.0}) {
+    SCOPED_TRACE(limit);
+    SlamOptions options = test::tiny_options();
+    options.mapping.first_frame_iterations = 10;
+    options.tracking.large_correction_translation = limit;
+    options.tracking.large_correction_schedule.iterations = {7};
+    System system(ctx(), options);
+    system.process(scene.render(0));
+    for (uint32_t i = 1; i < frames; ++i) {
+      const FrameResult result = system.process(scene.render(i));
+      const bool large = limit > 0 && (i == 1 || limit < 1.0);
+      EXPECT_EQ(result.tracking_large_correction, large) << i;
+      EXPECT_EQ(result.tracking.iterations, large ? 7u : options.tracking.iterations) << i;
+      if (limit < 1.0 && limit > 0) EXPECT_GT(result.tracking_correction.translation, limit) << i;
     }
   }
 }

@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "slaim/field/neural_field.hpp"
@@ -83,7 +84,23 @@ struct TrackingOptions {
   // it (slam::widen_reach), at most max_reach_boost times the configured rates. 0: off.
   double reach_margin = 0;
   double max_reach_boost = 10;
+  // A frame whose pose the constant-velocity guess predicts badly is tracked with a longer
+  // schedule: the frame after one that tracking moved farther from its prediction than
+  // large_correction_translation (metres) or large_correction_rotation_degrees (each the
+  // largest coordinate of the pose offset, as PoseCorrection measures it), and the first frame
+  // tracked, which has no velocity to predict from, run large_correction_schedule in place of
+  // `schedule`. Both 0: off, and large_correction_schedule is not used.
+  double large_correction_translation = 0;
+  double large_correction_rotation_degrees = 0;
+  LevelSchedule large_correction_schedule;
+  bool large_correction_on() const { return large_correction_translation > 0 || large_correction_rotation_degrees > 0; }
+  // The schedules a tracking phase may run, with their keys: `schedule`, and
+  // large_correction_schedule when it is on.
+  std::vector<std::pair<const LevelSchedule*, const char*>> schedules() const;
 };
+
+// The most rays a tracking iteration renders, over every schedule tracking may run.
+uint32_t most_tracking_rays(const TrackingOptions& tracking);
 
 struct MappingOptions {
   uint32_t keyframe_interval = 5;         // a keyframe every K frames (frame 0 is one)

@@ -5,6 +5,7 @@
 // evenly over the levels; the authors' code gives every level its own iterations and factors
 // (LevelSchedule). Also which frames are mapped (decide_mapping).
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -46,8 +47,10 @@ std::vector<IterationPlan> plan_phase(const PhaseShape& shape, const LevelSchedu
                                       uint32_t grid_levels, uint32_t max_grid_level_step, const std::string& key);
 
 // Tracking's plan with `tracking`'s iterations, schedule and rays (none: one level); with
-// keep_best_pose its last iteration does not step the pose.
-std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options);
+// keep_best_pose its last iteration does not step the pose. `large_correction`: with
+// tracking.large_correction_schedule in place of tracking.schedule.
+std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const SlamOptions& options,
+                                         bool large_correction = false);
 
 // How far tracking moved a pose from its prediction, by the largest coordinate of its pose
 // offset: radians of the rotation vector, metres of the translation. An Adam step moves each
@@ -55,6 +58,11 @@ std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const 
 struct PoseCorrection {
   double rotation = 0, translation = 0;
 };
+
+// Whether a frame is tracked with tracking.large_correction_schedule (when it is on): the
+// previous tracked frame's correction exceeds either limit, or there is none (`previous`
+// absent: the first frame tracked, which has no velocity to predict from).
+bool tracks_with_large_correction_schedule(const TrackingOptions& tracking, const std::optional<PoseCorrection>& previous);
 
 // The factors tracking.reach_margin put on a phase's learning rates at its first pose step.
 struct ReachBoost {

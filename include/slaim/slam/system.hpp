@@ -47,6 +47,7 @@ struct FrameResult {
   double same_rays_loss_before = 0, same_rays_loss_after = 0;
   PoseCorrection tracking_correction;  // how far tracking moved the pose from its prediction
   ReachBoost tracking_reach_boost;     // tracking.reach_margin's factors on the learning rates
+  bool tracking_large_correction = false;  // tracked with tracking.large_correction_schedule
 };
 
 // A frame whose images are already on the device (a camera upload or a render of the
@@ -247,7 +248,8 @@ class System {
   std::vector<FrameRecord> frames_;
   Intrinsics intrinsics_;
   Eigen::Isometry3d previous_ = Eigen::Isometry3d::Identity(), before_previous_ = Eigen::Isometry3d::Identity();
-  PoseCorrection previous_correction_;  // the last tracked frame's, which the next phase should reach
+  // The last tracked frame's, which the next phase should reach; none before the first.
+  std::optional<PoseCorrection> previous_correction_;
   Eigen::Isometry3d last_mapped_pose_ = Eigen::Isometry3d::Identity();  // as tracked
   std::vector<uint32_t> lost_frames_;
   uint32_t lost_in_a_row_ = 0;

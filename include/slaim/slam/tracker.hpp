@@ -39,6 +39,7 @@ class Tracker {
     std::optional<double> kept_loss;
     PoseCorrection correction;  // how far the pose returned is from `initial`
     ReachBoost reach_boost;     // tracking.reach_margin's factors at the first pose step
+    bool large_correction_schedule = false;  // the phase ran tracking.large_correction_schedule
     // Whether tracking made the pose worse: the loss on the same rays rose by more than
     // `allowed_rise` (a fraction). A pose that converged at the coarse levels moves the finest
     // level's loss up or down by a few per cent, so "did not fall" alone is no sign of failure.
@@ -51,9 +52,11 @@ class Tracker {
   // the phase's recording holds no host data; `phase` (the frame's index) keeps draws apart.
   // `prologue`, when given, is recorded first into the phase's submission (the pyramid it
   // builds may be `pyramid`). `expected`: the correction the phase should be able to reach
-  // (tracking.reach_margin; the previous frame's).
+  // (tracking.reach_margin; the previous frame's). `large_correction`: run
+  // tracking.large_correction_schedule (when it is on) in place of tracking.schedule.
   Result track(const loss::DevicePyramid& pyramid, const Intrinsics& intrinsics, const Eigen::Isometry3d& initial,
-               uint32_t phase, const PhasePrologue* prologue = nullptr, const PoseCorrection& expected = {});
+               uint32_t phase, const PhasePrologue* prologue = nullptr, const PoseCorrection& expected = {},
+               bool large_correction = false);
 
  private:
   Map& map_;
