@@ -5,11 +5,13 @@
 //! variant field_mlp_backward_masks_features -DFIELD_FROM_MASKS
 // Both decoders backward, SAMPLES consecutive samples per invocation so that every weight read
 // feeds SAMPLES multiply-adds; every loop over the samples runs to the constant SAMPLES so that
-// the per-sample arrays stay in registers. Writes dL/d(features). Each layer's gradients are
+// the per-sample arrays stay in registers. Each layer's gradients are
 // stored as soon as they are complete: held to the end, every layer's were live at once, which
 // took lavapipe's compiler a third longer.
-// field_mlp_backward reads every layer's activations (field_mlp_forward) and also writes the
-// gradients at every layer's output for the weight-gradient reduction; field_mlp_backward_masks
+// field_mlp_backward reads every layer's activations (field_mlp_forward) and writes the
+// gradients at every layer's output for the weight-gradient reduction, and
+// field_mlp_backward_inputs goes on from its hidden-layer gradients to dL/d(features) (in one
+// kernel, lavapipe took 2.0-2.1 s to compile the two); field_mlp_backward_masks
 // reads only the ReLU masks, the colour and o0 (field_mlp_forward_masks), for a network held
 // fixed, and goes on through the hash-grid encoding to dL/d(position): the feature gradients
 // never leave the invocation. field_mlp_backward_masks_features reads the same and writes
@@ -50,8 +52,7 @@ layout(rgba32f, binding = 8) uniform writeonly imageBuffer grad_hidden1;
 layout(rgba32f, binding = 9) uniform writeonly imageBuffer grad_geometry_out;
 layout(rgba32f, binding = 10) uniform writeonly imageBuffer grad_hidden2;
 layout(rgba32f, binding = 11) uniform writeonly imageBuffer grad_colour;
-layout(rgba32f, binding = 12) uniform writeonly imageBuffer grad_features;
-layout(binding = 13) uniform usamplerBuffer sample_index;  // R32UI
+layout(binding = 12) uniform usamplerBuffer sample_index;  // R32UI
 #endif
 layout(constant_id = SLAIM_MLP_SPEC_INDEXED) const bool INDEXED = false;
 
@@ -156,6 +157,7 @@ void main() {
   const uint levels_per_texel = 4 / GRID_FEATURES;
   const uint active_levels = min(INPUTS / GRID_FEATURES, p.max_active_level);
 #endif
+#ifdef FIELD_FROM_MASKS
   for (uint i4 = 0; i4 < INPUTS / 4; ++i4) {
     vec4 acc[SAMPLES];
     for (uint k = 0; k < SAMPLES; ++k) acc[k] = vec4(0.0);
@@ -185,6 +187,7 @@ void main() {
       if (k < samples) imageStore(grad_features, int((first + k) * (INPUTS / 4) + i4), acc[k]);
 #endif
   }
+#endif
 #ifdef FIELD_THROUGH_ENCODING
   for (uint k = 0; k < SAMPLES; ++k)
     if (k < samples) position_gradients[sample_at[k]] = vec4(dx[k], 0.0);

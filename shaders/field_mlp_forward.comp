@@ -86,15 +86,24 @@ void main() {
   uint last = n - 1;
 
   vec4 x[SAMPLES][INPUTS / 4];
+  vec3 position[SAMPLES];
   for (uint k = 0; k < SAMPLES; ++k) {
-    vec3 position = texelFetch(positions, int(min(first + k, last))).xyz;
-    for (uint i = 0; i < INPUTS / 4; ++i) x[k][i] = encoded_inputs(position, i);
+    position[k] = texelFetch(positions, int(min(first + k, last))).xyz;
+    for (uint i = 0; i < INPUTS / 4; ++i) x[k][i] = vec4(0.0);
   }
+  // One kept pass a texel of inputs: unrolled, the encoding of every sample's every level was
+  // most of the kernel's code, and lavapipe took over 2 s to compile it. Each pass places its
+  // texel by a select per slot, since x indexed by the loop variable would move it to memory.
+  [[dont_unroll]] for (uint i = 0; i < INPUTS / 4; ++i) {
+    vec4 inputs[SAMPLES];
+    for (uint k = 0; k < SAMPLES; ++k) inputs[k] = encoded_inputs(position[k], i);
+    for (uint t = 0; t < INPUTS / 4; ++t)
+      for (uint k = 0; k < SAMPLES; ++k) x[k][t] = t == i ? inputs[k] : x[k][t];
 #ifdef FIELD_SAVE_ACTIVATIONS
-  for (uint k = 0; k < SAMPLES; ++k)
-    if (first + k < n)
-      for (uint i = 0; i < INPUTS / 4; ++i) imageStore(features, int((first + k) * (INPUTS / 4) + i), x[k][i]);
+    for (uint k = 0; k < SAMPLES; ++k)
+      if (first + k < n) imageStore(features, int((first + k) * (INPUTS / 4) + i), inputs[k]);
 #endif
+  }
 #ifdef FIELD_DENSITY_ONLY
   const uint OUTPUTS = 1;
 #else

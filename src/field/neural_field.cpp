@@ -301,8 +301,10 @@ std::vector<gpu::SpecializationConstant> NeuralField::mlp_specialization(uint32_
           {SLAIM_MLP_SPEC_SAMPLES, samples},
           {SLAIM_MLP_SPEC_GEOMETRY_VEC4, vec4_count(geometry_parameter_count(config_))},
       {SLAIM_MLP_SPEC_COLOUR_VEC4, vec4_count(colour_parameter_count(config_))}};
-  if (kind != MlpKernelKind::forward) constants.push_back({SLAIM_MLP_SPEC_INDEXED, indexed ? 1u : 0u});
-  if (kind != MlpKernelKind::backward) constants.push_back({SLAIM_MLP_SPEC_GRID_FEATURES, config_.grid.features_per_level});
+  if (kind == MlpKernelKind::backward || kind == MlpKernelKind::backward_through_encoding)
+    constants.push_back({SLAIM_MLP_SPEC_INDEXED, indexed ? 1u : 0u});
+  if (kind == MlpKernelKind::forward || kind == MlpKernelKind::backward_through_encoding)
+    constants.push_back({SLAIM_MLP_SPEC_GRID_FEATURES, config_.grid.features_per_level});
   return constants;
 }
 
@@ -448,7 +450,11 @@ void NeuralField::record_backward(gpu::Recorder& recorder, Workspace& w, gpu::Bu
                                {geometry, colour, count, grad_density.as_texels(VK_FORMAT_R32_SFLOAT), vec4_texels(grad_rgb),
                                 vec4_texels(w.hidden1), vec4_texels(w.geometry_out), vec4_texels(w.hidden2),
                                 vec4_texels(w.grad_hidden1), vec4_texels(w.grad_geometry_out), vec4_texels(w.grad_hidden2),
-                                vec4_texels(w.grad_colour), vec4_texels(w.grad_features), index},
+                                vec4_texels(w.grad_colour), index},
+                               mlp_push(w), args_range(w, kArgsMlpBackward));
+    recorder.dispatch_indirect(mlp_kernel(mlp_backward_inputs_, "field_mlp_backward_inputs", kMlpBackwardSamples,
+                                          MlpKernelKind::backward_inputs),
+                               {geometry, colour, count, vec4_texels(w.grad_hidden1), vec4_texels(w.grad_features)},
                                mlp_push(w), args_range(w, kArgsMlpBackward));
   }
   mark(recorder, "mlp backward");

@@ -22,7 +22,7 @@ for row in tracking_gpl0 tracking_gpl2_level2 mapping mapping_level2 mapping_dec
   [ -n "$line" ] || { fail "no row $row"; continue; }
   # The decoders' kernels encode their own inputs. Tracking holds the decoders fixed: its forward
   # pass keeps only the ReLU masks, and its backward pass goes on through the encoding.
-  field_kernels=(field_mlp_forward field_mlp_backward 'field_encode_backward_[a-z]*')
+  field_kernels=(field_mlp_forward field_mlp_backward field_mlp_backward_inputs 'field_encode_backward_[a-z]*')
   [[ $row == tracking* ]] && field_kernels=(field_mlp_forward_masks field_mlp_backward_masks)
   # Decoders fixed under a trained hash grid: the masks forward, a backward to the features, and
   # no weight gradients.

@@ -41,12 +41,18 @@ TEST(Reflection, BindingTypesComeFromTheSpirv) {
 
   // The backward kernels end with the sample index of a compacted pass (a texel buffer).
   ShaderInterface mlp = reflect("field_mlp_backward");
-  ASSERT_EQ(mlp.bindings.size(), 14u);
+  ASSERT_EQ(mlp.bindings.size(), 13u);
   EXPECT_EQ(mlp.bindings[0], B::Uniform);
   EXPECT_EQ(mlp.bindings[2], B::Storage);
   EXPECT_EQ(mlp.bindings[3], B::UniformTexel);
-  EXPECT_EQ(mlp.bindings[12], B::StorageTexel);
-  EXPECT_EQ(mlp.bindings[13], B::UniformTexel);
+  EXPECT_EQ(mlp.bindings[11], B::StorageTexel);
+  EXPECT_EQ(mlp.bindings[12], B::UniformTexel);
+  // Its input gradients come after it, from the hidden-layer gradients it stored: dense items,
+  // no sample index.
+  ShaderInterface inputs = reflect("field_mlp_backward_inputs");
+  EXPECT_EQ(inputs.bindings, (std::vector<BindingType>{B::Uniform, B::Uniform, B::Storage, B::UniformTexel, B::StorageTexel}));
+  EXPECT_EQ(std::find(inputs.specialization_ids.begin(), inputs.specialization_ids.end(), uint32_t(SLAIM_MLP_SPEC_INDEXED)),
+            inputs.specialization_ids.end());
   // For a network held fixed the backward pass goes on through the encoding: it writes the
   // position gradients (a storage buffer) and reads the grid's levels, table and positions.
   ShaderInterface frozen = reflect("field_mlp_backward_masks");

@@ -185,10 +185,11 @@ class NeuralField {
   void record_args(gpu::Recorder& recorder, Workspace& workspace, gpu::BufferRange count,
                    std::initializer_list<int> slots) const;
   gpu::BufferRange args_range(const Workspace& workspace, int which) const;
-  // The decoders' kernels by the optional constants they declare: every backward kernel the
-  // sample index's, and those that run the hash-grid encoding (every forward kernel, the
-  // backward one for a network held fixed) the grid's features per level.
-  enum class MlpKernelKind { forward, backward, backward_through_encoding };
+  // The decoders' kernels by the optional constants they declare: every backward kernel but
+  // the input gradients' (backward_inputs) the sample index's, and those that run the hash-grid
+  // encoding (every forward kernel, the backward one for a network held fixed) the grid's
+  // features per level.
+  enum class MlpKernelKind { forward, backward, backward_through_encoding, backward_inputs };
   std::vector<gpu::SpecializationConstant> mlp_specialization(uint32_t samples, MlpKernelKind kind, bool indexed) const;
   // `kernel`, built from `shader` on first use, each invocation on `samples` consecutive samples.
   gpu::KernelRef<shaders::FieldMlpPush>& mlp_kernel(gpu::KernelRef<shaders::FieldMlpPush>& kernel, const char* shader,
@@ -205,6 +206,7 @@ class NeuralField {
   gpu::KernelRef<shaders::FieldMlpPush> mlp_forward_, mlp_forward_masks_, mlp_forward_colour_, mlp_density_;
   // Backward pipelines by whether they read through a sample index.
   std::array<gpu::KernelRef<shaders::FieldMlpPush>, 2> mlp_backward_, mlp_backward_masks_, mlp_backward_masks_features_;
+  gpu::KernelRef<shaders::FieldMlpPush> mlp_backward_inputs_;  // after mlp_backward_: its items are dense
   std::array<gpu::KernelRef<shaders::FieldWeightGradPush>, 2> weight_grad_;
   gpu::KernelRef<shaders::FieldWeightReducePush> weight_reduce_;
 };
