@@ -14,11 +14,10 @@
 # 3 is more than they reach (tracking.reach_margin), so that skipped frames or fast motion keep
 # track; see the README's Frame skipping.
 # Not in the paper: a frame after one whose pose tracking corrected by more than 1.5 cm or 1
-# degree (and the first frame tracked) runs 20 / 20 / 10 iterations over GPL 2 / 1 / 0 with the
-# pose stepped every 5 / 5 / 1 from accumulated gradients (the authors' code's tracking
-# schedule), so that the coarse levels step from five draws of loss pixels where a guess may be
-# centimetres off; on the fr1/xyz subset that is the first tracked frame alone at every frame and
-# every frame at every 5th. See the README's Frame skipping.
+# degree runs 20 / 20 / 10 iterations over GPL 2 / 1 / 0 with the pose stepped every 5 / 5 / 1
+# from accumulated gradients (the authors' code's tracking schedule), so that the coarse levels
+# step from five draws of loss pixels where a guess may be centimetres off; on the fr1/xyz
+# subset that is nearly every frame at every 5th frame. See the README's Frame skipping.
 # Mapping every second frame, and every frame the camera has moved more than 4 cm or 2 degrees
 # from where the last mapped frame was tracked (the paper maps "every X frames" and gives no X
 # for TUM; the authors' code maps every frame). On the fr1/xyz subset that maps 60 % of the
