@@ -12,8 +12,6 @@ tracking:
   # With 256 rays the pose gradients are noisy and raised rates walk the pose off: the first
   # 30 frames reached 1.30-2.97 cm with margins of 1.5-3 against 0.78-0.87 cm without.
   reach_margin: 0.0
-  large_correction_translation: 0.0  # tum.yaml's three-level schedule needs pyramid level 2
-  large_correction_rotation_degrees: 0.0
   iterations: 8
   rays: 256
   pyramid_level: 1

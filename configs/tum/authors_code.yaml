@@ -32,8 +32,6 @@ loss:
   depth_reduce: gaussian
 tracking:
   reach_margin: 0.0
-  large_correction_translation: 0.0  # their schedule on every frame
-  large_correction_rotation_degrees: 0.0
   pyramid_level: 2
   border_margin: 40
   keep_best_pose: true

@@ -16,9 +16,6 @@ inherit_from: tum.yaml
 coarse_to_fine: none
 tracking:
   reach_margin: 0.0
-  # Its own schedule on every frame: tum.yaml's longer one for large corrections off.
-  large_correction_translation: 0.0
-  large_correction_rotation_degrees: 0.0
   rotation_learning_rate: 0.01
   translation_learning_rate: 0.01
   schedule:

@@ -13,11 +13,6 @@
 # Not in the paper: tracking's learning rates are raised when the last frame's correction times
 # 3 is more than they reach (tracking.reach_margin), so that skipped frames or fast motion keep
 # track; see the README's Frame skipping.
-# Not in the paper: a frame after one whose pose tracking corrected by more than 1.5 cm or 1
-# degree runs 20 / 20 / 10 iterations over GPL 2 / 1 / 0 with the pose stepped every 5 / 5 / 1
-# from accumulated gradients (the authors' code's tracking schedule), so that the coarse levels
-# step from five draws of loss pixels where a guess may be centimetres off; on the fr1/xyz
-# subset that is nearly every frame at every 5th frame. See the README's Frame skipping.
 # Mapping every second frame, and every frame the camera has moved more than 4 cm or 2 degrees
 # from where the last mapped frame was tracked (the paper maps "every X frames" and gives no X
 # for TUM; the authors' code maps every frame). On the fr1/xyz subset that maps 60 % of the
@@ -46,11 +41,6 @@ tracking:
   rays: 2048
   pyramid_level: 2
   reach_margin: 3.0
-  large_correction_translation: 0.015
-  large_correction_rotation_degrees: 1.0
-  large_correction_schedule:
-    iterations: [20, 20, 10]
-    pose_update_interval: [5, 5, 1]
 mapping:
   lambda_kl: 0.5
   rays: 2048

@@ -58,7 +58,8 @@ std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const 
 }
 
 bool tracks_with_large_correction_schedule(const TrackingOptions& tracking, const std::optional<PoseCorrection>& previous) {
-  if (!tracking.large_correction_on() || !previous) return false;
+  if (!tracking.large_correction_on()) return false;
+  if (!previous) return true;
   return (tracking.large_correction_translation > 0 && previous->translation > tracking.large_correction_translation) ||
          (tracking.large_correction_rotation_degrees > 0 &&
           previous->rotation * 180.0 / M_PI > tracking.large_correction_rotation_degrees);

@@ -66,7 +66,7 @@ TEST(MappingDecision, KeyframesAndTheIntervalMapAFrameAndSoDoesMotionBeyondEithe
   EXPECT_FALSE(unusable.mapped || unusable.keyframe);
 }
 
-TEST(LargeCorrection, AFrameAfterACorrectionBeyondEitherLimitTakesTheLongerSchedule) {
+TEST(LargeCorrection, AFrameAfterACorrectionBeyondEitherLimitOrTheFirstTrackedTakesTheLongerSchedule) {
   TrackingOptions tracking;
   EXPECT_FALSE(tracking.large_correction_on());
   EXPECT_FALSE(tracks_with_large_correction_schedule(tracking, std::nullopt)) << "off: never, not even the first frame";
@@ -74,7 +74,7 @@ TEST(LargeCorrection, AFrameAfterACorrectionBeyondEitherLimitTakesTheLongerSched
   tracking.large_correction_translation = 0.015;
   tracking.large_correction_rotation_degrees = 1.0;
   const double degree = M_PI / 180.0;
-  EXPECT_FALSE(tracks_with_large_correction_schedule(tracking, std::nullopt)) << "the first frame tracked";
+  EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, std::nullopt)) << "no velocity yet";
   EXPECT_FALSE(tracks_with_large_correction_schedule(tracking, PoseCorrection{0.9 * degree, 0.014}));
   EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, PoseCorrection{0.0, 0.016}));
   EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, PoseCorrection{1.1 * degree, 0.0}))
@@ -463,16 +463,16 @@ TEST_F(GpuTest, AFrameIsMappedWhenTheCameraMovedBeyondTheLimitSinceTheLastMapped
   }
 }
 
-// The TUM settings take the longer schedule after large corrections; the configurations with
-// a tracking schedule of their own, and the CI's reduced one, keep it off.
-TEST(LargeCorrection, TheTumSettingsReadItAndTheConfigsWithTheirOwnScheduleKeepItOff) {
-  const SlamOptions tum = read_options(io::Config::load(configs_folder() / "tum" / "fr1_xyz.yaml"));
-  tum.validate();
-  EXPECT_DOUBLE_EQ(tum.tracking.large_correction_translation, 0.015);
-  EXPECT_DOUBLE_EQ(tum.tracking.large_correction_rotation_degrees, 1.0);
-  EXPECT_EQ(plan_tracking(tum.tracking, tum, true).size(), 50u);
-  EXPECT_EQ(plan_tracking(tum.tracking, tum, false).size(), 15u);
-  for (const char* name : {"tum/large_motion.yaml", "tum/authors_code.yaml", "ci_tum.yaml"}) {
+// The skipped-frames settings take the longer schedule after large corrections; the TUM
+// settings, where it costs time at every frame for nothing, keep it off.
+TEST(LargeCorrection, TheSkippedFramesSettingsReadItAndTheTumSettingsKeepItOff) {
+  const SlamOptions skipped = read_options(io::Config::load(configs_folder() / "tum" / "skipped_frames.yaml"));
+  skipped.validate();
+  EXPECT_DOUBLE_EQ(skipped.tracking.large_correction_translation, 0.015);
+  EXPECT_DOUBLE_EQ(skipped.tracking.large_correction_rotation_degrees, 1.0);
+  EXPECT_EQ(plan_tracking(skipped.tracking, skipped, true).size(), 50u);
+  EXPECT_EQ(plan_tracking(skipped.tracking, skipped, false).size(), 15u);
+  for (const char* name : {"tum/fr1_xyz.yaml", "tum/large_motion.yaml", "tum/authors_code.yaml", "ci_tum.yaml"}) {
     SCOPED_TRACE(name);
     const SlamOptions options = read_options(io::Config::load(configs_folder() / name));
     options.validate();
@@ -487,8 +487,8 @@ TEST(LargeCorrection, TheTumSettingsReadItAndTheConfigsWithTheirOwnScheduleKeepI
             std::string::npos);
 }
 
-// System::process runs the longer schedule after every frame whose correction passed the
-// limit, not on the first tracked frame, and says so in the frame's result.
+// System::process runs the longer schedule on the first tracked frame and after every frame
+// whose correction passed the limit, and says so in the frame's result.
 TEST_F(GpuTest, TheFrameAfterALargeCorrectionIsTrackedWithTheLongerSchedule) {
   const uint32_t frames = 5;
   const io::SyntheticScene scene = test::synthetic_room(48, 36, frames);
@@ -503,10 +503,10 @@ TEST_F(GpuTest, TheFrameAfterALargeCorrectionIsTrackedWithTheLongerSchedule) {
     system.process(scene.render(0));
     for (uint32_t i = 1; i < frames; ++i) {
       const FrameResult result = system.process(scene.render(i));
-      const bool large = limit > 0 && limit < 1.0 && i > 1;
+      const bool large = limit > 0 && (i == 1 || limit < 1.0);
       EXPECT_EQ(result.tracking_large_correction, large) << i;
       EXPECT_EQ(result.tracking.iterations, large ? 7u : options.tracking.iterations) << i;
-      if (limit > 0 && limit < 1.0) EXPECT_GT(result.tracking_correction.translation, limit) << i;
+      if (limit < 1.0 && limit > 0) EXPECT_GT(result.tracking_correction.translation, limit) << i;
     }
   }
 }

@@ -87,9 +87,9 @@ struct TrackingOptions {
   // A frame whose pose the constant-velocity guess predicts badly is tracked with a longer
   // schedule: the frame after one that tracking moved farther from its prediction than
   // large_correction_translation (metres) or large_correction_rotation_degrees (each the
-  // largest coordinate of the pose offset, as PoseCorrection measures it) runs
-  // large_correction_schedule in place of `schedule`. Both 0: off, and
-  // large_correction_schedule is not used.
+  // largest coordinate of the pose offset, as PoseCorrection measures it), and the first frame
+  // tracked, which has no velocity to predict from, run large_correction_schedule in place of
+  // `schedule`. Both 0: off, and large_correction_schedule is not used.
   double large_correction_translation = 0;
   double large_correction_rotation_degrees = 0;
   LevelSchedule large_correction_schedule;

@@ -60,9 +60,8 @@ struct PoseCorrection {
 };
 
 // Whether a frame is tracked with tracking.large_correction_schedule (when it is on): the
-// previous tracked frame's correction exceeds either limit. Not the first frame tracked
-// (`previous` absent): on the TUM subset its 50 iterations walked 1.5 cm from a guess about as
-// close, and the next frames' guesses inherited the walk.
+// previous tracked frame's correction exceeds either limit, or there is none (`previous`
+// absent: the first frame tracked, which has no velocity to predict from).
 bool tracks_with_large_correction_schedule(const TrackingOptions& tracking, const std::optional<PoseCorrection>& previous);
 
 // The factors tracking.reach_margin put on a phase's learning rates at its first pose step.
