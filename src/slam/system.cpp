@@ -332,7 +332,7 @@ Eigen::Isometry3d System::track_frame(const Intrinsics& intrinsics, FrameResult&
   const bool large_correction = tracks_with_large_correction_schedule(options_.tracking, previous_correction_);
   Tracker::Result tracked = tracker_->track(*frame_pyramid_, intrinsics, initial, result.index, &build,
                                             previous_correction_.value_or(PoseCorrection{}), large_correction);
-  result.tracking_large_correction = tracked.large_correction_schedule;
+  result.tracking_large_correction = large_correction;
   result.tracking_seconds = seconds_since(start);
   result.valid_depth_fraction = valid_depth_fraction(intrinsics);
   if (result.valid_depth_fraction < options_.tracking.min_depth_fraction) {

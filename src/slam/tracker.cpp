@@ -49,7 +49,6 @@ Tracker::Result Tracker::track(const loss::DevicePyramid& pyramid, const Intrins
   adam.set_epsilon(kTrackingPose, static_cast<float>(options_.adam_epsilon));
   std::vector<IterationPlan> plan = plan_tracking(options_, options, large_correction);
   Result result;
-  result.large_correction_schedule = large_correction && options_.large_correction_on();
   result.reach_boost = widen_reach(plan, options_, expected);
   const uint32_t n = static_cast<uint32_t>(plan.size());
   if (n > kDrawsPerPhase)

@@ -39,7 +39,6 @@ class Tracker {
     std::optional<double> kept_loss;
     PoseCorrection correction;  // how far the pose returned is from `initial`
     ReachBoost reach_boost;     // tracking.reach_margin's factors at the first pose step
-    bool large_correction_schedule = false;  // the phase ran tracking.large_correction_schedule
     // Whether tracking made the pose worse: the loss on the same rays rose by more than
     // `allowed_rise` (a fraction). A pose that converged at the coarse levels moves the finest
     // level's loss up or down by a few per cent, so "did not fall" alone is no sign of failure.
