@@ -2,6 +2,7 @@
 # configs inherit from this file and override what differs.
 seed: 1
 coarse_to_fine: pyramid      # pyramid (SLAIM) | max_grid (MG ablation) | none
+poses: tracked               # tracked (SLAM) | ground_truth: every frame placed at its ground-truth pose and kept there (mapping from known poses)
 max_grid_level_step: 4       # MG: hash-grid levels dropped per schedule level
 scene:
   margin: 1.0                # metres around the first frame's points when no box is given

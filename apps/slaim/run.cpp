@@ -469,6 +469,7 @@ std::string metrics_json(const Totals& totals, const RunMode& mode, const std::o
       << (mode.first_pose_from_truth ? "ground truth" : "identity") << "\",\n";
   else
     j << "  \"mapping\": \"" << (mode.asynchronous ? "asynchronous" : "sequential") << "\",\n";
+  j << "  \"poses\": \"" << slam::to_string(system.options().poses) << "\",\n";
   if (ate) {
     const auto& t = ate->translation;
     j << "  \"ate\": {\"rmse_m\": " << t.rmse << ", \"mean_m\": " << t.mean << ", \"median_m\": " << t.median
@@ -540,6 +541,10 @@ void run(const GlobalOptions& global, const RunArguments& args) {
 
   // Nothing is written before the configuration, the dataset and the map have been checked.
   const std::unique_ptr<io::Dataset> dataset = io::open_dataset(dataset_options);
+  if (options.poses == slam::PoseSource::ground_truth && !dataset->ground_truth())
+    throw std::invalid_argument("poses: ground_truth needs a ground-truth trajectory, and the dataset " +
+                                (dataset_options.path.empty() ? std::string("given") : dataset_options.path.string()) +
+                                " has none (use poses: tracked)");
   gpu::Context context(global.context_options());
   slam::System system(context, options);
   system.set_kernel_profiling(output.kernel_profile);
@@ -758,7 +763,10 @@ void run(const GlobalOptions& global, const RunArguments& args) {
               totals.tracking / std::max<size_t>(1, totals.frames), totals.mapping / std::max<size_t>(1, totals.frames));
   if (totals.final_steps > 0)
     std::printf("; then %u final global BA steps in %.1f s", totals.final_steps, totals.final_seconds);
-  if (ate) std::printf("; ATE RMSE %.2f cm", ate->translation.rmse * 100);
+  if (ate && options.poses == slam::PoseSource::ground_truth)
+    std::printf("; poses from the ground truth (ATE RMSE %.2f cm)", ate->translation.rmse * 100);
+  else if (ate)
+    std::printf("; ATE RMSE %.2f cm", ate->translation.rmse * 100);
   if (const std::optional<ViewQualityMeans> means = view_quality ? view_quality_means(view_quality->errors) : std::nullopt) {
     std::printf("; non-keyframe views: PSNR %.2f dB", means->colour_psnr_db);
     if (means->depth_l1_m) std::printf(", depth L1 %.2f cm", *means->depth_l1_m * 100);

@@ -94,6 +94,9 @@ void read_slam_options(ConfigReader& reader, slam::SlamOptions& o) {
                                                                            {"max_grid", slam::CoarseToFine::max_grid},
                                                                            {"none", slam::CoarseToFine::none}});
   reader.read("max_grid_level_step", o.max_grid_level_step, Range{1, 16});
+  reader.read_enum("poses", o.poses,
+                   std::vector<std::pair<std::string, slam::PoseSource>>{{"tracked", slam::PoseSource::tracked},
+                                                                         {"ground_truth", slam::PoseSource::ground_truth}});
 
   read_vector3(reader, "scene.box_min", o.scene.box_min);
   read_vector3(reader, "scene.box_max", o.scene.box_max);

@@ -57,6 +57,8 @@ PhaseLosses Mapper::run_phase(const Intrinsics& intrinsics, const std::vector<ui
                               const char* schedule_key, const char* profile_section) {
   PhaseLosses result;
   const SlamOptions& options = map_.options();
+  // Poses from the ground truth are the given ones: only the map is fitted to them.
+  optimise_poses = optimise_poses && options.poses == PoseSource::tracked;
   const std::vector<IterationPlan> plan = plan_phase(
       {iterations, options.coarse_to_fine == CoarseToFine::none ? 0 : options_.pyramid_level,
        options_.pose_update_interval, options_.rays},

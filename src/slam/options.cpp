@@ -18,6 +18,14 @@ const char* to_string(CoarseToFine mode) {
   return "?";
 }
 
+const char* to_string(PoseSource source) {
+  switch (source) {
+    case PoseSource::tracked: return "tracked";
+    case PoseSource::ground_truth: return "ground_truth";
+  }
+  return "?";
+}
+
 void SlamOptions::validate() const {
   auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
   if (scene.box_min.has_value() != scene.box_max.has_value())

@@ -28,6 +28,16 @@ uint32_t pyramid_levels_needed(const SlamOptions& options) {
   return std::max(options.tracking.pyramid_level, options.mapping.pyramid_level);
 }
 
+// The frame's ground-truth pose, which `poses: ground_truth` places it at.
+Eigen::Isometry3d required_ground_truth(const Frame& frame) {
+  if (!frame.ground_truth) {
+    const std::string where = frame.depth_path.empty() ? "" : " (" + frame.depth_path + ")";
+    throw std::runtime_error("frame " + std::to_string(frame.index) + where +
+                             " has no ground-truth pose; poses: ground_truth needs one for every frame (or poses: tracked)");
+  }
+  return *frame.ground_truth;
+}
+
 // The scene box from the first frame's depth, or an error saying which setting is likely off.
 render::SceneBox first_frame_box(const Frame& frame, const Eigen::Isometry3d& pose, const SceneOptions& scene) {
   const size_t valid = static_cast<size_t>(std::count_if(frame.depth.begin(), frame.depth.end(), [](float d) { return d > 0; }));
@@ -293,7 +303,9 @@ double System::valid_depth_fraction(const Intrinsics& intrinsics) const {
 
 void System::start_map(const Frame& frame, std::unique_ptr<loss::DevicePyramid> pyramid, FrameResult& result) {
   intrinsics_ = frame.intrinsics;
-  const Eigen::Isometry3d pose = frame.ground_truth.value_or(Eigen::Isometry3d::Identity());
+  const Eigen::Isometry3d pose = options_.poses == PoseSource::ground_truth
+                                     ? required_ground_truth(frame)
+                                     : frame.ground_truth.value_or(Eigen::Isometry3d::Identity());
   render::SceneBox box;
   if (options_.scene.box_min) {
     box.minimum = *options_.scene.box_min;
@@ -322,7 +334,21 @@ void System::place_first_localised_frame(const Frame& frame, FrameResult& result
   previous_ = before_previous_ = result.pose;
 }
 
-Eigen::Isometry3d System::track_frame(const Intrinsics& intrinsics, FrameResult& result, const PhasePrologue& build) {
+Eigen::Isometry3d System::place_at_ground_truth(const Frame& frame, FrameResult& result, const PhasePrologue& build) {
+  const Eigen::Isometry3d pose = required_ground_truth(frame);
+  build_frame_pyramid(build);
+  result.valid_depth_fraction = valid_depth_fraction(frame.intrinsics);
+  if (result.valid_depth_fraction < options_.tracking.min_depth_fraction) {
+    // Placed, but a keyframe without depth would only thin the map out, as when tracking.
+    result.state = TrackingState::lost;
+    result.lost_reason = LostReason::too_little_depth;
+  }
+  return pose;
+}
+
+Eigen::Isometry3d System::track_frame(const Frame& frame, FrameResult& result, const PhasePrologue& build) {
+  if (options_.poses == PoseSource::ground_truth) return place_at_ground_truth(frame, result, build);
+  const Intrinsics& intrinsics = frame.intrinsics;
   const Eigen::Isometry3d initial =
       options_.tracking.constant_velocity && frames_.size() >= 2 ? constant_velocity(previous_, before_previous_) : previous_;
   // The frame's pyramid is built in the tracking phase's submission, so its depth is counted
@@ -432,7 +458,7 @@ FrameResult System::process_staged(StagedFrame& staged, const PhasePrologue& bui
       place_first_localised_frame(frame, result);
     return result;
   }
-  Eigen::Isometry3d pose = track_frame(frame.intrinsics, result, build);
+  Eigen::Isometry3d pose = track_frame(frame, result, build);
   schedule_mapping(result, pose);
   FrameRecord record{result.index, frame.timestamp, std::nullopt, std::nullopt, Eigen::Isometry3d::Identity()};
   // Mapping runs before the next frame is staged: a frame that does not become a keyframe is
@@ -482,7 +508,7 @@ FrameResult System::track_staged(StagedFrame& staged, const DeviceFrame* device_
     Turn turn(*turns_, true);
     const PhasePrologue build = device_frame ? stage_device_frame(*device_frame) : stage_host_frame(frame);
     result = begin_frame(frame);
-    pose = track_frame(frame.intrinsics, result, build);
+    pose = track_frame(frame, result, build);
     schedule_mapping(result, pose);
     frames_.push_back({result.index, frame.timestamp, std::nullopt, std::nullopt, pose});
     if (result.mapped) pyramid = keep_images(staged);
@@ -606,6 +632,9 @@ void System::stop_worker() {
 }
 
 void System::load_map(std::unique_ptr<Map> map) {
+  if (options_.poses == PoseSource::ground_truth)
+    throw std::invalid_argument("poses: ground_truth places every frame at its ground truth, so there is nothing to "
+                                "localise against a loaded map; use poses: tracked");
   if (!map) throw std::invalid_argument("load_map: no map");
   localisation_options(map->options(), options_);
   const SlamOptions& built = map->options();

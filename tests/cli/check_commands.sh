@@ -162,6 +162,22 @@ sed 's/^scene: .*/scene: {cell_size: 0.05}/' "$work/tiny.yaml" > "$work/box_from
 expect_error "dataset.depth_scale" "$slaim" run "$work/box_from_depth.yaml" --out "$work/far" --set dataset.type=folder \
   --set "dataset.path=\"$sequence\"" --set dataset.max_frames=3 --set dataset.depth_scale=500
 
+# ---- poses from the ground truth: every pose kept; a dataset without one named first ----
+"$slaim" run "$work/tiny.yaml" --out "$work/known_poses" --set poses=ground_truth --set output.views=0 \
+  --set output.quality_views=0 > "$work/known_poses.txt" 2>&1 || fail "slaim run with poses=ground_truth: $(tail -3 "$work/known_poses.txt")"
+grep -q '"poses": "ground_truth"' "$work/known_poses/metrics.json" || fail "metrics.json does not say the poses were given"
+grep -q '"poses": "tracked"' "$run/metrics.json" || fail "metrics.json of a tracked run does not say so"
+grep -q "poses from the ground truth (ATE RMSE 0.00 cm)" "$work/known_poses.txt" ||
+  fail "slaim run did not say its poses came from the ground truth: $(tail -1 "$work/known_poses.txt")"
+known_rmse=$(grep -o '"rmse_m": [-0-9.e+]*' "$work/known_poses/metrics.json" | cut -d' ' -f2)
+awk -v r="$known_rmse" 'BEGIN { exit !(r != "" && r + 0 < 1e-9) }' || fail "poses from the ground truth moved: ATE '$known_rmse' m"
+untracked="$work/untracked"
+cp -r "$sequence" "$untracked"
+rm -f "$untracked/groundtruth.txt"
+expect_error "poses: ground_truth needs a ground-truth trajectory" "$slaim" run "$work/tiny.yaml" --out "$work/no_truth" \
+  --set poses=ground_truth --set dataset.type=folder --set "dataset.path=\"$untracked\"" --set dataset.max_frames=3
+[ -e "$work/no_truth" ] && fail "a run refused for want of ground truth wrote its output folder"
+
 # ---- depth gone after frame 0: frames are lost, and max_lost_frames in a row stop the run ----
 lost_sequence="$work/lost_sequence"
 "$slaim" synth --out "$lost_sequence" --width 48 --height 36 --frames 6 > /dev/null 2>&1 || fail "slaim synth"

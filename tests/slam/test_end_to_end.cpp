@@ -94,6 +94,52 @@ TEST_F(GpuTest, AfterResetTheSystemStartsANewMapAsAFreshOneWould) {
     EXPECT_LT((poses[i].pose.translation() - expected[i].pose.translation()).norm(), 1e-4) << "frame " << i;
 }
 
+// Mapping from known poses: no frame is tracked, and neither BA nor the final steps move a pose
+// away from the ground truth, while the map still trains.
+TEST_F(GpuTest, GroundTruthPosesPlaceEveryFrameAndMappingKeepsThem) {
+  SlamOptions options = ci_options();
+  options.poses = PoseSource::ground_truth;
+  options.mapping.first_frame_iterations = 20;
+  const io::SyntheticSceneOptions scene_options = tiny_scene_options(6);
+  const io::SyntheticScene scene(scene_options);
+  System system(ctx(), options);
+  uint32_t mapping_steps = 0;
+  for (uint32_t i = 0; i < scene_options.frames; ++i) {
+    const FrameResult result = system.process(scene.render(i));
+    EXPECT_TRUE(result.pose.isApprox(scene.pose(i), 1e-12)) << "frame " << i;
+    EXPECT_EQ(result.state, TrackingState::tracking) << "frame " << i;
+    EXPECT_EQ(result.tracking.iterations, 0u) << "frame " << i << " was tracked";
+    if (i > 0 && result.mapped) {
+      ++mapping_steps;
+      EXPECT_GT(result.local_ba.iterations + result.global_ba.iterations, 0u) << "frame " << i;
+    }
+  }
+  EXPECT_GT(mapping_steps, 0u);
+  auto expect_poses_unmoved = [&](const char* after) {
+    const std::vector<TrajectoryPose> poses = system.trajectory();
+    ASSERT_EQ(poses.size(), scene_options.frames);
+    for (const TrajectoryPose& p : poses) EXPECT_TRUE(p.pose.isApprox(scene.pose(p.index), 1e-9)) << after << ", frame " << p.index;
+    for (const Keyframe& k : system.map()->keyframes()) EXPECT_TRUE(k.pose.isApprox(scene.pose(k.frame_index), 1e-9)) << after;
+  };
+  expect_poses_unmoved("after the frames");
+  const PhaseLosses refined = system.refine_map();
+  EXPECT_GT(refined.iterations, 0u);
+  EXPECT_LT(refined.last.total(), refined.first.total()) << "the map still trains";
+  expect_poses_unmoved("after a final global BA step");
+
+  Frame unknown = scene.render(scene_options.frames - 1);
+  unknown.ground_truth.reset();
+  std::string message;
+  try {
+    system.process(unknown);
+  } catch (const std::runtime_error& e) {
+    message = e.what();
+  }
+  EXPECT_NE(message.find("no ground-truth pose"), std::string::npos) << message;
+  EXPECT_NE(message.find("poses: ground_truth"), std::string::npos) << message;
+  EXPECT_THROW(system.load_map(nullptr), std::invalid_argument) << "nothing to localise with the poses given";
+}
+
 TEST_F(GpuTest, FinalGlobalBaStepsFitEveryKeyframeCloserAndKeepTheFirstFixed) {
   const SlamOptions options = ci_options();
   const io::SyntheticSceneOptions scene_options = tiny_scene_options(6);

@@ -82,6 +82,15 @@ TEST(SlamOptions, AblationsAreSelectedByKeys) {
   EXPECT_EQ(ablation("global_ba_only").mapping.local_iterations, 0u);
 }
 
+TEST(SlamOptions, PosesAreTrackedUnlessTheGroundTruthIsAskedFor) {
+  const auto parse = [](const char* yaml) {
+    return read_options(io::Config::parse(std::string("dataset: {type: tum, path: .}\n") + yaml, "test.yaml"));
+  };
+  EXPECT_EQ(parse("").poses, PoseSource::tracked);
+  EXPECT_EQ(parse("poses: ground_truth").poses, PoseSource::ground_truth);
+  EXPECT_EQ(read_options(io::Config::load(configs_folder() / "base.yaml")).poses, PoseSource::tracked);
+}
+
 TEST(SlamOptions, BadValuesNameTheKey) {
   const auto parse = [](const char* yaml) {
     return read_options(io::Config::parse(std::string("dataset: {type: tum, path: .}\n") + yaml, "test.yaml"));
@@ -89,6 +98,7 @@ TEST(SlamOptions, BadValuesNameTheKey) {
   EXPECT_NE(error_of([&] { parse("tracking: {iters: 3}"); }).find("tracking.iters"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("loss: {target: laplace}"); }).find("loss.target"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("loss: {depth_reduce: mean}"); }).find("loss.depth_reduce"), std::string::npos);
+  EXPECT_NE(error_of([&] { parse("poses: known"); }).find("poses"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("mapping: {rays: 0}"); }).find("mapping.rays"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("tracking: {reach_margin: -1}"); }).find("tracking.reach_margin"), std::string::npos);
   EXPECT_NE(error_of([&] { parse("tracking: {max_reach_boost: 0.5}"); }).find("tracking.max_reach_boost"),

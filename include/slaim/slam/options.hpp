@@ -18,6 +18,13 @@ namespace slaim::slam {
 enum class CoarseToFine { pyramid, max_grid, none };
 const char* to_string(CoarseToFine mode);
 
+// Where the frames' poses come from: tracking (SLAM), or each frame's ground truth, for a map
+// built from known poses (motion capture, an offline trajectory), or to measure the map apart
+// from tracking's errors. With ground_truth no frame is tracked and BA keeps every pose as
+// given: only the map is optimised.
+enum class PoseSource { tracked, ground_truth };
+const char* to_string(PoseSource source);
+
 // Settings of a phase that change with the coarse-to-fine level, one value per level, listed
 // coarsest level first (the authors' code schedules its phases so). Lists given must have the
 // same length, which then sets the phase's coarsest level; an empty list keeps the phase's
@@ -153,6 +160,7 @@ struct SlamOptions {
   uint64_t seed = 1;
   CoarseToFine coarse_to_fine = CoarseToFine::pyramid;
   uint32_t max_grid_level_step = 4;  // MG: levels dropped per schedule level
+  PoseSource poses = PoseSource::tracked;
   SceneOptions scene;
   field::FieldConfig field;          // finest_resolution is set from the box and scene.cell_size
   render::RenderOptions render;

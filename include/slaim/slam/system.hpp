@@ -86,7 +86,9 @@ class System {
 
   // Tracks the frame, maps when the schedule says so, and returns its pose. The first frame
   // fixes the world: its ground-truth pose when it has one, else the identity; the scene box
-  // comes from the options or from its depth.
+  // comes from the options or from its depth. With SlamOptions::poses ground_truth every frame
+  // is placed at its ground-truth pose instead of tracked (std::runtime_error for a frame
+  // without one) and mapping keeps the poses as placed.
   // Waits for any asynchronous mapping still queued first (and rethrows its error).
   FrameResult process(const Frame& frame);
   // The same for a frame on the device: its pyramid is built there and tracking reads only
@@ -127,7 +129,8 @@ class System {
   // a loaded one, which localisation keeps frozen).
   PhaseLosses refine_map();
 
-  // Localisation: the following frames are tracked against `map` (as io::load_checkpoint
+  // Localisation (with SlamOptions::poses tracked only; std::invalid_argument otherwise): the
+  // following frames are tracked against `map` (as io::load_checkpoint
   // restores it), which stays frozen: no keyframes, no mapping, no occupancy changes. The
   // first frame is placed at its ground-truth pose when it has one, else at the identity (the
   // map's world); later ones are tracked from the constant-velocity prediction and lost as in
@@ -213,7 +216,11 @@ class System {
   void start_map(const Frame& frame, std::unique_ptr<loss::DevicePyramid> pyramid, FrameResult& result);
   // Tracks a frame after the first from the motion model against frame_pyramid_, which
   // `build` builds in the same submission; sets the result's tracking fields and depth fraction.
-  Eigen::Isometry3d track_frame(const Intrinsics& intrinsics, FrameResult& result, const PhasePrologue& build);
+  // With poses: ground_truth, place_at_ground_truth instead.
+  Eigen::Isometry3d track_frame(const Frame& frame, FrameResult& result, const PhasePrologue& build);
+  // The frame's ground-truth pose (an error without one), its pyramid built and its depth
+  // fraction counted; nothing is tracked.
+  Eigen::Isometry3d place_at_ground_truth(const Frame& frame, FrameResult& result, const PhasePrologue& build);
   // Chooses whether the frame, tracked to `pose`, becomes a keyframe and is mapped.
   void schedule_mapping(FrameResult& result, const Eigen::Isometry3d& pose);
   // Maps a tracked frame as scheduled and completes its record; `pose` becomes the pose after
