@@ -72,12 +72,14 @@ class CheckpointTest : public GpuTest, public ::testing::WithParamInterface<bool
     system_ = std::make_unique<slam::System>(ctx(), options_);
     const SyntheticScene scene(tiny_scene());
     for (uint32_t i = 0; i < tiny_scene().frames; ++i) system_->process(scene.render(i));
-    dir_ = slaim::test::scratch_directory("checkpoint");
+    scratch_ = slaim::test::scratch_directory("checkpoint");
+    dir_ = scratch_ / "saved";
+    fs::create_directories(dir_);
     save_checkpoint(dir_, *system_, config_);
   }
   // A copy of the saved checkpoint to damage.
   fs::path copy_of_checkpoint(const std::string& name) {
-    const fs::path copy = dir_.parent_path() / (dir_.filename().string() + "_" + name);
+    const fs::path copy = scratch_ / name;
     fs::remove_all(copy);
     fs::copy(dir_, copy);
     return copy;
@@ -86,6 +88,7 @@ class CheckpointTest : public GpuTest, public ::testing::WithParamInterface<bool
   Config config_;
   slam::SlamOptions options_;
   std::unique_ptr<slam::System> system_;
+  fs::path scratch_;  // the saved checkpoint and its damaged copies
   fs::path dir_;
 };
 

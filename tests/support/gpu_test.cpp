@@ -1,8 +1,10 @@
 #include "support/gpu_test.hpp"
 
+#include <cstdio>
 #include <cstdlib>
 #include <unistd.h>
 #include <memory>
+#include <vector>
 
 namespace slaim::test {
 namespace {
@@ -61,6 +63,39 @@ void expect_no_validation_messages(gpu::Context& context) {
   for (const auto& message : context.take_validation_messages()) ADD_FAILURE() << "Vulkan validation: " << message.text;
 }
 
+namespace {
+// Removes the scratch folders of a test that passed, so that runs of the suite do not fill the
+// temporary folder; a failed test's are kept, and named, for a look at what it wrote.
+class ScratchCleanup : public ::testing::EmptyTestEventListener {
+ public:
+  void add(const std::filesystem::path& folder) { folders_.push_back(folder); }
+  void OnTestEnd(const ::testing::TestInfo& info) override {
+    for (const auto& folder : folders_) {
+      if (info.result()->Passed()) {
+        std::error_code ignored;
+        std::filesystem::remove_all(folder, ignored);
+      } else {
+        std::printf("kept the failed test's scratch folder %s\n", folder.string().c_str());
+      }
+    }
+    folders_.clear();
+  }
+
+ private:
+  std::vector<std::filesystem::path> folders_;
+};
+
+ScratchCleanup& scratch_cleanup() {
+  // The listener list owns it once appended; tests run one at a time within a process.
+  static ScratchCleanup* cleanup = [] {
+    auto* listener = new ScratchCleanup;
+    ::testing::UnitTest::GetInstance()->listeners().Append(listener);
+    return listener;
+  }();
+  return *cleanup;
+}
+}  // namespace
+
 std::filesystem::path scratch_directory(const std::string& prefix) {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   std::string name = prefix + "_" + (info ? std::string(info->test_suite_name()) + "_" + info->name() : "global") +
@@ -70,6 +105,7 @@ std::filesystem::path scratch_directory(const std::string& prefix) {
   auto path = std::filesystem::temp_directory_path() / name;
   std::filesystem::remove_all(path);
   std::filesystem::create_directories(path);
+  scratch_cleanup().add(path);
   return path;
 }
 

@@ -35,7 +35,7 @@ class GpuTest : public ::testing::Test {
 };
 
 // A fresh, empty folder for the running test, unique per suite, test and process, since
-// CTest runs tests of one executable side by side.
+// CTest runs tests of one executable side by side; removed when the test passes.
 std::filesystem::path scratch_directory(const std::string& prefix);
 
 // ../shared/data beside the source tree, or $SLAIM_SHARED_DATA.
