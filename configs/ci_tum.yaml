@@ -9,6 +9,9 @@ field:
 render:
   grid_resolution: 64
 tracking:
+  # Its schedule of 8 iterations over GPL 1 at every frame, as the bound was set with.
+  large_correction_translation: 0.0
+  large_correction_rotation_degrees: 0.0
   # With 256 rays the pose gradients are noisy and raised rates walk the pose off: the first
   # 30 frames reached 1.30-2.97 cm with margins of 1.5-3 against 0.78-0.87 cm without.
   reach_margin: 0.0

@@ -31,6 +31,9 @@ loss:
   sharpness: 10000.0
   depth_reduce: gaussian
 tracking:
+  # Its own schedule is the longer one at every frame.
+  large_correction_translation: 0.0
+  large_correction_rotation_degrees: 0.0
   reach_margin: 0.0
   pyramid_level: 2
   border_margin: 40

@@ -15,6 +15,9 @@
 inherit_from: tum.yaml
 coarse_to_fine: none
 tracking:
+  # Its own schedule reaches far at every frame.
+  large_correction_translation: 0.0
+  large_correction_rotation_degrees: 0.0
   reach_margin: 0.0
   rotation_learning_rate: 0.01
   translation_learning_rate: 0.01

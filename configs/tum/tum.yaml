@@ -19,6 +19,13 @@
 # frames (90 of 150, none of them by motion) at 4.68 against 7.01 s a frame and 1.80 against
 # 1.77 cm ATE; at every 5th frame, where the camera moves 6 cm and 2.3 degrees between frames,
 # 28-29 of the 30 frames. See the README's Mapping by motion.
+# Not in the paper: the frame after one whose pose tracking moved more than 3 cm or 1.5 degrees
+# from the constant-velocity guess, and the first frame tracked, run the authors' code's tracking
+# schedule (20 / 20 / 10 iterations over GPL 2 / 1 / 0, the pose stepped every 5 / 5 / 1 from
+# accumulated gradients) instead of the 15 single-draw steps: at every frame of the fr1/xyz
+# subset no correction passes those limits, at every 5th frame most do, and there the pyramid
+# then keeps track where its coarse steps from one draw of 12 loss pixels walked off. See the
+# README's Frame skipping.
 inherit_from: ../base.yaml
 render:
   depth_band: 0.0
@@ -41,6 +48,11 @@ tracking:
   rays: 2048
   pyramid_level: 2
   reach_margin: 3.0
+  large_correction_translation: 0.03
+  large_correction_rotation_degrees: 1.5
+  large_correction_schedule:
+    iterations: [20, 20, 10]
+    pose_update_interval: [5, 5, 1]
 mapping:
   lambda_kl: 0.5
   rays: 2048

@@ -463,16 +463,23 @@ TEST_F(GpuTest, AFrameIsMappedWhenTheCameraMovedBeyondTheLimitSinceTheLastMapped
   }
 }
 
-// The skipped-frames settings take the longer schedule after large corrections; the TUM
-// settings, where it costs time at every frame for nothing, keep it off.
-TEST(LargeCorrection, TheSkippedFramesSettingsReadItAndTheTumSettingsKeepItOff) {
+// The TUM settings take the longer schedule after corrections larger than at any ordinary
+// frame, the skipped-frames settings after smaller ones; the configurations whose own schedule
+// is long, and CI's reduced one, keep it off.
+TEST(LargeCorrection, TheTumSettingsReadItAndConfigurationsWithTheirOwnScheduleKeepItOff) {
+  const SlamOptions tum = read_options(io::Config::load(configs_folder() / "tum" / "fr1_xyz.yaml"));
+  tum.validate();
+  EXPECT_DOUBLE_EQ(tum.tracking.large_correction_translation, 0.03);
+  EXPECT_DOUBLE_EQ(tum.tracking.large_correction_rotation_degrees, 1.5);
+  EXPECT_EQ(plan_tracking(tum.tracking, tum, true).size(), 50u);
+  EXPECT_EQ(plan_tracking(tum.tracking, tum, false).size(), 15u);
   const SlamOptions skipped = read_options(io::Config::load(configs_folder() / "tum" / "skipped_frames.yaml"));
   skipped.validate();
   EXPECT_DOUBLE_EQ(skipped.tracking.large_correction_translation, 0.015);
   EXPECT_DOUBLE_EQ(skipped.tracking.large_correction_rotation_degrees, 1.0);
   EXPECT_EQ(plan_tracking(skipped.tracking, skipped, true).size(), 50u);
   EXPECT_EQ(plan_tracking(skipped.tracking, skipped, false).size(), 15u);
-  for (const char* name : {"tum/fr1_xyz.yaml", "tum/large_motion.yaml", "tum/authors_code.yaml", "ci_tum.yaml"}) {
+  for (const char* name : {"tum/large_motion.yaml", "tum/authors_code.yaml", "ci_tum.yaml"}) {
     SCOPED_TRACE(name);
     const SlamOptions options = read_options(io::Config::load(configs_folder() / name));
     options.validate();
