@@ -22,10 +22,10 @@
 # Not in the paper: the frame after one whose pose tracking moved more than 3 cm or 1.5 degrees
 # from the constant-velocity guess, and the first frame tracked, run the authors' code's tracking
 # schedule (20 / 20 / 10 iterations over GPL 2 / 1 / 0, the pose stepped every 5 / 5 / 1 from
-# accumulated gradients) instead of the 15 single-draw steps: at every frame of the fr1/xyz
-# subset no correction passes those limits, at every 5th frame most do, and there the pyramid
-# then keeps track where its coarse steps from one draw of 12 loss pixels walked off. See the
-# README's Frame skipping.
+# accumulated gradients) instead of the 15 single-draw steps. At every frame of the fr1/xyz
+# subset 4 of 149 corrections pass those limits (1.79 cm ATE, 4.83 s a frame); at every 5th frame
+# most do, and there the pyramid tracks to 3.9-7.9 cm over seeds 1-4 (mean 5.1) where its coarse
+# steps from one draw of 12 loss pixels reached 5.8-22.2 cm. See the README's Frame skipping.
 inherit_from: ../base.yaml
 render:
   depth_band: 0.0
