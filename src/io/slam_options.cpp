@@ -51,6 +51,8 @@ void read_tracking(ConfigReader& reader, slam::TrackingOptions& t) {
   read_schedule(reader, "tracking.schedule", t.schedule);
   reader.read("tracking.large_correction_translation", t.large_correction_translation, Range::non_negative());
   reader.read("tracking.large_correction_rotation_degrees", t.large_correction_rotation_degrees, Range{0.0, 180.0});
+  reader.read("tracking.large_motion_translation", t.large_motion_translation, Range::non_negative());
+  reader.read("tracking.large_motion_rotation_degrees", t.large_motion_rotation_degrees, Range{0.0, 180.0});
   read_schedule(reader, "tracking.large_correction_schedule", t.large_correction_schedule);
   reader.read("tracking.border_margin", t.border_margin, Range{0, 1000});
   reader.read("tracking.loss_tile", t.loss_tile, Range{1, 64});

@@ -57,12 +57,22 @@ std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const 
   return plan;
 }
 
-bool tracks_with_large_correction_schedule(const TrackingOptions& tracking, const std::optional<PoseCorrection>& previous) {
+PoseCorrection motion_between(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
+  const Eigen::Isometry3d step = from.inverse() * to;
+  return {Eigen::AngleAxisd(step.rotation()).angle(), step.translation().norm()};
+}
+
+bool tracks_with_large_correction_schedule(const TrackingOptions& tracking, const std::optional<PoseCorrection>& previous,
+                                           const std::optional<PoseCorrection>& predicted_motion) {
   if (!tracking.large_correction_on()) return false;
   if (!previous) return true;
-  return (tracking.large_correction_translation > 0 && previous->translation > tracking.large_correction_translation) ||
-         (tracking.large_correction_rotation_degrees > 0 &&
-          previous->rotation * 180.0 / M_PI > tracking.large_correction_rotation_degrees);
+  auto passes = [](const PoseCorrection& c, double translation_limit, double rotation_limit_degrees) {
+    return (translation_limit > 0 && c.translation > translation_limit) ||
+           (rotation_limit_degrees > 0 && c.rotation * 180.0 / M_PI > rotation_limit_degrees);
+  };
+  return passes(*previous, tracking.large_correction_translation, tracking.large_correction_rotation_degrees) ||
+         (predicted_motion &&
+          passes(*predicted_motion, tracking.large_motion_translation, tracking.large_motion_rotation_degrees));
 }
 
 ReachBoost widen_reach(std::vector<IterationPlan>& plan, const TrackingOptions& tracking,

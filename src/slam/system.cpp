@@ -355,7 +355,10 @@ Eigen::Isometry3d System::track_frame(const Frame& frame, FrameResult& result, c
   // only after tracking; a frame with too little of it is tracked for nothing, a rare waste
   // that saves every other frame a submission and a host wait.
   const auto start = std::chrono::steady_clock::now();
-  const bool large_correction = tracks_with_large_correction_schedule(options_.tracking, previous_correction_);
+  const std::optional<PoseCorrection> predicted_motion =
+      frames_.size() >= 2 ? std::optional(motion_between(before_previous_, previous_)) : std::nullopt;
+  const bool large_correction =
+      tracks_with_large_correction_schedule(options_.tracking, previous_correction_, predicted_motion);
   Tracker::Result tracked = tracker_->track(*frame_pyramid_, intrinsics, initial, result.index, &build,
                                             previous_correction_.value_or(PoseCorrection{}), large_correction);
   result.tracking_large_correction = large_correction;

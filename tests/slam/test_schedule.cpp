@@ -86,6 +86,34 @@ TEST(LargeCorrection, AFrameAfterACorrectionBeyondEitherLimitOrTheFirstTrackedTa
   EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, PoseCorrection{0.0, 0.02}));
 }
 
+TEST(LargeCorrection, AFrameWhosePredictedMotionPassesEitherLimitTakesTheLongerScheduleToo) {
+  const double degree = M_PI / 180.0;
+  Eigen::Isometry3d from = Eigen::Isometry3d::Identity();
+  from.linear() = Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  from.translation() = Eigen::Vector3d(0.5, -1.0, 2.0);
+  Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
+  step.linear() = Eigen::AngleAxisd(2.0 * degree, Eigen::Vector3d(0, 1, 1).normalized()).toRotationMatrix();
+  step.translation() = Eigen::Vector3d(0.03, 0.0, 0.04);
+  const PoseCorrection motion = motion_between(from, from * step);
+  EXPECT_NEAR(motion.translation, 0.05, 1e-12) << "the distance between the two camera centres";
+  EXPECT_NEAR(motion.rotation, 2.0 * degree, 1e-12) << "the angle between the two orientations";
+
+  TrackingOptions tracking;
+  tracking.large_motion_translation = 0.03;
+  tracking.large_motion_rotation_degrees = 3.0;
+  EXPECT_TRUE(tracking.large_correction_on()) << "the motion limits alone turn the schedule on";
+  const PoseCorrection small_correction{0.1 * degree, 0.001};
+  EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, std::nullopt)) << "the first frame tracked";
+  EXPECT_FALSE(tracks_with_large_correction_schedule(tracking, small_correction)) << "no motion predicted yet";
+  EXPECT_FALSE(tracks_with_large_correction_schedule(tracking, small_correction, PoseCorrection{2.9 * degree, 0.029}));
+  EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, small_correction, PoseCorrection{0.0, 0.031}));
+  EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, small_correction, PoseCorrection{3.1 * degree, 0.0}));
+  EXPECT_FALSE(tracks_with_large_correction_schedule(tracking, PoseCorrection{90 * degree, 1.0}, std::nullopt))
+      << "without correction limits a correction never triggers it";
+  tracking.large_correction_translation = 0.03;
+  EXPECT_TRUE(tracks_with_large_correction_schedule(tracking, PoseCorrection{0.0, 0.04}, PoseCorrection{0.0, 0.0}));
+}
+
 TEST(LargeCorrection, ItsScheduleReplacesTrackingsOnlyWhenOnAndIsCheckedAndSizedThen) {
   SlamOptions options;
   options.tracking.iterations = 15;
@@ -489,31 +517,38 @@ TEST(LargeCorrection, TheTumSettingsReadItAndConfigurationsWithTheirOwnScheduleK
   EXPECT_NE(error_of([&] { read_options(config); }).find("tracking.large_correction_translation"), std::string::npos);
   config = io::Config::parse("tracking:\n  large_correction_rotation_degrees: 181\n", "bad.yaml");
   EXPECT_NE(error_of([&] { read_options(config); }).find("tracking.large_correction_rotation_degrees"), std::string::npos);
+  config = io::Config::parse("tracking:\n  large_motion_translation: -0.01\n", "bad.yaml");
+  EXPECT_NE(error_of([&] { read_options(config); }).find("tracking.large_motion_translation"), std::string::npos);
+  config = io::Config::parse("tracking:\n  large_motion_rotation_degrees: 200\n", "bad.yaml");
+  EXPECT_NE(error_of([&] { read_options(config); }).find("tracking.large_motion_rotation_degrees"), std::string::npos);
   config = io::Config::parse("tracking:\n  large_correction_schedule:\n    pose_update_interval: [0]\n", "bad.yaml");
   EXPECT_NE(error_of([&] { read_options(config); }).find("tracking.large_correction_schedule.pose_update_interval"),
             std::string::npos);
 }
 
-// System::process runs the longer schedule on the first tracked frame and after every frame
-// whose correction passed the limit, and says so in the frame's result.
+// System::process runs the longer schedule on the first tracked frame, after every frame whose
+// correction passed the limit and on every frame whose predicted motion did, and says so in the
+// frame's result.
 TEST_F(GpuTest, TheFrameAfterALargeCorrectionIsTrackedWithTheLongerSchedule) {
   const uint32_t frames = 5;
   const io::SyntheticScene scene = test::synthetic_room(48, 36, frames);
-  // Limits below any correction, above every one, and off.
-  for (const double limit : {1e-9, 100.0, 0.0}) {
-    SCOPED_TRACE(limit);
-    SlamOptions options = test::tiny_options();
-    options.mapping.first_frame_iterations = 10;
-    options.tracking.large_correction_translation = limit;
-    options.tracking.large_correction_schedule.iterations = {7};
-    System system(ctx(), options);
-    system.process(scene.render(0));
-    for (uint32_t i = 1; i < frames; ++i) {
-      const FrameResult result = system.process(scene.render(i));
-      const bool large = limit > 0 && (i == 1 || limit < 1.0);
-      EXPECT_EQ(result.tracking_large_correction, large) << i;
-      EXPECT_EQ(result.tracking.iterations, large ? 7u : options.tracking.iterations) << i;
-      if (limit < 1.0 && limit > 0) EXPECT_GT(result.tracking_correction.translation, limit) << i;
+  for (const bool motion_limit : {false, true}) {
+    // Limits below any correction (or any motion of the camera), above every one, and off.
+    for (const double limit : {1e-9, 100.0, 0.0}) {
+      SCOPED_TRACE(std::string(motion_limit ? "motion " : "correction ") + std::to_string(limit));
+      SlamOptions options = test::tiny_options();
+      options.mapping.first_frame_iterations = 10;
+      (motion_limit ? options.tracking.large_motion_translation : options.tracking.large_correction_translation) = limit;
+      options.tracking.large_correction_schedule.iterations = {7};
+      System system(ctx(), options);
+      system.process(scene.render(0));
+      for (uint32_t i = 1; i < frames; ++i) {
+        const FrameResult result = system.process(scene.render(i));
+        const bool large = limit > 0 && (i == 1 || limit < 1.0);
+        EXPECT_EQ(result.tracking_large_correction, large) << i;
+        EXPECT_EQ(result.tracking.iterations, large ? 7u : options.tracking.iterations) << i;
+        if (limit < 1.0 && limit > 0 && !motion_limit) EXPECT_GT(result.tracking_correction.translation, limit) << i;
+      }
     }
   }
 }

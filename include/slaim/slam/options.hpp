@@ -99,8 +99,17 @@ struct TrackingOptions {
   // `schedule`. Both 0: off, and large_correction_schedule is not used.
   double large_correction_translation = 0;
   double large_correction_rotation_degrees = 0;
+  // A frame whose predicted motion (the constant-velocity step: how far, by distance and angle,
+  // the last frame's pose is from the one before) is more than large_motion_translation (metres)
+  // or large_motion_rotation_degrees runs large_correction_schedule too: frames skipped or a fast
+  // camera leave the guess off by about as much as the camera moves. Both 0: off.
+  double large_motion_translation = 0;
+  double large_motion_rotation_degrees = 0;
   LevelSchedule large_correction_schedule;
-  bool large_correction_on() const { return large_correction_translation > 0 || large_correction_rotation_degrees > 0; }
+  bool large_correction_on() const {
+    return large_correction_translation > 0 || large_correction_rotation_degrees > 0 || large_motion_translation > 0 ||
+           large_motion_rotation_degrees > 0;
+  }
   // The schedules a tracking phase may run, with their keys: `schedule`, and
   // large_correction_schedule when it is on.
   std::vector<std::pair<const LevelSchedule*, const char*>> schedules() const;

@@ -59,10 +59,16 @@ struct PoseCorrection {
   double rotation = 0, translation = 0;
 };
 
+// How far a pose is from another: the distance (metres) and the angle (radians) between them.
+PoseCorrection motion_between(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to);
+
 // Whether a frame is tracked with tracking.large_correction_schedule (when it is on): the
-// previous tracked frame's correction exceeds either limit, or there is none (`previous`
-// absent: the first frame tracked, which has no velocity to predict from).
-bool tracks_with_large_correction_schedule(const TrackingOptions& tracking, const std::optional<PoseCorrection>& previous);
+// previous tracked frame's correction exceeds either large_correction limit, or there is none
+// (`previous` absent: the first frame tracked, which has no velocity to predict from), or the
+// predicted motion (`predicted_motion`, as motion_between measures it; absent before two frames)
+// exceeds either large_motion limit.
+bool tracks_with_large_correction_schedule(const TrackingOptions& tracking, const std::optional<PoseCorrection>& previous,
+                                           const std::optional<PoseCorrection>& predicted_motion = std::nullopt);
 
 // The factors tracking.reach_margin put on a phase's learning rates at its first pose step.
 struct ReachBoost {
