@@ -334,15 +334,19 @@ void System::place_first_localised_frame(const Frame& frame, FrameResult& result
   previous_ = before_previous_ = result.pose;
 }
 
+bool System::count_depth(const Intrinsics& intrinsics, FrameResult& result) const {
+  result.valid_depth_fraction = valid_depth_fraction(intrinsics);
+  if (result.valid_depth_fraction >= options_.tracking.min_depth_fraction) return true;
+  // Nothing to track against, and a keyframe without depth would only thin the map out.
+  result.state = TrackingState::lost;
+  result.lost_reason = LostReason::too_little_depth;
+  return false;
+}
+
 Eigen::Isometry3d System::place_at_ground_truth(const Frame& frame, FrameResult& result, const PhasePrologue& build) {
   const Eigen::Isometry3d pose = required_ground_truth(frame);
   build_frame_pyramid(build);
-  result.valid_depth_fraction = valid_depth_fraction(frame.intrinsics);
-  if (result.valid_depth_fraction < options_.tracking.min_depth_fraction) {
-    // Placed, but a keyframe without depth would only thin the map out, as when tracking.
-    result.state = TrackingState::lost;
-    result.lost_reason = LostReason::too_little_depth;
-  }
+  count_depth(frame.intrinsics, result);
   return pose;
 }
 
@@ -363,13 +367,7 @@ Eigen::Isometry3d System::track_frame(const Frame& frame, FrameResult& result, c
                                             previous_correction_.value_or(PoseCorrection{}), large_correction);
   result.tracking_large_correction = large_correction;
   result.tracking_seconds = seconds_since(start);
-  result.valid_depth_fraction = valid_depth_fraction(intrinsics);
-  if (result.valid_depth_fraction < options_.tracking.min_depth_fraction) {
-    // Nothing to track against, and a keyframe without depth would only thin the map out.
-    result.state = TrackingState::lost;
-    result.lost_reason = LostReason::too_little_depth;
-    return initial;
-  }
+  if (!count_depth(intrinsics, result)) return initial;
   result.tracking = tracked.losses;
   result.tracking_correction = tracked.correction;
   previous_correction_ = tracked.correction;

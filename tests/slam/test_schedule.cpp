@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 
 #include "slam_test_support.hpp"
 #include "slaim/io/synthetic.hpp"
@@ -495,18 +496,16 @@ TEST_F(GpuTest, AFrameIsMappedWhenTheCameraMovedBeyondTheLimitSinceTheLastMapped
 // frame, the skipped-frames settings after smaller ones; the configurations whose own schedule
 // is long, and CI's reduced one, keep it off.
 TEST(LargeCorrection, TheTumSettingsReadItAndConfigurationsWithTheirOwnScheduleKeepItOff) {
-  const SlamOptions tum = read_options(io::Config::load(configs_folder() / "tum" / "fr1_xyz.yaml"));
-  tum.validate();
-  EXPECT_DOUBLE_EQ(tum.tracking.large_correction_translation, 0.03);
-  EXPECT_DOUBLE_EQ(tum.tracking.large_correction_rotation_degrees, 1.5);
-  EXPECT_EQ(plan_tracking(tum.tracking, tum, true).size(), 50u);
-  EXPECT_EQ(plan_tracking(tum.tracking, tum, false).size(), 15u);
-  const SlamOptions skipped = read_options(io::Config::load(configs_folder() / "tum" / "skipped_frames.yaml"));
-  skipped.validate();
-  EXPECT_DOUBLE_EQ(skipped.tracking.large_correction_translation, 0.015);
-  EXPECT_DOUBLE_EQ(skipped.tracking.large_correction_rotation_degrees, 1.0);
-  EXPECT_EQ(plan_tracking(skipped.tracking, skipped, true).size(), 50u);
-  EXPECT_EQ(plan_tracking(skipped.tracking, skipped, false).size(), 15u);
+  for (const auto& [name, translation, rotation_degrees] :
+       {std::tuple{"tum/fr1_xyz.yaml", 0.03, 1.5}, std::tuple{"tum/skipped_frames.yaml", 0.015, 1.0}}) {
+    SCOPED_TRACE(name);
+    const SlamOptions options = read_options(io::Config::load(configs_folder() / name));
+    options.validate();
+    EXPECT_DOUBLE_EQ(options.tracking.large_correction_translation, translation);
+    EXPECT_DOUBLE_EQ(options.tracking.large_correction_rotation_degrees, rotation_degrees);
+    EXPECT_EQ(plan_tracking(options.tracking, options, true).size(), 50u);
+    EXPECT_EQ(plan_tracking(options.tracking, options, false).size(), 15u);
+  }
   for (const char* name : {"tum/large_motion.yaml", "tum/authors_code.yaml", "ci_tum.yaml"}) {
     SCOPED_TRACE(name);
     const SlamOptions options = read_options(io::Config::load(configs_folder() / name));

@@ -96,13 +96,14 @@ struct TrackingOptions {
   // large_correction_translation (metres) or large_correction_rotation_degrees (each the
   // largest coordinate of the pose offset, as PoseCorrection measures it), and the first frame
   // tracked, which has no velocity to predict from, run large_correction_schedule in place of
-  // `schedule`. Both 0: off, and large_correction_schedule is not used.
+  // `schedule`. These two and the large_motion limits below all 0: off, and
+  // large_correction_schedule is not used.
   double large_correction_translation = 0;
   double large_correction_rotation_degrees = 0;
   // A frame whose predicted motion (the constant-velocity step: how far, by distance and angle,
   // the last frame's pose is from the one before) is more than large_motion_translation (metres)
   // or large_motion_rotation_degrees runs large_correction_schedule too: frames skipped or a fast
-  // camera leave the guess off by about as much as the camera moves. Both 0: off.
+  // camera leave the guess off by about as much as the camera moves. Both 0: no motion limit.
   double large_motion_translation = 0;
   double large_motion_rotation_degrees = 0;
   LevelSchedule large_correction_schedule;

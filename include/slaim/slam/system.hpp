@@ -200,6 +200,9 @@ class System {
   void build_frame_pyramid(const PhasePrologue& build);
   // The share of the built frame's pixels with valid depth.
   double valid_depth_fraction(const Intrinsics& intrinsics) const;
+  // Sets the result's depth fraction; below tracking.min_depth_fraction marks the frame lost
+  // for too little depth and returns false.
+  bool count_depth(const Intrinsics& intrinsics, FrameResult& result) const;
   // A device copy of the staged frame's pyramid, for mapping to draw from after the next frame
   // is staged; a device frame's level-0 images also become its host images (the occupancy
   // grid is marked from them on the host).
