@@ -9,7 +9,10 @@ if(TARGET slaim_io)
   target_compile_definitions(slaim PRIVATE SLAIM_HAVE_IO=1)
 endif()
 target_compile_options(slaim PRIVATE -Wall -Wextra -Wno-missing-field-initializers)
-set_target_properties(slaim PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+# One translation unit: every subcommand registers its options through CLI11, a header-only
+# library whose inline code each file that uses it would compile again (6-8 s a file).
+set_target_properties(slaim PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
+  UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
 install(TARGETS slaim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # The example application that is also the live viewer; it needs datasets and plots from io.

@@ -31,6 +31,9 @@ foreach(source IN LISTS SLAIM_TEST_SOURCES)
   set(target ${area}_${name})
   add_executable(${target} ${source})
   target_link_libraries(${target} PRIVATE slaim_test_support GTest::gtest_main)
+  # A test file is set-up and assertions around calls into the libraries and the references,
+  # which keep their optimisation; at -O1 it compiles in two thirds of the time.
+  target_compile_options(${target} PRIVATE $<$<CONFIG:Release,RelWithDebInfo>:-O1>)
   if(TARGET slaim_io)
     target_link_libraries(${target} PRIVATE slaim_io)
   endif()
@@ -71,10 +74,13 @@ if(SLAIM_TEST_ICD)
 endif()
 
 # A script that drives the slaim binary: SCRIPT SLAIM_BINARY WORK_DIR, on the test driver.
-function(add_cli_test name script work)
+# SECONDS, about what it takes on lavapipe, is its COST: a run without CTest's timings of an
+# earlier one (a clean checkout, as in CI) starts the longest tests first instead of last,
+# where one of them would run alone at the end.
+function(add_cli_test name script work seconds)
   add_test(NAME ${name}
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/${script} $<TARGET_FILE:slaim> ${CMAKE_CURRENT_BINARY_DIR}/${work})
-  set_tests_properties(${name} PROPERTIES LABELS "cli" TIMEOUT 600)
+  set_tests_properties(${name} PROPERTIES LABELS "cli" TIMEOUT 600 COST ${seconds})
   if(SLAIM_TEST_ICD)
     set_tests_properties(${name} PROPERTIES
       ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
@@ -82,15 +88,15 @@ function(add_cli_test name script work)
 endfunction()
 
 # The slaim binary end to end: run, mesh and render from its checkpoint, eval, bad input.
-add_cli_test(cli.commands check_commands.sh cli_work)
+add_cli_test(cli.commands check_commands.sh cli_work 50)
 # Asynchronous mapping and localisation against a first pass's checkpoint (--map).
-add_cli_test(cli.localisation check_localisation.sh localisation_work)
+add_cli_test(cli.localisation check_localisation.sh localisation_work 20)
 # slaim bench render --profile: per-kernel device times, phase counts, first-use compile times.
-add_cli_test(cli.bench_profile check_bench.sh bench_work)
+add_cli_test(cli.bench_profile check_bench.sh bench_work 23)
 # slaim eval basin: the table of tracking's basin of convergence per coarse-to-fine mode.
-add_cli_test(cli.basin check_basin.sh basin_work)
+add_cli_test(cli.basin check_basin.sh basin_work 17)
 # tools/robustness.sh: its table of frame-skipping runs, reuse and failed runs.
-add_cli_test(cli.robustness check_robustness.sh robustness_work)
+add_cli_test(cli.robustness check_robustness.sh robustness_work 9)
 
 # Headers and sources include only their own layer and the layers below it.
 add_test(NAME layering.includes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.sh ${CMAKE_SOURCE_DIR})
@@ -108,7 +114,8 @@ if(TARGET slaim_viewer)
     add_test(NAME viewer.${mode}
       COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/viewer/check_viewer.sh ${mode} $<TARGET_FILE:slaim_viewer>
         $<TARGET_FILE:viewer_check_pictures> ${CMAKE_SOURCE_DIR}/configs/ci.yaml ${CMAKE_CURRENT_BINARY_DIR}/viewer_${mode})
-    set_tests_properties(viewer.${mode} PROPERTIES LABELS "viewer" TIMEOUT 300 SKIP_RETURN_CODE 77)
+    # COST: about its seconds on lavapipe, as for the cli tests.
+    set_tests_properties(viewer.${mode} PROPERTIES LABELS "viewer" TIMEOUT 300 SKIP_RETURN_CODE 77 COST 15)
     if(SLAIM_TEST_ICD)
       set_tests_properties(viewer.${mode} PROPERTIES
         ENVIRONMENT "VK_DRIVER_FILES=${SLAIM_TEST_ICD};VK_ICD_FILENAMES=${SLAIM_TEST_ICD}")
