@@ -26,16 +26,20 @@ T at_stage(const std::vector<T>& list, uint32_t stage, T otherwise) {
   return list.empty() ? otherwise : list[list.size() - 1 - stage];
 }
 
+// Whether a pose offset passes either limit; a limit of 0 is off.
+bool exceeds(const PoseCorrection& offset, double translation_limit, double rotation_limit_degrees) {
+  return (translation_limit > 0 && offset.translation > translation_limit) ||
+         (rotation_limit_degrees > 0 && offset.rotation * 180.0 / M_PI > rotation_limit_degrees);
+}
+
 }  // namespace
 
 MappingDecision decide_mapping(const MappingOptions& mapping, uint32_t index, bool usable, const Eigen::Isometry3d& pose,
                                const Eigen::Isometry3d& last_mapped) {
   MappingDecision decision;
   if (!usable) return decision;
-  const Eigen::Isometry3d relative = last_mapped.inverse() * pose;
-  const double degrees = Eigen::AngleAxisd(relative.linear()).angle() * 180.0 / M_PI;
-  const bool moved = (mapping.max_unmapped_translation > 0 && relative.translation().norm() > mapping.max_unmapped_translation) ||
-                     (mapping.max_unmapped_rotation_degrees > 0 && degrees > mapping.max_unmapped_rotation_degrees);
+  const bool moved =
+      exceeds(motion_between(last_mapped, pose), mapping.max_unmapped_translation, mapping.max_unmapped_rotation_degrees);
   decision.keyframe = index % mapping.keyframe_interval == 0;
   decision.mapped = decision.keyframe || index % mapping.interval == 0 || moved;
   return decision;
@@ -59,20 +63,16 @@ std::vector<IterationPlan> plan_tracking(const TrackingOptions& tracking, const 
 
 PoseCorrection motion_between(const Eigen::Isometry3d& from, const Eigen::Isometry3d& to) {
   const Eigen::Isometry3d step = from.inverse() * to;
-  return {Eigen::AngleAxisd(step.rotation()).angle(), step.translation().norm()};
+  return {Eigen::AngleAxisd(step.linear()).angle(), step.translation().norm()};
 }
 
 bool tracks_with_large_correction_schedule(const TrackingOptions& tracking, const std::optional<PoseCorrection>& previous,
                                            const std::optional<PoseCorrection>& predicted_motion) {
   if (!tracking.large_correction_on()) return false;
   if (!previous) return true;
-  auto passes = [](const PoseCorrection& c, double translation_limit, double rotation_limit_degrees) {
-    return (translation_limit > 0 && c.translation > translation_limit) ||
-           (rotation_limit_degrees > 0 && c.rotation * 180.0 / M_PI > rotation_limit_degrees);
-  };
-  return passes(*previous, tracking.large_correction_translation, tracking.large_correction_rotation_degrees) ||
+  return exceeds(*previous, tracking.large_correction_translation, tracking.large_correction_rotation_degrees) ||
          (predicted_motion &&
-          passes(*predicted_motion, tracking.large_motion_translation, tracking.large_motion_rotation_degrees));
+          exceeds(*predicted_motion, tracking.large_motion_translation, tracking.large_motion_rotation_degrees));
 }
 
 ReachBoost widen_reach(std::vector<IterationPlan>& plan, const TrackingOptions& tracking,

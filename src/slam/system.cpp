@@ -353,14 +353,15 @@ Eigen::Isometry3d System::place_at_ground_truth(const Frame& frame, FrameResult&
 Eigen::Isometry3d System::track_frame(const Frame& frame, FrameResult& result, const PhasePrologue& build) {
   if (options_.poses == PoseSource::ground_truth) return place_at_ground_truth(frame, result, build);
   const Intrinsics& intrinsics = frame.intrinsics;
+  const bool two_poses_known = frames_.size() >= 2;
   const Eigen::Isometry3d initial =
-      options_.tracking.constant_velocity && frames_.size() >= 2 ? constant_velocity(previous_, before_previous_) : previous_;
+      options_.tracking.constant_velocity && two_poses_known ? constant_velocity(previous_, before_previous_) : previous_;
   // The frame's pyramid is built in the tracking phase's submission, so its depth is counted
   // only after tracking; a frame with too little of it is tracked for nothing, a rare waste
   // that saves every other frame a submission and a host wait.
   const auto start = std::chrono::steady_clock::now();
   const std::optional<PoseCorrection> predicted_motion =
-      frames_.size() >= 2 ? std::optional(motion_between(before_previous_, previous_)) : std::nullopt;
+      two_poses_known ? std::optional(motion_between(before_previous_, previous_)) : std::nullopt;
   const bool large_correction =
       tracks_with_large_correction_schedule(options_.tracking, previous_correction_, predicted_motion);
   Tracker::Result tracked = tracker_->track(*frame_pyramid_, intrinsics, initial, result.index, &build,
