@@ -49,6 +49,14 @@ struct ListedFile {
 // or the file when it lists nothing.
 std::vector<ListedFile> read_tum_file_list(const std::filesystem::path& list);
 
+// For each colour entry, the depth entry paired with it, or none when no depth is within
+// `tolerance` seconds: the depth nearest to the colour time shifted by the streams' local
+// offset (the median offset of the nearest depths over the colour frames around it), so that
+// consecutive colour frames keep one phase and never share a depth image while their streams
+// keep one rate; where that depth is beyond the tolerance, the nearest one.
+std::vector<std::optional<size_t>> pair_colour_with_depth(const std::vector<ListedFile>& colour,
+                                                          const std::vector<ListedFile>& depth, double tolerance);
+
 // camera.yaml of a folder dataset (README, Datasets).
 struct FolderCamera {
   Intrinsics intrinsics;

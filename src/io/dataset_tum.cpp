@@ -1,10 +1,12 @@
 // TUM RGB-D benchmark layout: rgb.txt and depth.txt list "timestamp file" lines, colour and
-// depth are captured unsynchronised and paired by nearest timestamp, depth is value / 5000,
-// groundtruth.txt (optional) holds motion-capture poses at about 100 Hz.
+// depth are captured unsynchronised at 30 Hz each and paired by timestamp (see
+// pair_colour_with_depth), depth is value / 5000, groundtruth.txt (optional) holds
+// motion-capture poses at about 100 Hz.
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -63,6 +65,43 @@ size_t nearest(const std::vector<ListedFile>& files, double timestamp) {
                              files.begin());
 }
 
+// Colour frames on each side of a frame whose nearest-depth offsets give its streams' offset.
+constexpr size_t kOffsetWindow = 15;
+
+}  // namespace
+
+std::vector<std::optional<size_t>> pair_colour_with_depth(const std::vector<ListedFile>& colour,
+                                                          const std::vector<ListedFile>& depth, double tolerance) {
+  // The two streams run at the same rate with a phase between them that drifts slowly. Where
+  // that phase is near half a frame, the nearest depth flips between the one before and the
+  // one after, and two colour frames take the same depth image (11 of the first 150 frames of
+  // fr1/xyz). Pairing with the depth nearest to the colour time plus the local median offset
+  // keeps one phase.
+  std::vector<double> nearest_offset(colour.size(), std::numeric_limits<double>::quiet_NaN());
+  for (size_t i = 0; i < colour.size(); ++i) {
+    const double offset = depth[nearest(depth, colour[i].timestamp)].timestamp - colour[i].timestamp;
+    if (std::abs(offset) <= tolerance) nearest_offset[i] = offset;
+  }
+  std::vector<std::optional<size_t>> paired(colour.size());
+  std::vector<double> window;
+  for (size_t i = 0; i < colour.size(); ++i) {
+    if (std::isnan(nearest_offset[i])) continue;
+    window.clear();
+    const size_t first = i > kOffsetWindow ? i - kOffsetWindow : 0;
+    for (size_t j = first; j < std::min(colour.size(), i + kOffsetWindow + 1); ++j)
+      if (!std::isnan(nearest_offset[j])) window.push_back(nearest_offset[j]);
+    std::nth_element(window.begin(), window.begin() + window.size() / 2, window.end());
+    const double stream_offset = window[window.size() / 2];
+    size_t chosen = nearest(depth, colour[i].timestamp + stream_offset);
+    if (std::abs(depth[chosen].timestamp - colour[i].timestamp) > tolerance)
+      chosen = nearest(depth, colour[i].timestamp);
+    paired[i] = chosen;
+  }
+  return paired;
+}
+
+namespace {
+
 std::string seconds_text(double seconds) {
   std::ostringstream out;
   out << seconds << " s";
@@ -93,12 +132,14 @@ SequenceDescription describe_tum(const DatasetOptions& options) {
   description.distortion = parameters.distortion;
   description.depth_scale = kTumDepthScale;
   size_t unpaired = 0;
-  for (const ListedFile& c : colour) {
-    const ListedFile& d = depth[nearest(depth, c.timestamp)];
-    if (std::abs(d.timestamp - c.timestamp) > options.association_tolerance) {
+  const std::vector<std::optional<size_t>> paired = pair_colour_with_depth(colour, depth, options.association_tolerance);
+  for (size_t i = 0; i < colour.size(); ++i) {
+    if (!paired[i]) {
       ++unpaired;
       continue;
     }
+    const ListedFile& c = colour[i];
+    const ListedFile& d = depth[*paired[i]];
     FrameRecord record;
     record.rgb = c.path;
     record.depth = d.path;

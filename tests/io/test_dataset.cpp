@@ -5,6 +5,7 @@
 #include <fstream>
 #include <iomanip>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 #include <sstream>
 
 #include "slaim/io/config.hpp"
@@ -149,6 +150,35 @@ TEST_F(TumFixture, AssociatesByNearestTimestampAndInterpolatesGroundTruth) {
   auto ground_truth = dataset->ground_truth();
   ASSERT_TRUE(ground_truth.has_value());
   EXPECT_EQ(ground_truth->size(), 4u);
+}
+
+TEST_F(TumFixture, PairsEachColourFrameWithTheDepthOfItsStreamPhaseNotANeighboursNearestOne) {
+  // Depth 14-19 ms before colour, as the Kinect gives it; at frame 2 the depth after (17.3 ms
+  // later, frame 3's own) is nearer than frame 2's own (19 ms before). Nearest pairing gives
+  // frames 2 and 3 the same depth image.
+  fs::path folder = root_ / "rgbd_dataset_freiburg3_phase";
+  const double offsets[] = {-0.015, -0.016, -0.019, -0.016, -0.016, -0.017, -0.014, -0.015};
+  std::string rgb = "# color images\n", depth = "# depth maps\n";
+  for (int i = 0; i < 8; ++i) {
+    const double tc = t0 + i / 30.0, td = tc + offsets[i];
+    rgb += fixed(tc) + " rgb/" + fixed(tc) + ".png\n";
+    depth += fixed(td) + " depth/" + fixed(td) + ".png\n";
+    write_image(folder / "rgb" / (fixed(tc) + ".png"), colour_image(kWidth, kHeight, cv::Vec3b(10, 20, 30)));
+    write_image(folder / "depth" / (fixed(td) + ".png"), depth_image(kWidth, kHeight, 1.0 + 0.1 * i, 5000.0));
+  }
+  write_text(folder / "rgb.txt", rgb);
+  write_text(folder / "depth.txt", depth);
+  ASSERT_GT(-offsets[2], 1 / 30.0 + offsets[3]);  // the flip is set up
+  auto dataset = open_dataset(options(folder));
+  ASSERT_EQ(dataset->size(), 8u);
+  std::set<std::string> depth_paths;
+  for (size_t i = 0; i < dataset->size(); ++i) {
+    const Frame frame = dataset->frame(i);
+    EXPECT_NE(frame.depth_path.find(fixed(t0 + i / 30.0 + offsets[i])), std::string::npos)
+        << "frame " << i << ": " << frame.depth_path;
+    depth_paths.insert(frame.depth_path);
+  }
+  EXPECT_EQ(depth_paths.size(), 8u);
 }
 
 TEST_F(TumFixture, SelectsStridedLimitedCroppedFrames) {
@@ -352,7 +382,7 @@ TEST(SharedTum, LoadsAssociatesAndMatchesGroundTruth) {
   ASSERT_EQ(ground_truth->size(), dataset->size());
   for (size_t i = 0; i < dataset->size(); i += 7) {
     Frame frame = dataset->frame(i);
-    // Paired depth is the nearest one and within 0.02 s.
+    // Paired depth is within 0.02 s.
     double depth_t = std::stod(fs::path(frame.depth_path).stem().string());
     EXPECT_LE(std::abs(depth_t - frame.timestamp), 0.02);
     // Ground truth sits between the two mocap samples around the frame.
@@ -371,6 +401,24 @@ TEST(SharedTum, LoadsAssociatesAndMatchesGroundTruth) {
     for (float d : frame.depth) valid += d > 0.3f && d < 5.0f;
     EXPECT_GT(valid, frame.depth.size() / 2);
   }
+  // Nearest pairing gave 11 of these frames the depth of the frame after them, 16 ms after their
+  // colour. Now every frame but one takes a depth image 8-20 ms before its colour; frame 31's
+  // is 20.2 ms before, beyond the 0.02 s tolerance, so it takes the nearest, frame 32's.
+  std::set<std::string> depth_paths;
+  size_t after_colour = 0;
+  for (size_t i = 0; i < dataset->size(); ++i) {
+    const Frame frame = dataset->frame(i);
+    const double offset = std::stod(fs::path(frame.depth_path).stem().string()) - frame.timestamp;
+    if (offset > 0) {
+      ++after_colour;
+      EXPECT_EQ(i, 31u);
+    } else {
+      EXPECT_LT(offset, -0.007) << "frame " << i;
+    }
+    depth_paths.insert(frame.depth_path);
+  }
+  EXPECT_EQ(after_colour, 1u);
+  EXPECT_EQ(depth_paths.size(), dataset->size() - 1);
   const std::string first_rgb = dataset->frame(0).rgb_path;
   EXPECT_NE(first_rgb.find("1305031102.175304"), std::string::npos);
 }
