@@ -31,6 +31,7 @@
 #include "slaim/io/slam_options.hpp"
 #include "slaim/io/synthetic.hpp"
 #include "slaim/io/trajectory.hpp"
+#include "slaim/slam/depth_time.hpp"
 #include "slaim/slam/system.hpp"
 #include "slaim/slam/view_renderer.hpp"
 
@@ -291,7 +292,16 @@ ViewQuality measure_view_quality(slam::System& system, const io::Dataset& datase
   ProgressLine progress;
   for (size_t i = 0; i < chosen.size(); ++i) {
     const slam::TrajectoryPose& pose = *candidates[chosen[i]];
-    const Frame input = dataset.frame(pose.index);
+    Frame input = dataset.frame(pose.index);
+    if (system.options().align_depth_to_colour_time) {
+      // The depth the run used was moved to the colour time; measured against the depth as
+      // captured, a pose at the colour time would be charged for the offset between them. The
+      // trajectory's poses on either side give the motion.
+      const size_t position = static_cast<size_t>(&pose - poses.data());
+      const slam::TrajectoryPose& before = poses[position > 0 ? position - 1 : position];
+      const slam::TrajectoryPose& after = poses[position + 1 < poses.size() ? position + 1 : position];
+      input.depth = slam::depth_at_colour_time(input, before.pose, before.timestamp, after.pose, after.timestamp);
+    }
     auto measured = [&](std::span<const float> guide) {
       const loss::ImageLevel view = renderer.render(pose.pose, input.intrinsics, guide);
       std::optional<eval::ViewErrors> errors = eval::view_errors(input.rgb, input.depth, view.rgb, view.depth);

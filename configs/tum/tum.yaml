@@ -26,7 +26,11 @@
 # subset 4 of 149 corrections pass those limits (1.79 cm ATE, 4.83 s a frame); at every 5th frame
 # most do, and there the pyramid tracks to 3.9-7.9 cm over seeds 1-4 (mean 5.1) where its coarse
 # steps from one draw of 12 loss pixels reached 5.8-22.2 cm. See the README's Frame skipping.
+# Not in the paper: each frame's depth is moved to its colour image's time (the Kinect's depth
+# comes 8-20 ms before its colour) by the camera's motion over the last four frames; on the
+# fr1/xyz subset 1.67 against 1.79 cm ATE and 17.9 against 17.5 dB. See the README's Datasets.
 inherit_from: ../base.yaml
+align_depth_to_colour_time: true
 render:
   depth_band: 0.0
   depth_band_behind: 0.25

@@ -23,12 +23,15 @@ struct Distortion {
 
 struct Frame {
   uint32_t index = 0;       // position in the (strided, limited) sequence
-  double timestamp = 0.0;   // seconds
+  double timestamp = 0.0;   // seconds, the colour image's
   Intrinsics intrinsics;
   std::vector<uint8_t> rgb;  // width * height * 3, row-major, RGB order
   std::vector<float> depth;  // width * height metres; 0 where invalid
   std::optional<Eigen::Isometry3d> ground_truth;  // camera-to-world
   std::string rgb_path, depth_path;  // for messages
+  // Seconds from the colour image's capture to the depth image's, for sensors whose streams run
+  // unsynchronised (TUM RGB-D); 0 where they are captured together.
+  double depth_time_offset = 0.0;
 };
 
 }  // namespace slaim

@@ -234,6 +234,7 @@ class SequenceDataset final : public Dataset {
     Frame frame;
     frame.index = static_cast<uint32_t>(i);
     frame.timestamp = record.timestamp;
+    frame.depth_time_offset = record.depth_time_offset;
     frame.intrinsics = intrinsics_;
     frame.rgb.assign(rgb.data, rgb.data + rgb.total() * 3);
     frame.depth.assign(depth_kept.ptr<float>(), depth_kept.ptr<float>() + depth_kept.total());

@@ -15,6 +15,7 @@ namespace slaim::io::detail {
 struct FrameRecord {
   std::filesystem::path rgb, depth;
   double timestamp = 0.0;
+  double depth_time_offset = 0.0;  // Frame::depth_time_offset
   std::optional<Eigen::Isometry3d> pose;
 };
 

@@ -144,6 +144,7 @@ SequenceDescription describe_tum(const DatasetOptions& options) {
     record.rgb = c.path;
     record.depth = d.path;
     record.timestamp = c.timestamp;
+    record.depth_time_offset = d.timestamp - c.timestamp;
     if (!ground_truth.empty())
       // Both mocap samples around the frame within the tolerance of it.
       record.pose = interpolate_pose(ground_truth, c.timestamp, 2 * options.association_tolerance);

@@ -99,6 +99,7 @@ void read_slam_options(ConfigReader& reader, slam::SlamOptions& o) {
   reader.read_enum("poses", o.poses,
                    std::vector<std::pair<std::string, slam::PoseSource>>{{"tracked", slam::PoseSource::tracked},
                                                                          {"ground_truth", slam::PoseSource::ground_truth}});
+  reader.read("align_depth_to_colour_time", o.align_depth_to_colour_time);
 
   read_vector3(reader, "scene.box_min", o.scene.box_min);
   read_vector3(reader, "scene.box_max", o.scene.box_max);

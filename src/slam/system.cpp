@@ -13,6 +13,7 @@
 #include <thread>
 #include <utility>
 
+#include "slaim/slam/depth_time.hpp"
 #include "slaim/slam/schedule.hpp"
 
 namespace slaim::slam {
@@ -289,6 +290,21 @@ void System::fetch_host_images(StagedFrame& staged) {
   }
 }
 
+namespace {
+// Frames whose poses give the motion that depth is moved by.
+constexpr size_t kDepthMotionPoses = 5;
+}  // namespace
+
+const Frame& System::at_colour_time(const Frame& frame, Frame& moved) const {
+  if (!options_.align_depth_to_colour_time || frame.depth_time_offset == 0 || recent_poses_.size() < 2) return frame;
+  const auto& [oldest_time, oldest_pose] = recent_poses_.front();
+  const auto& [newest_time, newest_pose] = recent_poses_.back();
+  if (!(newest_time > oldest_time)) return frame;
+  moved = frame;
+  moved.depth = depth_at_colour_time(frame, oldest_pose, oldest_time, newest_pose, newest_time);
+  return moved;
+}
+
 FrameResult System::begin_frame(const Frame& frame) const {
   FrameResult result;
   result.index = static_cast<uint32_t>(frames_.size());
@@ -325,6 +341,7 @@ void System::start_map(const Frame& frame, std::unique_ptr<loss::DevicePyramid> 
   result.keyframe = result.mapped = true;
   frames_.push_back({result.index, frame.timestamp, 0u, std::nullopt, Eigen::Isometry3d::Identity()});
   previous_ = before_previous_ = last_mapped_pose_ = pose;
+  recent_poses_.assign(1, {frame.timestamp, pose});
 }
 
 void System::place_first_localised_frame(const Frame& frame, FrameResult& result) {
@@ -332,6 +349,7 @@ void System::place_first_localised_frame(const Frame& frame, FrameResult& result
   result.pose = frame.ground_truth.value_or(Eigen::Isometry3d::Identity());
   frames_.push_back({result.index, frame.timestamp, std::nullopt, std::nullopt, result.pose});
   previous_ = before_previous_ = result.pose;
+  recent_poses_.assign(1, {frame.timestamp, result.pose});
 }
 
 bool System::count_depth(const Intrinsics& intrinsics, FrameResult& result) const {
@@ -424,6 +442,8 @@ void System::map_frame(const Frame& frame, std::unique_ptr<loss::DevicePyramid> 
 void System::end_frame(const FrameResult& result, const Eigen::Isometry3d& pose, const Frame& frame) {
   before_previous_ = previous_;
   previous_ = pose;
+  recent_poses_.emplace_back(frame.timestamp, pose);
+  if (recent_poses_.size() > kDepthMotionPoses) recent_poses_.pop_front();
   if (result.state == TrackingState::lost) {
     lost_frames_.push_back(result.index);
     ++lost_in_a_row_;
@@ -434,8 +454,10 @@ void System::end_frame(const FrameResult& result, const Eigen::Isometry3d& pose,
     throw TrackingLost(lost_streak_message(result, frame, options_.tracking));
 }
 
-FrameResult System::process(const Frame& frame) {
+FrameResult System::process(const Frame& given) {
   wait_until_mapped();
+  Frame moved;
+  const Frame& frame = at_colour_time(given, moved);
   const PhasePrologue build = stage_host_frame(frame);
   StagedFrame staged{&frame, {}};
   return process_staged(staged, build);
@@ -477,8 +499,10 @@ FrameResult System::process_staged(StagedFrame& staged, const PhasePrologue& bui
   return result;
 }
 
-FrameResult System::track(const Frame& frame) {
-  if (!options_.mapping.asynchronous || localising_ || !map_) return process(frame);
+FrameResult System::track(const Frame& given) {
+  if (!options_.mapping.asynchronous || localising_ || !map_) return process(given);
+  Frame moved;
+  const Frame& frame = at_colour_time(given, moved);
   StagedFrame staged{&frame, {}};
   return track_staged(staged);
 }
@@ -660,6 +684,7 @@ void System::clear_stream() {
   frames_.clear();
   intrinsics_ = Intrinsics{};
   previous_ = before_previous_ = last_mapped_pose_ = Eigen::Isometry3d::Identity();
+  recent_poses_.clear();
   previous_correction_.reset();
   lost_frames_.clear();
   lost_in_a_row_ = 0;

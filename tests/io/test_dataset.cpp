@@ -137,6 +137,7 @@ TEST_F(TumFixture, AssociatesByNearestTimestampAndInterpolatesGroundTruth) {
     const double expected_t = t0 + colour_index[i] / 30.0;
     EXPECT_NEAR(frame.timestamp, expected_t, 1e-6);
     EXPECT_NE(frame.depth_path.find(fixed(expected_t + 0.006)), std::string::npos) << frame.depth_path;
+    EXPECT_NEAR(frame.depth_time_offset, 0.006, 1e-6);
     ASSERT_EQ(frame.depth.size(), size_t(kWidth) * kHeight);
     EXPECT_FLOAT_EQ(frame.depth[1], static_cast<float>(std::lround((1.0 + 0.1 * colour_index[i]) * 5000) / 5000.0));
     EXPECT_EQ(frame.depth[0], 0.0f);

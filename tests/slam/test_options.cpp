@@ -91,6 +91,16 @@ TEST(SlamOptions, PosesAreTrackedUnlessTheGroundTruthIsAskedFor) {
   EXPECT_EQ(read_options(io::Config::load(configs_folder() / "base.yaml")).poses, PoseSource::tracked);
 }
 
+TEST(SlamOptions, DepthIsMovedToTheColourTimeOnlyWhenAskedFor) {
+  const auto parse = [](const char* yaml) {
+    return read_options(io::Config::parse(std::string("dataset: {type: tum, path: .}\n") + yaml, "test.yaml"));
+  };
+  EXPECT_FALSE(parse("").align_depth_to_colour_time);
+  EXPECT_TRUE(parse("align_depth_to_colour_time: true").align_depth_to_colour_time);
+  EXPECT_NE(error_of([&] { parse("align_depth_to_colour_time: 3"); }).find("align_depth_to_colour_time"),
+            std::string::npos);
+}
+
 TEST(SlamOptions, BadValuesNameTheKey) {
   const auto parse = [](const char* yaml) {
     return read_options(io::Config::parse(std::string("dataset: {type: tum, path: .}\n") + yaml, "test.yaml"));

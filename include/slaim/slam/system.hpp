@@ -4,6 +4,7 @@
 // after tracking and maps on a worker thread (mapping.asynchronous); `load_map` tracks against
 // a saved map without changing it (localisation).
 #include <functional>
+#include <deque>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -209,6 +210,9 @@ class System {
   std::unique_ptr<loss::DevicePyramid> keep_images(StagedFrame& staged);
   // A device frame's level-0 images as its host images, once (keep_images does it too).
   void fetch_host_images(StagedFrame& staged);
+  // `frame`, or its copy in `moved` with the depth moved to the colour image's time where
+  // SlamOptions::align_depth_to_colour_time asks for it and two poses give the motion.
+  const Frame& at_colour_time(const Frame& frame, Frame& moved) const;
   // process() and track() after staging.
   FrameResult process_staged(StagedFrame& staged, const PhasePrologue& build);
   // track_staged stages the frame itself (host: staged.caller; device: device_frame).
@@ -258,6 +262,11 @@ class System {
   std::vector<FrameRecord> frames_;
   Intrinsics intrinsics_;
   Eigen::Isometry3d previous_ = Eigen::Isometry3d::Identity(), before_previous_ = Eigen::Isometry3d::Identity();
+  // The last frames' colour times and poses, oldest first: the motion at_colour_time moves
+  // depth by, averaged over a few frames so that one frame's pose noise barely reaches it (moved
+  // by the last step alone, every pose's noise fed the next frame's depth, and fr1/xyz tracked
+  // to 1.90 against 1.79 cm).
+  std::deque<std::pair<double, Eigen::Isometry3d>> recent_poses_;
   // The last tracked frame's, which the next phase should reach; none before the first.
   std::optional<PoseCorrection> previous_correction_;
   Eigen::Isometry3d last_mapped_pose_ = Eigen::Isometry3d::Identity();  // as tracked
