@@ -24,11 +24,13 @@
 # schedule (20 / 20 / 10 iterations over GPL 2 / 1 / 0, the pose stepped every 5 / 5 / 1 from
 # accumulated gradients) instead of the 15 single-draw steps. At every frame of the fr1/xyz
 # subset 4 of 149 corrections pass those limits (1.79 cm ATE, 4.83 s a frame); at every 5th frame
-# most do, and there the pyramid tracks to 3.9-7.9 cm over seeds 1-4 (mean 5.1) where its coarse
-# steps from one draw of 12 loss pixels reached 5.8-22.2 cm. See the README's Frame skipping.
+# most do, and there the pyramid tracked to 3.9-7.9 cm over seeds 1-4 (mean 5.1; depth not yet
+# moved) where its coarse steps from one draw of 12 loss pixels reached 5.8-22.2 cm. See the
+# README's Frame skipping.
 # Not in the paper: each frame's depth is moved to its colour image's time (the Kinect's depth
 # comes 8-20 ms before its colour) by the camera's motion over the last four frames; on the
-# fr1/xyz subset 1.67 against 1.79 cm ATE and 17.9 against 17.5 dB. See the README's Datasets.
+# fr1/xyz subset 1.65-1.67 against 1.79 cm ATE, 17.8-17.9 against 17.5 dB; at every 5th frame
+# the pyramid 3.1-4.4 cm over seeds 1-4 (mean 4.0). See the README's Depth and colour times.
 inherit_from: ../base.yaml
 align_depth_to_colour_time: true
 render:
