@@ -282,22 +282,22 @@ struct ViewQuality {
 ViewQuality measure_view_quality(slam::System& system, const io::Dataset& dataset,
                                  const std::vector<slam::TrajectoryPose>& poses, size_t count, bool guided) {
   const auto start = std::chrono::steady_clock::now();
-  std::vector<const slam::TrajectoryPose*> candidates;
-  for (const auto& p : poses)
-    if (!p.keyframe) candidates.push_back(&p);
+  std::vector<size_t> candidates;  // positions in `poses`
+  for (size_t position = 0; position < poses.size(); ++position)
+    if (!poses[position].keyframe) candidates.push_back(position);
   const std::vector<size_t> chosen = evenly_spaced(count, candidates.size());
   ViewQuality quality;
   if (chosen.empty()) return quality;
   slam::ViewRenderer renderer(*system.map());
   ProgressLine progress;
   for (size_t i = 0; i < chosen.size(); ++i) {
-    const slam::TrajectoryPose& pose = *candidates[chosen[i]];
+    const size_t position = candidates[chosen[i]];
+    const slam::TrajectoryPose& pose = poses[position];
     Frame input = dataset.frame(pose.index);
     if (system.options().align_depth_to_colour_time) {
       // The depth the run used was moved to the colour time; measured against the depth as
       // captured, a pose at the colour time would be charged for the offset between them. The
       // trajectory's poses on either side give the motion.
-      const size_t position = static_cast<size_t>(&pose - poses.data());
       const slam::TrajectoryPose& before = poses[position > 0 ? position - 1 : position];
       const slam::TrajectoryPose& after = poses[position + 1 < poses.size() ? position + 1 : position];
       input.depth = slam::depth_at_colour_time(input, before.pose, before.timestamp, after.pose, after.timestamp);

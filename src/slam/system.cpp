@@ -291,7 +291,8 @@ void System::fetch_host_images(StagedFrame& staged) {
 }
 
 namespace {
-// Frames whose poses give the motion that depth is moved by.
+// Frames whose poses give the motion that depth is moved by (at least the two of the
+// constant-velocity guess).
 constexpr size_t kDepthMotionPoses = 5;
 }  // namespace
 
@@ -340,7 +341,7 @@ void System::start_map(const Frame& frame, std::unique_ptr<loss::DevicePyramid> 
   result.pose = pose;
   result.keyframe = result.mapped = true;
   frames_.push_back({result.index, frame.timestamp, 0u, std::nullopt, Eigen::Isometry3d::Identity()});
-  previous_ = before_previous_ = last_mapped_pose_ = pose;
+  last_mapped_pose_ = pose;
   recent_poses_.assign(1, {frame.timestamp, pose});
 }
 
@@ -348,7 +349,6 @@ void System::place_first_localised_frame(const Frame& frame, FrameResult& result
   intrinsics_ = frame.intrinsics;
   result.pose = frame.ground_truth.value_or(Eigen::Isometry3d::Identity());
   frames_.push_back({result.index, frame.timestamp, std::nullopt, std::nullopt, result.pose});
-  previous_ = before_previous_ = result.pose;
   recent_poses_.assign(1, {frame.timestamp, result.pose});
 }
 
@@ -371,15 +371,17 @@ Eigen::Isometry3d System::place_at_ground_truth(const Frame& frame, FrameResult&
 Eigen::Isometry3d System::track_frame(const Frame& frame, FrameResult& result, const PhasePrologue& build) {
   if (options_.poses == PoseSource::ground_truth) return place_at_ground_truth(frame, result, build);
   const Intrinsics& intrinsics = frame.intrinsics;
-  const bool two_poses_known = frames_.size() >= 2;
+  const bool two_poses_known = recent_poses_.size() >= 2;
+  const Eigen::Isometry3d& previous = recent_poses_.back().second;
+  const Eigen::Isometry3d& before_previous = recent_poses_[recent_poses_.size() - (two_poses_known ? 2 : 1)].second;
   const Eigen::Isometry3d initial =
-      options_.tracking.constant_velocity && two_poses_known ? constant_velocity(previous_, before_previous_) : previous_;
+      options_.tracking.constant_velocity && two_poses_known ? constant_velocity(previous, before_previous) : previous;
   // The frame's pyramid is built in the tracking phase's submission, so its depth is counted
   // only after tracking; a frame with too little of it is tracked for nothing, a rare waste
   // that saves every other frame a submission and a host wait.
   const auto start = std::chrono::steady_clock::now();
   const std::optional<PoseCorrection> predicted_motion =
-      two_poses_known ? std::optional(motion_between(before_previous_, previous_)) : std::nullopt;
+      two_poses_known ? std::optional(motion_between(before_previous, previous)) : std::nullopt;
   const bool large_correction =
       tracks_with_large_correction_schedule(options_.tracking, previous_correction_, predicted_motion);
   Tracker::Result tracked = tracker_->track(*frame_pyramid_, intrinsics, initial, result.index, &build,
@@ -440,8 +442,6 @@ void System::map_frame(const Frame& frame, std::unique_ptr<loss::DevicePyramid> 
 }
 
 void System::end_frame(const FrameResult& result, const Eigen::Isometry3d& pose, const Frame& frame) {
-  before_previous_ = previous_;
-  previous_ = pose;
   recent_poses_.emplace_back(frame.timestamp, pose);
   if (recent_poses_.size() > kDepthMotionPoses) recent_poses_.pop_front();
   if (result.state == TrackingState::lost) {
@@ -683,7 +683,7 @@ void System::load_map(std::unique_ptr<Map> map) {
 void System::clear_stream() {
   frames_.clear();
   intrinsics_ = Intrinsics{};
-  previous_ = before_previous_ = last_mapped_pose_ = Eigen::Isometry3d::Identity();
+  last_mapped_pose_ = Eigen::Isometry3d::Identity();
   recent_poses_.clear();
   previous_correction_.reset();
   lost_frames_.clear();

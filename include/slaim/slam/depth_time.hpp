@@ -3,7 +3,7 @@
 // unsynchronised (the Kinect of TUM RGB-D: depth 8-20 ms before colour) give each frame a depth
 // image seen from where the camera was a little earlier, so one pose cannot fit both images;
 // at fr1/xyz's 40 cm/s that is about half a centimetre. The motion over that offset is taken
-// from the constant-velocity model the tracker starts from.
+// as uniform, from poses the camera was tracked at (slam::System: its last frames).
 #include <Eigen/Geometry>
 #include <vector>
 

@@ -172,7 +172,7 @@ struct SlamOptions {
   uint32_t max_grid_level_step = 4;  // MG: levels dropped per schedule level
   PoseSource poses = PoseSource::tracked;
   // Each host frame's depth moved to its colour image's time (slam/depth_time.hpp) by the
-  // constant-velocity motion over Frame::depth_time_offset, once two poses are known.
+  // camera's motion over its last frames, taken as uniform, once two poses are known.
   bool align_depth_to_colour_time = false;
   SceneOptions scene;
   field::FieldConfig field;          // finest_resolution is set from the box and scene.cell_size

@@ -3,8 +3,8 @@
 // (`process(frame) -> pose`) that a dataset loop or a live camera drives; `track(frame)` returns
 // after tracking and maps on a worker thread (mapping.asynchronous); `load_map` tracks against
 // a saved map without changing it (localisation).
-#include <functional>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -261,11 +261,11 @@ class System {
   std::unique_ptr<Mapper> mapper_;
   std::vector<FrameRecord> frames_;
   Intrinsics intrinsics_;
-  Eigen::Isometry3d previous_ = Eigen::Isometry3d::Identity(), before_previous_ = Eigen::Isometry3d::Identity();
-  // The last frames' colour times and poses, oldest first: the motion at_colour_time moves
-  // depth by, averaged over a few frames so that one frame's pose noise barely reaches it (moved
-  // by the last step alone, every pose's noise fed the next frame's depth, and fr1/xyz tracked
-  // to 1.90 against 1.79 cm).
+  // The last frames' colour times and poses, oldest first. The last two give tracking's
+  // constant-velocity guess; all of them the motion at_colour_time moves depth by, averaged
+  // over a few frames so that one frame's pose noise barely reaches it (moved by the last step
+  // alone, every pose's noise fed the next frame's depth, and fr1/xyz tracked to 1.90 against
+  // 1.79 cm).
   std::deque<std::pair<double, Eigen::Isometry3d>> recent_poses_;
   // The last tracked frame's, which the next phase should reach; none before the first.
   std::optional<PoseCorrection> previous_correction_;
