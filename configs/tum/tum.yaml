@@ -29,7 +29,7 @@
 # README's Frame skipping.
 # Not in the paper: each frame's depth is moved to its colour image's time (the Kinect's depth
 # comes 8-20 ms before its colour) by the camera's motion over the last four frames; on the
-# fr1/xyz subset 1.65-1.67 against 1.79 cm ATE, 17.8-17.9 against 17.5 dB; at every 5th frame
+# fr1/xyz subset 1.65-1.71 against 1.79 cm ATE, 17.8-17.9 against 17.5 dB; at every 5th frame
 # the pyramid 3.1-4.4 cm over seeds 1-4 (mean 4.0). See the README's Depth and colour times.
 inherit_from: ../base.yaml
 align_depth_to_colour_time: true
